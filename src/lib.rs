@@ -1,0 +1,20 @@
+//! excaval: an open real-time operator-training score server for hydraulic
+//! excavators.
+//!
+//! - [`sim`]: the authoritative simulator (rapier3d) with the Arc Swipe
+//!   exercise, its metrics and infractions;
+//! - [`rubric`]: the Vortex Arc Swipe scoring rules, loaded from data;
+//! - [`kinematics`]: forward and inverse kinematics of the arm;
+//! - [`operators`]: scripted reference operators;
+//! - [`session`]: running a headless session to its end;
+//! - [`onnx`]: finding and loading ONNX Runtime.
+
+pub mod kinematics;
+pub mod onnx;
+pub mod operators;
+pub mod rubric;
+pub mod session;
+pub mod sim;
+
+pub use rubric::Rubric;
+pub use sim::{Setpoints, Sim, SimConfig, StepOutput};

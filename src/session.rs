@@ -1,0 +1,58 @@
+//! Running one headless session to its end with a scripted operator.
+
+use serde::Serialize;
+
+use crate::operators::{Observation, ScriptedOperator, Style};
+use crate::sim::{Sim, SimConfig, SimError};
+
+/// Result of a headless session: the `excaval simulate --json` object.
+#[derive(Debug, Clone, Serialize)]
+pub struct SessionSummary {
+    /// Operator style name.
+    pub operator: String,
+    /// Course seed.
+    pub seed: u64,
+    /// Physics steps taken.
+    pub steps: u64,
+    /// Final value of every metric, by Vortex name.
+    pub summary: crate::sim::Metrics,
+    /// Final rubric total (0 best … −100).
+    pub score: f64,
+    /// Whether the rubric total makes this an expert session.
+    pub expert: bool,
+    /// Rubric deductions by rule.
+    pub breakdown: Vec<crate::rubric::Deduction>,
+}
+
+/// Drive the default course from `seed` with `style` until the session ends.
+pub fn run(config: SimConfig, style: Style, seed: u64) -> Result<SessionSummary, SimError> {
+    let mut sim = Sim::new(config, seed)?;
+    let mut op = ScriptedOperator::new(style, sim.course());
+    let dt = sim.config().dt;
+    loop {
+        let sp = {
+            let out = sim.output();
+            let obs = Observation {
+                course: sim.course(),
+                time: out.time,
+                joints: &out.joints,
+                tip: out.tip,
+                next_gate: sim.next_gate(),
+            };
+            op.act(&obs, dt)
+        };
+        if sim.step(&sp).done {
+            break;
+        }
+    }
+    let a = sim.assessment(true);
+    Ok(SessionSummary {
+        operator: style.name().to_string(),
+        seed,
+        steps: sim.output().step,
+        summary: sim.output().metrics.clone(),
+        score: a.total,
+        expert: sim.rubric().is_expert(a.total),
+        breakdown: a.breakdown,
+    })
+}

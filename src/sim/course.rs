@@ -1,0 +1,388 @@
+//! The Arc Swipe course: gates of two upright poles with a tennis ball on
+//! top, on arcs around the machine.
+//!
+//! Layout (world frame, z up, machine at the origin facing +x): gates are
+//! split over `arcs` arcs, the first at `inner_radius`, each next one
+//! `arc_spacing` further out. The arcs share the `sweep` around the front of
+//! the machine in disjoint sectors (`sector_gap` between them), so no arc's
+//! path runs through another arc's poles; to go from one arc to the next the
+//! operator lifts the bucket over the poles. A gate sits at polar angle `φ`
+//! on its arc; its
+//! two poles stand on the radial line at `r ± gap/2`, so the bucket passes
+//! between them by swinging along the arc. Arcs alternate direction: the
+//! first runs toward increasing `φ` (counter-clockwise seen from above), the
+//! next back. A gate is passed when the bucket teeth cross its radial plane
+//! in the arc's direction between the poles and inside the gate's height
+//! corridor `[corridor_low, pole_height]`.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::sim::convert::vec_to;
+use crate::sim::machine::tag;
+
+/// Mass of a pole's base plate, kg.
+pub const POLE_BASE_MASS: f64 = 12.0;
+
+/// Parameters of a course layout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CourseParams {
+    /// Number of gates.
+    pub gates: usize,
+    /// Number of arcs the gates are split over.
+    pub arcs: usize,
+    /// Radius of the first arc, m.
+    pub inner_radius: f64,
+    /// Radial distance between arcs, m.
+    pub arc_spacing: f64,
+    /// Total angle the arcs' sectors share, centred on the front, rad.
+    pub sweep: f64,
+    /// Angle between neighbouring arcs' sectors, rad.
+    pub sector_gap: f64,
+    /// Distance between the two poles of a gate, m.
+    pub gap: f64,
+    /// Pole height range `[min, max]`, m.
+    pub pole_height: [f64; 2],
+    /// Lowest allowed teeth height through a gate, m.
+    pub corridor_low: f64,
+    /// Random jitter of each gate's angle (rad) and radius (m).
+    pub jitter: [f64; 2],
+    /// Pole half-width (square post), m.
+    pub pole_radius: f64,
+    /// Pole mass, kg.
+    pub pole_mass: f64,
+    /// Tennis ball radius, m.
+    pub ball_radius: f64,
+    /// Tennis ball mass, kg.
+    pub ball_mass: f64,
+}
+
+impl Default for CourseParams {
+    fn default() -> Self {
+        Self {
+            gates: 8,
+            arcs: 2,
+            inner_radius: 6.5,
+            arc_spacing: 1.5,
+            sweep: 3.0,
+            sector_gap: 0.6,
+            gap: 3.0,
+            pole_height: [1.6, 2.2],
+            corridor_low: 0.3,
+            jitter: [0.05, 0.2],
+            pole_radius: 0.04,
+            pole_mass: 4.0,
+            ball_radius: 0.034,
+            ball_mass: 0.058,
+        }
+    }
+}
+
+/// Errors in course parameters.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum CourseError {
+    /// A parameter is out of its meaningful range.
+    #[error("invalid course parameter `{name}`: {why}")]
+    Invalid {
+        /// Parameter name.
+        name: &'static str,
+        /// What is wrong.
+        why: String,
+    },
+}
+
+/// One gate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Gate {
+    /// Index in passing order.
+    pub index: usize,
+    /// Arc it belongs to.
+    pub arc: usize,
+    /// Polar angle of the gate's radial plane, rad.
+    pub angle: f64,
+    /// Radius of the gate centre, m.
+    pub radius: f64,
+    /// Pole height (top of the pole, where the ball rests), m.
+    pub pole_height: f64,
+    /// Lowest allowed teeth height, m.
+    pub corridor_low: f64,
+    /// Positions of the two pole bases (x, y), m: inner then outer.
+    pub poles: [[f64; 2]; 2],
+}
+
+/// A serialisable course description (what the HUD draws).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Course {
+    /// The seed the layout was drawn from.
+    pub seed: u64,
+    /// The parameters used.
+    pub params: CourseParams,
+    /// Gates in passing order.
+    pub gates: Vec<Gate>,
+    /// Direction of travel of each arc: +1 toward increasing angle, −1 back.
+    pub arc_direction: Vec<f64>,
+}
+
+impl Course {
+    /// Draw a layout from `params` with `seed`.
+    pub fn generate(params: &CourseParams, seed: u64) -> Result<Self, CourseError> {
+        let bad = |name, why: &str| {
+            Err(CourseError::Invalid {
+                name,
+                why: why.to_string(),
+            })
+        };
+        if params.gates == 0 || params.gates > 64 {
+            return bad("gates", "must be 1…64");
+        }
+        if params.arcs == 0 || params.arcs > params.gates {
+            return bad("arcs", "must be 1…gates");
+        }
+        let finite = [
+            params.inner_radius,
+            params.arc_spacing,
+            params.sweep,
+            params.sector_gap,
+            params.gap,
+            params.pole_height[0],
+            params.pole_height[1],
+            params.corridor_low,
+        ];
+        if finite.iter().any(|v| !v.is_finite()) {
+            return bad("course", "every parameter must be finite");
+        }
+        if params.inner_radius < 4.0
+            || params.inner_radius + params.arc_spacing * (params.arcs as f64 - 1.0) > 9.0
+        {
+            return bad(
+                "inner_radius",
+                "every arc must lie within 4…9 m of the swing axis",
+            );
+        }
+        if params.gap < 1.8 || params.gap > 5.0 {
+            return bad("gap", "must be 1.8…5 m for a 1.2 m bucket");
+        }
+        if params.pole_height[0] > params.pole_height[1]
+            || params.pole_height[0] < params.corridor_low + 0.8
+        {
+            return bad(
+                "pole_height",
+                "need min ≤ max and min ≥ corridor_low + 0.8 m",
+            );
+        }
+        let sector =
+            (params.sweep - params.sector_gap * (params.arcs as f64 - 1.0)) / params.arcs as f64;
+        if params.sweep <= 0.0 || params.sweep > 4.0 || params.sector_gap < 0.0 || sector <= 0.1 {
+            return bad(
+                "sweep",
+                "need 0 < sweep ≤ 4 rad and room for every arc's sector",
+            );
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut gates = Vec::with_capacity(params.gates);
+        let mut arc_direction = Vec::with_capacity(params.arcs);
+        let per_arc = params.gates.div_ceil(params.arcs);
+        for arc in 0..params.arcs {
+            let dir = if arc % 2 == 0 { 1.0 } else { -1.0 };
+            arc_direction.push(dir);
+            let first = arc * per_arc;
+            let last = ((arc + 1) * per_arc).min(params.gates);
+            let n = last.saturating_sub(first);
+            for k in 0..n {
+                let frac = if n == 1 {
+                    0.5
+                } else {
+                    k as f64 / (n - 1) as f64
+                };
+                let lo = -params.sweep / 2.0 + arc as f64 * (sector + params.sector_gap);
+                // Odd arcs run back (toward decreasing angle): their first gate
+                // is at the sector's high end.
+                let along = if dir > 0.0 { frac } else { 1.0 - frac };
+                let angle =
+                    lo + along * sector + rng.random_range(-params.jitter[0]..=params.jitter[0]);
+                let radius = params.inner_radius
+                    + arc as f64 * params.arc_spacing
+                    + rng.random_range(-params.jitter[1]..=params.jitter[1]);
+                let h = rng.random_range(params.pole_height[0]..=params.pole_height[1]);
+                let (s, c) = angle.sin_cos();
+                let r_in = radius - params.gap / 2.0;
+                let r_out = radius + params.gap / 2.0;
+                gates.push(Gate {
+                    index: gates.len(),
+                    arc,
+                    angle,
+                    radius,
+                    pole_height: h,
+                    corridor_low: params.corridor_low,
+                    poles: [[r_in * c, r_in * s], [r_out * c, r_out * s]],
+                });
+            }
+        }
+        Ok(Self {
+            seed,
+            params: params.clone(),
+            gates,
+            arc_direction,
+        })
+    }
+
+    /// Number of poles (two per gate).
+    pub fn pole_count(&self) -> usize {
+        self.gates.len() * 2
+    }
+
+    /// Base (x, y) and height of pole `i` (gate `i / 2`, inner when even).
+    pub fn pole(&self, i: usize) -> ([f64; 2], f64) {
+        let g = &self.gates[i / 2];
+        (g.poles[i % 2], g.pole_height)
+    }
+
+    /// Gates of arc `arc`, as an index range.
+    pub fn arc_gates(&self, arc: usize) -> std::ops::Range<usize> {
+        let first = self.gates.iter().position(|g| g.arc == arc).unwrap_or(0);
+        let n = self.gates.iter().filter(|g| g.arc == arc).count();
+        first..first + n
+    }
+}
+
+/// Rapier handles of the course props.
+#[derive(Debug, Clone)]
+pub struct CourseHandles {
+    /// Pole bodies, two per gate.
+    pub poles: Vec<RigidBodyHandle>,
+    /// Pole post colliders (the part an operator can touch).
+    pub pole_colliders: Vec<ColliderHandle>,
+    /// Ball bodies, one per pole.
+    pub balls: Vec<RigidBodyHandle>,
+    /// The ground collider.
+    pub ground: ColliderHandle,
+}
+
+/// Build the ground, poles and balls. Poles and balls start asleep, exactly
+/// at rest, so untouched props cost nothing per step; any contact with an
+/// awake body wakes them.
+pub fn build(world: &mut PhysicsWorld, course: &Course) -> CourseHandles {
+    let ground_body = world.insert_body(RigidBodyBuilder::fixed());
+    let ground = world.insert_collider(
+        ColliderBuilder::cuboid(60.0, 60.0, 0.5)
+            .translation(Vector::new(0.0, 0.0, -0.5))
+            .friction(0.8)
+            .user_data(tag::GROUND),
+        Some(ground_body),
+    );
+    let p = &course.params;
+    let mut poles = Vec::new();
+    let mut pole_colliders = Vec::new();
+    let mut balls = Vec::new();
+    for i in 0..course.pole_count() {
+        let (base, h) = course.pole(i);
+        let pole = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(vec_to(&[base[0], base[1], h / 2.0].into()))
+                .sleeping(true),
+        );
+        // A square post on a weighted base plate, with a shallow cup of four
+        // rim strips on top that keeps the ball from rolling off by itself
+        // (Arc Swipe poles stand in weighted bases; the balls sit in cups).
+        let r = p.pole_radius as f32;
+        let hh = (h / 2.0) as f32;
+        let c = world.insert_collider(
+            ColliderBuilder::cuboid(r, r, hh)
+                .mass(p.pole_mass as f32)
+                .friction(0.7)
+                .user_data(tag::POLE | i as u128),
+            Some(pole),
+        );
+        world.insert_collider(
+            ColliderBuilder::cuboid(0.3, 0.3, 0.04)
+                .translation(Vector::new(0.0, 0.0, 0.04 - hh))
+                .mass(POLE_BASE_MASS as f32)
+                .friction(0.8)
+                .user_data(tag::POLE | i as u128),
+            Some(pole),
+        );
+        let rim = p.ball_radius as f32 + 0.006;
+        for (dx, dy, ex, ey) in [
+            (rim, 0.0, 0.005, rim),
+            (-rim, 0.0, 0.005, rim),
+            (0.0, rim, rim, 0.005),
+            (0.0, -rim, rim, 0.005),
+        ] {
+            world.insert_collider(
+                ColliderBuilder::cuboid(ex + 0.005, ey + 0.005, 0.008)
+                    .translation(Vector::new(dx, dy, hh + 0.008))
+                    .mass(0.01)
+                    .user_data(tag::POLE | i as u128),
+                Some(pole),
+            );
+        }
+        let ball = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(vec_to(
+                    &[base[0], base[1], h + p.ball_radius + 0.0005].into(),
+                ))
+                .sleeping(true)
+                .angular_damping(1.0),
+        );
+        world.insert_collider(
+            ColliderBuilder::ball(p.ball_radius as f32)
+                .mass(p.ball_mass as f32)
+                .friction(0.7)
+                .restitution(0.6)
+                .user_data(tag::BALL | i as u128),
+            Some(ball),
+        );
+        poles.push(pole);
+        pole_colliders.push(c);
+        balls.push(ball);
+    }
+    CourseHandles {
+        poles,
+        pole_colliders,
+        balls,
+        ground,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_course_has_two_arcs_of_four() {
+        let c = Course::generate(&CourseParams::default(), 1).expect("valid");
+        assert_eq!(c.gates.len(), 8);
+        assert_eq!(c.arc_gates(0), 0..4);
+        assert_eq!(c.arc_gates(1), 4..8);
+        // The first arc runs toward increasing angle, the second back.
+        assert!(c.gates[0].angle < c.gates[3].angle);
+        assert!(c.gates[4].angle > c.gates[7].angle);
+    }
+
+    #[test]
+    fn seeds_change_the_layout_and_repeat_exactly() {
+        let p = CourseParams::default();
+        let a = Course::generate(&p, 1).expect("valid");
+        let b = Course::generate(&p, 1).expect("valid");
+        let c = Course::generate(&p, 2).expect("valid");
+        assert_eq!(a, b);
+        assert_ne!(a.gates, c.gates);
+    }
+
+    #[test]
+    fn bad_parameters_are_rejected() {
+        let p = CourseParams {
+            gap: f64::NAN,
+            ..CourseParams::default()
+        };
+        assert!(Course::generate(&p, 0).is_err());
+        let p = CourseParams {
+            gates: 0,
+            ..CourseParams::default()
+        };
+        assert!(Course::generate(&p, 0).is_err());
+    }
+}

@@ -1,0 +1,361 @@
+//! The authoritative excavator simulator with the Arc Swipe exercise.
+//!
+//! [`Sim::step`] advances exactly one fixed step (`dt`, 1/60 s by default):
+//! it never reads the clock and does no I/O, so the same seed and setpoint
+//! sequence give bit-identical outputs (rapier's `enhanced-determinism`).
+//!
+//! One step: sanitise setpoints → valves and pump share flow → each joint's
+//! servo reference integrates its speed command (held within a small band of
+//! the actual angle, as a relief valve stalls a cylinder) → rapier step →
+//! actuator loads from the new poses → pump load → engine → infractions →
+//! exercise progress → metrics → rubric.
+
+pub mod convert;
+pub mod course;
+pub mod engine;
+pub mod exercise;
+pub mod hydraulics;
+pub mod infractions;
+pub mod loads;
+pub mod machine;
+pub mod metrics;
+mod step;
+pub mod world;
+
+use serde::{Deserialize, Serialize};
+
+pub use course::{Course, CourseParams};
+pub use exercise::ExerciseEvent;
+pub use infractions::Infraction;
+pub use metrics::Metrics;
+pub use world::{BodyId, BodyPose};
+
+use crate::rubric::Rubric;
+use engine::{Engine, EngineSpec};
+use exercise::Progress;
+use hydraulics::{HydraulicSpec, Valves};
+use infractions::Episode;
+use metrics::{IdleTracker, RunningMean};
+use world::World;
+
+/// Simulator configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SimConfig {
+    /// Physics step, s.
+    pub dt: f64,
+    /// Course layout parameters.
+    pub course: CourseParams,
+    /// Hydraulic constants.
+    pub hydraulics: HydraulicSpec,
+    /// Engine constants.
+    pub engine: EngineSpec,
+    /// The session ends when exercise time reaches this, s.
+    pub max_exercise_time: f64,
+    /// Initial joint coordinates `[swing, boom, stick, bucket]`, rad.
+    pub initial_joints: [f64; 4],
+    /// Servo stiffness (1/s²) and damping (1/s) per joint.
+    pub servo_gains: [(f64, f64); 4],
+    /// Band around the actual angle that the servo reference may lead, rad.
+    pub servo_lead: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            dt: 1.0 / 60.0,
+            course: CourseParams::default(),
+            hydraulics: HydraulicSpec::default(),
+            engine: EngineSpec::default(),
+            max_exercise_time: 600.0,
+            // Swing 0, boom raised, stick in, bucket curled: a travel pose.
+            initial_joints: [0.0, 0.55, -1.75, -1.2],
+            servo_gains: [(400.0, 40.0), (400.0, 40.0), (400.0, 40.0), (400.0, 40.0)],
+            servo_lead: 0.03,
+        }
+    }
+}
+
+/// Errors building a simulator.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A configuration value is out of range.
+    #[error("invalid simulator configuration: {0}")]
+    Config(String),
+    /// The course parameters are invalid.
+    #[error(transparent)]
+    Course(#[from] course::CourseError),
+}
+
+/// Operator joystick setpoints, each in [−1, 1]: positive swings left
+/// (counter-clockwise seen from above), raises the boom, extends the stick
+/// (moves it away from the cab; negative pulls it in) and opens (dumps) the
+/// bucket... see `docs/ARCHITECTURE.md` for the sign table.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Setpoints {
+    /// Swing, + counter-clockwise.
+    pub swing: f64,
+    /// Boom, + up.
+    pub boom: f64,
+    /// Stick, + out (joint angle increases).
+    pub stick: f64,
+    /// Bucket, + dump (joint angle increases).
+    pub bucket: f64,
+}
+
+impl Setpoints {
+    /// All four at once, in function order.
+    pub fn new(v: [f64; 4]) -> Self {
+        Self {
+            swing: v[0],
+            boom: v[1],
+            stick: v[2],
+            bucket: v[3],
+        }
+    }
+
+    /// In function order.
+    pub fn as_array(&self) -> [f64; 4] {
+        [self.swing, self.boom, self.stick, self.bucket]
+    }
+
+    /// Clamp to [−1, 1] with NaN → 0; the flag says whether anything had to
+    /// change (such setpoints are counted and never reach the physics raw).
+    pub fn sanitized(&self) -> ([f64; 4], bool) {
+        let mut bad = false;
+        let v = self.as_array().map(|x| {
+            if x.is_nan() {
+                bad = true;
+                0.0
+            } else {
+                if !(-1.0..=1.0).contains(&x) {
+                    bad = true;
+                }
+                x.clamp(-1.0, 1.0)
+            }
+        });
+        (v, bad)
+    }
+}
+
+/// Joint state of one function.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointState {
+    /// Joint coordinate, rad.
+    pub angle: f64,
+    /// Joint speed, rad/s.
+    pub speed: f64,
+    /// Actuator torque, N·m.
+    pub torque: f64,
+}
+
+/// Something that happened in a step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum SimEvent {
+    /// An infraction started; `index` is the pole or ball, when there is one.
+    Infraction {
+        /// Kind.
+        infraction: Infraction,
+        /// Pole or ball index.
+        index: Option<usize>,
+    },
+    /// Exercise progress.
+    Exercise {
+        /// What happened.
+        event: ExerciseEvent,
+    },
+    /// The session ended.
+    Ended {
+        /// Why.
+        reason: EndReason,
+    },
+}
+
+/// Why a session ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    /// Every gate was passed.
+    Completed,
+    /// `max_exercise_time` was reached.
+    TimeUp,
+}
+
+/// Output of one step.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct StepOutput {
+    /// Steps taken since reset.
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Swing, boom, stick, bucket.
+    pub joints: [JointState; 4],
+    /// Bucket teeth position, world, m.
+    pub tip: [f64; 3],
+    /// Pose of every moving body, world.
+    pub bodies: Vec<BodyPose>,
+    /// Every metric after this step.
+    pub metrics: Metrics,
+    /// Events of this step.
+    pub events: Vec<SimEvent>,
+    /// Whether the session has ended.
+    pub done: bool,
+}
+
+/// Infraction trackers.
+#[derive(Debug, Clone, Default)]
+struct Infractions {
+    pole_touch: Vec<Episode>,
+    pole_fell: Vec<bool>,
+    ball_knocked: Vec<bool>,
+    equipment: Episode,
+    environment: Episode,
+    counts: [u32; 5],
+}
+
+/// Engine and operator accumulators.
+#[derive(Debug, Clone, Default)]
+struct Accumulators {
+    power: RunningMean,
+    torque: RunningMean,
+    fuel: RunningMean,
+    rpm: RunningMean,
+    fuel_litres: f64,
+    idle: IdleTracker,
+    rejected: u64,
+    score: f64,
+}
+
+/// The simulator of one session.
+#[derive(Clone)]
+pub struct Sim {
+    config: SimConfig,
+    rubric: Rubric,
+    course: Course,
+    world: World,
+    valves: Valves,
+    engine: Engine,
+    servo_ref: [f64; 4],
+    last_speed: [f64; 4],
+    progress: Progress,
+    infractions: Infractions,
+    acc: Accumulators,
+    ball_rest: Vec<nalgebra::Point3<f64>>,
+    out: StepOutput,
+}
+
+/// A saved simulator state; [`Sim::restore`] continues from it bit for bit.
+#[derive(Clone)]
+pub struct Snapshot(Box<Sim>);
+
+impl Sim {
+    /// A simulator of the Arc Swipe course drawn from `seed`.
+    pub fn new(config: SimConfig, seed: u64) -> Result<Self, SimError> {
+        Self::with_rubric(config, Rubric::arc_swipe(), seed)
+    }
+
+    /// As [`Sim::new`] with a given rubric.
+    pub fn with_rubric(config: SimConfig, rubric: Rubric, seed: u64) -> Result<Self, SimError> {
+        if !(config.dt.is_finite() && config.dt > 0.0 && config.dt <= 0.05) {
+            return Err(SimError::Config(format!(
+                "dt must be in (0, 0.05] s, got {}",
+                config.dt
+            )));
+        }
+        if !(config.max_exercise_time.is_finite() && config.max_exercise_time > 0.0) {
+            return Err(SimError::Config(
+                "max_exercise_time must be positive".into(),
+            ));
+        }
+        if config.initial_joints.iter().any(|q| !q.is_finite()) {
+            return Err(SimError::Config("initial_joints must be finite".into()));
+        }
+        let course = Course::generate(&config.course, seed)?;
+        let world = World::new(
+            &course,
+            &config.initial_joints,
+            &config.hydraulics.max_torque,
+            config.dt,
+        );
+        let n = course.pole_count();
+        let ball_rest = world.ball_positions();
+        let mut sim = Self {
+            rubric,
+            valves: Valves::default(),
+            engine: Engine::new(&config.engine),
+            servo_ref: config.initial_joints,
+            last_speed: [0.0; 4],
+            progress: Progress::new(&course),
+            infractions: Infractions {
+                pole_touch: vec![Episode::default(); n],
+                pole_fell: vec![false; n],
+                ball_knocked: vec![false; n],
+                ..Infractions::default()
+            },
+            acc: Accumulators::default(),
+            ball_rest,
+            out: StepOutput::default(),
+            course,
+            world,
+            config,
+        };
+        sim.refresh_output();
+        Ok(sim)
+    }
+
+    /// Start over on the course drawn from `seed`, same configuration.
+    pub fn reset(&mut self, seed: u64) -> Result<(), SimError> {
+        *self = Self::with_rubric(self.config.clone(), self.rubric.clone(), seed)?;
+        Ok(())
+    }
+
+    /// Save the whole state.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot(Box::new(self.clone()))
+    }
+
+    /// Return to a saved state.
+    pub fn restore(&mut self, snapshot: &Snapshot) {
+        *self = (*snapshot.0).clone();
+    }
+
+    /// The course being driven.
+    pub fn course(&self) -> &Course {
+        &self.course
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The rubric in use.
+    pub fn rubric(&self) -> &Rubric {
+        &self.rubric
+    }
+
+    /// The latest output (after `new`, the initial state).
+    pub fn output(&self) -> &StepOutput {
+        &self.out
+    }
+
+    /// Rubric assessment of the current metrics; `final_step` judges the
+    /// end-of-session rules.
+    pub fn assessment(&self, final_step: bool) -> crate::rubric::Assessment {
+        let m = &self.out.metrics;
+        self.rubric.assess(|k| m.get(k), final_step)
+    }
+
+    /// Bodies rapier simulates this step (asleep props are not counted).
+    pub fn awake_bodies(&self) -> usize {
+        self.world.awake_bodies()
+    }
+}
+
+impl Sim {
+    /// Index of the next gate to pass (the gate count once complete).
+    pub fn next_gate(&self) -> usize {
+        self.progress.next_gate
+    }
+}

@@ -1,0 +1,193 @@
+//! [`Sim::step`]: one fixed physics step and everything derived from it.
+
+use super::infractions::{Infraction, BALL_KNOCK_DISTANCE, ENV_IMPULSE_THRESHOLD, POLE_FALL_TILT};
+use super::loads::actuator_torques;
+use super::machine::JOINT_LIMITS;
+use super::{EndReason, Setpoints, Sim, SimEvent};
+
+impl Sim {
+    /// Advance exactly one `dt` with `setpoints`, and return the output.
+    /// After the session has ended, further steps change nothing.
+    pub fn step(&mut self, setpoints: &Setpoints) -> &super::StepOutput {
+        if self.out.done {
+            self.out.events.clear();
+            return &self.out;
+        }
+        let dt = self.config.dt;
+        let (u, rejected) = setpoints.sanitized();
+        if rejected {
+            self.acc.rejected += 1;
+        }
+
+        // Valves and pump.
+        let hyd = self.config.hydraulics.clone();
+        let hyd = &hyd;
+        let cmd = self
+            .valves
+            .command(hyd, &u, dt, self.engine.speed_ratio(&self.config.engine));
+        let before = self.world.joint_state();
+        for i in 0..4 {
+            let lead = self.config.servo_lead;
+            let (lo, hi) = (JOINT_LIMITS[i][0], JOINT_LIMITS[i][1]);
+            let r = (self.servo_ref[i] + cmd.speed[i] * dt)
+                .clamp(before[i].0 - lead, before[i].0 + lead);
+            self.servo_ref[i] = r.clamp(lo, hi);
+        }
+        self.world
+            .drive(&self.servo_ref, &cmd.speed, &self.config.servo_gains);
+        self.world.step();
+
+        // Loads, pump, engine.
+        let after = self.world.joint_state();
+        let speed = after.map(|s| s.1);
+        let alpha: [f64; 4] = std::array::from_fn(|i| (speed[i] - self.last_speed[i]) / dt);
+        self.last_speed = speed;
+        let frames = self.world.arm_frames();
+        let torque = actuator_torques(&frames, self.world.link_inertia(), &alpha);
+        // An actuator cannot exceed its relief setting.
+        let torque: [f64; 4] =
+            std::array::from_fn(|i| torque[i].clamp(-hyd.max_torque[i], hyd.max_torque[i]));
+        let pump = self.valves.load(hyd, &torque, &speed);
+        let eng = self.engine.step(&self.config.engine, pump.shaft_power, dt);
+
+        let mut events = std::mem::take(&mut self.out.events);
+        events.clear();
+        self.detect_infractions(dt, &mut events);
+
+        let tip = self.world.tip();
+        let mut ex_events = Vec::new();
+        self.progress
+            .update(&self.course, &[tip.x, tip.y, tip.z], dt, &mut ex_events);
+        events.extend(
+            ex_events
+                .into_iter()
+                .map(|event| SimEvent::Exercise { event }),
+        );
+
+        // Metrics.
+        let spec = &self.config.engine;
+        let active = u.iter().any(|x| x.abs() >= hyd.dead_band);
+        self.acc.idle.update(active, dt);
+        self.acc.fuel_litres += eng.fuel_rate * dt / spec.fuel_density;
+        let m = &mut self.out.metrics;
+        m.engine_average_power = self.acc.power.push(eng.power_pct(spec));
+        m.engine_torque_average = self.acc.torque.push(eng.torque_pct(spec));
+        m.fuel_rate_average = self.acc.fuel.push(eng.fuel_pct(spec));
+        m.engine_rpm_average = self.acc.rpm.push(eng.rpm_pct(spec));
+        m.current_engine_power = eng.power;
+        m.engine_torque = eng.torque;
+        m.engine_rpm = eng.rpm;
+        m.fuel_consumption = self.acc.fuel_litres;
+        self.out.step += 1;
+        self.out.time = self.out.step as f64 * dt;
+        for (j, t) in self.out.joints.iter_mut().zip(torque) {
+            j.torque = t;
+        }
+
+        let time_up = self.out.time >= self.config.max_exercise_time - 1e-9;
+        let completed = self.progress.complete(&self.course);
+        let done = completed || time_up;
+        self.refresh_output();
+        let assessment = self.assessment(done);
+        let m = &mut self.out.metrics;
+        m.score_delta = assessment.total - self.acc.score;
+        m.score = assessment.total;
+        self.acc.score = assessment.total;
+        if done {
+            let reason = if completed {
+                EndReason::Completed
+            } else {
+                EndReason::TimeUp
+            };
+            events.push(SimEvent::Ended { reason });
+        }
+        self.out.done = done;
+        self.out.events = events;
+        &self.out
+    }
+
+    fn detect_infractions(&mut self, dt: f64, events: &mut Vec<SimEvent>) {
+        let contacts = self.world.contacts();
+        let inf = &mut self.infractions;
+        let mut emit = |kind: Infraction, index: Option<usize>, counts: &mut [u32; 5]| {
+            counts[kind as usize] += 1;
+            events.push(SimEvent::Infraction {
+                infraction: kind,
+                index,
+            });
+        };
+        for (i, touching) in contacts.pole_touched.iter().enumerate() {
+            if inf.pole_touch[i].update(*touching, dt) {
+                emit(Infraction::PoleTouched, Some(i), &mut inf.counts);
+            }
+        }
+        for (i, tilt) in self.world.pole_tilts().into_iter().enumerate() {
+            if !inf.pole_fell[i] && tilt > POLE_FALL_TILT {
+                inf.pole_fell[i] = true;
+                emit(Infraction::PoleFell, Some(i), &mut inf.counts);
+            }
+        }
+        let (tops, h) = (&self.ball_rest, self.world.ball_positions());
+        for (i, p) in h.iter().enumerate() {
+            if !inf.ball_knocked[i] && (p - tops[i]).norm() > BALL_KNOCK_DISTANCE {
+                inf.ball_knocked[i] = true;
+                emit(Infraction::BallKnocked, Some(i), &mut inf.counts);
+            }
+        }
+        if inf.equipment.update(contacts.equipment, dt) {
+            emit(Infraction::EquipmentCollision, None, &mut inf.counts);
+        }
+        inf.environment.update(contacts.ground, dt);
+        if inf.environment.active()
+            && !inf.environment.counted
+            && contacts.ground_impulse > ENV_IMPULSE_THRESHOLD
+        {
+            inf.environment.counted = true;
+            emit(Infraction::EnvironmentCollision, None, &mut inf.counts);
+        }
+    }
+
+    /// Recompute the derived parts of the output from the current state.
+    pub(super) fn refresh_output(&mut self) {
+        let tip = self.world.tip();
+        self.out.tip = [tip.x, tip.y, tip.z];
+        for (j, (angle, speed)) in self.out.joints.iter_mut().zip(self.world.joint_state()) {
+            j.angle = angle;
+            j.speed = speed;
+        }
+        self.world.body_poses(&mut self.out.bodies);
+        let p = &self.progress;
+        let c = &self.infractions.counts;
+        let m = &mut self.out.metrics;
+        m.poles_touched = f64::from(c[Infraction::PoleTouched as usize]);
+        m.poles_fell = f64::from(c[Infraction::PoleFell as usize]);
+        m.balls_knocked = f64::from(c[Infraction::BallKnocked as usize]);
+        m.equipment_collisions = f64::from(c[Infraction::EquipmentCollision as usize]);
+        m.environment_collisions = f64::from(c[Infraction::EnvironmentCollision as usize]);
+        m.arc_restarts = f64::from(p.restarts);
+        m.goals_met = p.goals_met() as f64;
+        m.exercise_time = self.out.time;
+        m.current_path_time = p.path_time;
+        m.current_path_time_out = p.path_out;
+        m.total_time_out = p.total_out;
+        m.average_time_out = p.total_out / f64::from(p.paths_started.max(1));
+        m.total_path_time = p.completed_path_time + p.path_time;
+        m.average_path_time = if p.path_scores.is_empty() {
+            0.0
+        } else {
+            p.completed_path_time / p.path_scores.len() as f64
+        };
+        m.current_path_score = p.current_path_score();
+        m.average_path_score = p.average_path_score();
+        m.bucket_angle = self.world.bucket_angle();
+        m.bucket_height = tip.z;
+        m.idle_count = f64::from(self.acc.idle.count);
+        m.idle_time = self.acc.idle.time;
+        m.operating_ratio = if self.out.time > 0.0 {
+            100.0 * (self.out.time - self.acc.idle.time).max(0.0) / self.out.time
+        } else {
+            0.0
+        };
+        m.setpoints_rejected = self.acc.rejected as f64;
+    }
+}
