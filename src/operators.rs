@@ -241,8 +241,8 @@ impl ScriptedOperator {
         });
         if self.style == Style::Smooth {
             let a = 1.0 - (-dt / 0.25f64).exp();
-            for i in 0..4 {
-                self.filtered[i] += (u[i] - self.filtered[i]) * a;
+            for (f, target) in self.filtered.iter_mut().zip(u) {
+                *f += (target - *f) * a;
             }
             Setpoints::new(self.filtered)
         } else {

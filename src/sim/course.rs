@@ -25,6 +25,15 @@ use crate::sim::machine::tag;
 
 /// Mass of a pole's base plate, kg.
 pub const POLE_BASE_MASS: f64 = 12.0;
+/// Distance of the ball seat's strips from the pole axis, m.
+pub const SEAT_RADIUS: f64 = 0.022;
+
+/// Height of a seated ball's centre above its pole top, m: the ball rests on
+/// the inner edges (`SEAT_RADIUS − 5 mm`) of 6 mm tall strips.
+pub fn ball_rest_height(ball_radius: f64) -> f64 {
+    let edge = SEAT_RADIUS - 0.005;
+    0.006 + (ball_radius * ball_radius - edge * edge).max(0.0).sqrt() + 0.0005
+}
 
 /// Parameters of a course layout.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -73,7 +82,7 @@ impl Default for CourseParams {
             pole_height: [1.6, 2.2],
             corridor_low: 0.3,
             jitter: [0.05, 0.2],
-            pole_radius: 0.04,
+            pole_radius: 0.025,
             pole_mass: 4.0,
             ball_radius: 0.034,
             ball_mass: 0.058,
@@ -304,16 +313,19 @@ pub fn build(world: &mut PhysicsWorld, course: &Course) -> CourseHandles {
                 .user_data(tag::POLE | i as u128),
             Some(pole),
         );
-        let rim = p.ball_radius as f32 + 0.006;
+        // The seat: four short strips inside the ball's radius, so the ball
+        // rests on their inner edges and overhangs the post on every side
+        // (a bucket sweeping past meets the ball first).
+        let seat = SEAT_RADIUS as f32;
         for (dx, dy, ex, ey) in [
-            (rim, 0.0, 0.005, rim),
-            (-rim, 0.0, 0.005, rim),
-            (0.0, rim, rim, 0.005),
-            (0.0, -rim, rim, 0.005),
+            (seat, 0.0, 0.005, 0.02),
+            (-seat, 0.0, 0.005, 0.02),
+            (0.0, seat, 0.02, 0.005),
+            (0.0, -seat, 0.02, 0.005),
         ] {
             world.insert_collider(
-                ColliderBuilder::cuboid(ex + 0.005, ey + 0.005, 0.008)
-                    .translation(Vector::new(dx, dy, hh + 0.008))
+                ColliderBuilder::cuboid(ex, ey, 0.003)
+                    .translation(Vector::new(dx, dy, hh + 0.003))
                     .mass(0.01)
                     .user_data(tag::POLE | i as u128),
                 Some(pole),

@@ -8,7 +8,7 @@
 //! - torque (`Engine Torque`) is the gross indicated torque:
 //!   friction `T_f(n) = 60 + 0.02·n` N·m plus the brake load `P_brake / ω`;
 //! - power (`Current Engine Power`) is brake power: pump shaft power plus
-//!   accessories (fan, alternator: 3 kW);
+//!   accessories (cooling fan, alternator: 5 kW);
 //! - fuel rate: Willans line, `ṁ = ṁ_0 (n/n_hi)² + P_brake / (η · LHV)`, with
 //!   marginal efficiency η = 0.40 and LHV = 42.8 MJ/kg (221 g/kWh at rated);
 //! - percentages: power over rated power, torque over peak torque, rpm over
@@ -64,7 +64,7 @@ impl Default for EngineSpec {
             speed_tau: 0.3,
             friction_base: 60.0,
             friction_per_rpm: 0.02,
-            accessory_power: 3_000.0,
+            accessory_power: 5_000.0,
             idle_fuel: 0.33e-3,
             marginal_efficiency: 0.40,
             fuel_lhv: 42.8e6,
@@ -162,8 +162,8 @@ mod tests {
     #[test]
     fn idle_is_light() {
         let spec = EngineSpec::default();
-        let o = settle(&spec, 750.0);
-        assert!(o.power_pct(&spec) < 5.0);
+        let o = settle(&spec, 900.0);
+        assert!(o.power_pct(&spec) < 8.0);
         assert!(o.torque_pct(&spec) < 22.0);
         assert!(o.rpm > 1_800.0);
     }

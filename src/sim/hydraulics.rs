@@ -146,20 +146,22 @@ impl Valves {
         let mut flow = spec.standby_flow;
         let mut max_p: f64 = 0.0;
         let mut actuator_power = 0.0;
+        let mut moving = false;
         for i in 0..4 {
             let q = spec.displacement(i) * speed[i].abs();
             flow += q;
             // Only a load the actuator pushes against needs pump pressure;
             // an overrunning load (boom lowering) is metered out at the
-            // back-pressure.
+            // back-pressure. Creep below the valve's metering threshold
+            // (1 % of full speed, a holding servo's jitter) opens no spool.
             let resisting = (torque[i] * speed[i].signum()).max(0.0);
-            if q > 1e-7 {
+            if speed[i].abs() > 0.01 * spec.max_speed[i] {
+                moving = true;
                 let p = (resisting / spec.displacement(i)).min(spec.relief_pressure);
                 max_p = max_p.max(p);
                 actuator_power += resisting * speed[i].abs();
             }
         }
-        let moving = flow > spec.standby_flow + 1e-6;
         let pressure = if moving {
             (max_p + spec.ls_margin).min(spec.relief_pressure)
         } else {

@@ -70,8 +70,8 @@ impl Default for SimConfig {
             max_exercise_time: 600.0,
             // Swing 0, boom raised, stick in, bucket curled: a travel pose.
             initial_joints: [0.0, 0.55, -1.75, -1.2],
-            servo_gains: [(400.0, 40.0), (400.0, 40.0), (400.0, 40.0), (400.0, 40.0)],
-            servo_lead: 0.03,
+            servo_gains: [(2500.0, 100.0); 4],
+            servo_lead: 0.05,
         }
     }
 }

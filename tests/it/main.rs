@@ -1,1 +1,10 @@
+//! excaval's integration tests: one binary, one module per area.
 
+mod cli;
+mod common;
+mod determinism;
+mod engine;
+mod infractions;
+mod kinematics;
+mod onnx;
+mod operators;

@@ -1,0 +1,86 @@
+//! Shared helpers: configurations and setpoint scripts.
+
+use excaval::kinematics::solve_arm;
+use excaval::sim::course::CourseParams;
+use excaval::sim::hydraulics::HydraulicSpec;
+use excaval::sim::machine::JOINT_LIMITS;
+use excaval::{Setpoints, Sim, SimConfig};
+use nalgebra::Vector2;
+
+/// Swing angle the one-gate machine starts at, rad: turned away from the gate.
+pub const ONE_GATE_START_SWING: f64 = -1.2;
+
+/// A course of one gate straight ahead (φ = 0, r = 6.5 m, poles at 5.0 m
+/// and 8.0 m on the +x axis, 2.0 m tall), no jitter; the machine starts
+/// swung away from it.
+pub fn one_gate_config() -> SimConfig {
+    let d = SimConfig::default();
+    SimConfig {
+        initial_joints: [
+            ONE_GATE_START_SWING,
+            d.initial_joints[1],
+            d.initial_joints[2],
+            d.initial_joints[3],
+        ],
+        course: CourseParams {
+            gates: 1,
+            arcs: 1,
+            jitter: [0.0, 0.0],
+            pole_height: [2.0, 2.0],
+            ..CourseParams::default()
+        },
+        ..d
+    }
+}
+
+/// Joint targets `[swing, boom, stick, bucket]` putting the teeth at polar
+/// angle `phi`, radius `r`, height `z`, bucket pointing nearly down.
+pub fn joint_targets(phi: f64, r: f64, z: f64) -> [f64; 4] {
+    let arm = solve_arm(Vector2::new(r, z), -1.45).expect("target within reach");
+    let mut q = [phi, arm[0], arm[1], arm[2]];
+    for i in 1..4 {
+        q[i] = q[i].clamp(JOINT_LIMITS[i][0], JOINT_LIMITS[i][1]);
+    }
+    q
+}
+
+/// Proportional setpoints toward joint targets, each limited to `max`, with
+/// a step over the valves' dead band so small errors still close.
+pub fn toward(sim: &Sim, target: &[f64; 4], max: f64) -> Setpoints {
+    let hyd = HydraulicSpec::default();
+    let j = &sim.output().joints;
+    Setpoints::new(std::array::from_fn(|i| {
+        let e = target[i] - j[i].angle;
+        let kick = if e.abs() > 0.002 {
+            (hyd.dead_band + 0.005) * e.signum()
+        } else {
+            0.0
+        };
+        // The house's inertia against its swing torque limit asks for a
+        // gentler swing gain than the arm's.
+        let gain = if i == 0 { 0.8 } else { 2.0 };
+        (kick + gain * e / hyd.max_speed[i]).clamp(-max, max)
+    }))
+}
+
+/// Step toward `target` for `seconds` with setpoints limited to `max`.
+pub fn drive_to(sim: &mut Sim, target: &[f64; 4], max: f64, seconds: f64) {
+    let n = (seconds / sim.config().dt).round() as usize;
+    for _ in 0..n {
+        let sp = toward(sim, target, max);
+        sim.step(&sp);
+    }
+}
+
+/// Step with fixed setpoints for `seconds`.
+pub fn hold(sim: &mut Sim, sp: Setpoints, seconds: f64) {
+    let n = (seconds / sim.config().dt).round() as usize;
+    for _ in 0..n {
+        sim.step(&sp);
+    }
+}
+
+/// Current value of a metric by its Vortex name.
+pub fn metric(sim: &Sim, name: &str) -> f64 {
+    sim.output().metrics.get(name).expect("known metric")
+}

@@ -1,0 +1,85 @@
+//! The scripted reference operators on the default course.
+
+use excaval::operators::Style;
+use excaval::session;
+use excaval::SimConfig;
+
+const INFRACTIONS: [&str; 6] = [
+    "Number of poles touched",
+    "Number of poles that fell over",
+    "Number of tennis balls knocked over by operator",
+    "Number of equipment collisions",
+    "Collisions with environment",
+    "Number of times user had to restart an arc",
+];
+
+fn in_expert_ranges(m: &excaval::sim::Metrics) -> bool {
+    (24.0..=34.0).contains(&m.engine_torque_average)
+        && (10.0..=20.0).contains(&m.engine_average_power)
+        && (3.0..=5.0).contains(&m.fuel_rate_average)
+}
+
+#[test]
+fn smooth_completes_the_default_course_with_no_infraction_in_the_expert_ranges() {
+    for seed in [1, 2, 3] {
+        let s = session::run(SimConfig::default(), Style::Smooth, seed).expect("session");
+        let m = &s.summary;
+        assert_eq!(m.goals_met, 8.0, "seed {seed}");
+        for name in INFRACTIONS {
+            assert_eq!(m.get(name), Some(0.0), "seed {seed}: {name}");
+        }
+        assert!(
+            in_expert_ranges(m),
+            "seed {seed}: power {} torque {} fuel {}",
+            m.engine_average_power,
+            m.engine_torque_average,
+            m.fuel_rate_average
+        );
+        assert_eq!(s.score, 0.0);
+        assert!(s.expert);
+    }
+}
+
+#[test]
+fn aggressive_lands_clearly_above_the_expert_engine_ranges() {
+    let s = session::run(SimConfig::default(), Style::Aggressive, 1).expect("session");
+    let m = &s.summary;
+    assert!(!in_expert_ranges(m));
+    assert!(
+        m.engine_torque_average > 40.0,
+        "torque {}",
+        m.engine_torque_average
+    );
+    assert!(
+        m.engine_average_power > 25.0,
+        "power {}",
+        m.engine_average_power
+    );
+    assert!(m.fuel_rate_average > 5.5, "fuel {}", m.fuel_rate_average);
+}
+
+#[test]
+fn per_step_score_deltas_sum_to_the_final_score() {
+    let mut sim = excaval::Sim::new(SimConfig::default(), 1).expect("sim");
+    let mut op = excaval::operators::ScriptedOperator::new(Style::Aggressive, sim.course());
+    let mut sum = 0.0;
+    loop {
+        let sp = {
+            let o = sim.output();
+            let obs = excaval::operators::Observation {
+                course: sim.course(),
+                time: o.time,
+                joints: &o.joints,
+                tip: o.tip,
+                next_gate: sim.next_gate(),
+            };
+            op.act(&obs, sim.config().dt)
+        };
+        let o = sim.step(&sp);
+        sum += o.metrics.score_delta;
+        if o.done {
+            break;
+        }
+    }
+    assert_eq!(sum, sim.output().metrics.score);
+}
