@@ -262,7 +262,7 @@ impl Course {
 pub struct CourseHandles {
     /// Pole bodies, two per gate.
     pub poles: Vec<RigidBodyHandle>,
-    /// Pole post colliders (the part an operator can touch).
+    /// Pole colliders (one compound each: post, base plate, seat).
     pub pole_colliders: Vec<ColliderHandle>,
     /// Ball bodies, one per pole.
     pub balls: Vec<RigidBodyHandle>,
@@ -293,44 +293,35 @@ pub fn build(world: &mut PhysicsWorld, course: &Course) -> CourseHandles {
                 .translation(vec_to(&[base[0], base[1], h / 2.0].into()))
                 .sleeping(true),
         );
-        // A square post on a weighted base plate, with a shallow cup of four
-        // rim strips on top that keeps the ball from rolling off by itself
-        // (Arc Swipe poles stand in weighted bases; the balls sit in cups).
+        // One compound collider per pole: a square post on a weighted base
+        // plate (Arc Swipe poles stand in weighted bases), with a seat of four
+        // short strips on top, inside the ball's radius, so the ball rests on
+        // their inner edges and overhangs the post on every side (a bucket
+        // sweeping past meets the ball first). One collider, not six, keeps
+        // the broad phase small.
         let r = p.pole_radius as f32;
         let hh = (h / 2.0) as f32;
-        let c = world.insert_collider(
-            ColliderBuilder::cuboid(r, r, hh)
-                .mass(p.pole_mass as f32)
-                .friction(0.7)
-                .user_data(tag::POLE | i as u128),
-            Some(pole),
-        );
-        world.insert_collider(
-            ColliderBuilder::cuboid(0.3, 0.3, 0.04)
-                .translation(Vector::new(0.0, 0.0, 0.04 - hh))
-                .mass(POLE_BASE_MASS as f32)
-                .friction(0.8)
-                .user_data(tag::POLE | i as u128),
-            Some(pole),
-        );
-        // The seat: four short strips inside the ball's radius, so the ball
-        // rests on their inner edges and overhangs the post on every side
-        // (a bucket sweeping past meets the ball first).
         let seat = SEAT_RADIUS as f32;
+        let at = |x: f32, y: f32, z: f32| Pose::from_translation(Vector::new(x, y, z));
+        let mut parts = vec![
+            (at(0.0, 0.0, 0.0), SharedShape::cuboid(r, r, hh)),
+            (at(0.0, 0.0, 0.04 - hh), SharedShape::cuboid(0.3, 0.3, 0.04)),
+        ];
         for (dx, dy, ex, ey) in [
             (seat, 0.0, 0.005, 0.02),
             (-seat, 0.0, 0.005, 0.02),
             (0.0, seat, 0.02, 0.005),
             (0.0, -seat, 0.02, 0.005),
         ] {
-            world.insert_collider(
-                ColliderBuilder::cuboid(ex, ey, 0.003)
-                    .translation(Vector::new(dx, dy, hh + 0.003))
-                    .mass(0.01)
-                    .user_data(tag::POLE | i as u128),
-                Some(pole),
-            );
+            parts.push((at(dx, dy, hh + 0.003), SharedShape::cuboid(ex, ey, 0.003)));
         }
+        let c = world.insert_collider(
+            ColliderBuilder::new(SharedShape::compound(parts))
+                .mass((p.pole_mass + POLE_BASE_MASS) as f32)
+                .friction(0.7)
+                .user_data(tag::POLE | i as u128),
+            Some(pole),
+        );
         let ball = world.insert_body(
             RigidBodyBuilder::dynamic()
                 .translation(vec_to(

@@ -58,6 +58,8 @@ pub struct SimConfig {
     pub servo_gains: [(f64, f64); 4],
     /// Band around the actual angle that the servo reference may lead, rad.
     pub servo_lead: f64,
+    /// rapier solver iterations (substeps) per step.
+    pub solver_iterations: usize,
 }
 
 impl Default for SimConfig {
@@ -72,6 +74,10 @@ impl Default for SimConfig {
             initial_joints: [0.0, 0.55, -1.75, -1.2],
             servo_gains: [(2500.0, 100.0); 4],
             servo_lead: 0.05,
+            // Two substeps hold the arm and the props as well as rapier's
+            // default four (the tests pass either way) at about half the
+            // multibody cost, which dominates a step.
+            solver_iterations: 2,
         }
     }
 }
@@ -237,6 +243,7 @@ pub struct Sim {
     valves: Valves,
     engine: Engine,
     servo_ref: [f64; 4],
+    servo_speed: [f64; 4],
     last_speed: [f64; 4],
     progress: Progress,
     infractions: Infractions,
@@ -268,16 +275,14 @@ impl Sim {
                 "max_exercise_time must be positive".into(),
             ));
         }
+        if !(1..=16).contains(&config.solver_iterations) {
+            return Err(SimError::Config("solver_iterations must be 1…16".into()));
+        }
         if config.initial_joints.iter().any(|q| !q.is_finite()) {
             return Err(SimError::Config("initial_joints must be finite".into()));
         }
         let course = Course::generate(&config.course, seed)?;
-        let world = World::new(
-            &course,
-            &config.initial_joints,
-            &config.hydraulics.max_torque,
-            config.dt,
-        );
+        let world = World::new(&course, &config);
         let n = course.pole_count();
         let ball_rest = world.ball_positions();
         let mut sim = Self {
@@ -285,6 +290,7 @@ impl Sim {
             valves: Valves::default(),
             engine: Engine::new(&config.engine),
             servo_ref: config.initial_joints,
+            servo_speed: [0.0; 4],
             last_speed: [0.0; 4],
             progress: Progress::new(&course),
             infractions: Infractions {
@@ -353,7 +359,25 @@ impl Sim {
     }
 }
 
+/// What the valves asked of each joint servo in the last step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct ServoCommand {
+    /// Servo reference angles, rad.
+    pub target: [f64; 4],
+    /// Feed-forward speeds after flow sharing, rad/s.
+    pub speed: [f64; 4],
+}
+
 impl Sim {
+    /// The servo command of the last step (what the hydraulics asked for,
+    /// beside what the joints did in [`StepOutput::joints`]).
+    pub fn servo_command(&self) -> ServoCommand {
+        ServoCommand {
+            target: self.servo_ref,
+            speed: self.servo_speed,
+        }
+    }
+
     /// Index of the next gate to pass (the gate count once complete).
     pub fn next_gate(&self) -> usize {
         self.progress.next_gate

@@ -11,6 +11,7 @@ use crate::sim::convert::{point_from, pose_from, vec_from};
 use crate::sim::course::{self, Course, CourseHandles};
 use crate::sim::loads::{ArmFrames, LinkInertia};
 use crate::sim::machine::{self, tag, MachineHandles, Part, BUCKET_LENGTH};
+use crate::sim::SimConfig;
 
 /// Physics steps run at construction to let the props settle.
 const SETTLE_STEPS: usize = 90;
@@ -76,12 +77,16 @@ fn part_of(colliders: &ColliderSet, h: ColliderHandle) -> Option<Part> {
 }
 
 impl World {
-    /// Build the machine at `q0` (rad) and the course, stepping at `dt` s.
-    pub fn new(course_desc: &Course, q0: &[f64; 4], max_torque: &[f64; 4], dt: f64) -> Self {
+    /// Build the machine at its initial joints and the course, as `config`
+    /// says (step, solver iterations, actuator limits).
+    pub fn new(course_desc: &Course, config: &SimConfig) -> Self {
+        let dt = config.dt;
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -crate::sim::loads::GRAVITY as f32);
         physics.integration_parameters.dt = dt as f32;
-        let machine = machine::build(&mut physics, q0, max_torque);
+        physics.integration_parameters.num_solver_iterations = config.solver_iterations;
+        let q0 = &config.initial_joints;
+        let machine = machine::build(&mut physics, q0, &config.hydraulics.max_torque);
         let course = course::build(&mut physics, course_desc);
         let inertia = machine.links.map(|h| {
             let mp = &physics.bodies[h].mass_properties().local_mprops;
