@@ -45,7 +45,7 @@ pub fn run(config: SimConfig, style: Style, seed: u64) -> Result<SessionSummary,
             break;
         }
     }
-    let a = sim.assessment(true);
+    let a = sim.assessment();
     Ok(SessionSummary {
         operator: style.name().to_string(),
         seed,

@@ -50,8 +50,9 @@ pub enum Judged {
     /// Every step.
     #[default]
     Always,
-    /// Once the metric is positive, and always at the end of the session.
-    WhenPositiveOrFinal,
+    /// Only while the metric is positive (for averages that are 0 until their
+    /// first sample).
+    WhenPositive,
 }
 
 /// Each threshold crossed costs `points`.
@@ -148,10 +149,9 @@ impl Rubric {
         Ok(r)
     }
 
-    /// Score metrics given by `lookup(name)`; `None` means the metric is not
-    /// recorded and its rules are skipped. `final_step` judges rules that
-    /// wait for the end of the session.
-    pub fn assess(&self, lookup: impl Fn(&str) -> Option<f64>, final_step: bool) -> Assessment {
+    /// Score metrics given by `lookup(name)`; `None` (or a non-finite value)
+    /// means the metric is not recorded and its rules are skipped.
+    pub fn assess(&self, lookup: impl Fn(&str) -> Option<f64>) -> Assessment {
         let mut breakdown = Vec::new();
         let mut push = |metric: &str, points: f64| {
             if points > 0.0 {
@@ -171,7 +171,7 @@ impl Rubric {
             if let Some(v) = lookup(&t.metric).filter(|v| v.is_finite()) {
                 let judged = match t.judged {
                     Judged::Always => true,
-                    Judged::WhenPositiveOrFinal => v > 0.0 || final_step,
+                    Judged::WhenPositive => v > 0.0,
                 };
                 if judged {
                     let n = t.thresholds.iter().filter(|th| v < **th).count() as f64;
@@ -204,9 +204,9 @@ mod tests {
     use super::*;
     use std::collections::HashMap;
 
-    fn score(pairs: &[(&str, f64)], final_step: bool) -> Assessment {
+    fn score(pairs: &[(&str, f64)]) -> Assessment {
         let m: HashMap<&str, f64> = pairs.iter().copied().collect();
-        Rubric::arc_swipe().assess(|k| m.get(k).copied(), final_step)
+        Rubric::arc_swipe().assess(|k| m.get(k).copied())
     }
 
     #[test]
@@ -218,65 +218,55 @@ mod tests {
 
     #[test]
     fn clean_session_scores_zero() {
-        let a = score(
-            &[
-                ("Number of poles touched", 0.0),
-                ("Average score per path", 95.0),
-                ("Exercise Time", 200.0),
-            ],
-            true,
-        );
+        let a = score(&[
+            ("Number of poles touched", 0.0),
+            ("Average score per path", 95.0),
+            ("Exercise Time", 200.0),
+        ]);
         assert_eq!(a.total, 0.0);
         assert!(a.breakdown.is_empty());
     }
 
     #[test]
     fn counters_cap_at_four_occurrences() {
-        let a = score(&[("Number of poles touched", 3.0)], true);
+        let a = score(&[("Number of poles touched", 3.0)]);
         assert_eq!(a.total, -6.0);
-        let a = score(&[("Number of poles touched", 9.0)], true);
+        let a = score(&[("Number of poles touched", 9.0)]);
         assert_eq!(a.total, -8.0);
-        let a = score(
-            &[
-                ("Number of poles that fell over", 2.0),
-                ("Collisions with environment", 1.0),
-            ],
-            true,
-        );
+        let a = score(&[
+            ("Number of poles that fell over", 2.0),
+            ("Collisions with environment", 1.0),
+        ]);
         assert_eq!(a.total, -15.0);
     }
 
     #[test]
     fn path_score_thresholds_and_the_time_rules() {
-        let a = score(&[("Average score per path", 75.0)], true);
+        let a = score(&[("Average score per path", 75.0)]);
         assert_eq!(a.total, -20.0);
-        // Not judged mid-session before any path is complete…
-        let a = score(&[("Average score per path", 0.0)], false);
+        // Not judged before any path is complete (average 0), as in Vortex.
+        let a = score(&[("Average score per path", 0.0)]);
         assert_eq!(a.total, 0.0);
-        // …but an exercise ending without one loses all five thresholds.
-        let a = score(&[("Average score per path", 0.0)], true);
+        let a = score(&[("Average score per path", 45.0)]);
         assert_eq!(a.total, -50.0);
-        assert_eq!(score(&[("Exercise Time", 300.0)], true).total, 0.0);
-        assert_eq!(score(&[("Exercise Time", 301.0)], true).total, -10.0);
-        assert_eq!(score(&[("Exercise Time", 331.0)], true).total, -20.0);
+        assert_eq!(score(&[("Exercise Time", 300.0)]).total, 0.0);
+        assert_eq!(score(&[("Exercise Time", 301.0)]).total, -10.0);
+        assert_eq!(score(&[("Exercise Time", 331.0)]).total, -20.0);
     }
 
     #[test]
     fn total_is_floored_at_minus_100() {
-        let a = score(
-            &[
-                ("Safety violation human contact", 1.0),
-                ("Number of poles that fell over", 4.0),
-            ],
-            true,
-        );
+        let a = score(&[
+            ("Safety violation human contact", 1.0),
+            ("Number of poles that fell over", 4.0),
+        ]);
         assert_eq!(a.total, -100.0);
         assert_eq!(a.breakdown.len(), 2);
     }
 
     #[test]
     fn missing_and_nan_metrics_are_skipped() {
-        let a = score(&[("Number of poles touched", f64::NAN)], true);
+        let a = score(&[("Number of poles touched", f64::NAN)]);
         assert_eq!(a.total, 0.0);
     }
 

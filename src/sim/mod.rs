@@ -346,11 +346,10 @@ impl Sim {
         &self.out
     }
 
-    /// Rubric assessment of the current metrics; `final_step` judges the
-    /// end-of-session rules.
-    pub fn assessment(&self, final_step: bool) -> crate::rubric::Assessment {
+    /// Rubric assessment of the current metrics.
+    pub fn assessment(&self) -> crate::rubric::Assessment {
         let m = &self.out.metrics;
-        self.rubric.assess(|k| m.get(k), final_step)
+        self.rubric.assess(|k| m.get(k))
     }
 
     /// Bodies rapier simulates this step (asleep props are not counted).

@@ -88,7 +88,7 @@ impl Sim {
         let completed = self.progress.complete(&self.course);
         let done = completed || time_up;
         self.refresh_output();
-        let assessment = self.assessment(done);
+        let assessment = self.assessment();
         let m = &mut self.out.metrics;
         m.score_delta = assessment.total - self.acc.score;
         m.score = assessment.total;
