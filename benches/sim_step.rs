@@ -16,7 +16,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, Criterion};
-use excaval::operators::{Observation, ScriptedOperator, Style};
+use excaval::operators::{ScriptedOperator, Style};
 use excaval::sim::world::World;
 use excaval::sim::ServoCommand;
 use excaval::{Setpoints, Sim, SimConfig};
@@ -33,17 +33,7 @@ fn record() -> Recording {
     let mut op = ScriptedOperator::new(Style::Smooth, sim.course());
     let (mut setpoints, mut servo) = (Vec::new(), Vec::new());
     loop {
-        let sp = {
-            let o = sim.output();
-            let obs = Observation {
-                course: sim.course(),
-                time: o.time,
-                joints: &o.joints,
-                tip: o.tip,
-                next_gate: sim.next_gate(),
-            };
-            op.act(&obs, sim.config().dt)
-        };
+        let sp = op.act_in(&sim);
         let done = sim.step(&sp).done;
         setpoints.push(sp);
         servo.push(sim.servo_command());

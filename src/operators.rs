@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::kinematics::solve_arm;
 use crate::sim::machine::JOINT_LIMITS;
-use crate::sim::{Course, JointState, Setpoints};
+use crate::sim::{Course, JointState, Setpoints, Sim};
 
 /// What the operator sees each step.
 #[derive(Debug, Clone, Copy)]
@@ -33,6 +33,20 @@ pub struct Observation<'a> {
     pub tip: [f64; 3],
     /// Next gate to pass.
     pub next_gate: usize,
+}
+
+impl<'a> Observation<'a> {
+    /// What a trainee of `sim` sees now.
+    pub fn of(sim: &'a Sim) -> Self {
+        let out = sim.output();
+        Self {
+            course: sim.course(),
+            time: out.time,
+            joints: &out.joints,
+            tip: out.tip,
+            next_gate: sim.next_gate(),
+        }
+    }
 }
 
 /// Named operator styles.
@@ -194,7 +208,12 @@ impl ScriptedOperator {
         c
     }
 
-    /// Setpoints for this step.
+    /// Setpoints for the next step of `sim`.
+    pub fn act_in(&mut self, sim: &Sim) -> Setpoints {
+        self.act(&Observation::of(sim), sim.config().dt)
+    }
+
+    /// Setpoints for this step, from an observation, `dt` s after the last.
     pub fn act(&mut self, obs: &Observation<'_>, dt: f64) -> Setpoints {
         let q: [f64; 4] = std::array::from_fn(|i| obs.joints[i].angle);
         let here = Waypoint {

@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use crate::operators::{Observation, ScriptedOperator, Style};
+use crate::operators::{ScriptedOperator, Style};
 use crate::sim::{Sim, SimConfig, SimError};
 
 /// Result of a headless session: the `excaval simulate --json` object.
@@ -28,19 +28,8 @@ pub struct SessionSummary {
 pub fn run(config: SimConfig, style: Style, seed: u64) -> Result<SessionSummary, SimError> {
     let mut sim = Sim::new(config, seed)?;
     let mut op = ScriptedOperator::new(style, sim.course());
-    let dt = sim.config().dt;
     loop {
-        let sp = {
-            let out = sim.output();
-            let obs = Observation {
-                course: sim.course(),
-                time: out.time,
-                joints: &out.joints,
-                tip: out.tip,
-                next_gate: sim.next_gate(),
-            };
-            op.act(&obs, dt)
-        };
+        let sp = op.act_in(&sim);
         if sim.step(&sp).done {
             break;
         }

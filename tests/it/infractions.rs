@@ -2,7 +2,9 @@
 //! (gate straight ahead at r = 6.5 m: inner pole 0 at (5, 0), outer pole 1 at
 //! (8, 0), both 2 m tall with a ball on top).
 
-use crate::common::{drive_to, hold, joint_targets, metric, one_gate_config, ONE_GATE_START_SWING};
+use crate::common::{
+    drive_to, hold, joint_targets, metric, one_gate_config, COUNTERS, ONE_GATE_START_SWING,
+};
 use excaval::kinematics::solve_boom_stick;
 use excaval::sim::{ExerciseEvent, Infraction, SimEvent};
 use excaval::{Setpoints, Sim};
@@ -10,15 +12,6 @@ use nalgebra::Vector2;
 
 /// How long the tap keeps pushing after first contact, s.
 const TAP_SECONDS: f64 = 0.3;
-
-const COUNTERS: [&str; 6] = [
-    "Number of poles touched",
-    "Number of poles that fell over",
-    "Number of tennis balls knocked over by operator",
-    "Number of equipment collisions",
-    "Collisions with environment",
-    "Number of times user had to restart an arc",
-];
 
 fn infraction_events(sim: &Sim, kind: Infraction) -> usize {
     sim.output()

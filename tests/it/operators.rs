@@ -4,14 +4,7 @@ use excaval::operators::Style;
 use excaval::session;
 use excaval::SimConfig;
 
-const INFRACTIONS: [&str; 6] = [
-    "Number of poles touched",
-    "Number of poles that fell over",
-    "Number of tennis balls knocked over by operator",
-    "Number of equipment collisions",
-    "Collisions with environment",
-    "Number of times user had to restart an arc",
-];
+use crate::common::COUNTERS;
 
 fn in_expert_ranges(m: &excaval::sim::Metrics) -> bool {
     (24.0..=34.0).contains(&m.engine_torque_average)
@@ -25,7 +18,7 @@ fn smooth_completes_the_default_course_with_no_infraction_in_the_expert_ranges()
         let s = session::run(SimConfig::default(), Style::Smooth, seed).expect("session");
         let m = &s.summary;
         assert_eq!(m.goals_met, 8.0, "seed {seed}");
-        for name in INFRACTIONS {
+        for name in COUNTERS {
             assert_eq!(m.get(name), Some(0.0), "seed {seed}: {name}");
         }
         assert!(
@@ -64,17 +57,7 @@ fn per_step_score_deltas_sum_to_the_final_score() {
     let mut op = excaval::operators::ScriptedOperator::new(Style::Aggressive, sim.course());
     let mut sum = 0.0;
     loop {
-        let sp = {
-            let o = sim.output();
-            let obs = excaval::operators::Observation {
-                course: sim.course(),
-                time: o.time,
-                joints: &o.joints,
-                tip: o.tip,
-                next_gate: sim.next_gate(),
-            };
-            op.act(&obs, sim.config().dt)
-        };
+        let sp = op.act_in(&sim);
         let o = sim.step(&sp);
         sum += o.metrics.score_delta;
         if o.done {
