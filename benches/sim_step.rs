@@ -101,13 +101,13 @@ fn benches(c: &mut Criterion) {
 
 criterion_group!(group, benches);
 
-fn side_by_side() {
+fn side_by_side(rounds: usize) {
     let r = record();
     let w = bare_world(&r);
     let dt = r.initial.config().dt;
     let n = r.setpoints.len();
     let (mut ours, mut bare) = (Vec::new(), Vec::new());
-    for _ in 0..15 {
+    for _ in 0..rounds {
         ours.push(run_sim(&r, n).as_secs_f64());
         bare.push(run_bare(&r, &w, n).as_secs_f64());
     }
@@ -140,5 +140,7 @@ fn side_by_side() {
 fn main() {
     group();
     Criterion::default().configure_from_args().final_summary();
-    side_by_side();
+    // Under `cargo test` (no `--bench`) run one round as a smoke check only.
+    let benching = std::env::args().any(|a| a == "--bench");
+    side_by_side(if benching { 15 } else { 1 });
 }

@@ -95,8 +95,9 @@ pub enum SimError {
 
 /// Operator joystick setpoints, each in [−1, 1]: positive swings left
 /// (counter-clockwise seen from above), raises the boom, extends the stick
-/// (moves it away from the cab; negative pulls it in) and opens (dumps) the
-/// bucket... see `docs/ARCHITECTURE.md` for the sign table.
+/// (away from the cab; negative pulls it in) and opens (dumps) the bucket;
+/// each sign is the sign of the joint coordinate's change
+/// (`docs/SIMULATOR.md`, frames).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Setpoints {
     /// Swing, + counter-clockwise.
@@ -197,7 +198,8 @@ pub struct StepOutput {
     pub time: f64,
     /// Swing, boom, stick, bucket.
     pub joints: [JointState; 4],
-    /// Bucket teeth position, world, m.
+    /// Bucket teeth position, world, m (the teeth share the orientation of
+    /// the bucket body in `bodies`).
     pub tip: [f64; 3],
     /// Pose of every moving body, world.
     pub bodies: Vec<BodyPose>,
