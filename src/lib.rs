@@ -18,3 +18,9 @@ pub mod sim;
 
 pub use rubric::Rubric;
 pub use sim::{Setpoints, Sim, SimConfig, StepOutput};
+pub mod api;
+pub mod drive;
+pub mod live;
+pub mod protocol;
+pub mod server;
+pub mod storage;

@@ -16,9 +16,60 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Run the live training server: WebSocket sessions, instructor REST,
+    /// the HUD.
+    Serve(ServeArgs),
+    /// Connect scripted trainees to a running server and drive each session
+    /// to its end.
+    Drive(DriveArgs),
     /// Run one headless session of the default Arc Swipe course with a
     /// scripted operator and print its summary.
     Simulate(SimulateArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ServeArgs {
+    /// Address to listen on.
+    #[arg(long, env = "EXCAVAL_ADDR", default_value = "127.0.0.1:8080")]
+    addr: std::net::SocketAddr,
+    /// SQLite database file (created and migrated on first start).
+    #[arg(long, env = "EXCAVAL_DB", default_value = "data/excaval.db")]
+    db: std::path::PathBuf,
+    /// Folder of the learned scorer's models.
+    #[arg(long, env = "EXCAVAL_MODELS", default_value = "models")]
+    models: std::path::PathBuf,
+    /// Folder of the browser HUD, served at `/`.
+    #[arg(long = "static", env = "EXCAVAL_STATIC", default_value = "static")]
+    static_dir: std::path::PathBuf,
+    /// Instructor bearer token; when unset, one is generated on first start
+    /// and stored beside the database with mode 0600.
+    #[arg(long, env = "EXCAVAL_INSTRUCTOR_TOKEN", hide_env_values = true)]
+    instructor_token: Option<String>,
+    /// Simulation worker threads (default: one per core).
+    #[arg(long, env = "EXCAVAL_WORKERS")]
+    workers: Option<usize>,
+}
+
+#[derive(clap::Args, Debug)]
+struct DriveArgs {
+    /// WebSocket URL of the server.
+    #[arg(long, env = "EXCAVAL_URL", default_value = "ws://127.0.0.1:8080/ws")]
+    url: String,
+    /// Scripted operator style.
+    #[arg(long, env = "EXCAVAL_OPERATOR", value_enum, default_value = "smooth")]
+    operator: Style,
+    /// Concurrent sessions.
+    #[arg(long, env = "EXCAVAL_SESSIONS", default_value_t = 1)]
+    sessions: usize,
+    /// Course seed of the first session (session k gets seed + k).
+    #[arg(long, env = "EXCAVAL_SEED", default_value_t = 1)]
+    seed: u64,
+    /// Give up on a session after this many seconds.
+    #[arg(long, env = "EXCAVAL_TIMEOUT", default_value_t = 900)]
+    timeout: u64,
+    /// Print one JSON object per session.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -71,6 +122,71 @@ fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+async fn serve(args: ServeArgs) -> anyhow::Result<()> {
+    let mut live = excaval::live::LiveConfig::default();
+    if let Some(w) = args.workers {
+        live.workers = w.max(1);
+    }
+    tracing::info!(models = %args.models.display(), "learned scorer not loaded yet: rubric scores only");
+    let config = excaval::server::ServeConfig {
+        addr: args.addr,
+        db: args.db,
+        static_dir: args.static_dir,
+        instructor_token: args.instructor_token,
+        live,
+    };
+    let mut server = excaval::server::Server::start(config)
+        .await
+        .context("starting the server")?;
+    let stopper = server.stopper();
+    tokio::spawn(async move {
+        shutdown_signal().await;
+        if let Some(s) = stopper {
+            let _ = s.send(());
+        }
+    });
+    server.wait().await.context("serving")?;
+    Ok(())
+}
+
+/// Ctrl-C or SIGTERM.
+async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        if let Ok(mut term) = signal(SignalKind::terminate()) {
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => {}
+                _ = term.recv() => {}
+            }
+            return;
+        }
+    }
+    let _ = tokio::signal::ctrl_c().await;
+}
+
+async fn drive(args: DriveArgs) -> anyhow::Result<()> {
+    let config = excaval::drive::DriveConfig {
+        url: args.url,
+        style: args.operator,
+        sessions: args.sessions.max(1),
+        seed: args.seed,
+        timeout: std::time::Duration::from_secs(args.timeout),
+    };
+    let done = excaval::drive::run(&config).await.context("driving")?;
+    for s in &done {
+        if args.json {
+            println!("{}", serde_json::to_string(s)?);
+        } else {
+            println!(
+                "{} {} score {:.0} steps {} states {}",
+                s.session_id, s.status, s.score, s.steps, s.states
+            );
+        }
+    }
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -78,7 +194,15 @@ fn main() -> anyhow::Result<()> {
         )
         .with_writer(std::io::stderr)
         .init();
+    let runtime = || {
+        tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()
+            .context("starting tokio")
+    };
     match Cli::parse().command {
+        Command::Serve(a) => runtime()?.block_on(serve(a)),
+        Command::Drive(a) => runtime()?.block_on(drive(a)),
         Command::Simulate(a) => simulate(a),
     }
 }

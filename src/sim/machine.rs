@@ -149,6 +149,123 @@ fn link_body(origin: [f64; 3]) -> RigidBodyBuilder {
         .angular_damping(0.5)
 }
 
+/// Which body a shape belongs to: the fixed undercarriage or one of the
+/// four links (house, boom, stick, bucket).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Body {
+    /// Fixed undercarriage (world frame).
+    Undercarriage,
+    /// Upper structure.
+    House,
+    /// Boom.
+    Boom,
+    /// Stick.
+    Stick,
+    /// Bucket.
+    Bucket,
+}
+
+/// One collision box of the machine, in its body's frame.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PartBox {
+    /// Which part it is.
+    pub part: Part,
+    /// Which body carries it.
+    pub body: Body,
+    /// Half extents along the body's x, y, z, m.
+    pub half_extents: [f64; 3],
+    /// Box centre in the body frame, m.
+    pub center: [f64; 3],
+    /// Mass carried by this box, kg (0 on the fixed undercarriage).
+    pub mass: f64,
+}
+
+const fn pbox(
+    part: Part,
+    body: Body,
+    half_extents: [f64; 3],
+    center: [f64; 3],
+    mass: f64,
+) -> PartBox {
+    PartBox {
+        part,
+        body,
+        half_extents,
+        center,
+        mass,
+    }
+}
+
+/// Every collision box of the machine: what the physics collides and what
+/// the HUD draws. Arm link boxes run from their pivot along +x.
+pub const SHAPES: [PartBox; 9] = [
+    pbox(
+        Part::Undercarriage,
+        Body::Undercarriage,
+        [2.225, 0.30, 0.45],
+        [0.0, -1.295, 0.45],
+        0.0,
+    ),
+    pbox(
+        Part::Undercarriage,
+        Body::Undercarriage,
+        [2.225, 0.30, 0.45],
+        [0.0, 1.295, 0.45],
+        0.0,
+    ),
+    pbox(
+        Part::Undercarriage,
+        Body::Undercarriage,
+        [1.4, 1.0, 0.175],
+        [0.0, 0.0, 0.725],
+        0.0,
+    ),
+    pbox(
+        Part::House,
+        Body::House,
+        [1.5, 1.4, 0.475],
+        [-0.35, 0.0, 0.475],
+        7_500.0,
+    ),
+    pbox(
+        Part::Counterweight,
+        Body::House,
+        [0.35, 1.4, 0.525],
+        [-2.2, 0.0, 0.575],
+        4_300.0,
+    ),
+    pbox(
+        Part::Cab,
+        Body::House,
+        [0.5, 0.475, 0.8],
+        [0.55, 0.85, 1.75],
+        500.0,
+    ),
+    pbox(
+        Part::Boom,
+        Body::Boom,
+        [BOOM_LENGTH / 2.0, 0.3, 0.35],
+        [BOOM_LENGTH / 2.0, 0.0, 0.0],
+        LINK_MASSES[1],
+    ),
+    pbox(
+        Part::Stick,
+        Body::Stick,
+        [STICK_LENGTH / 2.0, 0.2, 0.25],
+        [STICK_LENGTH / 2.0, 0.0, 0.0],
+        LINK_MASSES[2],
+    ),
+    // Bucket shell from just past the pivot to just short of the teeth.
+    pbox(
+        Part::Bucket,
+        Body::Bucket,
+        [BUCKET_LENGTH / 2.0 - 0.1, BUCKET_WIDTH / 2.0, 0.3],
+        [BUCKET_LENGTH / 2.0 + 0.05, 0.0, 0.0],
+        LINK_MASSES[3],
+    ),
+];
+
 /// Build the machine at joint coordinates `q0` (rad) into the world.
 pub fn build(
     world: &mut PhysicsWorld,
@@ -156,97 +273,31 @@ pub fn build(
     motor_max_torque: &[f64; 4],
 ) -> MachineHandles {
     let under = world.insert_body(RigidBodyBuilder::fixed());
-    let hz = SWING_HEIGHT / 2.0;
-    for y in [-1.295, 1.295] {
-        world.insert_collider(
-            part_collider(
-                Part::Undercarriage,
-                box_at(2.225, 0.30, 0.45, [0.0, y, 0.45]),
-                0.0,
-            ),
-            Some(under),
-        );
-    }
-    world.insert_collider(
-        part_collider(
-            Part::Undercarriage,
-            box_at(1.4, 1.0, hz - 0.35, [0.0, 0.0, hz + 0.2]),
-            0.0,
-        ),
-        Some(under),
-    );
-
-    // House frame: on the swing axis at the swing bearing height.
-    let house = world.insert_body(link_body([0.0, 0.0, SWING_HEIGHT]));
-    world.insert_collider(
-        part_collider(
-            Part::House,
-            box_at(1.5, 1.4, 0.475, [-0.35, 0.0, 0.475]),
-            7_500.0,
-        ),
-        Some(house),
-    );
-    world.insert_collider(
-        part_collider(
-            Part::Counterweight,
-            box_at(0.35, 1.4, 0.525, [-2.2, 0.0, 0.575]),
-            4_300.0,
-        ),
-        Some(house),
-    );
-    world.insert_collider(
-        part_collider(
-            Part::Cab,
-            box_at(0.5, 0.475, 0.8, [0.55, 0.85, 1.75]),
-            500.0,
-        ),
-        Some(house),
-    );
-
     let foot = [BOOM_FOOT[0], BOOM_FOOT[1], BOOM_FOOT[2]];
+    // House frame on the swing axis at the bearing height; each arm link's
+    // frame at its proximal pivot, the arm straight ahead.
+    let house = world.insert_body(link_body([0.0, 0.0, SWING_HEIGHT]));
     let boom = world.insert_body(link_body(foot));
-    world.insert_collider(
-        part_collider(
-            Part::Boom,
-            box_at(BOOM_LENGTH / 2.0, 0.3, 0.35, [BOOM_LENGTH / 2.0, 0.0, 0.0]),
-            LINK_MASSES[1],
-        ),
-        Some(boom),
-    );
     let stick = world.insert_body(link_body([foot[0] + BOOM_LENGTH, 0.0, foot[2]]));
-    world.insert_collider(
-        part_collider(
-            Part::Stick,
-            box_at(
-                STICK_LENGTH / 2.0,
-                0.2,
-                0.25,
-                [STICK_LENGTH / 2.0, 0.0, 0.0],
-            ),
-            LINK_MASSES[2],
-        ),
-        Some(stick),
-    );
     let bucket = world.insert_body(link_body([
         foot[0] + BOOM_LENGTH + STICK_LENGTH,
         0.0,
         foot[2],
     ]));
-    // Bucket shell: a box from the pivot to the teeth; its centre of mass
-    // sits at LINK_COM[2] (the shell is shifted so the box is realistic).
-    world.insert_collider(
-        part_collider(
-            Part::Bucket,
-            box_at(
-                BUCKET_LENGTH / 2.0 - 0.1,
-                BUCKET_WIDTH / 2.0,
-                0.3,
-                [BUCKET_LENGTH / 2.0 + 0.05, 0.0, 0.0],
-            ),
-            LINK_MASSES[3],
-        ),
-        Some(bucket),
-    );
+    for b in &SHAPES {
+        let body = match b.body {
+            Body::Undercarriage => under,
+            Body::House => house,
+            Body::Boom => boom,
+            Body::Stick => stick,
+            Body::Bucket => bucket,
+        };
+        let [hx, hy, hz] = b.half_extents;
+        world.insert_collider(
+            part_collider(b.part, box_at(hx, hy, hz, b.center), b.mass),
+            Some(body),
+        );
+    }
 
     let arm_axis = Vector::NEG_Y;
     let mk = |axis: Vector, a1: [f64; 3], limits: [f64; 2], max_torque: f64| {

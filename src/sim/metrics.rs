@@ -35,6 +35,15 @@ macro_rules! metrics {
                     _ => None,
                 }
             }
+
+            /// Set the metric called `name`; false when there is none.
+            pub fn set(&mut self, name: &str, value: f64) -> bool {
+                match name {
+                    $($name => self.$field = value,)*
+                    _ => return false,
+                }
+                true
+            }
         }
     };
 }
@@ -83,6 +92,19 @@ impl Serialize for Metrics {
             map.serialize_entry(k, &v)?;
         }
         map.end()
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Metrics {
+    /// From an object of metric name → value; unknown names are ignored,
+    /// missing ones are 0.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let map = std::collections::HashMap::<String, f64>::deserialize(d)?;
+        let mut m = Metrics::default();
+        for (k, v) in map {
+            m.set(&k, v);
+        }
+        Ok(m)
     }
 }
 

@@ -1,0 +1,258 @@
+//! The HTTP server: `app(state) -> Router` with the WebSocket endpoint, the
+//! instructor REST API, health and metrics, and the HUD's static files.
+
+mod openapi;
+mod reports;
+pub mod ws;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::extract::{State, WebSocketUpgrade};
+use axum::http::{header, HeaderMap, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::{Json, Router};
+use tower::limit::ConcurrencyLimitLayer;
+use tower_http::limit::RequestBodyLimitLayer;
+use tower_http::services::ServeDir;
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
+
+use crate::live::{Hub, LATENESS_BOUNDS_MS};
+use crate::storage::{Storage, StorageError, Writer};
+
+/// Shared state of every handler.
+#[derive(Clone)]
+pub struct AppState {
+    /// Stored sessions.
+    pub storage: Storage,
+    /// The batching writer.
+    pub writer: Writer,
+    /// Live sessions.
+    pub hub: Hub,
+    /// Bearer token of instructors.
+    pub instructor_token: Arc<String>,
+    /// Folder of the HUD's static files.
+    pub static_dir: std::path::PathBuf,
+}
+
+/// Errors of the REST API, each with its status; no internal detail leaks.
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    /// No or malformed bearer token.
+    #[error("missing or invalid bearer token")]
+    Unauthorized,
+    /// A valid token that does not grant this.
+    #[error("this token does not grant access to this resource")]
+    Forbidden,
+    /// No such thing.
+    #[error("not found")]
+    NotFound,
+    /// The request is wrong.
+    #[error("bad request: {0}")]
+    BadRequest(String),
+    /// Storage failed; logged, not shown.
+    #[error("internal error")]
+    Storage(#[from] StorageError),
+    /// A blocking task failed; logged, not shown.
+    #[error("internal error")]
+    Join(#[from] tokio::task::JoinError),
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let (status, code) = match &self {
+            ApiError::Unauthorized => (StatusCode::UNAUTHORIZED, "unauthorized"),
+            ApiError::Forbidden => (StatusCode::FORBIDDEN, "forbidden"),
+            ApiError::NotFound => (StatusCode::NOT_FOUND, "not_found"),
+            ApiError::BadRequest(_) => (StatusCode::BAD_REQUEST, "bad_request"),
+            ApiError::Storage(e) => {
+                tracing::error!(error = %e, "storage error");
+                (StatusCode::INTERNAL_SERVER_ERROR, "internal")
+            }
+            ApiError::Join(e) => {
+                tracing::error!(error = %e, "task error");
+                (StatusCode::INTERNAL_SERVER_ERROR, "internal")
+            }
+        };
+        let mut resp = (
+            status,
+            Json(serde_json::json!({ "error": code, "message": self.to_string() })),
+        )
+            .into_response();
+        if status == StatusCode::UNAUTHORIZED {
+            resp.headers_mut().insert(
+                header::WWW_AUTHENTICATE,
+                header::HeaderValue::from_static("Bearer"),
+            );
+        }
+        resp
+    }
+}
+
+/// Who a request is.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Caller {
+    /// An instructor: everything.
+    Instructor,
+    /// A trainee's HUD holding a session token.
+    Session(String),
+}
+
+/// Constant-time comparison of two tokens.
+fn same(a: &str, b: &str) -> bool {
+    a.len() == b.len()
+        && a.bytes()
+            .zip(b.bytes())
+            .fold(0u8, |acc, (x, y)| acc | (x ^ y))
+            == 0
+}
+
+pub(crate) fn bearer(headers: &HeaderMap) -> Result<&str, ApiError> {
+    let value = headers
+        .get(header::AUTHORIZATION)
+        .ok_or(ApiError::Unauthorized)?;
+    let text = value.to_str().map_err(|_| ApiError::Unauthorized)?;
+    let token = text
+        .strip_prefix("Bearer ")
+        .ok_or(ApiError::Unauthorized)?
+        .trim();
+    if token.is_empty() {
+        return Err(ApiError::Unauthorized);
+    }
+    Ok(token)
+}
+
+impl AppState {
+    /// The caller if it is an instructor, else 401/403.
+    pub(crate) fn instructor(&self, headers: &HeaderMap) -> Result<(), ApiError> {
+        let token = bearer(headers)?;
+        if same(token, &self.instructor_token) {
+            Ok(())
+        } else {
+            Err(ApiError::Forbidden)
+        }
+    }
+
+    /// An instructor, or the holder of `session_id`'s token; else 401/403.
+    pub(crate) async fn instructor_or_session(
+        &self,
+        headers: &HeaderMap,
+        session_id: &str,
+    ) -> Result<Caller, ApiError> {
+        let token = bearer(headers)?.to_string();
+        if same(&token, &self.instructor_token) {
+            return Ok(Caller::Instructor);
+        }
+        let storage = self.storage.clone();
+        let id = session_id.to_string();
+        let stored = tokio::task::spawn_blocking(move || storage.session_token(&id)).await??;
+        match stored {
+            Some(t) if same(&t, &token) => Ok(Caller::Session(session_id.to_string())),
+            _ => Err(ApiError::Forbidden),
+        }
+    }
+}
+
+async fn healthz() -> &'static str {
+    "ok"
+}
+
+async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
+    use std::fmt::Write;
+    use std::sync::atomic::Ordering::Relaxed;
+    let s = &state.hub.stats;
+    let w = &state.writer.stats;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "# HELP excaval_live_sessions Sessions running now.\n# TYPE excaval_live_sessions gauge"
+    );
+    let _ = writeln!(
+        out,
+        "excaval_live_sessions {}",
+        s.live_sessions.load(Relaxed)
+    );
+    let _ = writeln!(
+        out,
+        "# HELP excaval_ticks_total Worker ticks.\n# TYPE excaval_ticks_total counter"
+    );
+    let _ = writeln!(out, "excaval_ticks_total {}", s.ticks.load(Relaxed));
+    let _ = writeln!(out, "# HELP excaval_late_ticks_total Ticks started over 5 ms late.\n# TYPE excaval_late_ticks_total counter");
+    let _ = writeln!(
+        out,
+        "excaval_late_ticks_total {}",
+        s.late_ticks.load(Relaxed)
+    );
+    let _ = writeln!(out, "# HELP excaval_tick_lateness_ms Tick start lateness.\n# TYPE excaval_tick_lateness_ms histogram");
+    let mut cumulative = 0;
+    for (i, b) in s.lateness_buckets.iter().enumerate() {
+        cumulative += b.load(Relaxed);
+        let le = LATENESS_BOUNDS_MS
+            .get(i)
+            .map_or("+Inf".to_string(), |v| v.to_string());
+        let _ = writeln!(
+            out,
+            "excaval_tick_lateness_ms_bucket{{le=\"{le}\"}} {cumulative}"
+        );
+    }
+    let _ = writeln!(out, "excaval_tick_lateness_ms_count {cumulative}");
+    let _ = writeln!(out, "# HELP excaval_overflowed_sessions_total Sessions ended because the client fell behind.\n# TYPE excaval_overflowed_sessions_total counter");
+    let _ = writeln!(
+        out,
+        "excaval_overflowed_sessions_total {}",
+        s.overflowed.load(Relaxed)
+    );
+    let commits = w.commits.load(Relaxed);
+    let _ = writeln!(out, "# HELP excaval_db_commits_total Database transactions.\n# TYPE excaval_db_commits_total counter");
+    let _ = writeln!(out, "excaval_db_commits_total {commits}");
+    let _ = writeln!(out, "# HELP excaval_db_commit_seconds_total Summed commit latency.\n# TYPE excaval_db_commit_seconds_total counter");
+    let _ = writeln!(
+        out,
+        "excaval_db_commit_seconds_total {}",
+        w.commit_micros.load(Relaxed) as f64 / 1e6
+    );
+    let _ = writeln!(out, "# HELP excaval_db_pending_writes Writes queued, not yet committed.\n# TYPE excaval_db_pending_writes gauge");
+    let _ = writeln!(out, "excaval_db_pending_writes {}", state.writer.pending());
+    let _ = writeln!(out, "# HELP excaval_db_failed_writes_total Writes that failed.\n# TYPE excaval_db_failed_writes_total counter");
+    let _ = writeln!(
+        out,
+        "excaval_db_failed_writes_total {}",
+        w.failures.load(Relaxed)
+    );
+    ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], out)
+}
+
+async fn websocket(State(state): State<AppState>, upgrade: WebSocketUpgrade) -> Response {
+    // Frames over the protocol limit are refused by the codec a little above
+    // it; the handler answers those between with an `error`.
+    upgrade
+        .max_message_size(crate::protocol::MAX_FRAME_BYTES * 4)
+        .on_upgrade(move |socket| async move {
+            use futures_util::StreamExt;
+            let (tx, rx) = socket.split();
+            ws::serve(tx, rx, state.hub.clone()).await;
+        })
+}
+
+/// The whole application.
+pub fn app(state: AppState) -> Router {
+    let api = reports::routes()
+        .route("/api/openapi.json", get(openapi::document))
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::REQUEST_TIMEOUT,
+            Duration::from_secs(30),
+        ))
+        .layer(RequestBodyLimitLayer::new(8 * 1024 * 1024));
+    let hud = ServeDir::new(&state.static_dir);
+    Router::new()
+        .route("/ws", get(websocket))
+        .route("/healthz", get(healthz))
+        .route("/metrics", get(metrics))
+        .merge(api)
+        .fallback_service(hud)
+        .layer(ConcurrencyLimitLayer::new(1024))
+        .layer(TraceLayer::new_for_http())
+        .with_state(state)
+}

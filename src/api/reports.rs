@@ -1,0 +1,260 @@
+//! Instructor REST: trainees, sessions, reports, CSV, progress.
+
+use axum::extract::{Path, Query, State};
+use axum::http::{header, HeaderMap};
+use axum::response::IntoResponse;
+use axum::routing::get;
+use axum::{Json, Router};
+use serde_json::{json, Value};
+
+use super::{ApiError, AppState};
+use crate::sim::Metrics;
+use crate::storage::SessionFilter;
+
+/// The paper's expert ranges of the dynamic features, %.
+pub const EXPERT_RANGES: [(&str, [f64; 2]); 3] = [
+    ("Engine Torque Average", [24.0, 34.0]),
+    ("Engine Average Power", [10.0, 20.0]),
+    ("Fuel Consumption Rate Average", [3.0, 5.0]),
+];
+
+const INFRACTIONS: [&str; 6] = [
+    "Number of poles touched",
+    "Number of poles that fell over",
+    "Number of tennis balls knocked over by operator",
+    "Number of equipment collisions",
+    "Collisions with environment",
+    "Number of times user had to restart an arc",
+];
+
+/// Metrics not in the Vortex layout (excaval's own).
+const NOT_VORTEX: [&str; 2] = ["Score delta", "Setpoints rejected"];
+
+pub(super) fn routes() -> Router<AppState> {
+    Router::new()
+        .route("/api/trainees", get(trainees))
+        .route("/api/trainees/{id}/progress", get(progress))
+        .route("/api/sessions", get(sessions))
+        .route("/api/sessions/{id}", get(report))
+        .route("/api/sessions/{id}/csv", get(csv))
+}
+
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, crate::storage::StorageError> + Send + 'static,
+) -> Result<T, ApiError> {
+    Ok(tokio::task::spawn_blocking(f).await??)
+}
+
+async fn trainees(
+    State(st): State<AppState>,
+    headers: HeaderMap,
+) -> Result<impl IntoResponse, ApiError> {
+    st.instructor(&headers)?;
+    let s = st.storage.clone();
+    Ok(Json(blocking(move || s.trainees()).await?))
+}
+
+async fn sessions(
+    State(st): State<AppState>,
+    headers: HeaderMap,
+    Query(filter): Query<SessionFilter>,
+) -> Result<impl IntoResponse, ApiError> {
+    st.instructor(&headers)?;
+    let s = st.storage.clone();
+    Ok(Json(blocking(move || s.sessions(&filter)).await?))
+}
+
+fn final_metrics(samples: &[(i64, f64, Value)]) -> Metrics {
+    samples
+        .last()
+        .and_then(|(_, _, m)| serde_json::from_value(m.clone()).ok())
+        .unwrap_or_default()
+}
+
+async fn report(
+    State(st): State<AppState>,
+    headers: HeaderMap,
+    Path(id): Path<String>,
+) -> Result<impl IntoResponse, ApiError> {
+    st.instructor_or_session(&headers, &id).await?;
+    let s = st.storage.clone();
+    let (row, summary, samples, events, scores) = blocking(move || {
+        let Some(row) = s.session(&id)? else {
+            return Ok(None);
+        };
+        Ok(Some((
+            row,
+            s.session_summary(&id)?,
+            s.samples(&id)?,
+            s.events(&id)?,
+            s.scores(&id)?,
+        )))
+    })
+    .await?
+    .ok_or(ApiError::NotFound)?;
+    let m = final_metrics(&samples);
+    let rubric = crate::rubric::Rubric::arc_swipe().assess(|k| m.get(k));
+    let engine: Value = EXPERT_RANGES
+        .iter()
+        .map(|(name, range)| {
+            let v = m.get(name).unwrap_or(0.0);
+            let verdict = if v < range[0] {
+                "below"
+            } else if v > range[1] {
+                "above"
+            } else {
+                "within"
+            };
+            (
+                (*name).to_string(),
+                json!({ "value": v, "expert_range": range, "verdict": verdict }),
+            )
+        })
+        .collect::<serde_json::Map<_, _>>()
+        .into();
+    let infractions: serde_json::Map<String, Value> = INFRACTIONS
+        .iter()
+        .map(|n| ((*n).to_string(), json!(m.get(n).unwrap_or(0.0))))
+        .collect();
+    let mut series = serde_json::Map::new();
+    series.insert(
+        "step".into(),
+        samples.iter().map(|(s, _, _)| json!(s)).collect(),
+    );
+    series.insert(
+        "time".into(),
+        samples.iter().map(|(_, t, _)| json!(t)).collect(),
+    );
+    for name in Metrics::NAMES {
+        let col: Vec<Value> = samples
+            .iter()
+            .map(|(_, _, m)| m.get(*name).cloned().unwrap_or(Value::Null))
+            .collect();
+        series.insert((*name).to_string(), col.into());
+    }
+    Ok(Json(json!({
+        "session": row,
+        "summary": summary,
+        "rubric": { "total": rubric.total, "breakdown": rubric.breakdown, "expert": rubric.total > -25.0 },
+        "infractions": infractions,
+        "time": m.exercise_time,
+        "goals": m.goals_met,
+        "engine": engine,
+        "series": series,
+        "scores": scores,
+        "events": events,
+    })))
+}
+
+/// Quote a CSV field when it needs it.
+fn field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// A session in the Vortex wide layout: `Session id`, `Time Step`, then one
+/// column per metric; `Current trainee score at that time` as per-row delta.
+pub fn wide_csv(session_id: &str, samples: &[(i64, f64, Value)]) -> String {
+    let names: Vec<&str> = Metrics::NAMES
+        .iter()
+        .copied()
+        .filter(|n| !NOT_VORTEX.contains(n))
+        .collect();
+    let mut out = String::from("Session id,Time Step");
+    for n in &names {
+        out.push(',');
+        out.push_str(&field(n));
+    }
+    out.push('\n');
+    let mut prev_score = 0.0;
+    for (row, (_, _, m)) in samples.iter().enumerate() {
+        out.push_str(&field(session_id));
+        out.push_str(&format!(",{row}"));
+        for n in &names {
+            let v = m.get(*n).and_then(Value::as_f64).unwrap_or(0.0);
+            let v = if *n == "Current trainee score at that time" {
+                let d = if row == 0 { 0.0 } else { v - prev_score };
+                prev_score = v;
+                d
+            } else {
+                v
+            };
+            out.push_str(&format!(",{v}"));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+async fn csv(
+    State(st): State<AppState>,
+    headers: HeaderMap,
+    Path(id): Path<String>,
+) -> Result<impl IntoResponse, ApiError> {
+    st.instructor_or_session(&headers, &id).await?;
+    let s = st.storage.clone();
+    let key = id.clone();
+    let samples = blocking(move || {
+        if s.session(&key)?.is_none() {
+            return Ok(None);
+        }
+        Ok(Some(s.samples(&key)?))
+    })
+    .await?
+    .ok_or(ApiError::NotFound)?;
+    Ok((
+        [(header::CONTENT_TYPE, "text/csv; charset=utf-8")],
+        wide_csv(&id, &samples),
+    ))
+}
+
+async fn progress(
+    State(st): State<AppState>,
+    headers: HeaderMap,
+    Path(id): Path<String>,
+) -> Result<impl IntoResponse, ApiError> {
+    st.instructor(&headers)?;
+    let s = st.storage.clone();
+    let key = id.clone();
+    let rows = blocking(move || {
+        let filter = SessionFilter {
+            trainee: Some(key),
+            limit: Some(1000),
+            ..SessionFilter::default()
+        };
+        let mut out = Vec::new();
+        for row in s.sessions(&filter)? {
+            let summary = s.session_summary(&row.id)?;
+            out.push((row, summary));
+        }
+        Ok(out)
+    })
+    .await?;
+    if rows.is_empty() {
+        return Err(ApiError::NotFound);
+    }
+    // Oldest first: progress reads left to right.
+    let items: Vec<Value> = rows
+        .into_iter()
+        .rev()
+        .map(|(row, summary)| {
+            let metric = |n: &str| summary.as_ref().and_then(|s| s["metrics"][n].as_f64());
+            let infractions: f64 = INFRACTIONS[..5].iter().filter_map(|n| metric(n)).sum();
+            json!({
+                "session": row.id,
+                "started_ms": row.started_ms,
+                "status": row.status,
+                "score": row.score,
+                "expert": row.expert,
+                "time": metric("Exercise Time"),
+                "goals": metric("Exercise Number of goals met"),
+                "infractions": infractions,
+                "engine": EXPERT_RANGES.iter().map(|(n, _)| ((*n).to_string(), json!(metric(n)))).collect::<serde_json::Map<_, _>>(),
+            })
+        })
+        .collect();
+    Ok(Json(json!({ "trainee": id, "sessions": items })))
+}

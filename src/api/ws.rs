@@ -1,0 +1,230 @@
+//! One WebSocket connection, generic over its `Sink`/`Stream` halves so it
+//! runs the same over a real socket and over in-memory channels in tests.
+//!
+//! The first message must be `hello` (within [`HELLO_TIMEOUT`]); then
+//! setpoints and controls go to the live session and its messages come back.
+//! Bad input gets an `error` message and the session goes on: malformed or
+//! misspelt messages, wrong types, values out of their domain, frames over
+//! 64 KiB, binary frames, and floods (over 200 messages in a second: the
+//! excess of that second is dropped, with one `error`).
+
+use std::time::Duration;
+
+use axum::extract::ws::{CloseFrame, Message};
+use futures_util::{Sink, SinkExt, Stream, StreamExt};
+use tokio::time::Instant;
+
+use crate::live::{Control, Hub, SessionHandle};
+use crate::protocol::{decode, ClientMsg, ServerMsg, MAX_MESSAGES_PER_SECOND};
+use crate::sim::Setpoints;
+
+/// How long a client may take to say `hello`.
+pub const HELLO_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Close codes (RFC 6455).
+pub mod close {
+    /// Normal closure: the session ended.
+    pub const NORMAL: u16 = 1000;
+    /// Going away: the server is stopping.
+    pub const GOING_AWAY: u16 = 1001;
+    /// Policy violation: no `hello` in time.
+    pub const POLICY: u16 = 1008;
+}
+
+async fn send<S>(tx: &mut S, msg: &ServerMsg) -> bool
+where
+    S: Sink<Message> + Unpin,
+{
+    match serde_json::to_string(msg) {
+        Ok(text) => tx.send(Message::Text(text.into())).await.is_ok(),
+        Err(_) => true,
+    }
+}
+
+async fn close<S>(tx: &mut S, code: u16, reason: &str)
+where
+    S: Sink<Message> + Unpin,
+{
+    let _ = tx
+        .send(Message::Close(Some(CloseFrame {
+            code,
+            reason: reason.into(),
+        })))
+        .await;
+}
+
+/// Flood guard: a fixed one-second window.
+struct Flood {
+    window: Instant,
+    count: u32,
+    warned: bool,
+}
+
+impl Flood {
+    fn new() -> Self {
+        Self {
+            window: Instant::now(),
+            count: 0,
+            warned: false,
+        }
+    }
+    /// Whether this message is within the limit; the second value asks for a warning.
+    fn admit(&mut self) -> (bool, bool) {
+        if self.window.elapsed() >= Duration::from_secs(1) {
+            *self = Self::new();
+        }
+        self.count += 1;
+        if self.count <= MAX_MESSAGES_PER_SECOND {
+            return (true, false);
+        }
+        let warn = !self.warned;
+        self.warned = true;
+        (false, warn)
+    }
+}
+
+/// Serve one connection until the session ends or the client goes away.
+pub async fn serve<S, R, E>(mut tx: S, mut rx: R, hub: Hub)
+where
+    S: Sink<Message> + Unpin,
+    R: Stream<Item = Result<Message, E>> + Unpin,
+{
+    let Some(mut session) = hello(&mut tx, &mut rx, &hub).await else {
+        return;
+    };
+    let mut flood = Flood::new();
+    let mut restarting = false;
+    loop {
+        tokio::select! {
+            incoming = rx.next() => {
+                let Some(Ok(message)) = incoming else { return };
+                let (admitted, warn) = flood.admit();
+                if warn && !send(&mut tx, &ServerMsg::error("flood", format!("over {MAX_MESSAGES_PER_SECOND} messages per second; the excess is dropped"))).await {
+                    return;
+                }
+                if !admitted {
+                    continue;
+                }
+                match message {
+                    Message::Text(text) => match decode(&text) {
+                        Ok(ClientMsg::Setpoints { seq, swing, boom, stick, bucket, .. }) => {
+                            session.set(Setpoints { swing, boom, stick, bucket }, seq);
+                        }
+                        Ok(ClientMsg::Pause { .. }) => session.control(Control::Pause),
+                        Ok(ClientMsg::Resume { .. }) => session.control(Control::Resume),
+                        Ok(ClientMsg::Restart { .. }) => {
+                            restarting = true;
+                            session.control(Control::Restart);
+                        }
+                        Ok(ClientMsg::End { .. }) => session.control(Control::End),
+                        Ok(ClientMsg::Hello { .. }) => {
+                            if !send(&mut tx, &ServerMsg::error("unexpected", "this connection already has a session")).await {
+                                return;
+                            }
+                        }
+                        Err(e) => {
+                            if !send(&mut tx, &ServerMsg::error(e.code(), e.to_string())).await {
+                                return;
+                            }
+                        }
+                    },
+                    Message::Binary(_) => {
+                        if !send(&mut tx, &ServerMsg::error("malformed", "binary frames are not part of the protocol; send JSON text")).await {
+                            return;
+                        }
+                    }
+                    Message::Close(_) => return,
+                    Message::Ping(_) | Message::Pong(_) => {}
+                }
+            }
+            out = session.reliable.recv() => {
+                let Some(msg) = out else {
+                    close(&mut tx, close::GOING_AWAY, "server stopping").await;
+                    return;
+                };
+                let is_summary = matches!(msg, ServerMsg::Summary { .. });
+                if !send(&mut tx, &msg).await {
+                    return;
+                }
+                if is_summary {
+                    if restarting {
+                        restarting = false;
+                        continue;
+                    }
+                    close(&mut tx, close::NORMAL, "session ended").await;
+                    return;
+                }
+            }
+            changed = session.state.changed() => {
+                if changed.is_err() {
+                    continue;
+                }
+                let latest = session.state.borrow_and_update().clone();
+                if let Some(state) = latest {
+                    if !send(&mut tx, &state).await {
+                        return;
+                    }
+                }
+            }
+        }
+    }
+}
+
+async fn hello<S, R, E>(tx: &mut S, rx: &mut R, hub: &Hub) -> Option<SessionHandle>
+where
+    S: Sink<Message> + Unpin,
+    R: Stream<Item = Result<Message, E>> + Unpin,
+{
+    let deadline = Instant::now() + HELLO_TIMEOUT;
+    loop {
+        let next = tokio::time::timeout_at(deadline, rx.next()).await;
+        let message = match next {
+            Err(_) => {
+                let _ = send(tx, &ServerMsg::error("timeout", "no hello within 10 s")).await;
+                close(tx, close::POLICY, "no hello").await;
+                return None;
+            }
+            Ok(None) | Ok(Some(Err(_))) => return None,
+            Ok(Some(Ok(m))) => m,
+        };
+        let text = match message {
+            Message::Text(t) => t,
+            Message::Close(_) => return None,
+            Message::Ping(_) | Message::Pong(_) => continue,
+            Message::Binary(_) => {
+                send(tx, &ServerMsg::error("malformed", "send JSON text")).await;
+                continue;
+            }
+        };
+        match decode(&text) {
+            Ok(ClientMsg::Hello {
+                trainee_id,
+                name,
+                seed,
+                ..
+            }) => match hub.open(&trainee_id, &name, seed) {
+                Ok(h) => return Some(h),
+                Err(e) => {
+                    let _ = send(tx, &ServerMsg::error("unavailable", e.to_string())).await;
+                    close(tx, close::GOING_AWAY, "unavailable").await;
+                    return None;
+                }
+            },
+            Ok(_) => {
+                if !send(
+                    tx,
+                    &ServerMsg::error("expected_hello", "the first message must be hello"),
+                )
+                .await
+                {
+                    return None;
+                }
+            }
+            Err(e) => {
+                if !send(tx, &ServerMsg::error(e.code(), e.to_string())).await {
+                    return None;
+                }
+            }
+        }
+    }
+}

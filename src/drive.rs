@@ -1,0 +1,189 @@
+//! `excaval drive`: scripted trainees driving a running server over the real
+//! protocol, for demos, load tests and CI.
+
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+use futures_util::{SinkExt, StreamExt};
+use serde::Serialize;
+use tokio_tungstenite::tungstenite::Message;
+
+use crate::operators::{Observation, ScriptedOperator, Style};
+use crate::protocol::{ClientMsg, ServerMsg, VERSION};
+use crate::sim::{ExerciseEvent, JointState, SimEvent};
+
+/// Driving settings.
+#[derive(Debug, Clone)]
+pub struct DriveConfig {
+    /// WebSocket URL, e.g. `ws://127.0.0.1:8080/ws`.
+    pub url: String,
+    /// Operator style.
+    pub style: Style,
+    /// Concurrent sessions.
+    pub sessions: usize,
+    /// Course seed of session `k` is `seed + k`.
+    pub seed: u64,
+    /// Give up on a session after this long.
+    pub timeout: Duration,
+}
+
+/// What one driven session saw.
+#[derive(Debug, Clone, Serialize)]
+pub struct DrivenSession {
+    /// Session id from `welcome`.
+    pub session_id: String,
+    /// `summary` status.
+    pub status: String,
+    /// Final rubric total.
+    pub score: f64,
+    /// Steps simulated.
+    pub steps: u64,
+    /// `state` frames received.
+    pub states: u64,
+    /// Setpoint → first `state` reflecting it, ms, per setpoint.
+    pub latencies_ms: Vec<f64>,
+}
+
+/// Errors driving.
+#[derive(Debug, thiserror::Error)]
+pub enum DriveError {
+    /// Connecting or talking to the server failed.
+    #[error("session {index}: {message}")]
+    Session {
+        /// Session index.
+        index: usize,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// Drive `config.sessions` sessions concurrently to their ends.
+pub async fn run(config: &DriveConfig) -> Result<Vec<DrivenSession>, DriveError> {
+    let tasks: Vec<_> = (0..config.sessions)
+        .map(|k| {
+            let c = config.clone();
+            tokio::spawn(async move { tokio::time::timeout(c.timeout, one(&c, k)).await })
+        })
+        .collect();
+    let mut out = Vec::new();
+    for (index, t) in tasks.into_iter().enumerate() {
+        let r = t.await.map_err(|e| DriveError::Session {
+            index,
+            message: e.to_string(),
+        })?;
+        let r = r.map_err(|_| DriveError::Session {
+            index,
+            message: "timed out".into(),
+        })?;
+        out.push(r.map_err(|message| DriveError::Session { index, message })?);
+    }
+    Ok(out)
+}
+
+async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
+    let (ws, _) = tokio_tungstenite::connect_async(c.url.as_str())
+        .await
+        .map_err(|e| format!("connecting: {e}"))?;
+    let (mut tx, mut rx) = ws.split();
+    let hello = ClientMsg::Hello {
+        v: VERSION,
+        trainee_id: format!("driver-{}-{k}", c.style.name()),
+        name: format!("Scripted {} {k}", c.style.name()),
+        exercise: "arc_swipe".into(),
+        seed: Some(c.seed + k as u64),
+    };
+    let text = |m: &ClientMsg| serde_json::to_string(m).map_err(|e| e.to_string());
+    tx.send(Message::Text(text(&hello)?.into()))
+        .await
+        .map_err(|e| e.to_string())?;
+    let mut operator: Option<(ScriptedOperator, crate::sim::Course)> = None;
+    let (mut session_id, mut seq, mut next_gate, mut states) = (String::new(), 0u64, 0usize, 0u64);
+    let mut last_time = 0.0;
+    let mut sent: HashMap<u64, Instant> = HashMap::new();
+    let mut latencies = Vec::new();
+    while let Some(msg) = rx.next().await {
+        let msg = msg.map_err(|e| e.to_string())?;
+        let Message::Text(t) = msg else { continue };
+        let server: ServerMsg =
+            serde_json::from_str(&t).map_err(|e| format!("bad server message: {e}"))?;
+        match server {
+            ServerMsg::Welcome {
+                session_id: id,
+                course,
+                ..
+            } => {
+                session_id = id;
+                operator = Some((ScriptedOperator::new(c.style, &course), course));
+            }
+            ServerMsg::State {
+                time,
+                seq: applied,
+                joints,
+                tip,
+                ..
+            } => {
+                states += 1;
+                if let Some(at) = sent.remove(&applied) {
+                    latencies.push(at.elapsed().as_secs_f64() * 1e3);
+                }
+                sent.retain(|s, _| *s > applied);
+                let Some((op, course)) = operator.as_mut() else {
+                    continue;
+                };
+                let joints: [JointState; 4] = joints;
+                let obs = Observation {
+                    course,
+                    time,
+                    joints: &joints,
+                    tip,
+                    next_gate,
+                };
+                let dt = (time - last_time).max(1e-3);
+                last_time = time;
+                let sp = op.act(&obs, dt);
+                seq += 1;
+                let m = ClientMsg::Setpoints {
+                    v: VERSION,
+                    seq,
+                    swing: sp.swing,
+                    boom: sp.boom,
+                    stick: sp.stick,
+                    bucket: sp.bucket,
+                };
+                sent.insert(seq, Instant::now());
+                tx.send(Message::Text(text(&m)?.into()))
+                    .await
+                    .map_err(|e| e.to_string())?;
+            }
+            ServerMsg::Event {
+                event: SimEvent::Exercise { event },
+                ..
+            } => match event {
+                ExerciseEvent::GatePassed { gate } => next_gate = gate + 1,
+                ExerciseEvent::ArcRestarted { expected_gate, .. } => next_gate = expected_gate,
+                _ => {}
+            },
+            ServerMsg::Summary {
+                status,
+                score,
+                steps,
+                ..
+            } => {
+                let _ = tx.close().await;
+                return Ok(DrivenSession {
+                    session_id,
+                    status,
+                    score,
+                    steps,
+                    states,
+                    latencies_ms: latencies,
+                });
+            }
+            ServerMsg::Error { code, message, .. } => {
+                return Err(format!("server error {code}: {message}"))
+            }
+            _ => {}
+        }
+    }
+    Err("the server closed before the summary".into())
+}

@@ -1,0 +1,237 @@
+//! Live sessions: the tick driver that runs one authoritative [`Sim`] per
+//! trainee at a fixed rate, off the async runtime.
+//!
+//! Sessions are spread over a few worker threads; each worker wakes every
+//! tick deadline (1/60 s), steps all of its sessions and goes back to sleep.
+//! Input is latest-setpoint-wins (a mutex-guarded slot the WebSocket task
+//! overwrites; no lock is ever held across an `.await`); a session whose
+//! client sends nothing for [`LiveConfig::quiet_steps`] steps gets zero
+//! setpoints. Output goes two ways: `state` frames through a `watch` channel
+//! (the latest replaces the previous, so a slow client drops stale frames),
+//! and `score`, `event` and `summary` through a bounded queue that is never
+//! dropped from: when a client falls so far behind that it fills, the session
+//! ends as `interrupted` and its connection is closed (everything is stored).
+
+mod worker;
+
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::{mpsc as std_mpsc, Arc, Mutex};
+
+use rand::Rng;
+use tokio::sync::{mpsc, watch};
+
+use crate::protocol::ServerMsg;
+use crate::sim::{Setpoints, SimConfig};
+use crate::storage::Writer;
+
+/// Tick driver settings.
+#[derive(Debug, Clone)]
+pub struct LiveConfig {
+    /// The simulator configuration of every session.
+    pub sim: SimConfig,
+    /// A `state` frame every this many steps (2 → 30 Hz at 60 Hz).
+    pub state_every: u64,
+    /// A `score` frame and a stored sample every this many steps (6 → 10 Hz).
+    pub score_every: u64,
+    /// Steps without input after which setpoints fall to zero (30 → 0.5 s).
+    pub quiet_steps: u64,
+    /// Worker threads.
+    pub workers: usize,
+    /// Capacity of a session's never-dropped queue, messages.
+    pub reliable_capacity: usize,
+}
+
+impl Default for LiveConfig {
+    fn default() -> Self {
+        Self {
+            sim: SimConfig::default(),
+            state_every: 2,
+            score_every: 6,
+            quiet_steps: 30,
+            workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
+            reliable_capacity: 4096,
+        }
+    }
+}
+
+/// What a trainee's client asks of its session besides setpoints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Control {
+    /// Freeze.
+    Pause,
+    /// Continue.
+    Resume,
+    /// Start over with the same seed as a new session.
+    Restart,
+    /// End now (`ended`).
+    End,
+    /// The client went away (`interrupted`).
+    Detach,
+}
+
+/// The input slot a client writes and the worker reads.
+#[derive(Debug, Default)]
+pub(crate) struct Input {
+    pub setpoints: Setpoints,
+    pub seq: u64,
+    pub fresh: bool,
+    pub controls: Vec<Control>,
+}
+
+/// A client's handle on its live session.
+#[derive(Debug)]
+pub struct SessionHandle {
+    input: Arc<Mutex<Input>>,
+    /// Latest `state` frame (may skip frames).
+    pub state: watch::Receiver<Option<Arc<ServerMsg>>>,
+    /// `welcome`, `score`, `event`, `summary`, in order, never dropped.
+    pub reliable: mpsc::Receiver<ServerMsg>,
+}
+
+impl SessionHandle {
+    /// Latest setpoints win.
+    pub fn set(&self, setpoints: Setpoints, seq: u64) {
+        if let Ok(mut i) = self.input.lock() {
+            i.setpoints = setpoints;
+            i.seq = seq;
+            i.fresh = true;
+        }
+    }
+
+    /// Queue a control.
+    pub fn control(&self, c: Control) {
+        if let Ok(mut i) = self.input.lock() {
+            i.controls.push(c);
+        }
+    }
+}
+
+impl Drop for SessionHandle {
+    fn drop(&mut self) {
+        self.control(Control::Detach);
+    }
+}
+
+/// Counters for `/metrics`.
+#[derive(Debug, Default)]
+pub struct LiveStats {
+    /// Sessions running now.
+    pub live_sessions: AtomicUsize,
+    /// Worker ticks so far.
+    pub ticks: AtomicU64,
+    /// Ticks that started more than 5 ms after their deadline.
+    pub late_ticks: AtomicU64,
+    /// Lateness histogram: counts of ticks late by < 1, 2, 5, 10, 20, ∞ ms.
+    pub lateness_buckets: [AtomicU64; 6],
+    /// Sessions ended because their client could not keep up.
+    pub overflowed: AtomicU64,
+}
+
+/// Upper bounds of [`LiveStats::lateness_buckets`], ms.
+pub const LATENESS_BOUNDS_MS: [f64; 5] = [1.0, 2.0, 5.0, 10.0, 20.0];
+
+/// Everything a worker needs to start a session.
+pub(crate) struct NewSession {
+    pub trainee_id: String,
+    pub trainee_name: String,
+    pub seed: u64,
+    pub input: Arc<Mutex<Input>>,
+    pub state: watch::Sender<Option<Arc<ServerMsg>>>,
+    pub reliable: mpsc::Sender<ServerMsg>,
+}
+
+/// The tick driver: worker threads and their sessions.
+#[derive(Clone)]
+pub struct Hub {
+    workers: Arc<Vec<std_mpsc::Sender<worker::Command>>>,
+    next: Arc<AtomicUsize>,
+    /// Counters.
+    pub stats: Arc<LiveStats>,
+    config: Arc<LiveConfig>,
+}
+
+/// Errors opening a session.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    /// The simulator refused the configuration.
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    /// The tick driver is shutting down.
+    #[error("the server is shutting down")]
+    ShuttingDown,
+}
+
+/// A fresh random identifier or token: 128 bits, hex. Not seeded: it must be
+/// unpredictable (simulation RNGs are all seeded; this is not one of them).
+pub fn random_id() -> String {
+    let v: u128 = rand::rng().random();
+    format!("{v:032x}")
+}
+
+impl Hub {
+    /// Start the worker threads; sessions store through `writer`.
+    pub fn start(config: LiveConfig, writer: Writer) -> Self {
+        let stats = Arc::new(LiveStats::default());
+        let config = Arc::new(config);
+        let workers = (0..config.workers.max(1))
+            .map(|k| worker::spawn(k, config.clone(), writer.clone(), stats.clone()))
+            .collect();
+        Self {
+            workers: Arc::new(workers),
+            next: Arc::new(AtomicUsize::new(0)),
+            stats,
+            config,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &LiveConfig {
+        &self.config
+    }
+
+    /// Open a session for `trainee_id` on the course from `seed` (random
+    /// when `None`). The `welcome` is the first message on `reliable`.
+    pub fn open(
+        &self,
+        trainee_id: &str,
+        trainee_name: &str,
+        seed: Option<u64>,
+    ) -> Result<SessionHandle, LiveError> {
+        let seed = seed.unwrap_or_else(|| rand::rng().random_range(0..1u64 << 53));
+        let input = Arc::new(Mutex::new(Input::default()));
+        let (state_tx, state_rx) = watch::channel(None);
+        let (rel_tx, rel_rx) = mpsc::channel(self.config.reliable_capacity);
+        let k = self.next.fetch_add(1, Ordering::Relaxed) % self.workers.len();
+        let new = NewSession {
+            trainee_id: trainee_id.to_string(),
+            trainee_name: trainee_name.to_string(),
+            seed,
+            input: input.clone(),
+            state: state_tx,
+            reliable: rel_tx,
+        };
+        self.workers[k]
+            .send(worker::Command::Open(Box::new(new)))
+            .map_err(|_| LiveError::ShuttingDown)?;
+        Ok(SessionHandle {
+            input,
+            state: state_rx,
+            reliable: rel_rx,
+        })
+    }
+
+    /// End every session as `interrupted` and stop the workers; returns when
+    /// each worker has queued its sessions' final writes.
+    pub fn shutdown(&self) {
+        let mut acks = Vec::new();
+        for w in self.workers.iter() {
+            let (tx, rx) = std_mpsc::channel();
+            if w.send(worker::Command::Shutdown(tx)).is_ok() {
+                acks.push(rx);
+            }
+        }
+        for rx in acks {
+            let _ = rx.recv_timeout(std::time::Duration::from_secs(5));
+        }
+    }
+}

@@ -1,0 +1,355 @@
+//! A tick worker thread and the per-session step logic.
+
+use std::sync::atomic::Ordering;
+use std::sync::{mpsc as std_mpsc, Arc};
+use std::time::{Duration, Instant};
+
+use tokio::sync::mpsc::error::TrySendError;
+
+use super::{random_id, Control, LiveConfig, LiveStats, NewSession, LATENESS_BOUNDS_MS};
+use crate::protocol::{MachineDescription, RubricScore, ServerMsg, VERSION};
+use crate::sim::{EndReason, Setpoints, Sim, SimEvent};
+use crate::storage::{now_ms, WriteOp, Writer};
+
+pub(crate) enum Command {
+    Open(Box<NewSession>),
+    Shutdown(std_mpsc::Sender<()>),
+}
+
+struct Live {
+    id: String,
+    token: String,
+    new: NewSession,
+    sim: Sim,
+    paused: bool,
+    quiet: u64,
+    seq: u64,
+    last_score: f64,
+    finished: bool,
+}
+
+pub(crate) fn spawn(
+    k: usize,
+    config: Arc<LiveConfig>,
+    writer: Writer,
+    stats: Arc<LiveStats>,
+) -> std_mpsc::Sender<Command> {
+    let (tx, rx) = std_mpsc::channel();
+    let spawned = std::thread::Builder::new()
+        .name(format!("excaval-tick-{k}"))
+        .spawn(move || run(&rx, &config, &writer, &stats));
+    if let Err(e) = spawned {
+        tracing::error!(error = %e, "could not start a tick worker");
+    }
+    tx
+}
+
+fn run(rx: &std_mpsc::Receiver<Command>, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
+    let period = Duration::from_secs_f64(config.sim.dt);
+    let mut sessions: Vec<Live> = Vec::new();
+    let mut deadline = Instant::now() + period;
+    loop {
+        loop {
+            match rx.try_recv() {
+                Ok(Command::Open(new)) => match open(*new, config, writer) {
+                    Some(live) => {
+                        stats.live_sessions.fetch_add(1, Ordering::Relaxed);
+                        sessions.push(live);
+                    }
+                    None => continue,
+                },
+                Ok(Command::Shutdown(ack)) => {
+                    for s in &mut sessions {
+                        finish(s, "interrupted", writer, stats);
+                    }
+                    let _ = ack.send(());
+                    return;
+                }
+                Err(std_mpsc::TryRecvError::Empty) => break,
+                Err(std_mpsc::TryRecvError::Disconnected) => return,
+            }
+        }
+        let now = Instant::now();
+        if now < deadline {
+            std::thread::sleep(deadline - now);
+        }
+        let late_ms = Instant::now()
+            .saturating_duration_since(deadline)
+            .as_secs_f64()
+            * 1e3;
+        let bucket = LATENESS_BOUNDS_MS
+            .iter()
+            .position(|b| late_ms < *b)
+            .unwrap_or(LATENESS_BOUNDS_MS.len());
+        stats.lateness_buckets[bucket].fetch_add(1, Ordering::Relaxed);
+        stats.ticks.fetch_add(1, Ordering::Relaxed);
+        if late_ms > 5.0 {
+            stats.late_ticks.fetch_add(1, Ordering::Relaxed);
+        }
+        for s in &mut sessions {
+            tick(s, config, writer, stats);
+        }
+        sessions.retain(|s| !s.finished);
+        deadline += period;
+        // After a stall, do not burst to catch up: resume on the beat.
+        if Instant::now() > deadline + period * 5 {
+            deadline = Instant::now() + period;
+        }
+    }
+}
+
+fn welcome(s: &Live) -> ServerMsg {
+    ServerMsg::Welcome {
+        v: VERSION,
+        session_id: s.id.clone(),
+        session_token: s.token.clone(),
+        seed: s.new.seed,
+        dt: s.sim.config().dt,
+        state_hz: 1.0 / (s.sim.config().dt * 2.0),
+        score_hz: 1.0 / (s.sim.config().dt * 6.0),
+        course: s.sim.course().clone(),
+        machine: MachineDescription::current(),
+    }
+}
+
+fn start_record(s: &Live, writer: &Writer) {
+    let _ = writer.send(WriteOp::Trainee {
+        id: s.new.trainee_id.clone(),
+        name: s.new.trainee_name.clone(),
+        now_ms: now_ms(),
+    });
+    let _ = writer.send(WriteOp::SessionStarted {
+        id: s.id.clone(),
+        trainee_id: s.new.trainee_id.clone(),
+        exercise: "arc_swipe".into(),
+        seed: s.new.seed,
+        started_ms: now_ms(),
+        source: "live".into(),
+        token: Some(s.token.clone()),
+    });
+}
+
+fn open(new: NewSession, config: &LiveConfig, writer: &Writer) -> Option<Live> {
+    let sim = match Sim::new(config.sim.clone(), new.seed) {
+        Ok(sim) => sim,
+        Err(e) => {
+            let _ = new.reliable.try_send(ServerMsg::error(
+                "internal",
+                format!("could not start the simulator: {e}"),
+            ));
+            return None;
+        }
+    };
+    let live = Live {
+        id: random_id(),
+        token: random_id(),
+        new,
+        sim,
+        paused: false,
+        quiet: 0,
+        seq: 0,
+        last_score: 0.0,
+        finished: false,
+    };
+    start_record(&live, writer);
+    let _ = live.new.reliable.try_send(welcome(&live));
+    Some(live)
+}
+
+/// Send on the never-dropped queue; false when the client cannot keep up.
+fn reliable(s: &Live, msg: ServerMsg) -> bool {
+    match s.new.reliable.try_send(msg) {
+        Ok(()) => true,
+        // A gone client is not a slow one: the detach control ends the session.
+        Err(TrySendError::Closed(_)) => true,
+        Err(TrySendError::Full(_)) => false,
+    }
+}
+
+fn finish(s: &mut Live, status: &str, writer: &Writer, stats: &LiveStats) {
+    if s.finished {
+        return;
+    }
+    s.finished = true;
+    stats.live_sessions.fetch_sub(1, Ordering::Relaxed);
+    let out = s.sim.output();
+    let a = s.sim.assessment();
+    let expert = s.sim.rubric().is_expert(a.total);
+    let summary = ServerMsg::Summary {
+        v: VERSION,
+        session_id: s.id.clone(),
+        status: status.to_string(),
+        steps: out.step,
+        score: a.total,
+        expert,
+        metrics: out.metrics.clone(),
+    };
+    let summary_json = serde_json::json!({
+        "status": status,
+        "steps": out.step,
+        "score": a.total,
+        "expert": expert,
+        "breakdown": a.breakdown,
+        "metrics": out.metrics,
+    });
+    // A final sample so the stored series ends where the session ended.
+    store_sample(s, writer);
+    let _ = writer.send(WriteOp::SessionEnded {
+        id: s.id.clone(),
+        status: status.to_string(),
+        ended_ms: now_ms(),
+        score: a.total,
+        expert,
+        steps: out.step,
+        summary_json: summary_json.to_string(),
+    });
+    let _ = s.new.reliable.try_send(summary);
+}
+
+fn store_sample(s: &Live, writer: &Writer) {
+    let out = s.sim.output();
+    if let Ok(metrics_json) = serde_json::to_string(&out.metrics) {
+        let _ = writer.send(WriteOp::Sample {
+            session_id: s.id.clone(),
+            step: out.step,
+            time: out.time,
+            metrics_json,
+        });
+    }
+}
+
+fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
+    let (setpoints, controls) = {
+        let Ok(mut input) = s.new.input.lock() else {
+            finish(s, "interrupted", writer, stats);
+            return;
+        };
+        if input.fresh {
+            input.fresh = false;
+            s.quiet = 0;
+            s.seq = input.seq;
+        }
+        (input.setpoints, std::mem::take(&mut input.controls))
+    };
+    for c in controls {
+        match c {
+            Control::Pause => s.paused = true,
+            Control::Resume => s.paused = false,
+            Control::End => return finish(s, "ended", writer, stats),
+            Control::Detach => return finish(s, "interrupted", writer, stats),
+            Control::Restart => {
+                finish(s, "ended", writer, stats);
+                stats.live_sessions.fetch_add(1, Ordering::Relaxed);
+                if let Err(e) = s.sim.reset(s.new.seed) {
+                    let _ = s
+                        .new
+                        .reliable
+                        .try_send(ServerMsg::error("internal", e.to_string()));
+                    return;
+                }
+                s.id = random_id();
+                s.token = random_id();
+                s.finished = false;
+                s.paused = false;
+                s.last_score = 0.0;
+                start_record(s, writer);
+                reliable(s, welcome(s));
+            }
+        }
+    }
+    if s.paused {
+        return;
+    }
+    s.quiet += 1;
+    let sp = if s.quiet > config.quiet_steps {
+        Setpoints::default()
+    } else {
+        setpoints
+    };
+    s.sim.step(&sp);
+    let out = s.sim.output();
+    let (step, time, done) = (out.step, out.time, out.done);
+    let mut ok = true;
+    for e in &out.events {
+        let kind = match e {
+            SimEvent::Infraction { .. } => "infraction",
+            SimEvent::Exercise { .. } => "exercise",
+            SimEvent::Ended { .. } => "ended",
+        };
+        if let Ok(detail_json) = serde_json::to_string(e) {
+            let _ = writer.send(WriteOp::Event {
+                session_id: s.id.clone(),
+                step,
+                time,
+                kind: kind.into(),
+                detail_json,
+            });
+        }
+        ok &= reliable(
+            s,
+            ServerMsg::Event {
+                v: VERSION,
+                step,
+                time,
+                event: *e,
+            },
+        );
+    }
+    if step % config.state_every == 0 {
+        let state = ServerMsg::State {
+            v: VERSION,
+            step,
+            time,
+            seq: s.seq,
+            joints: out.joints,
+            tip: out.tip,
+            bodies: out.bodies.clone(),
+        };
+        s.new.state.send_replace(Some(Arc::new(state)));
+    }
+    if step % config.score_every == 0 || done {
+        let total = out.metrics.score;
+        let rubric = RubricScore {
+            total,
+            delta: total - s.last_score,
+        };
+        s.last_score = total;
+        let _ = writer.send(WriteOp::Score {
+            session_id: s.id.clone(),
+            step,
+            time,
+            rubric: total,
+            delta: rubric.delta,
+            dynamic: None,
+            safety: None,
+        });
+        let metrics = out.metrics.clone();
+        store_sample(s, writer);
+        ok &= reliable(
+            s,
+            ServerMsg::Score {
+                v: VERSION,
+                step,
+                time,
+                rubric,
+                learned: None,
+                metrics,
+            },
+        );
+    }
+    if !ok {
+        stats.overflowed.fetch_add(1, Ordering::Relaxed);
+        return finish(s, "interrupted", writer, stats);
+    }
+    if done {
+        let reason = out.events.iter().find_map(|e| match e {
+            SimEvent::Ended { reason } => Some(*reason),
+            _ => None,
+        });
+        let status = match reason {
+            Some(EndReason::TimeUp) => "time_up",
+            _ => "completed",
+        };
+        finish(s, status, writer, stats);
+    }
+}

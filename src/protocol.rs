@@ -1,0 +1,353 @@
+//! The live WebSocket protocol, version 1 (`docs/protocol.md` has an example
+//! of every message). JSON text frames; every message carries `"v": 1` and a
+//! `"type"`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::sim::course::Course;
+use crate::sim::machine::PartBox;
+use crate::sim::{BodyPose, JointState, Metrics, SimEvent};
+
+/// Protocol version.
+pub const VERSION: u32 = 1;
+/// Largest accepted client frame, bytes.
+pub const MAX_FRAME_BYTES: usize = 64 * 1024;
+/// Most client messages accepted per second before the flood guard closes.
+pub const MAX_MESSAGES_PER_SECOND: u32 = 200;
+
+/// A client → server message.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ClientMsg {
+    /// Open a session.
+    Hello {
+        /// Protocol version.
+        v: u32,
+        /// Trainee identifier (1–64 characters of `A-Za-z0-9_.-`).
+        trainee_id: String,
+        /// Display name.
+        name: String,
+        /// Exercise; only `arc_swipe`.
+        exercise: String,
+        /// Course seed; a random one when absent.
+        #[serde(default)]
+        seed: Option<u64>,
+    },
+    /// Joystick setpoints, each in [−1, 1].
+    Setpoints {
+        /// Protocol version.
+        v: u32,
+        /// Client sequence number, increasing.
+        seq: u64,
+        /// Swing, + counter-clockwise.
+        swing: f64,
+        /// Boom, + up.
+        boom: f64,
+        /// Stick, + out.
+        stick: f64,
+        /// Bucket, + open.
+        bucket: f64,
+    },
+    /// Freeze the simulation.
+    Pause {
+        /// Protocol version.
+        v: u32,
+    },
+    /// Continue after `pause`.
+    Resume {
+        /// Protocol version.
+        v: u32,
+    },
+    /// Start the exercise over (same seed); the previous attempt is stored as ended.
+    Restart {
+        /// Protocol version.
+        v: u32,
+    },
+    /// End the session now.
+    End {
+        /// Protocol version.
+        v: u32,
+    },
+}
+
+impl ClientMsg {
+    /// The message's protocol version.
+    pub fn version(&self) -> u32 {
+        match self {
+            ClientMsg::Hello { v, .. }
+            | ClientMsg::Setpoints { v, .. }
+            | ClientMsg::Pause { v }
+            | ClientMsg::Resume { v }
+            | ClientMsg::Restart { v }
+            | ClientMsg::End { v } => *v,
+        }
+    }
+}
+
+/// The machine as the HUD draws it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MachineDescription {
+    /// Collision boxes in their body frames.
+    pub shapes: Vec<PartBox>,
+    /// Joint ranges `[min, max]`, rad (swing unlimited: ±1e9).
+    pub joint_limits: [[f64; 2]; 4],
+}
+
+impl MachineDescription {
+    /// The simulated machine.
+    pub fn current() -> Self {
+        let limits = crate::sim::machine::JOINT_LIMITS.map(|[a, b]| [a.max(-1e9), b.min(1e9)]);
+        Self {
+            shapes: crate::sim::machine::SHAPES.to_vec(),
+            joint_limits: limits,
+        }
+    }
+}
+
+/// The rubric part of a score frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RubricScore {
+    /// Running total, 0 … −100.
+    pub total: f64,
+    /// Change since the previous score frame.
+    pub delta: f64,
+}
+
+/// The learned scores (the scorer issue fills them; `null` until then).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnedScore {
+    /// Dynamic display score, 0–100.
+    pub dynamic: f64,
+    /// Safety display score, 0–100.
+    pub safety: f64,
+}
+
+/// A server → client message.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum ServerMsg {
+    /// The session is open.
+    Welcome {
+        /// Protocol version.
+        v: u32,
+        /// Session id.
+        session_id: String,
+        /// Token that drives this session and reads its report (bearer).
+        session_token: String,
+        /// Course seed.
+        seed: u64,
+        /// Physics step, s.
+        dt: f64,
+        /// `state` frames per second.
+        state_hz: f64,
+        /// `score` frames per second.
+        score_hz: f64,
+        /// The course to draw.
+        course: Course,
+        /// The machine to draw.
+        machine: MachineDescription,
+    },
+    /// Kinematic state, 30 Hz; may be dropped for a slow client.
+    State {
+        /// Protocol version.
+        v: u32,
+        /// Physics step.
+        step: u64,
+        /// Simulated time, s.
+        time: f64,
+        /// Latest setpoint sequence number applied.
+        seq: u64,
+        /// Swing, boom, stick, bucket.
+        joints: [JointState; 4],
+        /// Bucket teeth, world, m.
+        tip: [f64; 3],
+        /// Pose of every moving body.
+        bodies: Vec<BodyPose>,
+    },
+    /// Scores and counters at the scoring rate; never dropped.
+    Score {
+        /// Protocol version.
+        v: u32,
+        /// Physics step.
+        step: u64,
+        /// Simulated time, s.
+        time: f64,
+        /// Rubric score.
+        rubric: RubricScore,
+        /// Learned scores; `null` until the scorer is loaded.
+        learned: Option<LearnedScore>,
+        /// Every metric, by Vortex name.
+        metrics: Metrics,
+    },
+    /// Something happened; never dropped.
+    Event {
+        /// Protocol version.
+        v: u32,
+        /// Physics step.
+        step: u64,
+        /// Simulated time, s.
+        time: f64,
+        /// What.
+        event: SimEvent,
+    },
+    /// The session ended; never dropped; the last message.
+    Summary {
+        /// Protocol version.
+        v: u32,
+        /// Session id.
+        session_id: String,
+        /// `completed`, `time_up` or `ended`.
+        status: String,
+        /// Physics steps.
+        steps: u64,
+        /// Final rubric total.
+        score: f64,
+        /// Whether it is an expert session.
+        expert: bool,
+        /// Final metrics.
+        metrics: Metrics,
+    },
+    /// A problem with the client's input; the session goes on.
+    Error {
+        /// Protocol version.
+        v: u32,
+        /// Machine-readable code.
+        code: String,
+        /// Human-readable message.
+        message: String,
+    },
+}
+
+impl ServerMsg {
+    /// An `error` message.
+    pub fn error(code: &str, message: impl Into<String>) -> Self {
+        ServerMsg::Error {
+            v: VERSION,
+            code: code.to_string(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Errors decoding a client frame.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum DecodeError {
+    /// Over [`MAX_FRAME_BYTES`].
+    #[error("frame of {0} bytes is over the 65536-byte limit")]
+    TooLarge(usize),
+    /// Not a message of this protocol.
+    #[error("malformed message: {0}")]
+    Malformed(String),
+    /// Another protocol version.
+    #[error("unsupported protocol version {0}; this server speaks 1")]
+    Version(u32),
+    /// A value out of its domain.
+    #[error("invalid value: {0}")]
+    Invalid(String),
+}
+
+impl DecodeError {
+    /// The `error` message code.
+    pub fn code(&self) -> &'static str {
+        match self {
+            DecodeError::TooLarge(_) => "too_large",
+            DecodeError::Malformed(_) => "malformed",
+            DecodeError::Version(_) => "version",
+            DecodeError::Invalid(_) => "invalid",
+        }
+    }
+}
+
+fn valid_id(s: &str) -> bool {
+    (1..=64).contains(&s.len())
+        && s.bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b"_.-".contains(&b))
+}
+
+/// Decode and validate one client text frame.
+pub fn decode(text: &str) -> Result<ClientMsg, DecodeError> {
+    if text.len() > MAX_FRAME_BYTES {
+        return Err(DecodeError::TooLarge(text.len()));
+    }
+    let msg: ClientMsg =
+        serde_json::from_str(text).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    if msg.version() != VERSION {
+        return Err(DecodeError::Version(msg.version()));
+    }
+    if let ClientMsg::Hello {
+        trainee_id,
+        name,
+        exercise,
+        ..
+    } = &msg
+    {
+        if !valid_id(trainee_id) {
+            return Err(DecodeError::Invalid(
+                "trainee_id must be 1–64 characters of A-Za-z0-9_.-".into(),
+            ));
+        }
+        if name.chars().count() > 128 {
+            return Err(DecodeError::Invalid("name is over 128 characters".into()));
+        }
+        if exercise != "arc_swipe" {
+            return Err(DecodeError::Invalid(format!(
+                "unknown exercise `{exercise}`; only `arc_swipe`"
+            )));
+        }
+    }
+    Ok(msg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn setpoints_decode() {
+        let m = decode(
+            r#"{"v":1,"type":"setpoints","seq":3,"swing":0.5,"boom":-1,"stick":0,"bucket":0.25}"#,
+        );
+        assert!(matches!(m, Ok(ClientMsg::Setpoints { seq: 3, .. })));
+    }
+
+    #[test]
+    fn bad_frames_are_typed_errors() {
+        assert_eq!(decode("{").map_err(|e| e.code()), Err("malformed"));
+        assert_eq!(
+            decode(r#"{"v":1,"type":"setpoint","seq":1}"#).map_err(|e| e.code()),
+            Err("malformed")
+        );
+        assert_eq!(
+            decode(r#"{"v":1,"type":"pause","x":1}"#).map_err(|e| e.code()),
+            Err("malformed")
+        );
+        assert_eq!(
+            decode(
+                r#"{"v":1,"type":"setpoints","seq":"a","swing":0,"boom":0,"stick":0,"bucket":0}"#
+            )
+            .map_err(|e| e.code()),
+            Err("malformed")
+        );
+        assert_eq!(
+            decode(r#"{"v":2,"type":"pause"}"#).map_err(|e| e.code()),
+            Err("version")
+        );
+        assert_eq!(
+            decode(
+                r#"{"v":1,"type":"hello","trainee_id":"a b","name":"x","exercise":"arc_swipe"}"#
+            )
+            .map_err(|e| e.code()),
+            Err("invalid")
+        );
+        let big = format!(r#"{{"v":1,"type":"pause","pad":"{}"}}"#, "x".repeat(70_000));
+        assert_eq!(decode(&big).map_err(|e| e.code()), Err("too_large"));
+        // JSON has no NaN; a bare NaN token is malformed.
+        assert_eq!(
+            decode(
+                r#"{"v":1,"type":"setpoints","seq":1,"swing":NaN,"boom":0,"stick":0,"bucket":0}"#
+            )
+            .map_err(|e| e.code()),
+            Err("malformed")
+        );
+    }
+}

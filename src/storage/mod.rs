@@ -1,0 +1,140 @@
+//! Session storage in SQLite (WAL mode), behind one module so another
+//! backend can follow. Writes go through a batching writer thread
+//! ([`Writer`]); reads open their own connection (WAL lets readers run
+//! beside the writer).
+
+mod read;
+mod writer;
+
+use std::path::{Path, PathBuf};
+
+use rusqlite::Connection;
+
+pub use read::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
+pub use writer::{WriteOp, Writer};
+
+/// Migrations in order; `schema_version` records how many ran.
+const MIGRATIONS: &[&str] = &[include_str!("migrations/0001_init.sql")];
+
+/// Storage errors.
+#[derive(Debug, thiserror::Error)]
+pub enum StorageError {
+    /// SQLite reported an error.
+    #[error("database {path}: {source}")]
+    Sqlite {
+        /// Database file.
+        path: String,
+        /// The error.
+        #[source]
+        source: rusqlite::Error,
+    },
+    /// The file system refused (creating the data folder).
+    #[error("database folder {path}: {source}")]
+    Io {
+        /// The folder.
+        path: String,
+        /// The error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A stored row could not be decoded.
+    #[error("corrupt row in {table}: {why}")]
+    Corrupt {
+        /// Table.
+        table: &'static str,
+        /// What is wrong.
+        why: String,
+    },
+    /// The writer thread is gone.
+    #[error("the database writer has stopped")]
+    WriterGone,
+}
+
+/// A handle on the database file.
+#[derive(Debug, Clone)]
+pub struct Storage {
+    path: PathBuf,
+}
+
+impl Storage {
+    /// Open (creating and migrating when needed) the database at `path`.
+    pub fn open(path: &Path) -> Result<Self, StorageError> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|source| StorageError::Io {
+                path: dir.display().to_string(),
+                source,
+            })?;
+        }
+        let s = Self {
+            path: path.to_path_buf(),
+        };
+        let mut conn = s.connect()?;
+        s.migrate(&mut conn)?;
+        Ok(s)
+    }
+
+    /// The database file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn err(&self, source: rusqlite::Error) -> StorageError {
+        StorageError::Sqlite {
+            path: self.path.display().to_string(),
+            source,
+        }
+    }
+
+    /// A new connection with WAL, foreign keys and a busy timeout.
+    pub fn connect(&self) -> Result<Connection, StorageError> {
+        let conn = Connection::open(&self.path).map_err(|e| self.err(e))?;
+        conn.execute_batch(
+            "PRAGMA journal_mode=WAL; PRAGMA foreign_keys=ON; PRAGMA synchronous=NORMAL;",
+        )
+        .map_err(|e| self.err(e))?;
+        conn.busy_timeout(std::time::Duration::from_secs(5))
+            .map_err(|e| self.err(e))?;
+        Ok(conn)
+    }
+
+    fn migrate(&self, conn: &mut Connection) -> Result<(), StorageError> {
+        let tx = conn.transaction().map_err(|e| self.err(e))?;
+        tx.execute_batch("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
+            .map_err(|e| self.err(e))?;
+        let done: i64 = tx
+            .query_row(
+                "SELECT COALESCE(MAX(version), 0) FROM schema_version",
+                [],
+                |r| r.get(0),
+            )
+            .map_err(|e| self.err(e))?;
+        for (i, sql) in MIGRATIONS.iter().enumerate().skip(done.max(0) as usize) {
+            tx.execute_batch(sql).map_err(|e| self.err(e))?;
+            tx.execute(
+                "INSERT INTO schema_version (version) VALUES (?1)",
+                [i as i64 + 1],
+            )
+            .map_err(|e| self.err(e))?;
+        }
+        tx.commit().map_err(|e| self.err(e))
+    }
+
+    /// Mark every session still `live` as `interrupted` (at start-up after a
+    /// crash, and at shutdown). Returns how many.
+    pub fn interrupt_live(&self, now_ms: i64) -> Result<usize, StorageError> {
+        let conn = self.connect()?;
+        conn.execute(
+            "UPDATE sessions SET status = 'interrupted', ended_ms = ?1 WHERE status = 'live'",
+            [now_ms],
+        )
+        .map_err(|e| self.err(e))
+    }
+}
+
+/// Milliseconds since the Unix epoch, now.
+pub fn now_ms() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as i64)
+        .unwrap_or(0)
+}
