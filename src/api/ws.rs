@@ -152,6 +152,7 @@ where
                         continue;
                     }
                     close(&mut tx, close::NORMAL, "session ended").await;
+                    drain_until_close(&mut rx).await;
                     return;
                 }
             }
@@ -168,6 +169,21 @@ where
             }
         }
     }
+}
+
+/// Complete the closing handshake: wait (briefly) for the client's close.
+async fn drain_until_close<R, E>(rx: &mut R)
+where
+    R: Stream<Item = Result<Message, E>> + Unpin,
+{
+    let _ = tokio::time::timeout(Duration::from_secs(2), async {
+        while let Some(Ok(m)) = rx.next().await {
+            if matches!(m, Message::Close(_)) {
+                break;
+            }
+        }
+    })
+    .await;
 }
 
 async fn hello<S, R, E>(tx: &mut S, rx: &mut R, hub: &Hub) -> Option<SessionHandle>

@@ -39,6 +39,9 @@ pub struct LiveConfig {
     pub workers: usize,
     /// Capacity of a session's never-dropped queue, messages.
     pub reliable_capacity: usize,
+    /// Simulated seconds per wall second (1 = real time, the only rate a
+    /// trainee should get; tests and demos may run faster).
+    pub speedup: f64,
 }
 
 impl Default for LiveConfig {
@@ -50,6 +53,7 @@ impl Default for LiveConfig {
             quiet_steps: 30,
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
             reliable_capacity: 4096,
+            speedup: 1.0,
         }
     }
 }

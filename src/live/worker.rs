@@ -45,7 +45,7 @@ pub(crate) fn spawn(
 }
 
 fn run(rx: &std_mpsc::Receiver<Command>, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
-    let period = Duration::from_secs_f64(config.sim.dt);
+    let period = Duration::from_secs_f64(config.sim.dt / config.speedup.clamp(0.01, 100.0));
     let mut sessions: Vec<Live> = Vec::new();
     let mut deadline = Instant::now() + period;
     loop {

@@ -94,3 +94,67 @@ pub fn hold(sim: &mut Sim, sp: Setpoints, seconds: f64) {
 pub fn metric(sim: &Sim, name: &str) -> f64 {
     sim.output().metrics.get(name).expect("known metric")
 }
+
+/// A server on an ephemeral port with a fresh database.
+pub struct TestServer {
+    /// The running server.
+    pub server: excaval::server::Server,
+    /// Its data folder (kept alive for the test).
+    pub dir: tempfile::TempDir,
+}
+
+/// The instructor token test servers use.
+pub const TOKEN: &str = "test-instructor-token";
+
+/// Server configuration for tests: port 0, database under `dir`.
+pub fn serve_config(dir: &std::path::Path) -> excaval::server::ServeConfig {
+    excaval::server::ServeConfig {
+        addr: "127.0.0.1:0".parse().expect("addr"),
+        db: dir.join("excaval.db"),
+        static_dir: std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/static")),
+        instructor_token: Some(TOKEN.into()),
+        // Four times real time keeps whole sessions short in tests.
+        live: excaval::live::LiveConfig {
+            workers: 2,
+            speedup: 4.0,
+            ..Default::default()
+        },
+    }
+}
+
+/// Start a test server.
+pub async fn start_server() -> TestServer {
+    let dir = tempfile::tempdir().expect("tmp");
+    let server = excaval::server::Server::start(serve_config(dir.path()))
+        .await
+        .expect("server starts");
+    TestServer { server, dir }
+}
+
+impl TestServer {
+    /// Wait until the server has committed what it has queued: the writer
+    /// commits at least every 200 ms.
+    pub async fn server_flush(&self) {
+        tokio::time::sleep(std::time::Duration::from_millis(600)).await;
+    }
+
+    /// `http://addr` + `path`.
+    pub fn url(&self, path: &str) -> String {
+        format!("http://{}{path}", self.server.addr)
+    }
+    /// The WebSocket URL.
+    pub fn ws(&self) -> String {
+        format!("ws://{}/ws", self.server.addr)
+    }
+}
+
+/// GET `url` with an optional bearer token: status and body.
+pub async fn get(url: &str, token: Option<&str>) -> (u16, String) {
+    let mut req = reqwest::Client::new().get(url);
+    if let Some(t) = token {
+        req = req.bearer_auth(t);
+    }
+    let resp = req.send().await.expect("request");
+    let status = resp.status().as_u16();
+    (status, resp.text().await.expect("body"))
+}

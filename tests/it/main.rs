@@ -8,3 +8,5 @@ mod infractions;
 mod kinematics;
 mod onnx;
 mod operators;
+mod process;
+mod server;

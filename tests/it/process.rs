@@ -1,0 +1,127 @@
+//! The server as a process: SIGKILL loses at most a second, SIGTERM ends
+//! sessions cleanly and exits 0.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use excaval::storage::Storage;
+use futures_util::{SinkExt, StreamExt};
+use serde_json::Value;
+use tokio_tungstenite::tungstenite::Message;
+
+/// Start `excaval serve` on an ephemeral port; returns the child and its address.
+fn spawn_server(dir: &std::path::Path) -> (Child, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_excaval"))
+        .args(["serve", "--addr", "127.0.0.1:0", "--instructor-token", "t"])
+        .arg("--db")
+        .arg(dir.join("excaval.db"))
+        .env("RUST_LOG", "info")
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawns");
+    let stderr = child.stderr.take().expect("stderr");
+    let mut lines = BufReader::new(stderr).lines();
+    let addr = loop {
+        let line = lines
+            .next()
+            .expect("server logs its address")
+            .expect("utf-8");
+        if let Some(rest) = line.split("addr=").nth(1) {
+            break rest.split_whitespace().next().expect("address").to_string();
+        }
+    };
+    // Keep draining the log so the child never blocks on a full pipe.
+    std::thread::spawn(move || for _ in lines {});
+    (child, addr)
+}
+
+/// Drive a session with a constant swing for `seconds`; returns the session
+/// id and the simulated time of the last state frame seen.
+async fn drive_for(
+    ws: &mut tokio_tungstenite::WebSocketStream<
+        tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>,
+    >,
+    seconds: f64,
+) -> (String, f64) {
+    let hello = r#"{"v":1,"type":"hello","trainee_id":"proc","name":"Proc","exercise":"arc_swipe","seed":1}"#;
+    ws.send(Message::Text(hello.into())).await.expect("send");
+    let (mut id, mut last_time, mut seq) = (String::new(), 0.0, 0u64);
+    let end = Instant::now() + Duration::from_secs_f64(seconds);
+    while Instant::now() < end {
+        let Some(Ok(Message::Text(t))) = ws.next().await else {
+            break;
+        };
+        let v: Value = serde_json::from_str(&t).expect("json");
+        match v["type"].as_str() {
+            Some("welcome") => id = v["session_id"].as_str().expect("id").to_string(),
+            Some("state") => {
+                last_time = v["time"].as_f64().expect("time");
+                seq += 1;
+                let sp = format!(
+                    r#"{{"v":1,"type":"setpoints","seq":{seq},"swing":0.4,"boom":0,"stick":0,"bucket":0}}"#
+                );
+                ws.send(Message::Text(sp.into())).await.expect("send");
+            }
+            _ => {}
+        }
+    }
+    (id, last_time)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigkill_loses_at_most_the_last_second_of_a_session() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let (mut child, addr) = spawn_server(dir.path());
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
+        .await
+        .expect("connects");
+    let (id, last_time) = drive_for(&mut ws, 3.0).await;
+    child.kill().expect("SIGKILL");
+    let _ = child.wait();
+    assert!(last_time > 2.0, "the session ran ({last_time} s)");
+    let storage = Storage::open(&dir.path().join("excaval.db")).expect("database survives");
+    let samples = storage.samples(&id).expect("samples");
+    let stored = samples.last().map_or(0.0, |s| s.1);
+    assert!(
+        stored >= last_time - 1.0,
+        "stored up to {stored} s, client saw {last_time} s"
+    );
+    assert_eq!(
+        storage.session(&id).expect("row").expect("session").status,
+        "live"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_flushes_marks_sessions_interrupted_and_exits_0() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let (mut child, addr) = spawn_server(dir.path());
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
+        .await
+        .expect("connects");
+    let (id, _) = drive_for(&mut ws, 1.5).await;
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+    // The client gets its summary, then a close.
+    let mut summary = None;
+    while let Ok(Some(Ok(m))) = tokio::time::timeout(Duration::from_secs(10), ws.next()).await {
+        if let Message::Text(t) = m {
+            let v: Value = serde_json::from_str(&t).expect("json");
+            if v["type"] == "summary" {
+                summary = Some(v);
+            }
+        }
+    }
+    assert_eq!(summary.expect("a summary")["status"], "interrupted");
+    let exit = child.wait().expect("exits");
+    assert!(exit.success(), "exit status {exit:?}");
+    let storage = Storage::open(&dir.path().join("excaval.db")).expect("db");
+    let row = storage.session(&id).expect("row").expect("session");
+    assert_eq!(row.status, "interrupted");
+    assert!(storage.session_summary(&id).expect("summary").is_some());
+    assert!(!storage.samples(&id).expect("samples").is_empty());
+}
