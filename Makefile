@@ -11,11 +11,23 @@ ORT_LIB     := $(ORT_DIR)/lib/libonnxruntime.so
 PYTHON      ?= python3
 CARGO       ?= cargo
 
-.PHONY: all setup serve simulate test lint fmt bench clean
+.PHONY: all setup serve simulate test test-rust test-browser lint fmt bench load clean
 
 all: test
 
-setup: $(ORT_LIB)
+setup: $(ORT_LIB) node_modules/.installed
+
+# three.js for the HUD and playwright-core for its browser test, pinned by
+# package-lock.json.
+node_modules/.installed: package.json package-lock.json
+	npm ci --no-audit --no-fund
+	@touch $@
+
+# Debian's chromium for the browser test (the machine reaches Debian's mirror).
+CHROMIUM ?= /usr/bin/chromium
+$(CHROMIUM):
+	@if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	else sudo apt-get update -qq && sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; fi
 
 $(ORT_LIB):
 	@mkdir -p $(ORT_DIR)/wheel $(ORT_DIR)/lib
@@ -29,11 +41,13 @@ $(ORT_LIB):
 	mv $(ORT_LIB).tmp $(ORT_LIB)
 	@echo "ONNX Runtime $(ORT_VERSION) installed at $(ORT_LIB)"
 
-# Until the server lands, the main job is one headless scripted session.
+# The main job: the live training server on 127.0.0.1:8080 (HUD at /).
 serve: setup
-	$(CARGO) run --release -- simulate --operator smooth --seed 1
+	$(CARGO) run --release -- serve
 
-simulate: serve
+# One headless scripted session, printed.
+simulate: setup
+	$(CARGO) run --release -- simulate --operator smooth --seed 1
 
 fmt:
 	$(CARGO) fmt --all -- --check
@@ -41,12 +55,24 @@ fmt:
 lint:
 	$(CARGO) clippy --all-targets -- -D warnings
 
-test: setup fmt lint
+test: setup fmt lint test-rust test-browser
+
+test-rust:
 	$(CARGO) test --all-targets
+
+test-browser: setup $(CHROMIUM)
+	$(CARGO) build
+	CHROMIUM=$(CHROMIUM) node --test tests/browser/
 
 bench: setup
 	$(CARGO) bench --bench sim_step
 
+# N concurrent scripted sessions against one server (not a test).
+SESSIONS ?= 300
+load: setup
+	$(CARGO) build --release
+	bash benches/load.sh $(SESSIONS)
+
 clean:
 	$(CARGO) clean
-	rm -rf $(ORT_DIR)
+	rm -rf $(ORT_DIR) node_modules artifacts

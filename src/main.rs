@@ -41,6 +41,13 @@ struct ServeArgs {
     /// Folder of the browser HUD, served at `/`.
     #[arg(long = "static", env = "EXCAVAL_STATIC", default_value = "static")]
     static_dir: std::path::PathBuf,
+    /// Folder of the HUD's npm libraries (three.js), served at `/vendor/`.
+    #[arg(
+        long = "vendor",
+        env = "EXCAVAL_VENDOR",
+        default_value = "node_modules"
+    )]
+    vendor_dir: std::path::PathBuf,
     /// Instructor bearer token; when unset, one is generated on first start
     /// and stored beside the database with mode 0600.
     #[arg(long, env = "EXCAVAL_INSTRUCTOR_TOKEN", hide_env_values = true)]
@@ -132,6 +139,7 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         addr: args.addr,
         db: args.db,
         static_dir: args.static_dir,
+        vendor_dir: args.vendor_dir,
         instructor_token: args.instructor_token,
         live,
     };

@@ -22,6 +22,8 @@ pub struct ServeConfig {
     pub db: PathBuf,
     /// Folder of the HUD's static files.
     pub static_dir: PathBuf,
+    /// Folder of the HUD's npm libraries (three.js), served at `/vendor/`.
+    pub vendor_dir: PathBuf,
     /// Instructor bearer token; generated and stored beside the database when `None`.
     pub instructor_token: Option<String>,
     /// Tick driver settings.
@@ -127,6 +129,7 @@ impl Server {
             hub: hub.clone(),
             instructor_token: Arc::new(token.clone()),
             static_dir: config.static_dir.clone(),
+            vendor_dir: config.vendor_dir.clone(),
         };
         let listener = TcpListener::bind(config.addr)
             .await

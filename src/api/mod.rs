@@ -35,6 +35,8 @@ pub struct AppState {
     pub instructor_token: Arc<String>,
     /// Folder of the HUD's static files.
     pub static_dir: std::path::PathBuf,
+    /// Folder of the HUD's npm libraries, served at `/vendor/`.
+    pub vendor_dir: std::path::PathBuf,
 }
 
 /// Errors of the REST API, each with its status; no internal detail leaks.
@@ -246,7 +248,9 @@ pub fn app(state: AppState) -> Router {
         ))
         .layer(RequestBodyLimitLayer::new(8 * 1024 * 1024));
     let hud = ServeDir::new(&state.static_dir);
+    let vendor = ServeDir::new(&state.vendor_dir);
     Router::new()
+        .nest_service("/vendor", vendor)
         .route("/ws", get(websocket))
         .route("/healthz", get(healthz))
         .route("/metrics", get(metrics))

@@ -112,6 +112,7 @@ pub fn serve_config(dir: &std::path::Path) -> excaval::server::ServeConfig {
         addr: "127.0.0.1:0".parse().expect("addr"),
         db: dir.join("excaval.db"),
         static_dir: std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/static")),
+        vendor_dir: std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/node_modules")),
         instructor_token: Some(TOKEN.into()),
         // Four times real time keeps whole sessions short in tests.
         live: excaval::live::LiveConfig {
