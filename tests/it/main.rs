@@ -10,3 +10,4 @@ mod onnx;
 mod operators;
 mod process;
 mod server;
+mod ws;
