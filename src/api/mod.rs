@@ -178,16 +178,16 @@ async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     );
     let _ = writeln!(
         out,
-        "# HELP excaval_ticks_total Worker ticks.\n# TYPE excaval_ticks_total counter"
+        "# HELP excaval_ticks_total Session ticks (one session, one step).\n# TYPE excaval_ticks_total counter"
     );
     let _ = writeln!(out, "excaval_ticks_total {}", s.ticks.load(Relaxed));
-    let _ = writeln!(out, "# HELP excaval_late_ticks_total Ticks started over 5 ms late.\n# TYPE excaval_late_ticks_total counter");
+    let _ = writeln!(out, "# HELP excaval_late_ticks_total Session ticks whose step started over 5 ms after its deadline.\n# TYPE excaval_late_ticks_total counter");
     let _ = writeln!(
         out,
         "excaval_late_ticks_total {}",
         s.late_ticks.load(Relaxed)
     );
-    let _ = writeln!(out, "# HELP excaval_tick_lateness_ms Tick start lateness.\n# TYPE excaval_tick_lateness_ms histogram");
+    let _ = writeln!(out, "# HELP excaval_tick_lateness_ms Lateness of each session tick's step start.\n# TYPE excaval_tick_lateness_ms histogram");
     let mut cumulative = 0;
     for (i, b) in s.lateness_buckets.iter().enumerate() {
         cumulative += b.load(Relaxed);

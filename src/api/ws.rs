@@ -53,6 +53,57 @@ where
         .await;
 }
 
+/// The body poses this client last received, so each `state` frame carries
+/// only the bodies that moved since (resting props cost nothing), and every
+/// [`FULL_STATE_EVERY`]th frame all of them.
+#[derive(Default)]
+struct SentPoses {
+    last: Vec<crate::sim::BodyPose>,
+    frames: u64,
+}
+
+/// Every this many `state` frames, all bodies are sent.
+pub const FULL_STATE_EVERY: u64 = 30;
+
+impl SentPoses {
+    fn delta(&mut self, state: &ServerMsg) -> Option<ServerMsg> {
+        let ServerMsg::State {
+            v,
+            step,
+            time,
+            seq,
+            joints,
+            tip,
+            bodies,
+        } = state
+        else {
+            return None;
+        };
+        let full = self.frames % FULL_STATE_EVERY == 0 || self.last.len() != bodies.len();
+        self.frames += 1;
+        let moved: Vec<crate::sim::BodyPose> = if full {
+            bodies.clone()
+        } else {
+            bodies
+                .iter()
+                .zip(&self.last)
+                .filter(|(now, before)| now != before)
+                .map(|(now, _)| *now)
+                .collect()
+        };
+        self.last.clone_from(bodies);
+        Some(ServerMsg::State {
+            v: *v,
+            step: *step,
+            time: *time,
+            seq: *seq,
+            joints: *joints,
+            tip: *tip,
+            bodies: moved,
+        })
+    }
+}
+
 /// Flood guard: a fixed one-second window.
 struct Flood {
     window: Instant,
@@ -94,6 +145,7 @@ where
     };
     let mut flood = Flood::new();
     let mut restarting = false;
+    let mut poses = SentPoses::default();
     loop {
         tokio::select! {
             incoming = rx.next() => {
@@ -143,6 +195,10 @@ where
                     return;
                 };
                 let is_summary = matches!(msg, ServerMsg::Summary { .. });
+                if matches!(msg, ServerMsg::Welcome { .. }) {
+                    // A restarted session starts over with a full frame.
+                    poses = SentPoses::default();
+                }
                 if !send(&mut tx, &msg).await {
                     return;
                 }
@@ -162,8 +218,10 @@ where
                 }
                 let latest = session.state.borrow_and_update().clone();
                 if let Some(state) = latest {
-                    if !send(&mut tx, &state).await {
-                        return;
+                    if let Some(delta) = poses.delta(&state) {
+                        if !send(&mut tx, &delta).await {
+                            return;
+                        }
                     }
                 }
             }

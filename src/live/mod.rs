@@ -121,11 +121,11 @@ impl Drop for SessionHandle {
 pub struct LiveStats {
     /// Sessions running now.
     pub live_sessions: AtomicUsize,
-    /// Worker ticks so far.
+    /// Session ticks (one session, one step) so far.
     pub ticks: AtomicU64,
-    /// Ticks that started more than 5 ms after their deadline.
+    /// Session ticks whose step started more than 5 ms after its deadline.
     pub late_ticks: AtomicU64,
-    /// Lateness histogram: counts of ticks late by < 1, 2, 5, 10, 20, ∞ ms.
+    /// Lateness histogram: session ticks late by < 1, 2, 5, 10, 20, ∞ ms.
     pub lateness_buckets: [AtomicU64; 6],
     /// Sessions ended because their client could not keep up.
     pub overflowed: AtomicU64,

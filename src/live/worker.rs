@@ -26,6 +26,10 @@ struct Live {
     seq: u64,
     last_score: f64,
     finished: bool,
+    /// Phase slot within the tick period.
+    slot: u32,
+    /// When the next step is due.
+    deadline: Instant,
 }
 
 pub(crate) fn spawn(
@@ -44,20 +48,48 @@ pub(crate) fn spawn(
     tx
 }
 
+/// Phase slots per tick period: each session keeps its own 60 Hz beat, and
+/// new sessions take the least-loaded slot, so a worker's work is spread over
+/// the period instead of all falling due at once.
+const SLOTS: u32 = 8;
+
+fn record_lateness(stats: &LiveStats, deadline: Instant, now: Instant) {
+    let late_ms = now.saturating_duration_since(deadline).as_secs_f64() * 1e3;
+    let bucket = LATENESS_BOUNDS_MS
+        .iter()
+        .position(|b| late_ms < *b)
+        .unwrap_or(LATENESS_BOUNDS_MS.len());
+    stats.lateness_buckets[bucket].fetch_add(1, Ordering::Relaxed);
+    stats.ticks.fetch_add(1, Ordering::Relaxed);
+    if late_ms > 5.0 {
+        stats.late_ticks.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 fn run(rx: &std_mpsc::Receiver<Command>, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
     let period = Duration::from_secs_f64(config.sim.dt / config.speedup.clamp(0.01, 100.0));
+    let slot_len = period / SLOTS;
+    let epoch = Instant::now();
     let mut sessions: Vec<Live> = Vec::new();
-    let mut deadline = Instant::now() + period;
     loop {
         loop {
             match rx.try_recv() {
-                Ok(Command::Open(new)) => match open(*new, config, writer) {
-                    Some(live) => {
+                Ok(Command::Open(new)) => {
+                    if let Some(mut live) = open(*new, config, writer) {
+                        // The least-loaded phase slot, from the next period on.
+                        let mut load = [0u32; SLOTS as usize];
+                        for s in &sessions {
+                            load[s.slot as usize] += 1;
+                        }
+                        let slot = (0..SLOTS).min_by_key(|k| load[*k as usize]).unwrap_or(0);
+                        let periods =
+                            (Instant::now() - epoch).as_nanos() / period.as_nanos().max(1) + 1;
+                        live.slot = slot;
+                        live.deadline = epoch + period * periods as u32 + slot_len * slot;
                         stats.live_sessions.fetch_add(1, Ordering::Relaxed);
                         sessions.push(live);
                     }
-                    None => continue,
-                },
+                }
                 Ok(Command::Shutdown(ack)) => {
                     for s in &mut sessions {
                         finish(s, "interrupted", writer, stats);
@@ -69,32 +101,31 @@ fn run(rx: &std_mpsc::Receiver<Command>, config: &LiveConfig, writer: &Writer, s
                 Err(std_mpsc::TryRecvError::Disconnected) => return,
             }
         }
+        // Sleep until the earliest deadline (or a slot, to look for new sessions).
         let now = Instant::now();
-        if now < deadline {
-            std::thread::sleep(deadline - now);
-        }
-        let late_ms = Instant::now()
-            .saturating_duration_since(deadline)
-            .as_secs_f64()
-            * 1e3;
-        let bucket = LATENESS_BOUNDS_MS
+        let next = sessions
             .iter()
-            .position(|b| late_ms < *b)
-            .unwrap_or(LATENESS_BOUNDS_MS.len());
-        stats.lateness_buckets[bucket].fetch_add(1, Ordering::Relaxed);
-        stats.ticks.fetch_add(1, Ordering::Relaxed);
-        if late_ms > 5.0 {
-            stats.late_ticks.fetch_add(1, Ordering::Relaxed);
+            .map(|s| s.deadline)
+            .min()
+            .unwrap_or(now + slot_len)
+            .min(now + slot_len);
+        if next > now {
+            std::thread::sleep(next - now);
         }
         for s in &mut sessions {
+            let now = Instant::now();
+            if s.deadline > now {
+                continue;
+            }
+            record_lateness(stats, s.deadline, now);
             tick(s, config, writer, stats);
+            s.deadline += period;
+            // After a stall, do not burst to catch up: resume on the beat.
+            if s.deadline + period * 5 < now {
+                s.deadline = now + period;
+            }
         }
         sessions.retain(|s| !s.finished);
-        deadline += period;
-        // After a stall, do not burst to catch up: resume on the beat.
-        if Instant::now() > deadline + period * 5 {
-            deadline = Instant::now() + period;
-        }
     }
 }
 
@@ -150,6 +181,8 @@ fn open(new: NewSession, config: &LiveConfig, writer: &Writer) -> Option<Live> {
         seq: 0,
         last_score: 0.0,
         finished: false,
+        slot: 0,
+        deadline: Instant::now(),
     };
     start_record(&live, writer);
     let _ = live.new.reliable.try_send(welcome(&live));

@@ -279,6 +279,9 @@ pub fn build(world: &mut PhysicsWorld, course: &Course) -> CourseHandles {
         ColliderBuilder::cuboid(60.0, 60.0, 0.5)
             .translation(Vector::new(0.0, 0.0, -0.5))
             .friction(0.8)
+            .collision_groups(crate::sim::machine::groups::of(
+                crate::sim::machine::groups::GROUND,
+            ))
             .user_data(tag::GROUND),
         Some(ground_body),
     );
@@ -319,6 +322,9 @@ pub fn build(world: &mut PhysicsWorld, course: &Course) -> CourseHandles {
             ColliderBuilder::new(SharedShape::compound(parts))
                 .mass((p.pole_mass + POLE_BASE_MASS) as f32)
                 .friction(0.7)
+                .collision_groups(crate::sim::machine::groups::of(
+                    crate::sim::machine::groups::PROPS,
+                ))
                 .user_data(tag::POLE | i as u128),
             Some(pole),
         );
@@ -335,6 +341,9 @@ pub fn build(world: &mut PhysicsWorld, course: &Course) -> CourseHandles {
                 .mass(p.ball_mass as f32)
                 .friction(0.7)
                 .restitution(0.6)
+                .collision_groups(crate::sim::machine::groups::of(
+                    crate::sim::machine::groups::PROPS,
+                ))
                 .user_data(tag::BALL | i as u128),
             Some(ball),
         );

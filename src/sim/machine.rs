@@ -127,11 +127,51 @@ pub struct MachineHandles {
     pub joints: [MultibodyJointHandle; 4],
 }
 
+/// Collision groups: which collider families can touch. Pairs that can
+/// never matter (the house on its own undercarriage, the house and the
+/// ground, adjacent links) are filtered out before the narrow phase.
+pub mod groups {
+    use rapier3d::prelude::{Group, InteractionGroups, InteractionTestMode};
+
+    /// Undercarriage (tracks, carbody).
+    pub const UNDER: Group = Group::GROUP_1;
+    /// House, cab, counterweight.
+    pub const BODY: Group = Group::GROUP_2;
+    /// Boom.
+    pub const BOOM: Group = Group::GROUP_3;
+    /// Stick and bucket.
+    pub const TOOL: Group = Group::GROUP_4;
+    /// The ground.
+    pub const GROUND: Group = Group::GROUP_5;
+    /// Poles and balls.
+    pub const PROPS: Group = Group::GROUP_6;
+
+    /// Groups of a collider family.
+    pub fn of(member: Group) -> InteractionGroups {
+        let filter = match member {
+            m if m == UNDER => BOOM.union(TOOL).union(PROPS),
+            m if m == BODY => TOOL.union(PROPS),
+            m if m == BOOM => UNDER.union(TOOL).union(GROUND).union(PROPS),
+            m if m == TOOL => UNDER.union(BODY).union(BOOM).union(GROUND).union(PROPS),
+            m if m == GROUND => BOOM.union(TOOL).union(PROPS),
+            _ => Group::ALL,
+        };
+        InteractionGroups::new(member, filter, InteractionTestMode::And)
+    }
+}
+
 fn part_collider(part: Part, shape: ColliderBuilder, mass: f64) -> ColliderBuilder {
     let idx = Part::ALL.iter().position(|p| *p == part).unwrap_or(0) as u128;
+    let group = match part {
+        Part::Undercarriage => groups::UNDER,
+        Part::House | Part::Cab | Part::Counterweight => groups::BODY,
+        Part::Boom => groups::BOOM,
+        Part::Stick | Part::Bucket => groups::TOOL,
+    };
     shape
         .mass(mass as f32)
         .friction(0.6)
+        .collision_groups(groups::of(group))
         .user_data(tag::PART | idx)
 }
 

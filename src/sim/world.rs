@@ -34,15 +34,16 @@ pub enum BodyId {
     Ball(usize),
 }
 
-/// World pose of a body: position (m) and unit quaternion `[x, y, z, w]`.
+/// World pose of a body: position (m) and unit quaternion `[x, y, z, w]`,
+/// in f32, the precision the physics runs at.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BodyPose {
     /// Which body.
     pub body: BodyId,
     /// Position of the body frame origin, world, m.
-    pub position: [f64; 3],
+    pub position: [f32; 3],
     /// Orientation, unit quaternion `[x, y, z, w]`.
-    pub rotation: [f64; 4],
+    pub rotation: [f32; 4],
 }
 
 /// Contacts of one step relevant to infractions.
@@ -277,17 +278,8 @@ impl World {
             let q = p.rotation;
             out.push(BodyPose {
                 body,
-                position: [
-                    f64::from(p.translation.x),
-                    f64::from(p.translation.y),
-                    f64::from(p.translation.z),
-                ],
-                rotation: [
-                    f64::from(q.x),
-                    f64::from(q.y),
-                    f64::from(q.z),
-                    f64::from(q.w),
-                ],
+                position: [p.translation.x, p.translation.y, p.translation.z],
+                rotation: [q.x, q.y, q.z, q.w],
             });
         };
         for (id, h) in ids.iter().zip(self.machine.links) {

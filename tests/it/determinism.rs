@@ -25,7 +25,12 @@ fn bits(o: &StepOutput) -> Vec<u64> {
         v.extend([j.angle.to_bits(), j.speed.to_bits(), j.torque.to_bits()]);
     }
     for b in &o.bodies {
-        v.extend(b.position.iter().chain(&b.rotation).map(|x| x.to_bits()));
+        v.extend(
+            b.position
+                .iter()
+                .chain(&b.rotation)
+                .map(|x| u64::from(x.to_bits())),
+        );
     }
     v.extend(o.metrics.values().iter().map(|x| x.to_bits()));
     v
