@@ -1,7 +1,7 @@
 # excaval: build the binary, ship it with ONNX Runtime from the PyPI wheel.
 FROM rust:1.95-bookworm AS build
 WORKDIR /src
-RUN apt-get update && apt-get install -y --no-install-recommends python3-pip && rm -rf /var/lib/apt/lists/*
+RUN apt-get update && apt-get install -y --no-install-recommends python3-pip nodejs npm && rm -rf /var/lib/apt/lists/*
 COPY . .
 RUN make setup PYTHON=python3 && cargo build --release --locked
 
@@ -11,8 +11,11 @@ WORKDIR /app
 COPY --from=build /src/target/release/excaval /app/bin/excaval
 COPY --from=build /src/.ort/lib/libonnxruntime.so /app/.ort/lib/libonnxruntime.so
 COPY --from=build /src/static /app/static
+COPY --from=build /src/node_modules/three /app/node_modules/three
 COPY --from=build /src/models /app/models
+RUN mkdir -p /app/data && chown excaval /app/data
 USER excaval
+EXPOSE 8080
 # The binary finds .ort/lib/ one folder above itself.
 ENTRYPOINT ["/app/bin/excaval"]
-CMD ["simulate", "--operator", "smooth", "--seed", "1"]
+CMD ["serve", "--addr", "0.0.0.0:8080", "--db", "/app/data/excaval.db"]

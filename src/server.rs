@@ -189,3 +189,27 @@ impl Server {
         self.stop.take()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_generated_instructor_token_is_stored_private_and_reused() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let db = dir.path().join("sub").join("x.db");
+        let (t1, file) = instructor_token(None, &db).expect("token");
+        let file = file.expect("stored in a file");
+        assert_eq!(t1.len(), 32);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(&file).expect("file").permissions().mode() & 0o777;
+            assert_eq!(mode, 0o600);
+        }
+        let (t2, _) = instructor_token(None, &db).expect("token");
+        assert_eq!(t1, t2, "the same token on the next start");
+        let (t3, f3) = instructor_token(Some(" given ".into()), &db).expect("token");
+        assert_eq!((t3.as_str(), f3), ("given", None));
+    }
+}
