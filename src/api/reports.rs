@@ -18,14 +18,7 @@ pub const EXPERT_RANGES: [(&str, [f64; 2]); 3] = [
     ("Fuel Consumption Rate Average", [3.0, 5.0]),
 ];
 
-const INFRACTIONS: [&str; 6] = [
-    "Number of poles touched",
-    "Number of poles that fell over",
-    "Number of tennis balls knocked over by operator",
-    "Number of equipment collisions",
-    "Collisions with environment",
-    "Number of times user had to restart an arc",
-];
+use crate::sim::metrics::INFRACTION_COUNTERS as INFRACTIONS;
 
 /// Metrics not in the Vortex layout (excaval's own).
 const NOT_VORTEX: [&str; 2] = ["Score delta", "Setpoints rejected"];

@@ -83,6 +83,17 @@ metrics! {
     setpoints_rejected => "Setpoints rejected",
 }
 
+/// The infraction counters and the arc-restart counter, by Vortex name, in
+/// the order reports show them.
+pub const INFRACTION_COUNTERS: [&str; 6] = [
+    "Number of poles touched",
+    "Number of poles that fell over",
+    "Number of tennis balls knocked over by operator",
+    "Number of equipment collisions",
+    "Collisions with environment",
+    "Number of times user had to restart an arc",
+];
+
 impl Serialize for Metrics {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeMap;

@@ -7,15 +7,7 @@ use excaval::sim::machine::JOINT_LIMITS;
 use excaval::{Setpoints, Sim, SimConfig};
 use nalgebra::Vector2;
 
-/// Every infraction and restart counter, by Vortex name.
-pub const COUNTERS: [&str; 6] = [
-    "Number of poles touched",
-    "Number of poles that fell over",
-    "Number of tennis balls knocked over by operator",
-    "Number of equipment collisions",
-    "Collisions with environment",
-    "Number of times user had to restart an arc",
-];
+pub use excaval::sim::metrics::INFRACTION_COUNTERS as COUNTERS;
 
 /// Swing angle the one-gate machine starts at, rad: turned away from the gate.
 pub const ONE_GATE_START_SWING: f64 = -1.2;

@@ -99,3 +99,125 @@ async fn no_hello_in_time_is_an_error_and_a_policy_close() {
     assert_eq!(frame.code, ws::close::POLICY);
     task.await.expect("no panic");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn restart_ends_the_attempt_and_opens_a_new_session_on_the_same_course() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let (hub, storage, writer) = hub(dir.path());
+    let (mut to_server, server_in) = mpsc::channel::<Result<Message, Infallible>>(64);
+    let (server_out, mut from_server) = mpsc::channel::<Message>(64);
+    let task = tokio::spawn(ws::serve(server_out, server_in, hub));
+    to_server
+        .send(text(serde_json::json!({"v":1,"type":"hello","trainee_id":"again","name":"Again","exercise":"arc_swipe","seed":9})))
+        .await
+        .expect("send");
+    let mut welcomes = Vec::new();
+    let mut summaries = Vec::new();
+    while let Some(m) = from_server.next().await {
+        let Message::Text(t) = m else { continue };
+        let v: Value = serde_json::from_str(&t).expect("json");
+        match v["type"].as_str() {
+            Some("welcome") => {
+                welcomes.push(v.clone());
+                let next = if welcomes.len() == 1 {
+                    "restart"
+                } else {
+                    "end"
+                };
+                to_server
+                    .send(text(serde_json::json!({"v":1,"type":next})))
+                    .await
+                    .expect("send");
+            }
+            Some("summary") => {
+                summaries.push(v.clone());
+                if summaries.len() == 2 {
+                    break;
+                }
+            }
+            _ => {}
+        }
+    }
+    drop(to_server);
+    let _ = tokio::time::timeout(Duration::from_secs(5), task).await;
+    assert_eq!(welcomes.len(), 2);
+    assert_eq!(welcomes[0]["seed"], welcomes[1]["seed"]);
+    assert_eq!(welcomes[0]["course"], welcomes[1]["course"]);
+    assert_ne!(welcomes[0]["session_id"], welcomes[1]["session_id"]);
+    assert!(summaries.iter().all(|s| s["status"] == "ended"));
+    writer.flush().expect("flush");
+    for w in &welcomes {
+        let id = w["session_id"].as_str().expect("id");
+        assert_eq!(
+            storage.session(id).expect("query").expect("stored").status,
+            "ended"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stalled_client_ends_its_own_session_and_never_slows_another() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let storage = Storage::open(&dir.path().join("ws.db")).expect("db");
+    let writer = Writer::start(&storage).expect("writer");
+    let hub = Hub::start(
+        LiveConfig {
+            workers: 1,
+            speedup: 8.0,
+            reliable_capacity: 16,
+            ..LiveConfig::default()
+        },
+        writer.clone(),
+    );
+    let hello = |who: &str| {
+        text(
+            serde_json::json!({"v":1,"type":"hello","trainee_id":who,"name":who,"exercise":"arc_swipe","seed":1}),
+        )
+    };
+    // The stalled client: its sink holds one message and is never read.
+    let (mut stalled_in, s_rx) = mpsc::channel::<Result<Message, Infallible>>(4);
+    let (s_tx, _stalled_out) = mpsc::channel::<Message>(0);
+    stalled_in.send(hello("stalled")).await.expect("send");
+    tokio::spawn(ws::serve(s_tx, s_rx, hub.clone()));
+    // The healthy client, on the same worker thread.
+    let (mut healthy_in, h_rx) = mpsc::channel::<Result<Message, Infallible>>(4);
+    let (h_tx, mut healthy_out) = mpsc::channel::<Message>(64);
+    healthy_in.send(hello("healthy")).await.expect("send");
+    tokio::spawn(ws::serve(h_tx, h_rx, hub.clone()));
+    // Two simulated seconds (a quarter of a wall second at 8×) of states.
+    let start = tokio::time::Instant::now();
+    let mut last_time = 0.0;
+    while last_time < 4.0 {
+        let Some(Message::Text(t)) = healthy_out.next().await else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&t).expect("json");
+        if v["type"] == "state" {
+            last_time = v["time"].as_f64().expect("time");
+        }
+    }
+    // 4 simulated seconds at 8× real time is 0.5 s of wall time; allow slack.
+    assert!(
+        start.elapsed() < Duration::from_secs(3),
+        "the healthy session kept its pace: {:?}",
+        start.elapsed()
+    );
+    writer.flush().expect("flush");
+    let stalled = storage
+        .sessions(&excaval::storage::SessionFilter {
+            trainee: Some("stalled".into()),
+            ..Default::default()
+        })
+        .expect("query");
+    assert_eq!(stalled.len(), 1);
+    assert_eq!(
+        stalled[0].status, "interrupted",
+        "its queue filled and it ended"
+    );
+    assert!(
+        hub.stats
+            .overflowed
+            .load(std::sync::atomic::Ordering::Relaxed)
+            >= 1
+    );
+}
