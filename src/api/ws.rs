@@ -191,7 +191,11 @@ where
             }
             out = session.reliable.recv() => {
                 let Some(msg) = out else {
-                    close(&mut tx, close::GOING_AWAY, "server stopping").await;
+                    // The session is gone without a summary reaching this
+                    // client: the server is stopping, or the client fell so
+                    // far behind that its queue filled (the session is stored
+                    // as interrupted either way).
+                    close(&mut tx, close::GOING_AWAY, "session closed").await;
                     return;
                 };
                 let is_summary = matches!(msg, ServerMsg::Summary { .. });
