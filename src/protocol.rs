@@ -202,7 +202,7 @@ pub enum ServerMsg {
         steps: u64,
         /// Final rubric total.
         score: f64,
-        /// Whether it is an expert session.
+        /// Whether it is an expert session: completed, rubric total above −25.
         expert: bool,
         /// Final metrics.
         metrics: Metrics,

@@ -18,7 +18,8 @@ pub struct SessionSummary {
     pub summary: crate::sim::Metrics,
     /// Final rubric total (0 best … −100).
     pub score: f64,
-    /// Whether the rubric total makes this an expert session.
+    /// Whether this is an expert session: the course completed and the
+    /// rubric total above −25.
     pub expert: bool,
     /// Rubric deductions by rule.
     pub breakdown: Vec<crate::rubric::Deduction>,
@@ -41,7 +42,8 @@ pub fn run(config: SimConfig, style: Style, seed: u64) -> Result<SessionSummary,
         steps: sim.output().step,
         summary: sim.output().metrics.clone(),
         score: a.total,
-        expert: sim.rubric().is_expert(a.total),
+        // Expert: the course completed with a total above the threshold.
+        expert: sim.next_gate() >= sim.course().gates.len() && sim.rubric().is_expert(a.total),
         breakdown: a.breakdown,
     })
 }

@@ -55,7 +55,9 @@ function onSummary(m) {
   $('status').textContent = `session ${m.status}`;
   $('sum-status').textContent = m.status;
   $('sum-score').textContent = m.score.toFixed(0);
-  $('sum-expert').textContent = m.expert ? 'expert level (above −25)' : 'not yet expert level (−25 or below)';
+  $('sum-expert').textContent = m.expert
+    ? 'expert level: course completed above −25'
+    : m.status === 'completed' ? 'not yet expert level (−25 or below)' : 'course not completed';
   const rows = Object.values(counters).concat(['Exercise Time', 'Engine Torque Average', 'Engine Average Power', 'Fuel Consumption Rate Average']);
   $('sum-table').innerHTML = rows.map(n => `<tr><td>${n}</td><td>${m.metrics[n].toFixed(n.startsWith('Number') || n.startsWith('Coll') || n.startsWith('Exercise N') ? 0 : 1)}</td></tr>`).join('');
   $('summary').classList.remove('hidden');

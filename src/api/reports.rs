@@ -86,6 +86,8 @@ async fn report(
     .await?
     .ok_or(ApiError::NotFound)?;
     let m = final_metrics(&samples);
+    // As stored at the end: completed above the threshold (false while live).
+    let expert = row.expert.unwrap_or(false);
     let rubric = crate::rubric::Rubric::arc_swipe().assess(|k| m.get(k));
     let engine: Value = EXPERT_RANGES
         .iter()
@@ -128,7 +130,7 @@ async fn report(
     Ok(Json(json!({
         "session": row,
         "summary": summary,
-        "rubric": { "total": rubric.total, "breakdown": rubric.breakdown, "expert": rubric.total > -25.0 },
+        "rubric": { "total": rubric.total, "breakdown": rubric.breakdown, "expert": expert },
         "infractions": infractions,
         "time": m.exercise_time,
         "goals": m.goals_met,

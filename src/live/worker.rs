@@ -207,7 +207,9 @@ fn finish(s: &mut Live, status: &str, writer: &Writer, stats: &LiveStats) {
     stats.live_sessions.fetch_sub(1, Ordering::Relaxed);
     let out = s.sim.output();
     let a = s.sim.assessment();
-    let expert = s.sim.rubric().is_expert(a.total);
+    // An expert session is a completed one above the rubric's threshold: a
+    // session ended after two seconds with no deduction is not expert.
+    let expert = status == "completed" && s.sim.rubric().is_expert(a.total);
     let summary = ServerMsg::Summary {
         v: VERSION,
         session_id: s.id.clone(),

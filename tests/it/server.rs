@@ -68,6 +68,7 @@ async fn a_scripted_session_runs_to_its_end_and_its_report_is_stored_and_survive
     let report: Value = serde_json::from_str(&body).expect("json");
     assert_eq!(report["session"]["status"], "completed");
     assert_eq!(report["rubric"]["total"], 0.0);
+    assert_eq!(report["rubric"]["expert"], true);
     assert_eq!(report["goals"], 8.0);
     let passed = report["events"]
         .as_array()
@@ -184,6 +185,10 @@ async fn bad_input_gets_errors_and_the_session_goes_on() {
     say(&mut ws, serde_json::json!({"v":1,"type":"end"})).await;
     let summary = next_of(&mut ws, "summary").await.expect("summary");
     assert_eq!(summary["status"], "ended");
+    assert_eq!(
+        summary["expert"], false,
+        "an unfinished session is not expert, whatever its score"
+    );
     // Nothing stored is lost.
     t.server_flush().await;
     let (status, body) = get(&t.url(&format!("/api/sessions/{id}")), Some(TOKEN)).await;
