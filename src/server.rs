@@ -13,6 +13,9 @@ use crate::api::{app, AppState};
 use crate::live::{random_id, Hub, LiveConfig};
 use crate::storage::{now_ms, Storage, StorageError, Writer};
 
+/// How long open connections may take to close after the sessions ended.
+pub const SHUTDOWN_GRACE: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// Server configuration.
 #[derive(Debug, Clone)]
 pub struct ServeConfig {
@@ -141,16 +144,28 @@ impl Server {
         let (stop_tx, stop_rx) = oneshot::channel::<()>();
         let task = tokio::spawn(async move {
             let shutdown_hub = hub.clone();
+            let (ended_tx, ended_rx) = oneshot::channel::<()>();
             let shutdown = async move {
                 let _ = stop_rx.await;
                 tracing::info!("shutting down: ending live sessions");
                 // End sessions first so their sockets send a summary and close.
                 let _ = tokio::task::spawn_blocking(move || shutdown_hub.shutdown()).await;
+                let _ = ended_tx.send(());
             };
-            axum::serve(listener, app(state))
-                .with_graceful_shutdown(shutdown)
-                .await
-                .map_err(io("serving"))?;
+            let serve = axum::serve(listener, app(state)).with_graceful_shutdown(shutdown);
+            // A client that stopped reading would hold graceful shutdown
+            // forever: give connections a grace period, then drop them.
+            let grace = async {
+                if ended_rx.await.is_ok() {
+                    tokio::time::sleep(SHUTDOWN_GRACE).await;
+                } else {
+                    std::future::pending::<()>().await;
+                }
+            };
+            tokio::select! {
+                served = serve => served.map_err(io("serving"))?,
+                () = grace => tracing::warn!("connections still open after the grace period: closing them"),
+            }
             let w = writer.clone();
             let _ = tokio::task::spawn_blocking(move || w.flush()).await;
             storage.interrupt_live(now_ms())?;
