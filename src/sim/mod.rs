@@ -286,7 +286,7 @@ impl Sim {
         let course = Course::generate(&config.course, seed)?;
         let world = World::new(&course, &config);
         let n = course.pole_count();
-        let ball_rest = world.ball_positions();
+        let ball_rest = world.ball_positions().collect();
         let mut sim = Self {
             rubric,
             valves: Valves::default(),

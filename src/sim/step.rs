@@ -116,20 +116,19 @@ impl Sim {
                 index,
             });
         };
-        for (i, touching) in contacts.pole_touched.iter().enumerate() {
-            if inf.pole_touch[i].update(*touching, dt) {
+        for (i, touching) in self.world.poles_touched().enumerate() {
+            if inf.pole_touch[i].update(touching, dt) {
                 emit(Infraction::PoleTouched, Some(i), &mut inf.counts);
             }
         }
-        for (i, tilt) in self.world.pole_tilts().into_iter().enumerate() {
+        for (i, tilt) in self.world.pole_tilts().enumerate() {
             if !inf.pole_fell[i] && tilt > POLE_FALL_TILT {
                 inf.pole_fell[i] = true;
                 emit(Infraction::PoleFell, Some(i), &mut inf.counts);
             }
         }
-        let (tops, h) = (&self.ball_rest, self.world.ball_positions());
-        for (i, p) in h.iter().enumerate() {
-            if !inf.ball_knocked[i] && (p - tops[i]).norm() > BALL_KNOCK_DISTANCE {
+        for (i, p) in self.world.ball_positions().enumerate() {
+            if !inf.ball_knocked[i] && (p - self.ball_rest[i]).norm() > BALL_KNOCK_DISTANCE {
                 inf.ball_knocked[i] = true;
                 emit(Infraction::BallKnocked, Some(i), &mut inf.counts);
             }

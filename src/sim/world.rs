@@ -49,8 +49,6 @@ pub struct BodyPose {
 /// Contacts of one step relevant to infractions.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ContactReport {
-    /// Whether a machine part touches pole `i`.
-    pub pole_touched: Vec<bool>,
     /// Whether the bucket or stick touches the machine's own body.
     pub equipment: bool,
     /// Whether a machine part other than the tracks touches the ground.
@@ -68,6 +66,15 @@ pub struct World {
     pub course: CourseHandles,
     inertia: [LinkInertia; 4],
     stick_bucket_colliders: Vec<ColliderHandle>,
+}
+
+/// The collider of a pair that is not `me`.
+fn other(p: &ContactPair, me: ColliderHandle) -> ColliderHandle {
+    if p.collider1 == me {
+        p.collider2
+    } else {
+        p.collider1
+    }
 }
 
 fn part_of(colliders: &ColliderSet, h: ColliderHandle) -> Option<Part> {
@@ -204,46 +211,35 @@ impl World {
     }
 
     /// Tilt of each pole's axis from vertical, rad.
-    pub fn pole_tilts(&self) -> Vec<f64> {
-        self.course
-            .poles
-            .iter()
-            .map(|h| {
-                let up = pose_from(self.physics.bodies[*h].position()).rotation * Vector3::z();
-                up.z.clamp(-1.0, 1.0).acos()
-            })
-            .collect()
+    pub fn pole_tilts(&self) -> impl Iterator<Item = f64> + '_ {
+        self.course.poles.iter().map(|h| {
+            let up = pose_from(self.physics.bodies[*h].position()).rotation * Vector3::z();
+            up.z.clamp(-1.0, 1.0).acos()
+        })
     }
 
     /// Ball centre positions, world, m.
-    pub fn ball_positions(&self) -> Vec<Point3<f64>> {
+    pub fn ball_positions(&self) -> impl Iterator<Item = Point3<f64>> + '_ {
         self.course
             .balls
             .iter()
             .map(|h| point_from(self.physics.bodies[*h].translation()))
-            .collect()
     }
 
-    /// Contacts relevant to infractions.
+    /// Whether a machine part touches each pole (any part of it: post, base
+    /// plate or seat), in pole order.
+    pub fn poles_touched(&self) -> impl Iterator<Item = bool> + '_ {
+        let colliders = &self.physics.colliders;
+        self.course.pole_colliders.iter().map(move |c| {
+            self.physics
+                .contact_pairs_with(*c)
+                .any(|p| p.has_any_active_contact() && part_of(colliders, other(p, *c)).is_some())
+        })
+    }
+
+    /// Machine contacts relevant to infractions (poles: [`World::poles_touched`]).
     pub fn contacts(&self) -> ContactReport {
         let colliders = &self.physics.colliders;
-        let other = |p: &ContactPair, me: ColliderHandle| {
-            if p.collider1 == me {
-                p.collider2
-            } else {
-                p.collider1
-            }
-        };
-        let pole_touched = self
-            .course
-            .pole_colliders
-            .iter()
-            .map(|c| {
-                self.physics.contact_pairs_with(*c).any(|p| {
-                    p.has_any_active_contact() && part_of(colliders, other(p, *c)).is_some()
-                })
-            })
-            .collect();
         let equipment = self.stick_bucket_colliders.iter().any(|c| {
             self.physics.contact_pairs_with(*c).any(|p| {
                 p.has_any_active_contact()
@@ -262,7 +258,6 @@ impl World {
             }
         }
         ContactReport {
-            pole_touched,
             equipment,
             ground,
             ground_impulse,

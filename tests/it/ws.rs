@@ -29,17 +29,28 @@ fn text(v: Value) -> Result<Message, Infallible> {
     Ok(Message::Text(v.to_string().into()))
 }
 
+type ToServer = mpsc::Sender<Result<Message, Infallible>>;
+type FromServer = mpsc::Receiver<Message>;
+
+/// `ws::serve` on in-memory channels, after a `hello` from `trainee` on `seed`.
+async fn open_session(
+    hub: Hub,
+    trainee: &str,
+    seed: u64,
+) -> (ToServer, FromServer, tokio::task::JoinHandle<()>) {
+    let (mut to_server, server_in) = mpsc::channel::<Result<Message, Infallible>>(64);
+    let (server_out, from_server) = mpsc::channel::<Message>(64);
+    let task = tokio::spawn(ws::serve(server_out, server_in, hub));
+    let hello = serde_json::json!({"v":1,"type":"hello","trainee_id":trainee,"name":trainee,"exercise":"arc_swipe","seed":seed});
+    to_server.send(text(hello)).await.expect("send");
+    (to_server, from_server, task)
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn serve_runs_a_session_over_channels() {
     let dir = tempfile::tempdir().expect("tmp");
     let (hub, storage, writer) = hub(dir.path());
-    let (mut to_server, server_in) = mpsc::channel::<Result<Message, Infallible>>(64);
-    let (server_out, mut from_server) = mpsc::channel::<Message>(64);
-    let task = tokio::spawn(ws::serve(server_out, server_in, hub));
-    to_server
-        .send(text(serde_json::json!({"v":1,"type":"hello","trainee_id":"chan","name":"Chan","exercise":"arc_swipe","seed":2})))
-        .await
-        .expect("send");
+    let (mut to_server, mut from_server, task) = open_session(hub, "chan", 2).await;
     let mut kinds = Vec::new();
     let mut id = String::new();
     while let Some(m) = from_server.next().await {
@@ -104,13 +115,7 @@ async fn no_hello_in_time_is_an_error_and_a_policy_close() {
 async fn restart_ends_the_attempt_and_opens_a_new_session_on_the_same_course() {
     let dir = tempfile::tempdir().expect("tmp");
     let (hub, storage, writer) = hub(dir.path());
-    let (mut to_server, server_in) = mpsc::channel::<Result<Message, Infallible>>(64);
-    let (server_out, mut from_server) = mpsc::channel::<Message>(64);
-    let task = tokio::spawn(ws::serve(server_out, server_in, hub));
-    to_server
-        .send(text(serde_json::json!({"v":1,"type":"hello","trainee_id":"again","name":"Again","exercise":"arc_swipe","seed":9})))
-        .await
-        .expect("send");
+    let (mut to_server, mut from_server, task) = open_session(hub, "again", 9).await;
     let mut welcomes = Vec::new();
     let mut summaries = Vec::new();
     while let Some(m) = from_server.next().await {
