@@ -7,11 +7,14 @@
 //! - [`kinematics`]: forward and inverse kinematics of the arm;
 //! - [`operators`]: scripted reference operators;
 //! - [`session`]: running a headless session to its end;
+//! - [`population`]: a population of synthetic operators run in parallel;
 //! - [`onnx`]: finding and loading ONNX Runtime.
 
 pub mod kinematics;
 pub mod onnx;
 pub mod operators;
+pub mod population;
+pub mod progress;
 pub mod rubric;
 pub mod session;
 pub mod sim;

@@ -22,8 +22,9 @@ enum Command {
     /// Connect scripted trainees to a running server and drive each session
     /// to its end.
     Drive(DriveArgs),
-    /// Run one headless session of the default Arc Swipe course with a
-    /// scripted operator and print its summary.
+    /// Run headless sessions of the Arc Swipe course: one scripted operator
+    /// (`--operator`), or a seeded population of synthetic operators
+    /// (`--operators N`), optionally stored in the database.
     Simulate(SimulateArgs),
 }
 
@@ -81,13 +82,27 @@ struct DriveArgs {
 
 #[derive(clap::Args, Debug)]
 struct SimulateArgs {
-    /// Scripted operator style.
+    /// Scripted operator style (one session).
     #[arg(long, env = "EXCAVAL_OPERATOR", value_enum, default_value = "smooth")]
     operator: Style,
-    /// Course seed.
-    #[arg(long, env = "EXCAVAL_SEED", default_value_t = 1)]
-    seed: u64,
-    /// Print one JSON object instead of a table.
+    /// Run a population of this many synthetic operators instead of one
+    /// scripted operator.
+    #[arg(long, env = "EXCAVAL_OPERATORS")]
+    operators: Option<usize>,
+    /// Sessions per operator of the population.
+    #[arg(long, env = "EXCAVAL_SESSIONS", default_value_t = 1)]
+    sessions: usize,
+    /// Course seed (one operator), or seed of the whole population.
+    #[arg(long, env = "EXCAVAL_SEED")]
+    seed: Option<u64>,
+    /// Store every session (source `synthetic`) in this SQLite database.
+    #[arg(long, env = "EXCAVAL_DB")]
+    db: Option<std::path::PathBuf>,
+    /// Worker threads for a population (default: one per core).
+    #[arg(long, env = "EXCAVAL_THREADS", default_value_t = 0)]
+    threads: usize,
+    /// Print JSON (an object for one operator, an array for a population)
+    /// instead of a table.
     #[arg(long)]
     json: bool,
     /// Simulator configuration as a JSON file (any field may be omitted).
@@ -105,8 +120,12 @@ fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<SimConfig> {
 
 fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
     let config = load_config(args.config.as_deref())?;
+    if let Some(operators) = args.operators {
+        return simulate_population(&args, config, operators);
+    }
+    let seed = args.seed.unwrap_or(1);
     let summary =
-        excaval::session::run(config, args.operator, args.seed).context("running the session")?;
+        excaval::session::run(config, args.operator, seed).context("running the session")?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
         return Ok(());
@@ -126,6 +145,63 @@ fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
     for (name, value) in excaval::sim::Metrics::NAMES.iter().zip(m.values()) {
         println!("{name:>58}  {value:.3}");
     }
+    Ok(())
+}
+
+fn simulate_population(
+    args: &SimulateArgs,
+    sim: SimConfig,
+    operators: usize,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(operators > 0, "--operators must be at least 1");
+    anyhow::ensure!(args.sessions > 0, "--sessions must be at least 1");
+    let storage = match &args.db {
+        Some(p) => Some(excaval::storage::Storage::open(p).context("opening the database")?),
+        None => None,
+    };
+    let config = excaval::population::PopulationConfig {
+        operators,
+        sessions: args.sessions,
+        seed: args.seed.unwrap_or(7),
+        sim,
+        threads: args.threads,
+    };
+    let bar = excaval::progress::Bar::new("simulating", operators * args.sessions);
+    let sessions =
+        excaval::population::run(&config, &|done, _| bar.set(done)).context("running the population")?;
+    bar.finish();
+    if let Some(storage) = &storage {
+        let stored = storage
+            .store_synthetic(&sessions, config.seed)
+            .context("storing the sessions")?;
+        eprintln!("stored {stored} sessions in {}", storage.path().display());
+    }
+    if args.json {
+        let reports: Vec<_> = sessions.iter().map(|s| s.report()).collect();
+        println!("{}", serde_json::to_string(&reports)?);
+        return Ok(());
+    }
+    println!("{:>6} {:>6} {:>6} {:>7} {:>6}  status", "op", "skill", "score", "expert", "time");
+    for s in &sessions {
+        println!(
+            "{:>6} {:>6.3} {:>6.0} {:>7} {:>6.0}  {}",
+            s.operator,
+            s.skill,
+            s.summary.score,
+            s.summary.expert,
+            s.summary.summary.exercise_time,
+            s.summary.status
+        );
+    }
+    let experts = sessions.iter().filter(|s| s.summary.expert).count();
+    let skill: Vec<f64> = sessions.iter().map(|s| s.skill).collect();
+    let score: Vec<f64> = sessions.iter().map(|s| s.summary.score).collect();
+    println!(
+        "experts {experts} of {} ({:.0} %); Spearman(skill, score) {:.3}",
+        sessions.len(),
+        100.0 * experts as f64 / sessions.len() as f64,
+        excaval::population::spearman(&skill, &score).unwrap_or(f64::NAN)
+    );
     Ok(())
 }
 

@@ -1,21 +1,29 @@
-//! Running one headless session to its end with a scripted operator.
+//! Running one headless session to its end with a scripted operator, and
+//! recording it the way the live server records a trainee's session.
 
 use serde::Serialize;
 
-use crate::operators::{ScriptedOperator, Style};
+use crate::operators::{ScriptedOperator, SkillProfile, Style};
+use crate::sim::{EndReason, Metrics, SimEvent};
 use crate::sim::{Sim, SimConfig, SimError};
+
+/// Physics steps per stored sample and score: 10 Hz at the default 60 Hz,
+/// the live server's scoring rate.
+pub const SAMPLE_EVERY: u64 = 6;
 
 /// Result of a headless session: the `excaval simulate --json` object.
 #[derive(Debug, Clone, Serialize)]
 pub struct SessionSummary {
-    /// Operator style name.
+    /// Operator name (a style name, or a population operator's id).
     pub operator: String,
     /// Course seed.
     pub seed: u64,
     /// Physics steps taken.
     pub steps: u64,
+    /// How it ended: `completed` or `time_up`.
+    pub status: String,
     /// Final value of every metric, by Vortex name.
-    pub summary: crate::sim::Metrics,
+    pub summary: Metrics,
     /// Final rubric total (0 best … −100).
     pub score: f64,
     /// Whether this is an expert session: the course completed and the
@@ -25,25 +33,115 @@ pub struct SessionSummary {
     pub breakdown: Vec<crate::rubric::Deduction>,
 }
 
-/// Drive the default course from `seed` with `style` until the session ends.
+/// One stored sample: every metric at one scoring step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedSample {
+    /// Physics step.
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// The metrics.
+    pub metrics: Metrics,
+}
+
+/// One stored event.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedEvent {
+    /// Physics step.
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// The event.
+    pub event: SimEvent,
+}
+
+/// What a session leaves behind besides its summary: samples (with the
+/// running rubric total) at the scoring rate and at the last step, and
+/// every event.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Recording {
+    /// Samples in time order.
+    pub samples: Vec<RecordedSample>,
+    /// Events in time order.
+    pub events: Vec<RecordedEvent>,
+}
+
+/// Drive the default course from `seed` with the named `style` until the
+/// session ends.
 pub fn run(config: SimConfig, style: Style, seed: u64) -> Result<SessionSummary, SimError> {
-    let mut sim = Sim::new(config, seed)?;
-    let mut op = ScriptedOperator::new(style, sim.course());
+    let sim = Sim::new(config, seed)?;
+    let op = ScriptedOperator::new(style, sim.course());
+    let (summary, _) = drive(sim, op, style.name(), false);
+    Ok(summary)
+}
+
+/// Drive the course of `course_seed` with an operator of `profile` (its
+/// noise and lapses seeded by `operator_seed`) until the session ends,
+/// recording it.
+pub fn run_profile(
+    config: SimConfig,
+    name: &str,
+    profile: &SkillProfile,
+    course_seed: u64,
+    operator_seed: u64,
+) -> Result<(SessionSummary, Recording), SimError> {
+    profile
+        .validate()
+        .map_err(|why| SimError::Config(format!("skill profile: {why}")))?;
+    let sim = Sim::new(config, course_seed)?;
+    let op = ScriptedOperator::with_profile(profile.clone(), sim.course(), operator_seed);
+    Ok(drive(sim, op, name, true))
+}
+
+fn drive(
+    mut sim: Sim,
+    mut op: ScriptedOperator,
+    name: &str,
+    record: bool,
+) -> (SessionSummary, Recording) {
+    let mut rec = Recording::default();
+    let mut reason = EndReason::Completed;
     loop {
         let sp = op.act_in(&sim);
-        if sim.step(&sp).done {
+        let out = sim.step(&sp);
+        if record {
+            for e in &out.events {
+                rec.events.push(RecordedEvent {
+                    step: out.step,
+                    time: out.time,
+                    event: *e,
+                });
+            }
+            if out.step % SAMPLE_EVERY == 0 || out.done {
+                rec.samples.push(RecordedSample {
+                    step: out.step,
+                    time: out.time,
+                    metrics: out.metrics.clone(),
+                });
+            }
+        }
+        if let Some(r) = out.events.iter().find_map(|e| match e {
+            SimEvent::Ended { reason } => Some(*reason),
+            _ => None,
+        }) {
+            reason = r;
+        }
+        if out.done {
             break;
         }
     }
     let a = sim.assessment();
-    Ok(SessionSummary {
-        operator: style.name().to_string(),
-        seed,
+    let completed = reason == EndReason::Completed;
+    let summary = SessionSummary {
+        operator: name.to_string(),
+        seed: sim.course().seed,
         steps: sim.output().step,
+        status: if completed { "completed" } else { "time_up" }.to_string(),
         summary: sim.output().metrics.clone(),
         score: a.total,
         // Expert: the course completed with a total above the threshold.
-        expert: sim.next_gate() >= sim.course().gates.len() && sim.rubric().is_expert(a.total),
+        expert: completed && sim.rubric().is_expert(a.total),
         breakdown: a.breakdown,
-    })
+    };
+    (summary, rec)
 }

@@ -157,6 +157,7 @@ fn start_record(s: &Live, writer: &Writer) {
         started_ms: now_ms(),
         source: "live".into(),
         token: Some(s.token.clone()),
+        origin: None,
     });
 }
 
@@ -306,11 +307,7 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
     let (step, time, done) = (out.step, out.time, out.done);
     let mut ok = true;
     for e in &out.events {
-        let kind = match e {
-            SimEvent::Infraction { .. } => "infraction",
-            SimEvent::Exercise { .. } => "exercise",
-            SimEvent::Ended { .. } => "ended",
-        };
+        let kind = e.kind();
         if let Ok(detail_json) = serde_json::to_string(e) {
             let _ = writer.send(WriteOp::Event {
                 session_id: s.id.clone(),

@@ -179,6 +179,18 @@ pub enum SimEvent {
     },
 }
 
+impl SimEvent {
+    /// The event's kind as stored and streamed: `infraction`, `exercise`
+    /// or `ended`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            SimEvent::Infraction { .. } => "infraction",
+            SimEvent::Exercise { .. } => "exercise",
+            SimEvent::Ended { .. } => "ended",
+        }
+    }
+}
+
 /// Why a session ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -3,6 +3,7 @@
 //! ([`Writer`]); reads open their own connection (WAL lets readers run
 //! beside the writer).
 
+mod bulk;
 mod read;
 mod writer;
 
@@ -14,7 +15,10 @@ pub use read::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
 pub use writer::{WriteOp, Writer};
 
 /// Migrations in order; `schema_version` records how many ran.
-const MIGRATIONS: &[&str] = &[include_str!("migrations/0001_init.sql")];
+const MIGRATIONS: &[&str] = &[
+    include_str!("migrations/0001_init.sql"),
+    include_str!("migrations/0002_origin.sql"),
+];
 
 /// Storage errors.
 #[derive(Debug, thiserror::Error)]
@@ -44,6 +48,12 @@ pub enum StorageError {
         table: &'static str,
         /// What is wrong.
         why: String,
+    },
+    /// A session with this id is already stored.
+    #[error("session {id} is already stored")]
+    Duplicate {
+        /// Session id.
+        id: String,
     },
     /// The writer thread is gone.
     #[error("the database writer has stopped")]

@@ -44,6 +44,9 @@ pub enum WriteOp {
         source: String,
         /// Per-session token.
         token: Option<String>,
+        /// Where the session came from, as JSON (a synthetic operator's
+        /// profile, an imported file): `None` for live sessions.
+        origin: Option<String>,
     },
     /// One metrics sample.
     Sample {
@@ -166,7 +169,7 @@ impl Writer {
     }
 }
 
-fn apply(conn: &Connection, op: &WriteOp) -> rusqlite::Result<()> {
+pub(super) fn apply(conn: &Connection, op: &WriteOp) -> rusqlite::Result<()> {
     match op {
         WriteOp::Trainee { id, name, now_ms } => conn
             .execute(
@@ -175,11 +178,11 @@ fn apply(conn: &Connection, op: &WriteOp) -> rusqlite::Result<()> {
                 params![id, name, now_ms],
             )
             .map(|_| ()),
-        WriteOp::SessionStarted { id, trainee_id, exercise, seed, started_ms, source, token } => conn
+        WriteOp::SessionStarted { id, trainee_id, exercise, seed, started_ms, source, token, origin } => conn
             .execute(
-                "INSERT INTO sessions (id, trainee_id, exercise, seed, started_ms, status, source, token)
-                 VALUES (?1, ?2, ?3, ?4, ?5, 'live', ?6, ?7)",
-                params![id, trainee_id, exercise, *seed as i64, started_ms, source, token],
+                "INSERT INTO sessions (id, trainee_id, exercise, seed, started_ms, status, source, token, origin)
+                 VALUES (?1, ?2, ?3, ?4, ?5, 'live', ?6, ?7, ?8)",
+                params![id, trainee_id, exercise, *seed as i64, started_ms, source, token, origin],
             )
             .map(|_| ()),
         WriteOp::Sample { session_id, step, time, metrics_json } => conn

@@ -1,0 +1,370 @@
+//! Scripted reference operators. They drive through the same [`Setpoints`]
+//! a trainee uses and see only what a trainee sees: the machine's joint
+//! state, the bucket teeth and the course (with the next gate, as the HUD
+//! shows it).
+//!
+//! Both share one plan: for each arc, lift the bucket over the poles to the
+//! arc's approach point, lower it into the corridor, sweep through the gates
+//! along the arc, and lift out after the last one. A carrot moves along that
+//! path at the operator's preferred speed; inverse kinematics turns the
+//! carrot into joint targets.
+//! How the sticks are moved is the operator's [`SkillProfile`]
+//! ([`skill`]): reaction delay, hand noise, gain, smoothing, coordination,
+//! safety margin, attention lapses, speed and stroke. The named [`Style`]s
+//! are profiles: `smooth` (an expert: proportional control with
+//! feed-forward, all functions together, commands limited and low-pass
+//! filtered), `aggressive` (the paper's task-reward-only policy: bang-bang
+//! at full stroke, a fast carrot) and `novice`.
+
+pub mod skill;
+
+use nalgebra::Vector2;
+
+use std::collections::VecDeque;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub use skill::{population, ControlLaw, SkillProfile, Style};
+
+use crate::kinematics::solve_arm;
+use crate::sim::machine::JOINT_LIMITS;
+use crate::sim::{Course, JointState, Setpoints, Sim};
+
+/// What the operator sees each step.
+#[derive(Debug, Clone, Copy)]
+pub struct Observation<'a> {
+    /// The course.
+    pub course: &'a Course,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Joint states.
+    pub joints: &'a [JointState; 4],
+    /// Bucket teeth, world, m.
+    pub tip: [f64; 3],
+    /// Next gate to pass.
+    pub next_gate: usize,
+}
+
+impl<'a> Observation<'a> {
+    /// What a trainee of `sim` sees now.
+    pub fn of(sim: &'a Sim) -> Self {
+        let out = sim.output();
+        Self {
+            course: sim.course(),
+            time: out.time,
+            joints: &out.joints,
+            tip: out.tip,
+            next_gate: sim.next_gate(),
+        }
+    }
+}
+
+/// A point on the plan in cylindrical coordinates: polar angle (rad),
+/// radius (m), teeth height (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Waypoint {
+    phi: f64,
+    r: f64,
+    z: f64,
+}
+
+/// Teeth angle held through the course: pointing nearly straight down, so
+/// the bucket is narrow radially between the poles.
+const BUCKET_ANGLE: f64 = -1.45;
+/// Least height over every pole top for moving between arcs, m; the
+/// profile's safety margin comes on top.
+const MIN_CLEARANCE: f64 = 0.5;
+/// Angle before the first and after the last gate of an arc, rad.
+const LEAD_ANGLE: f64 = 0.18;
+
+fn plan(course: &Course, safety_margin: f64) -> Vec<Waypoint> {
+    let top = course
+        .gates
+        .iter()
+        .map(|g| g.pole_height)
+        .fold(0.0, f64::max);
+    let z_safe = top + MIN_CLEARANCE + safety_margin;
+    let mut out = Vec::new();
+    for (arc, dir) in course.arc_direction.iter().enumerate() {
+        let gates = &course.gates[course.arc_gates(arc)];
+        let (Some(first), Some(last)) = (gates.first(), gates.last()) else {
+            continue;
+        };
+        let z_of = |g: &crate::sim::course::Gate| (g.corridor_low + g.pole_height) / 2.0 - 0.1;
+        let start = first.angle - dir * LEAD_ANGLE;
+        out.push(Waypoint {
+            phi: start,
+            r: first.radius,
+            z: z_safe,
+        });
+        out.push(Waypoint {
+            phi: start,
+            r: first.radius,
+            z: z_of(first),
+        });
+        for g in gates {
+            out.push(Waypoint {
+                phi: g.angle,
+                r: g.radius,
+                z: z_of(g),
+            });
+        }
+        let end = last.angle + dir * LEAD_ANGLE;
+        out.push(Waypoint {
+            phi: end,
+            r: last.radius,
+            z: z_of(last),
+        });
+        out.push(Waypoint {
+            phi: end,
+            r: last.radius,
+            z: z_safe,
+        });
+    }
+    out
+}
+
+/// A scripted operator.
+#[derive(Debug, Clone)]
+pub struct ScriptedOperator {
+    profile: SkillProfile,
+    plan: Vec<Waypoint>,
+    segment: usize,
+    carrot: Option<Waypoint>,
+    last_target: Option<[f64; 4]>,
+    filtered: [f64; 4],
+    rng: ChaCha8Rng,
+    /// What the operator saw, newest last: (time, joint angles, teeth).
+    seen: VecDeque<(f64, [f64; 4], [f64; 3])>,
+    /// Hand noise state per function, stroke.
+    noise: [f64; 4],
+    lapse: Option<Lapse>,
+}
+
+/// An attention lapse in progress.
+#[derive(Debug, Clone, Copy)]
+struct Lapse {
+    /// Simulated time it ends, s.
+    until: f64,
+    /// Command held meanwhile (zero, or one function pushed the wrong way).
+    command: [f64; 4],
+}
+
+/// A standard normal deviate (Box–Muller), from the operator's own RNG.
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u1 = rng.random::<f64>().max(1e-300);
+    let u2 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+impl ScriptedOperator {
+    /// An operator of the named `style` for `course` (the named profiles
+    /// have no noise and no lapses: their RNG is never drawn).
+    pub fn new(style: Style, course: &Course) -> Self {
+        Self::with_profile(style.profile(), course, 0)
+    }
+
+    /// An operator with `profile` for `course`; `seed` seeds its hand noise
+    /// and lapses.
+    pub fn with_profile(profile: SkillProfile, course: &Course, seed: u64) -> Self {
+        Self {
+            plan: plan(course, profile.safety_margin),
+            profile,
+            segment: 0,
+            carrot: None,
+            last_target: None,
+            filtered: [0.0; 4],
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            seen: VecDeque::new(),
+            noise: [0.0; 4],
+            lapse: None,
+        }
+    }
+
+    /// Its profile.
+    pub fn profile(&self) -> &SkillProfile {
+        &self.profile
+    }
+
+    /// Advance the carrot by `dt` along the plan.
+    fn advance(&mut self, current: Waypoint, dt: f64) -> Waypoint {
+        if self.carrot.is_none() {
+            // First lift the bucket where it is, clear of every pole.
+            let z_safe = self.plan.first().map_or(current.z, |w| w.z.max(current.z));
+            self.plan.insert(
+                0,
+                Waypoint {
+                    z: z_safe,
+                    ..current
+                },
+            );
+        }
+        let mut c = *self.carrot.get_or_insert(current);
+        let mut budget = self.profile.speed * dt;
+        while budget > 0.0 && self.segment < self.plan.len() {
+            let w = self.plan[self.segment];
+            let r_mid = 0.5 * (c.r + w.r);
+            let d = ((r_mid * (w.phi - c.phi)).powi(2) + (w.r - c.r).powi(2) + (w.z - c.z).powi(2))
+                .sqrt();
+            if d <= budget {
+                c = w;
+                budget -= d;
+                self.segment += 1;
+            } else {
+                let f = budget / d;
+                c = Waypoint {
+                    phi: c.phi + f * (w.phi - c.phi),
+                    r: c.r + f * (w.r - c.r),
+                    z: c.z + f * (w.z - c.z),
+                };
+                budget = 0.0;
+            }
+        }
+        self.carrot = Some(c);
+        c
+    }
+
+    /// Setpoints for the next step of `sim`.
+    pub fn act_in(&mut self, sim: &Sim) -> Setpoints {
+        self.act(&Observation::of(sim), sim.config().dt)
+    }
+
+    /// What the operator perceives now: the latest observation at least
+    /// the reaction delay old.
+    fn perceive(&mut self, obs: &Observation<'_>) -> ([f64; 4], [f64; 3]) {
+        let q: [f64; 4] = std::array::from_fn(|i| obs.joints[i].angle);
+        self.seen.push_back((obs.time, q, obs.tip));
+        let horizon = obs.time - self.profile.reaction_delay;
+        while self.seen.len() > 1 && self.seen.get(1).is_some_and(|s| s.0 <= horizon) {
+            self.seen.pop_front();
+        }
+        self.seen.front().map_or((q, obs.tip), |s| (s.1, s.2))
+    }
+
+    /// The command the plan asks for, before the hand's noise and lapses.
+    fn intended(&mut self, q: [f64; 4], tip: [f64; 3], dt: f64) -> [f64; 4] {
+        let here = Waypoint {
+            phi: q[0],
+            r: tip[0].hypot(tip[1]),
+            z: tip[2],
+        };
+        // Do not let the carrot run away from a machine that lags behind.
+        let lag = self
+            .carrot
+            .map_or(0.0, |c| ((c.phi - here.phi) * here.r).hypot(c.z - here.z));
+        let c = if lag > 1.5 {
+            self.carrot.unwrap_or(here)
+        } else {
+            self.advance(here, dt)
+        };
+        let arm = solve_arm(Vector2::new(c.r, c.z), BUCKET_ANGLE)
+            .or_else(|| solve_arm(Vector2::new(c.r.min(8.3), c.z), BUCKET_ANGLE));
+        let Some(arm) = arm else {
+            return [0.0; 4];
+        };
+        let mut target = [c.phi, arm[0], arm[1], arm[2]];
+        for i in 1..4 {
+            target[i] = target[i].clamp(JOINT_LIMITS[i][0] + 0.02, JOINT_LIMITS[i][1] - 0.02);
+        }
+        let ff: [f64; 4] = match self.last_target {
+            Some(prev) => std::array::from_fn(|i| (target[i] - prev[i]) / dt),
+            None => [0.0; 4],
+        };
+        self.last_target = Some(target);
+        let max_speed = crate::sim::hydraulics::HydraulicSpec::default().max_speed;
+        let p = &self.profile;
+        let mut u: [f64; 4] = std::array::from_fn(|i| {
+            let e = target[i] - q[i];
+            match p.control {
+                ControlLaw::Proportional => {
+                    ((1.8 * p.gain * e + ff[i]) / max_speed[i]).clamp(-p.stroke_limit, p.stroke_limit)
+                }
+                ControlLaw::BangBang if e.abs() > 0.015 => e.signum() * p.stroke_limit,
+                ControlLaw::BangBang => 0.0,
+            }
+        });
+        if p.coordination < 1.0 {
+            // The function furthest from its target gets the operator's
+            // attention; the others only a share of it.
+            let lead = (0..4)
+                .max_by(|&a, &b| u[a].abs().total_cmp(&u[b].abs()))
+                .unwrap_or(0);
+            for (i, v) in u.iter_mut().enumerate() {
+                if i != lead {
+                    *v *= p.coordination;
+                }
+            }
+        }
+        u
+    }
+
+    /// Start, continue or end an attention lapse; the command held while
+    /// one lasts.
+    fn lapse(&mut self, time: f64, dt: f64) -> Option<[f64; 4]> {
+        if let Some(l) = self.lapse {
+            if time < l.until {
+                return Some(l.command);
+            }
+            self.lapse = None;
+        }
+        if self.profile.lapse_rate <= 0.0 || self.rng.random::<f64>() >= self.profile.lapse_rate * dt
+        {
+            return None;
+        }
+        // Exponentially distributed length around the profile's mean.
+        let length = -self.profile.lapse_duration * self.rng.random::<f64>().max(1e-9).ln();
+        let stroke = self.profile.stroke_limit;
+        let mut command = [0.0; 4];
+        match self.rng.random_range(0..3) {
+            // Hands off the sticks.
+            0 => {}
+            // One function pushed the wrong way.
+            1 => {
+                let function = self.rng.random_range(0..4);
+                let sign = if self.rng.random::<bool>() { 1.0 } else { -1.0 };
+                command[function] = sign * stroke;
+            }
+            // Both sticks pulled back (boom down, stick in): the classic
+            // confusion that folds the bucket toward the tracks.
+            _ => {
+                command[1] = -stroke;
+                command[2] = -stroke;
+            }
+        }
+        self.lapse = Some(Lapse {
+            until: time + length,
+            command,
+        });
+        Some(command)
+    }
+
+    /// Setpoints for this step, from an observation, `dt` s after the last.
+    pub fn act(&mut self, obs: &Observation<'_>, dt: f64) -> Setpoints {
+        let (q, tip) = self.perceive(obs);
+        let mut u = self.intended(q, tip, dt);
+        if let Some(held) = self.lapse(obs.time, dt) {
+            u = held;
+        }
+        let p = &self.profile;
+        if p.smoothing > 0.0 {
+            let a = 1.0 - (-dt / p.smoothing).exp();
+            for (f, target) in self.filtered.iter_mut().zip(u) {
+                *f += (target - *f) * a;
+            }
+            u = self.filtered;
+        }
+        if p.noise_amplitude > 0.0 {
+            // Ornstein–Uhlenbeck hand noise: stationary deviation
+            // `noise_amplitude`, corner frequency `noise_bandwidth`.
+            let theta = std::f64::consts::TAU * p.noise_bandwidth;
+            let kick = p.noise_amplitude * (2.0 * theta * dt).sqrt();
+            let decay = (-theta * dt).exp();
+            for (n, v) in self.noise.iter_mut().zip(u.iter_mut()) {
+                *n = *n * decay + kick * normal(&mut self.rng);
+                *v += *n;
+            }
+        }
+        Setpoints::new(u.map(|v| v.clamp(-1.0, 1.0)))
+    }
+}

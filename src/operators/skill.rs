@@ -1,0 +1,257 @@
+//! Skill profiles: the documented parameters of a scripted operator, the
+//! named profiles, a scalar skill index, and seeded draws of a population
+//! between a novice and an expert.
+//!
+//! Each parameter means one thing a driving instructor would name; they are
+//! varied independently in a population (each with its own jitter), so a
+//! novice can be late but careful, or quick but clumsy.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// How an operator moves the sticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlLaw {
+    /// Command proportional to the joint error, with feed-forward.
+    Proportional,
+    /// Full stroke toward the target or nothing (the paper's
+    /// task-reward-only policy).
+    BangBang,
+}
+
+/// The parameters of a scripted operator. Units are in each field's doc;
+/// "stroke" is the joystick range, 1 = full deflection.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SkillProfile {
+    /// Reaction delay: the operator acts on what the machine looked like
+    /// this long ago, s.
+    pub reaction_delay: f64,
+    /// Hand noise added to every command: standard deviation, stroke.
+    pub noise_amplitude: f64,
+    /// Hand noise bandwidth (corner frequency of the noise process), Hz.
+    pub noise_bandwidth: f64,
+    /// Feedback gain relative to a calibrated operator: above 1 overshoots,
+    /// below 1 hesitates.
+    pub gain: f64,
+    /// Command smoothing: time constant of the low-pass on the sticks, s
+    /// (0: none).
+    pub smoothing: f64,
+    /// Coordination in [0, 1]: 1 moves every function together, 0 only the
+    /// one furthest from its target at a time.
+    pub coordination: f64,
+    /// Safety margin: clearance kept over the pole tops when moving between
+    /// arcs, m, above a 0.5 m minimum (negative values cut into the balls).
+    pub safety_margin: f64,
+    /// Attention lapses per second of driving.
+    pub lapse_rate: f64,
+    /// Mean length of a lapse, s (exponentially distributed); what a lapse
+    /// does is in [`super::ScriptedOperator`].
+    pub lapse_duration: f64,
+    /// Preferred bucket speed along the path, m/s.
+    pub speed: f64,
+    /// Largest command used, stroke.
+    pub stroke_limit: f64,
+    /// How the sticks are moved.
+    pub control: ControlLaw,
+}
+
+/// The named profiles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Style {
+    /// An expert: smooth, coordinated and careful.
+    Smooth,
+    /// Bang-bang at full stroke and high speed: fast but hard on the engine.
+    Aggressive,
+    /// A typical first-week trainee: late, jerky and clumsy.
+    Novice,
+}
+
+impl Style {
+    /// The name used on the command line and in output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Style::Smooth => "smooth",
+            Style::Aggressive => "aggressive",
+            Style::Novice => "novice",
+        }
+    }
+
+    /// The profile of this style.
+    pub fn profile(self) -> SkillProfile {
+        match self {
+            Style::Smooth => SkillProfile::expert(),
+            Style::Aggressive => SkillProfile {
+                speed: 2.5,
+                stroke_limit: 1.0,
+                smoothing: 0.0,
+                control: ControlLaw::BangBang,
+                ..SkillProfile::expert()
+            },
+            Style::Novice => SkillProfile::novice(),
+        }
+    }
+}
+
+impl SkillProfile {
+    /// The expert end of the population (the `smooth` operator).
+    pub fn expert() -> Self {
+        Self {
+            reaction_delay: 0.0,
+            noise_amplitude: 0.0,
+            noise_bandwidth: 1.0,
+            gain: 1.0,
+            smoothing: 0.25,
+            coordination: 1.0,
+            safety_margin: 1.0,
+            lapse_rate: 0.0,
+            lapse_duration: 0.0,
+            speed: 0.9,
+            stroke_limit: 0.7,
+            control: ControlLaw::Proportional,
+        }
+    }
+
+    /// The novice end of the population.
+    pub fn novice() -> Self {
+        Self {
+            reaction_delay: 0.45,
+            noise_amplitude: 0.35,
+            noise_bandwidth: 2.0,
+            gain: 2.2,
+            smoothing: 0.0,
+            coordination: 0.2,
+            safety_margin: -0.3,
+            lapse_rate: 0.06,
+            lapse_duration: 1.2,
+            speed: 0.45,
+            stroke_limit: 1.0,
+            control: ControlLaw::Proportional,
+        }
+    }
+
+    /// Check every field is finite and in its range.
+    pub fn validate(&self) -> Result<(), String> {
+        let checks: [(&str, f64, f64, f64); 11] = [
+            ("reaction_delay", self.reaction_delay, 0.0, 2.0),
+            ("noise_amplitude", self.noise_amplitude, 0.0, 1.0),
+            ("noise_bandwidth", self.noise_bandwidth, 0.01, 30.0),
+            ("gain", self.gain, 0.05, 10.0),
+            ("smoothing", self.smoothing, 0.0, 5.0),
+            ("coordination", self.coordination, 0.0, 1.0),
+            ("safety_margin", self.safety_margin, -0.5, 3.0),
+            ("lapse_rate", self.lapse_rate, 0.0, 5.0),
+            ("lapse_duration", self.lapse_duration, 0.0, 10.0),
+            ("speed", self.speed, 0.05, 5.0),
+            ("stroke_limit", self.stroke_limit, 0.05, 1.0),
+        ];
+        for (name, v, lo, hi) in checks {
+            if !(lo..=hi).contains(&v) {
+                return Err(format!("{name} = {v} is outside [{lo}, {hi}]"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The scalar skill index in [0, 1], higher is better: the mean over the
+    /// skill parameters of where each lies between the novice (0) and the
+    /// expert (1) profile, clamped. Computed from the parameters alone, so it
+    /// applies to any profile. Speed and stroke are left out: they are
+    /// preferences, not skill (the aggressive operator is fast and precise).
+    pub fn skill_index(&self) -> f64 {
+        let (e, n) = (Self::expert(), Self::novice());
+        let pos = |v: f64, nov: f64, exp: f64| ((v - nov) / (exp - nov)).clamp(0.0, 1.0);
+        let parts = [
+            pos(self.reaction_delay, n.reaction_delay, e.reaction_delay),
+            pos(self.noise_amplitude, n.noise_amplitude, e.noise_amplitude),
+            pos(self.gain.ln().abs(), n.gain.ln().abs(), 0.0),
+            pos(self.coordination, n.coordination, e.coordination),
+            pos(self.safety_margin, n.safety_margin, e.safety_margin),
+            pos(self.lapse_rate, n.lapse_rate, e.lapse_rate),
+            pos(self.smoothing, n.smoothing, e.smoothing),
+        ];
+        parts.iter().sum::<f64>() / parts.len() as f64
+    }
+
+    /// One operator of a population: the latent skill `s` in [0, 1] places
+    /// every parameter between novice (0) and expert (1); each parameter
+    /// then gets its own seeded jitter, so profiles of equal `s` differ.
+    pub fn at_skill(s: f64, rng: &mut ChaCha8Rng) -> Self {
+        let s = s.clamp(0.0, 1.0);
+        let (e, n) = (Self::expert(), Self::novice());
+        let mut jitter =
+            |v: f64, spread: f64| v + JITTER * spread * (rng.random::<f64>() * 2.0 - 1.0);
+        let lerp = |a: f64, b: f64| a + (b - a) * s;
+        let p = Self {
+            reaction_delay: jitter(lerp(n.reaction_delay, e.reaction_delay), 0.05).max(0.0),
+            noise_amplitude: jitter(lerp(n.noise_amplitude, e.noise_amplitude), 0.04).max(0.0),
+            noise_bandwidth: jitter(lerp(n.noise_bandwidth, 1.0), 0.3).max(0.1),
+            gain: jitter(lerp(n.gain, e.gain), 0.1).max(0.3),
+            smoothing: jitter(lerp(n.smoothing, e.smoothing), 0.03).max(0.0),
+            coordination: jitter(lerp(n.coordination, e.coordination), 0.08).clamp(0.0, 1.0),
+            safety_margin: jitter(lerp(n.safety_margin, e.safety_margin), 0.1).clamp(-0.5, 3.0),
+            lapse_rate: jitter(lerp(n.lapse_rate, e.lapse_rate), 0.005).max(0.0),
+            lapse_duration: jitter(lerp(n.lapse_duration, 0.4), 0.2).max(0.0),
+            speed: jitter(lerp(n.speed, e.speed), 0.08).max(0.2),
+            stroke_limit: jitter(lerp(n.stroke_limit, e.stroke_limit), 0.05).clamp(0.3, 1.0),
+            control: ControlLaw::Proportional,
+        };
+        p
+    }
+}
+
+/// Scale of each parameter's own jitter around the value its latent skill
+/// gives (1: the spreads written in [`SkillProfile::at_skill`]).
+pub const JITTER: f64 = 0.5;
+
+/// Exponent on the stratified latent skill of a population (> 1: more
+/// novices than experts).
+pub const SKILL_SKEW: f64 = 1.2;
+
+/// A seeded population of `n` operator profiles. The latent skills are
+/// stratified over [0, 1] (one per `1/n` band, jittered inside it, then
+/// raised to [`SKILL_SKEW`]) so every population spans novice to expert; returned in operator order.
+pub fn population(n: usize, seed: u64) -> Vec<SkillProfile> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|i| {
+            let band = (i as f64 + rng.random::<f64>()) / n.max(1) as f64;
+            // Skewed toward novices, as a trainee population is: with the
+            // default profiles about one operator in five is an expert
+            // (the paper's 7 of 40).
+            let s = band.powf(SKILL_SKEW);
+            SkillProfile::at_skill(s, &mut rng)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn named_profiles_are_valid_and_ordered_by_skill() {
+        for s in [Style::Smooth, Style::Aggressive, Style::Novice] {
+            s.profile().validate().expect(s.name());
+        }
+        assert_eq!(SkillProfile::expert().skill_index(), 1.0);
+        assert_eq!(SkillProfile::novice().skill_index(), 0.0);
+    }
+
+    #[test]
+    fn population_is_seeded_and_spans_the_skill_range() {
+        let a = population(40, 7);
+        assert_eq!(a, population(40, 7));
+        assert_ne!(a, population(40, 8));
+        for p in &a {
+            p.validate().expect("valid");
+        }
+        let idx: Vec<f64> = a.iter().map(SkillProfile::skill_index).collect();
+        let lo = idx.iter().cloned().fold(1.0, f64::min);
+        let hi = idx.iter().cloned().fold(0.0, f64::max);
+        assert!(lo < 0.15 && hi > 0.85, "{lo} … {hi}");
+    }
+}

@@ -1,0 +1,228 @@
+//! A population of synthetic operators driven headless, in parallel, with
+//! results that do not depend on the number of threads or their timing.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use serde::Serialize;
+
+use crate::operators::{population, SkillProfile};
+use crate::session::{run_profile, Recording, SessionSummary};
+use crate::sim::{Metrics, SimConfig, SimError};
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct PopulationConfig {
+    /// Operators drawn.
+    pub operators: usize,
+    /// Sessions per operator (each on its own course).
+    pub sessions: usize,
+    /// Seed of the whole population: profiles, courses, hand noise.
+    pub seed: u64,
+    /// Simulator configuration of every session.
+    pub sim: SimConfig,
+    /// Worker threads (0: one per core).
+    pub threads: usize,
+}
+
+impl Default for PopulationConfig {
+    fn default() -> Self {
+        Self {
+            operators: 40,
+            sessions: 1,
+            seed: 7,
+            sim: SimConfig::default(),
+            threads: 0,
+        }
+    }
+}
+
+/// One session of one synthetic operator.
+#[derive(Debug, Clone)]
+pub struct SyntheticSession {
+    /// Operator id, `op-NN` (0-based, in population order).
+    pub operator: String,
+    /// Index of the operator in the population.
+    pub operator_index: usize,
+    /// Index of the session among the operator's sessions.
+    pub session_index: usize,
+    /// The operator's profile.
+    pub profile: SkillProfile,
+    /// Its scalar skill index (higher is better).
+    pub skill: f64,
+    /// Seed of the operator's hand noise and lapses in this session.
+    pub operator_seed: u64,
+    /// Summary of the session.
+    pub summary: SessionSummary,
+    /// Samples and events.
+    pub recording: Recording,
+}
+
+/// The `excaval simulate --operators N --json` object of one session.
+#[derive(Debug, Clone, Serialize)]
+pub struct SessionReport<'a> {
+    /// Operator id.
+    pub operator: &'a str,
+    /// Scalar skill index (higher is better).
+    pub skill: f64,
+    /// Rubric total (0 best … −100).
+    pub score: f64,
+    /// Expert session: completed with a total above −25.
+    pub expert: bool,
+    /// Course seed.
+    pub seed: u64,
+    /// Final value of every Vortex-named metric.
+    pub summary: &'a Metrics,
+}
+
+impl SyntheticSession {
+    /// Its `--json` object.
+    pub fn report(&self) -> SessionReport<'_> {
+        SessionReport {
+            operator: &self.operator,
+            skill: self.skill,
+            score: self.summary.score,
+            expert: self.summary.expert,
+            seed: self.summary.seed,
+            summary: &self.summary.summary,
+        }
+    }
+}
+
+/// SplitMix64: independent, well-spread seeds from one seed and an index.
+fn derive_seed(seed: u64, stream: u64) -> u64 {
+    let mut z = seed
+        .wrapping_add(stream.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+        .wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Run the population. `progress(done, total)` is called from the worker
+/// threads after each session. Sessions come back in (operator, session)
+/// order whatever the threads did.
+pub fn run(
+    config: &PopulationConfig,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<SyntheticSession>, SimError> {
+    let profiles = population(config.operators, config.seed);
+    let jobs: Vec<(usize, usize)> = (0..config.operators)
+        .flat_map(|o| (0..config.sessions).map(move |s| (o, s)))
+        .collect();
+    let threads = match config.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    }
+    .min(jobs.len().max(1));
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<SyntheticSession, SimError>>>> =
+        Mutex::new((0..jobs.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&(o, s)) = jobs.get(k) else {
+                    return;
+                };
+                let result = one(config, &profiles[o], o, s);
+                if let Ok(mut r) = results.lock() {
+                    r[k] = Some(result);
+                }
+                progress(done.fetch_add(1, Ordering::Relaxed) + 1, jobs.len());
+            });
+        }
+    });
+    let results = results.into_inner().unwrap_or_else(|p| p.into_inner());
+    results
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|| Err(SimError::Config("a worker thread panicked".into()))))
+        .collect()
+}
+
+fn one(
+    config: &PopulationConfig,
+    profile: &SkillProfile,
+    o: usize,
+    s: usize,
+) -> Result<SyntheticSession, SimError> {
+    let stream = (o * config.sessions.max(1) + s) as u64;
+    let course_seed = derive_seed(config.seed, 2 * stream) >> 1;
+    let operator_seed = derive_seed(config.seed, 2 * stream + 1);
+    let operator = format!("op-{o:02}");
+    let (summary, recording) = run_profile(
+        config.sim.clone(),
+        &operator,
+        profile,
+        course_seed,
+        operator_seed,
+    )?;
+    Ok(SyntheticSession {
+        operator,
+        operator_index: o,
+        session_index: s,
+        skill: profile.skill_index(),
+        profile: profile.clone(),
+        operator_seed,
+        summary,
+        recording,
+    })
+}
+
+/// Spearman rank correlation of two equally long series (average ranks
+/// for ties); `None` when shorter than 2 or either is constant.
+pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
+    if a.len() != b.len() || a.len() < 2 {
+        return None;
+    }
+    let (ra, rb) = (ranks(a), ranks(b));
+    let mean = (a.len() as f64 + 1.0) / 2.0;
+    let (mut num, mut da, mut db) = (0.0, 0.0, 0.0);
+    for (x, y) in ra.iter().zip(&rb) {
+        num += (x - mean) * (y - mean);
+        da += (x - mean).powi(2);
+        db += (y - mean).powi(2);
+    }
+    (da > 0.0 && db > 0.0).then(|| num / (da * db).sqrt())
+}
+
+/// 1-based ranks, ties sharing their average rank.
+fn ranks(v: &[f64]) -> Vec<f64> {
+    let mut idx: Vec<usize> = (0..v.len()).collect();
+    idx.sort_by(|&i, &j| v[i].total_cmp(&v[j]));
+    let mut out = vec![0.0; v.len()];
+    let mut i = 0;
+    while i < idx.len() {
+        let mut j = i;
+        while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
+            j += 1;
+        }
+        let rank = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &idx[i..=j] {
+            out[k] = rank;
+        }
+        i = j + 1;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spearman_of_monotone_series_is_one_and_ties_average() {
+        let a = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(spearman(&a, &[10.0, 20.0, 30.0, 40.0]), Some(1.0));
+        assert_eq!(spearman(&a, &[4.0, 3.0, 2.0, 1.0]), Some(-1.0));
+        assert_eq!(ranks(&[5.0, 1.0, 5.0]), vec![2.5, 1.0, 2.5]);
+        assert_eq!(spearman(&a, &[1.0; 4]), None);
+    }
+
+    #[test]
+    fn derived_seeds_differ_per_stream() {
+        let s: std::collections::HashSet<u64> = (0..1000).map(|k| derive_seed(7, k)).collect();
+        assert_eq!(s.len(), 1000);
+    }
+}
