@@ -8,13 +8,16 @@
 //! - [`operators`]: scripted reference operators;
 //! - [`session`]: running a headless session to its end;
 //! - [`population`]: a population of synthetic operators run in parallel;
-//! - [`onnx`]: finding and loading ONNX Runtime.
+//! - [`onnx`]: finding and loading ONNX Runtime;
+//! - [`vortex`]: Vortex session files (wide and long layouts);
+//! - [`resample`]: bringing sessions to a common sample rate.
 
 pub mod kinematics;
 pub mod onnx;
 pub mod operators;
 pub mod population;
 pub mod progress;
+pub mod resample;
 pub mod rubric;
 pub mod session;
 pub mod sim;
@@ -27,3 +30,4 @@ pub mod live;
 pub mod protocol;
 pub mod server;
 pub mod storage;
+pub mod vortex;

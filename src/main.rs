@@ -26,6 +26,43 @@ enum Command {
     /// (`--operator`), or a seeded population of synthetic operators
     /// (`--operators N`), optionally stored in the database.
     Simulate(SimulateArgs),
+    /// Import Vortex session files (wide or long layout) into the database
+    /// and compare their scores with the recomputed rubric.
+    Import(ImportArgs),
+    /// Export stored sessions in the Vortex wide layout.
+    Export(ExportArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ImportArgs {
+    /// The CSV file.
+    file: std::path::PathBuf,
+    /// Its layout (default: detected from the header).
+    #[arg(long, value_enum)]
+    format: Option<excaval::vortex::Layout>,
+    /// SQLite database file.
+    #[arg(long, env = "EXCAVAL_DB", default_value = "data/excaval.db")]
+    db: std::path::PathBuf,
+    /// Print the report as JSON (an array, one object per session).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+#[command(group(clap::ArgGroup::new("which").required(true).args(["session", "all"])))]
+struct ExportArgs {
+    /// Export this session (repeatable).
+    #[arg(long)]
+    session: Vec<String>,
+    /// Export every stored session.
+    #[arg(long)]
+    all: bool,
+    /// Output CSV file.
+    #[arg(long)]
+    out: std::path::PathBuf,
+    /// SQLite database file.
+    #[arg(long, env = "EXCAVAL_DB", default_value = "data/excaval.db")]
+    db: std::path::PathBuf,
 }
 
 #[derive(clap::Args, Debug)]
@@ -167,8 +204,8 @@ fn simulate_population(
         threads: args.threads,
     };
     let bar = excaval::progress::Bar::new("simulating", operators * args.sessions);
-    let sessions =
-        excaval::population::run(&config, &|done, _| bar.set(done)).context("running the population")?;
+    let sessions = excaval::population::run(&config, &|done, _| bar.set(done))
+        .context("running the population")?;
     bar.finish();
     if let Some(storage) = &storage {
         let stored = storage
@@ -181,7 +218,10 @@ fn simulate_population(
         println!("{}", serde_json::to_string(&reports)?);
         return Ok(());
     }
-    println!("{:>6} {:>6} {:>6} {:>7} {:>6}  status", "op", "skill", "score", "expert", "time");
+    println!(
+        "{:>6} {:>6} {:>6} {:>7} {:>6}  status",
+        "op", "skill", "score", "expert", "time"
+    );
     for s in &sessions {
         println!(
             "{:>6} {:>6.3} {:>6.0} {:>7} {:>6.0}  {}",
@@ -201,6 +241,73 @@ fn simulate_population(
         sessions.len(),
         100.0 * experts as f64 / sessions.len() as f64,
         excaval::population::spearman(&skill, &score).unwrap_or(f64::NAN)
+    );
+    Ok(())
+}
+
+fn import(args: ImportArgs) -> anyhow::Result<()> {
+    let name = args.file.display().to_string();
+    let text = std::fs::read_to_string(&args.file).with_context(|| format!("reading {name}"))?;
+    let read = excaval::vortex::read(&text, &name, args.format)?;
+    for w in &read.warnings {
+        tracing::warn!("{w}");
+    }
+    let storage = excaval::storage::Storage::open(&args.db).context("opening the database")?;
+    let report = storage
+        .store_imported(&read.sessions, &name, &excaval::Rubric::arc_swipe())
+        .context("storing the sessions (nothing was stored)")?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+        return Ok(());
+    }
+    for s in &report {
+        let file = s.file_score.map_or("—".to_string(), |f| format!("{f:.0}"));
+        let verdict = if s.disagrees() { "DISAGREES" } else { "agrees" };
+        println!(
+            "{}  rows {}  file score {file}  recomputed {:.0}  {verdict}",
+            s.id, s.rows, s.recomputed
+        );
+        if s.disagrees() {
+            for d in &s.breakdown {
+                println!("    {:>6.0}  {}", d.points, d.metric);
+            }
+            if !s.not_judged.is_empty() {
+                println!(
+                    "    not in the file, not judged: {}",
+                    s.not_judged.join("; ")
+                );
+            }
+        }
+    }
+    let disagreements = report.iter().filter(|s| s.disagrees()).count();
+    println!(
+        "imported {} sessions into {}; {disagreements} disagree with the recomputed rubric",
+        report.len(),
+        args.db.display()
+    );
+    Ok(())
+}
+
+fn export(args: ExportArgs) -> anyhow::Result<()> {
+    let storage = excaval::storage::Storage::open(&args.db).context("opening the database")?;
+    let ids = if args.all {
+        storage.session_ids()?
+    } else {
+        args.session.clone()
+    };
+    let mut sessions = Vec::with_capacity(ids.len());
+    for id in &ids {
+        let s = storage
+            .export_session(id)?
+            .with_context(|| format!("no session {id} in {}", args.db.display()))?;
+        sessions.push(s);
+    }
+    let text = excaval::vortex::write_wide(&sessions);
+    std::fs::write(&args.out, text).with_context(|| format!("writing {}", args.out.display()))?;
+    eprintln!(
+        "exported {} sessions to {}",
+        sessions.len(),
+        args.out.display()
     );
     Ok(())
 }
@@ -289,5 +396,7 @@ fn main() -> anyhow::Result<()> {
         Command::Serve(a) => runtime()?.block_on(serve(a)),
         Command::Drive(a) => runtime()?.block_on(drive(a)),
         Command::Simulate(a) => simulate(a),
+        Command::Import(a) => import(a),
+        Command::Export(a) => export(a),
     }
 }

@@ -277,9 +277,8 @@ impl ScriptedOperator {
         let mut u: [f64; 4] = std::array::from_fn(|i| {
             let e = target[i] - q[i];
             match p.control {
-                ControlLaw::Proportional => {
-                    ((1.8 * p.gain * e + ff[i]) / max_speed[i]).clamp(-p.stroke_limit, p.stroke_limit)
-                }
+                ControlLaw::Proportional => ((1.8 * p.gain * e + ff[i]) / max_speed[i])
+                    .clamp(-p.stroke_limit, p.stroke_limit),
                 ControlLaw::BangBang if e.abs() > 0.015 => e.signum() * p.stroke_limit,
                 ControlLaw::BangBang => 0.0,
             }
@@ -308,7 +307,8 @@ impl ScriptedOperator {
             }
             self.lapse = None;
         }
-        if self.profile.lapse_rate <= 0.0 || self.rng.random::<f64>() >= self.profile.lapse_rate * dt
+        if self.profile.lapse_rate <= 0.0
+            || self.rng.random::<f64>() >= self.profile.lapse_rate * dt
         {
             return None;
         }

@@ -185,7 +185,7 @@ impl SkillProfile {
         let mut jitter =
             |v: f64, spread: f64| v + JITTER * spread * (rng.random::<f64>() * 2.0 - 1.0);
         let lerp = |a: f64, b: f64| a + (b - a) * s;
-        let p = Self {
+        Self {
             reaction_delay: jitter(lerp(n.reaction_delay, e.reaction_delay), 0.05).max(0.0),
             noise_amplitude: jitter(lerp(n.noise_amplitude, e.noise_amplitude), 0.04).max(0.0),
             noise_bandwidth: jitter(lerp(n.noise_bandwidth, 1.0), 0.3).max(0.1),
@@ -198,8 +198,7 @@ impl SkillProfile {
             speed: jitter(lerp(n.speed, e.speed), 0.08).max(0.2),
             stroke_limit: jitter(lerp(n.stroke_limit, e.stroke_limit), 0.05).clamp(0.3, 1.0),
             control: ControlLaw::Proportional,
-        };
-        p
+        }
     }
 }
 
@@ -235,7 +234,9 @@ mod tests {
     #[test]
     fn named_profiles_are_valid_and_ordered_by_skill() {
         for s in [Style::Smooth, Style::Aggressive, Style::Novice] {
-            s.profile().validate().expect(s.name());
+            if let Err(e) = s.profile().validate() {
+                panic!("{}: {e}", s.name());
+            }
         }
         assert_eq!(SkillProfile::expert().skill_index(), 1.0);
         assert_eq!(SkillProfile::novice().skill_index(), 0.0);

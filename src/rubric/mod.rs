@@ -193,6 +193,15 @@ impl Rubric {
         }
     }
 
+    /// Every metric a rule reads, in rule order.
+    pub fn metrics(&self) -> impl Iterator<Item = &str> {
+        self.counter
+            .iter()
+            .map(|c| c.metric.as_str())
+            .chain(self.below.iter().map(|t| t.metric.as_str()))
+            .chain(self.above.iter().map(|t| t.metric.as_str()))
+    }
+
     /// Whether a total is an expert session.
     pub fn is_expert(&self, total: f64) -> bool {
         total > self.expert_above

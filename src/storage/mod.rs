@@ -4,6 +4,7 @@
 //! beside the writer).
 
 mod bulk;
+mod exchange;
 mod read;
 mod writer;
 
@@ -11,6 +12,7 @@ use std::path::{Path, PathBuf};
 
 use rusqlite::Connection;
 
+pub use exchange::ImportedSession;
 pub use read::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
 pub use writer::{WriteOp, Writer};
 

@@ -8,6 +8,8 @@ mod infractions;
 mod kinematics;
 mod onnx;
 mod operators;
+mod population;
 mod process;
 mod server;
+mod vortex;
 mod ws;

@@ -1,0 +1,212 @@
+//! Imported sessions in, stored sessions out, as Vortex session tables
+//! ([`crate::vortex::VortexSession`]).
+
+use serde::Serialize;
+
+use super::writer::WriteOp;
+use super::{now_ms, Storage, StorageError};
+use crate::vortex::{VortexSession, SCORE};
+
+/// What an import stored of one session, and how its rubric compares.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ImportedSession {
+    /// Stored session id (the file's).
+    pub id: String,
+    /// Trainee id it was stored under.
+    pub trainee: String,
+    /// Rows (samples) stored.
+    pub rows: usize,
+    /// The file's own score, when it has one.
+    pub file_score: Option<f64>,
+    /// The rubric recomputed from the counters, time and path score.
+    pub recomputed: f64,
+    /// Rubric deductions by rule.
+    pub breakdown: Vec<crate::rubric::Deduction>,
+    /// Metrics the rubric reads that the file does not have: their rules
+    /// could not be judged (a cause of disagreement).
+    pub not_judged: Vec<String>,
+}
+
+impl ImportedSession {
+    /// Whether the recomputed rubric disagrees with the file's score.
+    pub fn disagrees(&self) -> bool {
+        self.file_score.is_some_and(|f| f != self.recomputed)
+    }
+}
+
+impl Storage {
+    /// Store the sessions of one file (source `imported`) in one
+    /// transaction: all of them or none. Each session's trainee is the
+    /// file's `Trainee id` when it has one, else `vortex-<session id>`
+    /// (Vortex files do not name the operator). The expert flag follows the
+    /// file's score when present, else the recomputed rubric.
+    pub fn store_imported(
+        &self,
+        sessions: &[VortexSession],
+        file: &str,
+        rubric: &crate::Rubric,
+    ) -> Result<Vec<ImportedSession>, StorageError> {
+        let now = now_ms();
+        let mut ops = Vec::new();
+        let mut report = Vec::new();
+        for s in sessions {
+            let a = s.assess(rubric);
+            let trainee = s
+                .trainee
+                .clone()
+                .unwrap_or_else(|| format!("vortex-{}", s.id));
+            let score = s.file_score.unwrap_or(a.total);
+            let expert = rubric.is_expert(score);
+            ops.push(WriteOp::Trainee {
+                id: trainee.clone(),
+                name: trainee.clone(),
+                now_ms: now,
+            });
+            let origin = serde_json::json!({
+                "file": file,
+                "header": s.header.iter().cloned().collect::<std::collections::BTreeMap<_, _>>(),
+                "file_score": s.file_score,
+                "recomputed": a.total,
+            });
+            ops.push(WriteOp::SessionStarted {
+                id: s.id.clone(),
+                trainee_id: trainee.clone(),
+                exercise: "arc_swipe".into(),
+                seed: 0,
+                started_ms: now,
+                source: "imported".into(),
+                token: None,
+                origin: Some(origin.to_string()),
+            });
+            let score_col = s.column(SCORE);
+            let mut last = 0.0;
+            for (i, (t, row)) in s.times.iter().zip(&s.rows).enumerate() {
+                ops.push(WriteOp::Sample {
+                    session_id: s.id.clone(),
+                    step: i as u64,
+                    time: *t,
+                    metrics_json: row_json(&s.columns, row),
+                });
+                if let Some(j) = score_col {
+                    ops.push(WriteOp::Score {
+                        session_id: s.id.clone(),
+                        step: i as u64,
+                        time: *t,
+                        rubric: row[j],
+                        delta: row[j] - last,
+                        dynamic: None,
+                        safety: None,
+                    });
+                    last = row[j];
+                }
+            }
+            let metrics = s.rows.last().map_or_else(
+                || serde_json::Value::Object(Default::default()),
+                |r| serde_json::from_str(&row_json(&s.columns, r)).unwrap_or_default(),
+            );
+            let summary = serde_json::json!({
+                "status": "ended",
+                "steps": s.rows.len(),
+                "score": score,
+                "expert": expert,
+                "breakdown": a.breakdown,
+                "metrics": metrics,
+            });
+            ops.push(WriteOp::SessionEnded {
+                id: s.id.clone(),
+                status: "ended".into(),
+                ended_ms: now,
+                score,
+                expert,
+                steps: s.rows.len() as u64,
+                summary_json: summary.to_string(),
+            });
+            report.push(ImportedSession {
+                id: s.id.clone(),
+                trainee,
+                rows: s.rows.len(),
+                file_score: s.file_score,
+                recomputed: a.total,
+                breakdown: a.breakdown,
+                not_judged: rubric
+                    .metrics()
+                    .filter(|m| s.column(m).is_none())
+                    .map(str::to_string)
+                    .collect(),
+            });
+        }
+        self.write_all(&ops)?;
+        Ok(report)
+    }
+
+    /// Every stored session id, oldest first.
+    pub fn session_ids(&self) -> Result<Vec<String>, StorageError> {
+        let conn = self.connect()?;
+        let mut st = conn
+            .prepare("SELECT id FROM sessions ORDER BY started_ms, id")
+            .map_err(|e| self.err(e))?;
+        let rows = st.query_map([], |r| r.get(0)).map_err(|e| self.err(e))?;
+        rows.collect::<Result<_, _>>().map_err(|e| self.err(e))
+    }
+
+    /// A stored session as a Vortex session table (for the wide export):
+    /// its samples' times and every metric they hold, and its trainee.
+    /// `None` when there is no such session.
+    pub fn export_session(&self, id: &str) -> Result<Option<VortexSession>, StorageError> {
+        let Some(row) = self.session(id)? else {
+            return Ok(None);
+        };
+        let samples = self.samples(id)?;
+        let mut columns: Vec<String> = Vec::new();
+        for (_, _, m) in &samples {
+            if let Some(obj) = m.as_object() {
+                for k in obj.keys() {
+                    if !columns.contains(k) {
+                        columns.push(k.clone());
+                    }
+                }
+            }
+        }
+        // excaval's metric order first, then the others by name.
+        columns.sort_by_key(|c| {
+            let at = crate::sim::Metrics::NAMES.iter().position(|n| n == c);
+            (at.unwrap_or(usize::MAX), c.clone())
+        });
+        let mut times = Vec::with_capacity(samples.len());
+        let mut rows = Vec::with_capacity(samples.len());
+        for (step, t, m) in &samples {
+            let values = columns
+                .iter()
+                .map(|c| {
+                    m.get(c).and_then(serde_json::Value::as_f64).ok_or_else(|| {
+                        StorageError::Corrupt {
+                            table: "samples",
+                            why: format!("session {id} step {step} has no number for {c}"),
+                        }
+                    })
+                })
+                .collect::<Result<Vec<f64>, _>>()?;
+            times.push(*t);
+            rows.push(values);
+        }
+        Ok(Some(VortexSession {
+            id: row.id,
+            trainee: Some(row.trainee_id),
+            header: Vec::new(),
+            file_score: row.score,
+            columns,
+            times,
+            rows,
+        }))
+    }
+}
+
+/// A row as a JSON object of metric name → value.
+fn row_json(columns: &[String], row: &[f64]) -> String {
+    let map: serde_json::Map<String, serde_json::Value> = columns
+        .iter()
+        .zip(row)
+        .map(|(c, v)| (c.clone(), serde_json::Value::from(*v)))
+        .collect();
+    serde_json::Value::Object(map).to_string()
+}

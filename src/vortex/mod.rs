@@ -1,0 +1,246 @@
+//! Vortex session files: the wide layout (one row per time step, one column
+//! per metric) and the long layout (one row per metric change), as
+//! `docs/VORTEX.md` describes them; reading both, writing the wide one.
+//!
+//! A [`VortexSession`] holds a session's metrics as a table: `times[i]`
+//! (s) and `rows[i][j]`, the value of `columns[j]` then. Inside excaval,
+//! `Current trainee score at that time` is the running rubric total; the
+//! wide files carry it as a per-row delta (first row 0), so the readers sum
+//! it and the writer takes differences.
+
+mod long;
+mod names;
+mod wide;
+
+pub use long::read_long;
+pub use names::{human_name, VORTEX_METRICS};
+pub use wide::{read_wide, write_wide};
+
+use crate::sim::Metrics;
+
+/// The wide layout's session id column.
+pub const SESSION_ID: &str = "Session id";
+/// The wide layout's time column, s.
+pub const TIME_STEP: &str = "Time Step";
+/// excaval's extension of the wide layout: the trainee (operator) of each
+/// row's session, written last by [`write_wide`]; optional on reading.
+pub const TRAINEE_ID: &str = "Trainee id";
+/// The running score metric (a per-row delta in wide files).
+pub const SCORE: &str = "Current trainee score at that time";
+
+/// Metrics a wide file must have: what the rubric and the learned scorer
+/// read.
+pub const REQUIRED_METRICS: &[&str] = &[
+    "Number of poles touched",
+    "Number of poles that fell over",
+    "Number of tennis balls knocked over by operator",
+    "Number of equipment collisions",
+    "Collisions with environment",
+    "Number of times user had to restart an arc",
+    "Exercise Number of goals met",
+    "Exercise Time",
+    "Engine Average Power",
+    "Engine Torque Average",
+    "Fuel Consumption Rate Average",
+];
+
+/// One session read from (or to be written to) a Vortex file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VortexSession {
+    /// Session id as in the file.
+    pub id: String,
+    /// Trainee id, when the file names one (excaval's wide extension).
+    pub trainee: Option<String>,
+    /// Per-session header fields of the long layout (start time,
+    /// equipment, exercise, pass/fail), when present.
+    pub header: Vec<(String, String)>,
+    /// The file's own final score, when it has one: the sum of the wide
+    /// score deltas, or the long layout's `Score`.
+    pub file_score: Option<f64>,
+    /// Metric names, in column order.
+    pub columns: Vec<String>,
+    /// Sample times, s, strictly increasing.
+    pub times: Vec<f64>,
+    /// `rows[i][j]`: value of `columns[j]` at `times[i]`.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl VortexSession {
+    /// Index of the metric called `name`.
+    pub fn column(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
+    }
+
+    /// Final value of the metric called `name`.
+    pub fn last(&self, name: &str) -> Option<f64> {
+        let j = self.column(name)?;
+        self.rows.last().map(|r| r[j])
+    }
+
+    /// The rubric recomputed from the last row's counters, time and path
+    /// score.
+    pub fn assess(&self, rubric: &crate::Rubric) -> crate::rubric::Assessment {
+        rubric.assess(|name| self.last(name))
+    }
+
+    /// Row `i` as excaval [`Metrics`] (metrics it does not model are left
+    /// out, missing ones are 0).
+    pub fn metrics(&self, i: usize) -> Metrics {
+        let mut m = Metrics::default();
+        if let Some(row) = self.rows.get(i) {
+            for (name, v) in self.columns.iter().zip(row) {
+                m.set(name, *v);
+            }
+        }
+        m
+    }
+}
+
+/// Whether `name` is a metric excaval or Vortex knows.
+pub fn is_known_metric(name: &str) -> bool {
+    Metrics::NAMES.contains(&name) || VORTEX_METRICS.iter().any(|(_, n)| *n == name)
+}
+
+/// A file that cannot be read. Positions are 1-based; `line` counts the
+/// header as line 1.
+#[derive(Debug, thiserror::Error)]
+pub enum VortexError {
+    /// The file could not be opened or read.
+    #[error("{file}: {source}")]
+    Io {
+        /// File.
+        file: String,
+        /// The error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A required column is missing.
+    #[error("{file}:1: missing required column \"{column}\"")]
+    MissingColumn {
+        /// File.
+        file: String,
+        /// The column.
+        column: String,
+    },
+    /// A cell is wrong.
+    #[error("{file}:{line}:{col}: column \"{column}\": {why}")]
+    Cell {
+        /// File.
+        file: String,
+        /// Line.
+        line: u64,
+        /// Column number.
+        col: usize,
+        /// Column name.
+        column: String,
+        /// What is wrong.
+        why: String,
+    },
+    /// A row is wrong as a whole (CSV syntax, field count, order).
+    #[error("{file}:{line}: {why}")]
+    Row {
+        /// File.
+        file: String,
+        /// Line.
+        line: u64,
+        /// What is wrong.
+        why: String,
+    },
+    /// The file holds no session, or a session no row.
+    #[error("{file}: {why}")]
+    Empty {
+        /// File.
+        file: String,
+        /// What is empty.
+        why: String,
+    },
+}
+
+/// Which layout a file has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Layout {
+    /// One row per time step, one column per metric.
+    Wide,
+    /// One row per metric change.
+    Long,
+}
+
+/// A file read: its sessions and the warnings (unknown columns or
+/// metrics, ignored).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReadFile {
+    /// Sessions in the order they first appear.
+    pub sessions: Vec<VortexSession>,
+    /// Warnings, one per kind.
+    pub warnings: Vec<String>,
+}
+
+/// Tell the layout from the header line: a `Metric Name` column is long.
+pub fn detect_layout(text: &str) -> Layout {
+    let header = text.lines().next().unwrap_or("");
+    if header
+        .split(',')
+        .any(|h| h.trim().trim_matches('"') == "Metric Name")
+    {
+        Layout::Long
+    } else {
+        Layout::Wide
+    }
+}
+
+/// Read `text` (the contents of `file`) in `layout`, or the detected one.
+pub fn read(text: &str, file: &str, layout: Option<Layout>) -> Result<ReadFile, VortexError> {
+    match layout.unwrap_or_else(|| detect_layout(text)) {
+        Layout::Wide => read_wide(text, file),
+        Layout::Long => read_long(text, file),
+    }
+}
+
+/// Parse a numeric cell: finite numbers only.
+fn number(cell: &str) -> Result<f64, String> {
+    let t = cell.trim();
+    if t.is_empty() {
+        return Err("empty cell".into());
+    }
+    match t.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("{v} is not a finite number")),
+        Err(_) => Err(format!("\"{}\" is not a number", truncate(t))),
+    }
+}
+
+/// At most 40 characters of a cell, for messages.
+fn truncate(s: &str) -> String {
+    if s.chars().count() > 40 {
+        format!("{}…", s.chars().take(40).collect::<String>())
+    } else {
+        s.to_string()
+    }
+}
+
+/// A CSV reader over `text` with the layout's conventions.
+fn csv_reader(text: &str) -> csv::Reader<&[u8]> {
+    csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(false)
+        .from_reader(text.as_bytes())
+}
+
+/// A CSV error as a row error.
+fn csv_error(file: &str, e: &csv::Error) -> VortexError {
+    let line = e.position().map_or(0, |p| p.line());
+    let why = match e.kind() {
+        csv::ErrorKind::UnequalLengths {
+            expected_len, len, ..
+        } => {
+            format!("{len} fields where the header has {expected_len}")
+        }
+        csv::ErrorKind::Utf8 { .. } => "not valid UTF-8".to_string(),
+        _ => e.to_string(),
+    };
+    VortexError::Row {
+        file: file.to_string(),
+        line,
+        why,
+    }
+}
