@@ -20,9 +20,6 @@ pub const EXPERT_RANGES: [(&str, [f64; 2]); 3] = [
 
 use crate::sim::metrics::INFRACTION_COUNTERS as INFRACTIONS;
 
-/// Metrics not in the Vortex layout (excaval's own).
-const NOT_VORTEX: [&str; 2] = ["Score delta", "Setpoints rejected"];
-
 pub(super) fn routes() -> Router<AppState> {
     Router::new()
         .route("/api/trainees", get(trainees))
@@ -141,49 +138,6 @@ async fn report(
     })))
 }
 
-/// Quote a CSV field when it needs it.
-fn field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
-/// A session in the Vortex wide layout: `Session id`, `Time Step`, then one
-/// column per metric; `Current trainee score at that time` as per-row delta.
-pub fn wide_csv(session_id: &str, samples: &[(i64, f64, Value)]) -> String {
-    let names: Vec<&str> = Metrics::NAMES
-        .iter()
-        .copied()
-        .filter(|n| !NOT_VORTEX.contains(n))
-        .collect();
-    let mut out = String::from("Session id,Time Step");
-    for n in &names {
-        out.push(',');
-        out.push_str(&field(n));
-    }
-    out.push('\n');
-    let mut prev_score = 0.0;
-    for (row, (_, _, m)) in samples.iter().enumerate() {
-        out.push_str(&field(session_id));
-        out.push_str(&format!(",{row}"));
-        for n in &names {
-            let v = m.get(*n).and_then(Value::as_f64).unwrap_or(0.0);
-            let v = if *n == "Current trainee score at that time" {
-                let d = if row == 0 { 0.0 } else { v - prev_score };
-                prev_score = v;
-                d
-            } else {
-                v
-            };
-            out.push_str(&format!(",{v}"));
-        }
-        out.push('\n');
-    }
-    out
-}
-
 async fn csv(
     State(st): State<AppState>,
     headers: HeaderMap,
@@ -191,18 +145,13 @@ async fn csv(
 ) -> Result<impl IntoResponse, ApiError> {
     st.instructor_or_session(&headers, &id).await?;
     let s = st.storage.clone();
-    let key = id.clone();
-    let samples = blocking(move || {
-        if s.session(&key)?.is_none() {
-            return Ok(None);
-        }
-        Ok(Some(s.samples(&key)?))
-    })
-    .await?
-    .ok_or(ApiError::NotFound)?;
+    let session = blocking(move || s.export_session(&id))
+        .await?
+        .ok_or(ApiError::NotFound)?;
+    // The same writer as `excaval export`: one wide layout everywhere.
     Ok((
         [(header::CONTENT_TYPE, "text/csv; charset=utf-8")],
-        wide_csv(&id, &samples),
+        crate::vortex::write_wide(std::slice::from_ref(&session)),
     ))
 }
 
