@@ -11,7 +11,7 @@ ORT_LIB     := $(ORT_DIR)/lib/libonnxruntime.so
 PYTHON      ?= python3
 CARGO       ?= cargo
 
-.PHONY: all setup serve simulate test test-rust test-browser lint fmt bench load clean
+.PHONY: all setup serve simulate models test test-rust test-browser lint fmt bench load clean
 
 all: test
 
@@ -48,6 +48,21 @@ serve: setup
 # One headless scripted session, printed.
 simulate: setup
 	$(CARGO) run --release -- simulate --operator smooth --seed 1
+
+# The learned scorer's models, trained from scratch on the default
+# synthetic population (40 operators, seed 7) and exported into models/.
+MODELS_VENV := models/.venv
+$(MODELS_VENV)/.installed: models/requirements.txt
+	$(PYTHON) -m venv $(MODELS_VENV)
+	$(MODELS_VENV)/bin/pip install --quiet -r models/requirements.txt
+	@touch $@
+
+models: setup $(MODELS_VENV)/.installed
+	$(CARGO) build --release
+	rm -rf models/build && mkdir -p models/build
+	./target/release/excaval simulate --operators 40 --sessions 1 --seed 7 --db models/build/population.db
+	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
+	cd models && .venv/bin/python -m excaval_models train --data build/population.csv --out .
 
 fmt:
 	$(CARGO) fmt --all -- --check

@@ -10,7 +10,8 @@
 //! - [`population`]: a population of synthetic operators run in parallel;
 //! - [`onnx`]: finding and loading ONNX Runtime;
 //! - [`vortex`]: Vortex session files (wide and long layouts);
-//! - [`resample`]: bringing sessions to a common sample rate.
+//! - [`resample`]: bringing sessions to a common sample rate;
+//! - [`score`]: the learned scorer (ONNX VAEs run with `ort`).
 
 pub mod kinematics;
 pub mod onnx;
@@ -19,6 +20,7 @@ pub mod population;
 pub mod progress;
 pub mod resample;
 pub mod rubric;
+pub mod score;
 pub mod session;
 pub mod sim;
 

@@ -193,7 +193,7 @@ impl SkillProfile {
             smoothing: jitter(lerp(n.smoothing, e.smoothing), 0.03).max(0.0),
             coordination: jitter(lerp(n.coordination, e.coordination), 0.08).clamp(0.0, 1.0),
             safety_margin: jitter(lerp(n.safety_margin, e.safety_margin), 0.1).clamp(-0.5, 3.0),
-            lapse_rate: jitter(lerp(n.lapse_rate, e.lapse_rate), 0.005).max(0.0),
+            lapse_rate: jitter(lerp(n.lapse_rate, BEST_LAPSE_RATE), 0.005).max(0.0),
             lapse_duration: jitter(lerp(n.lapse_duration, 0.4), 0.2).max(0.0),
             speed: jitter(lerp(n.speed, e.speed), 0.08).max(0.2),
             stroke_limit: jitter(lerp(n.stroke_limit, e.stroke_limit), 0.05).clamp(0.3, 1.0),
@@ -201,6 +201,12 @@ impl SkillProfile {
         }
     }
 }
+
+/// Lapse rate of the best operator a population draws, 1/s. Even experts
+/// have an off moment now and then (the real Vortex experts scored −17 and
+/// −25, not 0), and the safety model can only learn what an expert's
+/// infractions look like if some experts have a few.
+pub const BEST_LAPSE_RATE: f64 = 0.012;
 
 /// Scale of each parameter's own jitter around the value its latent skill
 /// gives (1: the spreads written in [`SkillProfile::at_skill`]).

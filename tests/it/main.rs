@@ -10,6 +10,7 @@ mod onnx;
 mod operators;
 mod population;
 mod process;
+mod scorer;
 mod server;
 mod vortex;
 mod ws;

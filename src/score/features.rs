@@ -1,0 +1,140 @@
+//! The scorer's features, shared by streaming, batch scoring and the PPO
+//! reward (and mirrored by `models/excaval_models/data.py`):
+//!
+//! - samples are resampled to the model rate by sample-and-hold
+//!   ([`crate::resample::Resampler`]);
+//! - the dynamics input at a point is the last `window` points of the
+//!   dynamics features (the first point repeated in front while the
+//!   session is shorter than a window), min–max normalised with the
+//!   training statistics;
+//! - the safety input is, per infraction counter, how much it rose over
+//!   that window (counters are 0 before the session starts): infractions
+//!   *within the window*, not in one step — one step's events are almost
+//!   always zero, so a window count is what a trainee can act on, and it
+//!   lines the safety score up with the dynamics window.
+
+use std::collections::VecDeque;
+
+use crate::resample::{ResampleError, Resampler};
+use crate::sim::Metrics;
+
+use super::manifest::Manifest;
+
+/// The features of one model point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Point {
+    /// Time of the point, s (on the model's grid).
+    pub time: f64,
+    /// Dynamics window, `window × features`, row-major, normalised.
+    pub window: Vec<f32>,
+    /// Infractions of each safety feature within the window.
+    pub counts: Vec<f32>,
+    /// The dynamics features at this point, raw (%).
+    pub latest: Vec<f64>,
+}
+
+/// Turns a stream of samples into model points.
+#[derive(Debug, Clone)]
+pub struct FeatureStream {
+    resampler: Resampler,
+    window: usize,
+    dyn_names: Vec<String>,
+    safety_names: Vec<String>,
+    min: Vec<f64>,
+    max: Vec<f64>,
+    /// Raw dynamics values of the last `window` points, oldest first.
+    history: VecDeque<Vec<f64>>,
+    /// The first point's dynamics values (front padding).
+    first: Option<Vec<f64>>,
+    /// Safety counters of the last `window + 1` points, oldest first.
+    counters: VecDeque<Vec<f64>>,
+    points: u64,
+}
+
+impl FeatureStream {
+    /// A stream for the models of `manifest`.
+    pub fn new(manifest: &Manifest) -> Result<Self, ResampleError> {
+        Ok(Self {
+            resampler: Resampler::new(manifest.sample_rate_hz)?,
+            window: manifest.window,
+            dyn_names: manifest.dynamics.features.clone(),
+            safety_names: manifest.safety.features.clone(),
+            min: manifest.dynamics.min.clone(),
+            max: manifest.dynamics.max.clone(),
+            history: VecDeque::with_capacity(manifest.window),
+            first: None,
+            counters: VecDeque::with_capacity(manifest.window + 1),
+            points: 0,
+        })
+    }
+
+    /// Points emitted so far.
+    pub fn points(&self) -> u64 {
+        self.points
+    }
+
+    /// Push the sample `metrics` taken at `time` (s); the points it
+    /// completes, in order.
+    pub fn push(&mut self, time: f64, metrics: &Metrics) -> Result<Vec<Point>, ResampleError> {
+        let mut values: Vec<f64> =
+            Vec::with_capacity(self.dyn_names.len() + self.safety_names.len());
+        for n in self.dyn_names.iter().chain(&self.safety_names) {
+            values.push(metrics.get(n).unwrap_or(0.0));
+        }
+        let mut grid = Vec::new();
+        self.resampler
+            .push(time, &values, |t, v| grid.push((t, v.to_vec())))?;
+        let k = self.dyn_names.len();
+        Ok(grid
+            .into_iter()
+            .map(|(t, v)| self.point(t, v[..k].to_vec(), v[k..].to_vec()))
+            .collect())
+    }
+
+    fn point(&mut self, time: f64, dynamic: Vec<f64>, counters: Vec<f64>) -> Point {
+        self.points += 1;
+        if self.first.is_none() {
+            self.first = Some(dynamic.clone());
+        }
+        if self.history.len() == self.window {
+            self.history.pop_front();
+        }
+        self.history.push_back(dynamic.clone());
+        if self.counters.len() == self.window + 1 {
+            self.counters.pop_front();
+        }
+        self.counters.push_back(counters.clone());
+        let k = self.dyn_names.len();
+        let mut window = Vec::with_capacity(self.window * k);
+        let pad = self.window - self.history.len();
+        let first = self.first.clone().unwrap_or_default();
+        for row in std::iter::repeat_n(&first, pad).chain(self.history.iter()) {
+            for (j, v) in row.iter().enumerate() {
+                let span = if self.max[j] > self.min[j] {
+                    self.max[j] - self.min[j]
+                } else {
+                    1.0
+                };
+                window.push(((v - self.min[j]) / span) as f32);
+            }
+        }
+        // Counters before the window: `window` points back, or 0 before
+        // the session.
+        let before = if self.counters.len() == self.window + 1 {
+            self.counters.front().cloned()
+        } else {
+            None
+        };
+        let counts = counters
+            .iter()
+            .enumerate()
+            .map(|(j, c)| (c - before.as_ref().map_or(0.0, |b| b[j])) as f32)
+            .collect();
+        Point {
+            time,
+            window,
+            counts,
+            latest: dynamic,
+        }
+    }
+}

@@ -1,0 +1,206 @@
+//! The model manifest (`models/manifest.json`, written by the training
+//! pipeline): features, normalisation, window, sample rate, latent sizes,
+//! the expert reference p_E, the display calibration, and the training
+//! record. Checked at load.
+
+use serde::{Deserialize, Serialize};
+
+use super::ScoreError;
+use crate::sim::Metrics;
+
+/// The manifest format this build reads.
+pub const FORMAT: u32 = 1;
+
+/// A Gaussian over a latent space.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Gaussian {
+    /// Mean.
+    pub mean: Vec<f64>,
+    /// Covariance, row-major rows.
+    pub cov: Vec<Vec<f64>>,
+}
+
+/// How a KL maps to the 0–100 display score: 100 at or below `kl_full`, 0
+/// at or above `kl_zero`, linear between.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    /// KL (nats) at or below which the display is 100.
+    pub kl_full: f64,
+    /// KL (nats) at or above which the display is 0.
+    pub kl_zero: f64,
+}
+
+impl Calibration {
+    /// The display score of a KL.
+    pub fn display(&self, kl: f64) -> f64 {
+        100.0 * ((self.kl_zero - kl) / (self.kl_zero - self.kl_full)).clamp(0.0, 1.0)
+    }
+}
+
+/// The dynamics model's part of the manifest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DynamicsSpec {
+    /// Input features, by Vortex name, in input order.
+    pub features: Vec<String>,
+    /// Min–max normalisation: training minimum per feature (%).
+    pub min: Vec<f64>,
+    /// Training maximum per feature (%).
+    pub max: Vec<f64>,
+    /// Latent size.
+    pub latent: usize,
+    /// LSTM hidden size.
+    pub hidden: usize,
+    /// Encoder file, relative to the manifest.
+    pub encoder: String,
+    /// Decoder file, relative to the manifest.
+    pub decoder: String,
+    /// p_E of the dynamics latent.
+    pub expert: Gaussian,
+    /// Display calibration.
+    pub calibration: Calibration,
+    /// Expert range per feature (5th–95th percentile of the training
+    /// experts, %), for explanations.
+    pub expert_range: Vec<[f64; 2]>,
+}
+
+/// The safety model's part of the manifest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SafetySpec {
+    /// Input features (cumulative counters), by Vortex name.
+    pub features: Vec<String>,
+    /// Latent size.
+    pub latent: usize,
+    /// Encoder file, relative to the manifest.
+    pub encoder: String,
+    /// p_E of the safety latent.
+    pub expert: Gaussian,
+    /// Display calibration.
+    pub calibration: Calibration,
+}
+
+/// What the models were trained on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Training {
+    /// Data file name.
+    pub data: String,
+    /// SHA-256 of the data file.
+    pub fingerprint: String,
+    /// Sessions in it.
+    pub sessions: usize,
+    /// Operators (trainee ids) trained on; every other operator is held out.
+    pub train_operators: Vec<String>,
+    /// Expert operators held out (early stopping, calibration).
+    pub held_out_experts: Vec<String>,
+    /// Settings used, as the pipeline recorded them.
+    pub settings: serde_json::Value,
+    /// Anything else the pipeline recorded.
+    #[serde(flatten)]
+    pub record: serde_json::Map<String, serde_json::Value>,
+}
+
+/// The whole manifest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// Format version.
+    pub format: u32,
+    /// Model sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Window length, samples.
+    pub window: usize,
+    /// The dynamics model.
+    pub dynamics: DynamicsSpec,
+    /// The safety model.
+    pub safety: SafetySpec,
+    /// The training record.
+    pub training: Training,
+    /// Library versions.
+    pub versions: serde_json::Value,
+    /// The pipeline's validation figures.
+    pub validation: serde_json::Value,
+}
+
+impl Manifest {
+    /// Parse and check `text` (the contents of `file`).
+    pub fn parse(text: &str, file: &str) -> Result<Self, ScoreError> {
+        let m: Manifest = serde_json::from_str(text).map_err(|e| ScoreError::Manifest {
+            file: file.into(),
+            why: e.to_string(),
+        })?;
+        m.check().map_err(|why| ScoreError::Manifest {
+            file: file.into(),
+            why,
+        })?;
+        Ok(m)
+    }
+
+    fn check(&self) -> Result<(), String> {
+        if self.format != FORMAT {
+            return Err(format!(
+                "format {} (this build reads {FORMAT})",
+                self.format
+            ));
+        }
+        if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
+            return Err(format!(
+                "sample_rate_hz {} is not positive",
+                self.sample_rate_hz
+            ));
+        }
+        if self.window == 0 || self.window > 4096 {
+            return Err(format!("window {} is not in 1..=4096", self.window));
+        }
+        let d = &self.dynamics;
+        let n = d.features.len();
+        for (what, len) in [
+            ("dynamics.min", d.min.len()),
+            ("dynamics.max", d.max.len()),
+            ("dynamics.expert_range", d.expert_range.len()),
+        ] {
+            if len != n {
+                return Err(format!("{what} has {len} values for {n} features"));
+            }
+        }
+        if d.min.iter().chain(&d.max).any(|v| !v.is_finite()) {
+            return Err("dynamics normalisation is not finite".into());
+        }
+        for f in d.features.iter().chain(&self.safety.features) {
+            if !Metrics::NAMES.contains(&f.as_str()) {
+                return Err(format!("feature \"{f}\" is not a metric excaval knows"));
+            }
+        }
+        check_gaussian("dynamics.expert", &d.expert, d.latent)?;
+        check_gaussian("safety.expert", &self.safety.expert, self.safety.latent)?;
+        for (what, c) in [
+            ("dynamics", d.calibration),
+            ("safety", self.safety.calibration),
+        ] {
+            if !(c.kl_full.is_finite() && c.kl_zero.is_finite() && c.kl_zero > c.kl_full) {
+                return Err(format!(
+                    "{what}.calibration needs finite kl_full < kl_zero (got {} and {})",
+                    c.kl_full, c.kl_zero
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn check_gaussian(what: &str, g: &Gaussian, latent: usize) -> Result<(), String> {
+    if latent == 0 || g.mean.len() != latent {
+        return Err(format!(
+            "{what}.mean has {} values for a latent of {latent}",
+            g.mean.len()
+        ));
+    }
+    if g.cov.len() != latent || g.cov.iter().any(|r| r.len() != latent) {
+        return Err(format!("{what}.cov is not {latent}×{latent}"));
+    }
+    if g.mean
+        .iter()
+        .chain(g.cov.iter().flatten())
+        .any(|v| !v.is_finite())
+    {
+        return Err(format!("{what} is not finite"));
+    }
+    Ok(())
+}

@@ -1,0 +1,453 @@
+//! The learned scorer: the two VAE encoders (ONNX, run with `ort`), the
+//! expert reference p_E, and the display calibration, from `models/`.
+//!
+//! - [`Scorer::load`] reads `manifest.json` and the ONNX files it names and
+//!   checks them (names, shapes, normalisation, window, p_E): a missing or
+//!   mismatched file is an error naming it.
+//! - [`ScoreStream::push`] scores a session as it runs (the live server,
+//!   the PPO reward): samples in, a [`StepScore`] at every model point.
+//! - [`Scorer::score_session`] scores a whole session in one batched run
+//!   per model; it agrees exactly with streaming.
+//!
+//! Per point: KL_D = KL(q_D(z|window) ‖ p_E,D), KL_S likewise, the paper's
+//! rewards R = 1 − KL, and 0–100 display scores from the calibration.
+
+mod features;
+mod gauss;
+pub mod manifest;
+mod model;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::Serialize;
+
+pub use features::{FeatureStream, Point};
+pub use gauss::Reference;
+pub use manifest::Manifest;
+use model::OnnxModel;
+
+use crate::sim::Metrics;
+
+/// The manifest's file name inside the models folder.
+pub const MANIFEST: &str = "manifest.json";
+
+/// Errors loading or running the scorer.
+#[derive(Debug, thiserror::Error)]
+pub enum ScoreError {
+    /// A file could not be read.
+    #[error("{file}: {why}")]
+    Io {
+        /// File.
+        file: String,
+        /// What went wrong.
+        why: String,
+    },
+    /// The manifest is malformed or inconsistent.
+    #[error("{file}: {why}")]
+    Manifest {
+        /// File.
+        file: String,
+        /// What is wrong.
+        why: String,
+    },
+    /// A model file is missing or does not match the manifest.
+    #[error("{file}: {why}")]
+    Model {
+        /// File.
+        file: String,
+        /// What is wrong.
+        why: String,
+    },
+    /// Running a model failed.
+    #[error("running {file}: {why}")]
+    Run {
+        /// File.
+        file: String,
+        /// What went wrong.
+        why: String,
+    },
+    /// Samples out of order or not finite.
+    #[error(transparent)]
+    Samples(#[from] crate::resample::ResampleError),
+}
+
+/// Which reference the KL is taken against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReferenceKind {
+    /// p_E, moment-matched to the training experts' posteriors.
+    #[default]
+    Expert,
+    /// The prior N(0, I), as the paper's published code has it.
+    Prior,
+}
+
+/// The learned score of one model point.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StepScore {
+    /// Time of the point, s.
+    pub time: f64,
+    /// KL of the dynamics posterior to the reference, nats.
+    pub kl_dynamic: f64,
+    /// KL of the safety posterior to the reference, nats.
+    pub kl_safety: f64,
+    /// The paper's dynamic reward, 1 − KL_D.
+    pub r_dynamic: f64,
+    /// The paper's safety reward, 1 − KL_S.
+    pub r_safety: f64,
+    /// Dynamic display score, 0–100.
+    pub dynamic: f64,
+    /// Safety display score, 0–100.
+    pub safety: f64,
+    /// What pulls the dynamic score down, against the expert range; `None`
+    /// when every feature is inside it.
+    pub dynamic_advice: Option<String>,
+    /// What cost the safety score; `None` when nothing did.
+    pub safety_advice: Option<String>,
+}
+
+/// A whole session's learned scores.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SessionScore {
+    /// Model points scored.
+    pub points: usize,
+    /// Mean dynamic display score.
+    pub dynamic: f64,
+    /// Mean safety display score.
+    pub safety: f64,
+    /// The session's learned score: the mean of the two.
+    pub learned: f64,
+    /// 10th, 50th and 90th percentile of the per-point dynamic score.
+    pub dynamic_percentiles: [f64; 3],
+    /// 10th, 50th and 90th percentile of the per-point safety score.
+    pub safety_percentiles: [f64; 3],
+    /// Every point.
+    pub steps: Vec<StepScore>,
+}
+
+struct Inner {
+    manifest: Manifest,
+    folder: PathBuf,
+    dynamics: OnnxModel,
+    safety: OnnxModel,
+    decoder: OnnxModel,
+    ref_dynamic: Reference,
+    ref_safety: Reference,
+}
+
+/// The loaded scorer; cheap to clone, shared by every session.
+#[derive(Clone)]
+pub struct Scorer(Arc<Inner>);
+
+impl std::fmt::Debug for Scorer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Scorer")
+            .field("folder", &self.0.folder)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Scorer {
+    /// Load the models of `folder` (its `manifest.json` and the files it
+    /// names) against the expert reference.
+    pub fn load(folder: &Path) -> Result<Self, ScoreError> {
+        Self::load_with(folder, ReferenceKind::Expert)
+    }
+
+    /// Load with the KL taken against `reference`.
+    pub fn load_with(folder: &Path, reference: ReferenceKind) -> Result<Self, ScoreError> {
+        let mpath = folder.join(MANIFEST);
+        let file = mpath.display().to_string();
+        let text = std::fs::read_to_string(&mpath).map_err(|e| ScoreError::Io {
+            file: file.clone(),
+            why: e.to_string(),
+        })?;
+        let manifest = Manifest::parse(&text, &file)?;
+        let w = manifest.window as i64;
+        let (d, s) = (&manifest.dynamics, &manifest.safety);
+        let (kd, ks) = (d.features.len() as i64, s.features.len() as i64);
+        let (ld, ls) = (d.latent as i64, s.latent as i64);
+        let dynamics = OnnxModel::load(
+            &folder.join(&d.encoder),
+            &[("window", vec![None, Some(w), Some(kd)])],
+            &[
+                ("mu", vec![None, Some(ld)]),
+                ("logvar", vec![None, Some(ld)]),
+            ],
+        )?;
+        let safety = OnnxModel::load(
+            &folder.join(&s.encoder),
+            &[("counts", vec![None, Some(ks)])],
+            &[
+                ("mu", vec![None, Some(ls)]),
+                ("logvar", vec![None, Some(ls)]),
+            ],
+        )?;
+        let decoder = OnnxModel::load(
+            &folder.join(&d.decoder),
+            &[("z", vec![None, Some(ld)]), ("first", vec![None, Some(kd)])],
+            &[("prediction", vec![None, Some(w), Some(kd)])],
+        )?;
+        let reference_of = |g: &manifest::Gaussian, what: &str| match reference {
+            ReferenceKind::Prior => Ok(Reference::standard(g.mean.len())),
+            ReferenceKind::Expert => Reference::new(g).ok_or_else(|| ScoreError::Manifest {
+                file: file.clone(),
+                why: format!("{what}.expert.cov is not symmetric positive definite"),
+            }),
+        };
+        let ref_dynamic = reference_of(&d.expert, "dynamics")?;
+        let ref_safety = reference_of(&s.expert, "safety")?;
+        Ok(Self(Arc::new(Inner {
+            manifest,
+            folder: folder.to_path_buf(),
+            dynamics,
+            safety,
+            decoder,
+            ref_dynamic,
+            ref_safety,
+        })))
+    }
+
+    /// The manifest.
+    pub fn manifest(&self) -> &Manifest {
+        &self.0.manifest
+    }
+
+    /// A new stream for one session.
+    pub fn stream(&self) -> Result<ScoreStream, ScoreError> {
+        Ok(ScoreStream {
+            scorer: self.clone(),
+            features: FeatureStream::new(&self.0.manifest)?,
+        })
+    }
+
+    /// Run both encoders on `points` (one batch each): the step scores.
+    pub fn score_points(&self, points: &[Point]) -> Result<Vec<StepScore>, ScoreError> {
+        if points.is_empty() {
+            return Ok(Vec::new());
+        }
+        let m = &self.0.manifest;
+        let (w, kd, ks) = (m.window, m.dynamics.features.len(), m.safety.features.len());
+        let (ld, ls) = (m.dynamics.latent, m.safety.latent);
+        let b = points.len();
+        let windows: Vec<f32> = points
+            .iter()
+            .flat_map(|p| p.window.iter().copied())
+            .collect();
+        let counts: Vec<f32> = points
+            .iter()
+            .flat_map(|p| p.counts.iter().copied())
+            .collect();
+        let dyn_out = self.0.dynamics.run(vec![(windows, vec![b, w, kd])])?;
+        let safe_out = self.0.safety.run(vec![(counts, vec![b, ks])])?;
+        Ok(points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let kl_d = self.0.ref_dynamic.kl(
+                    &dyn_out[0][i * ld..(i + 1) * ld],
+                    &dyn_out[1][i * ld..(i + 1) * ld],
+                );
+                let kl_s = self.0.ref_safety.kl(
+                    &safe_out[0][i * ls..(i + 1) * ls],
+                    &safe_out[1][i * ls..(i + 1) * ls],
+                );
+                self.step_score(p, kl_d, kl_s)
+            })
+            .collect())
+    }
+
+    fn step_score(&self, p: &Point, kl_dynamic: f64, kl_safety: f64) -> StepScore {
+        let m = &self.0.manifest;
+        let dynamic = m.dynamics.calibration.display(kl_dynamic);
+        let safety = m.safety.calibration.display(kl_safety);
+        StepScore {
+            time: p.time,
+            kl_dynamic,
+            kl_safety,
+            r_dynamic: 1.0 - kl_dynamic,
+            r_safety: 1.0 - kl_safety,
+            dynamic,
+            safety,
+            dynamic_advice: (dynamic < 100.0)
+                .then(|| dynamic_advice(m, &p.latest))
+                .flatten(),
+            safety_advice: (safety < 100.0)
+                .then(|| safety_advice(m, &p.counts, 100.0 - safety))
+                .flatten(),
+        }
+    }
+
+    /// Score a whole session (samples `(time s, metrics)` in time order):
+    /// every model point in one batched run per model.
+    pub fn score_session(&self, samples: &[(f64, Metrics)]) -> Result<SessionScore, ScoreError> {
+        let mut features = FeatureStream::new(&self.0.manifest)?;
+        let mut points = Vec::new();
+        for (t, m) in samples {
+            points.extend(features.push(*t, m)?);
+        }
+        Ok(summarise(self.score_points(&points)?))
+    }
+
+    /// The dynamics decoder's free-running prediction of the next window
+    /// from latent `z` and the last sample `first` (normalised), for the
+    /// predicted-versus-actual display: `window × features`, normalised.
+    pub fn predict(&self, z: &[f32], first: &[f32]) -> Result<Vec<f32>, ScoreError> {
+        let m = &self.0.manifest;
+        let out = self.0.decoder.run(vec![
+            (z.to_vec(), vec![1, m.dynamics.latent]),
+            (first.to_vec(), vec![1, m.dynamics.features.len()]),
+        ])?;
+        Ok(out.into_iter().next().unwrap_or_default())
+    }
+
+    /// Encoder outputs `(mu, logvar)` of the dynamics model for `windows`
+    /// (`batch × window × features`, row-major): for the parity test.
+    pub fn encode_dynamics(
+        &self,
+        windows: &[f32],
+        batch: usize,
+    ) -> Result<Vec<Vec<f32>>, ScoreError> {
+        let m = &self.0.manifest;
+        self.0.dynamics.run(vec![(
+            windows.to_vec(),
+            vec![batch, m.window, m.dynamics.features.len()],
+        )])
+    }
+
+    /// Encoder outputs `(mu, logvar)` of the safety model for `counts`
+    /// (`batch × features`): for the parity test.
+    pub fn encode_safety(&self, counts: &[f32], batch: usize) -> Result<Vec<Vec<f32>>, ScoreError> {
+        let m = &self.0.manifest;
+        self.0.safety.run(vec![(
+            counts.to_vec(),
+            vec![batch, m.safety.features.len()],
+        )])
+    }
+
+    /// KL to the dynamics and safety references of given encoder outputs.
+    pub fn kl(&self, dynamic: bool, mu: &[f32], logvar: &[f32]) -> f64 {
+        if dynamic {
+            self.0.ref_dynamic.kl(mu, logvar)
+        } else {
+            self.0.ref_safety.kl(mu, logvar)
+        }
+    }
+}
+
+/// The streaming scorer of one session.
+#[derive(Debug, Clone)]
+pub struct ScoreStream {
+    scorer: Scorer,
+    features: FeatureStream,
+}
+
+impl ScoreStream {
+    /// Push one sample; the score of the last model point it completes,
+    /// if any (a sample can complete several when samples are sparser than
+    /// the model rate; all are scored, the last returned).
+    pub fn push(&mut self, time: f64, metrics: &Metrics) -> Result<Option<StepScore>, ScoreError> {
+        let points = self.features.push(time, metrics)?;
+        let mut scores = self.scorer.score_points(&points)?;
+        Ok(scores.pop())
+    }
+
+    /// Every score of the points one sample completes.
+    pub fn push_all(&mut self, time: f64, metrics: &Metrics) -> Result<Vec<StepScore>, ScoreError> {
+        let points = self.features.push(time, metrics)?;
+        let mut out = Vec::with_capacity(points.len());
+        // One point per run, as the live stream runs them.
+        for p in points {
+            out.extend(self.scorer.score_points(std::slice::from_ref(&p))?);
+        }
+        Ok(out)
+    }
+}
+
+fn percentiles(mut v: Vec<f64>) -> [f64; 3] {
+    if v.is_empty() {
+        return [0.0; 3];
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    [at(0.1), at(0.5), at(0.9)]
+}
+
+/// Session figures from its step scores.
+pub fn summarise(steps: Vec<StepScore>) -> SessionScore {
+    let n = steps.len().max(1) as f64;
+    let dynamic = steps.iter().map(|s| s.dynamic).sum::<f64>() / n;
+    let safety = steps.iter().map(|s| s.safety).sum::<f64>() / n;
+    SessionScore {
+        points: steps.len(),
+        dynamic,
+        safety,
+        learned: (dynamic + safety) / 2.0,
+        dynamic_percentiles: percentiles(steps.iter().map(|s| s.dynamic).collect()),
+        safety_percentiles: percentiles(steps.iter().map(|s| s.safety).collect()),
+        steps,
+    }
+}
+
+/// Short names for advice.
+fn short(name: &str) -> &str {
+    match name {
+        "Engine Average Power" => "average power",
+        "Engine Torque Average" => "average torque",
+        "Fuel Consumption Rate Average" => "average fuel rate",
+        "Number of poles touched" => "poles touched",
+        "Number of poles that fell over" => "poles knocked over",
+        "Number of tennis balls knocked over by operator" => "balls knocked off",
+        "Number of equipment collisions" => "hits on your own machine",
+        "Collisions with environment" => "ground strikes",
+        other => other,
+    }
+}
+
+/// The dynamics feature furthest outside its expert range, relative to the
+/// range's width.
+fn dynamic_advice(m: &Manifest, latest: &[f64]) -> Option<String> {
+    let mut worst: Option<(f64, usize)> = None;
+    for (j, (v, [lo, hi])) in latest.iter().zip(&m.dynamics.expert_range).enumerate() {
+        let width = (hi - lo).max(1e-9);
+        let out = if v > hi {
+            (v - hi) / width
+        } else if v < lo {
+            (lo - v) / width
+        } else {
+            0.0
+        };
+        if out > 0.0 && worst.is_none_or(|(w, _)| out > w) {
+            worst = Some((out, j));
+        }
+    }
+    let (_, j) = worst?;
+    let [lo, hi] = m.dynamics.expert_range[j];
+    let dir = if latest[j] > hi {
+        "ease off"
+    } else {
+        "work more steadily"
+    };
+    Some(format!(
+        "{} {:.0} %; experts {:.0}–{:.0} %: {dir}",
+        short(&m.dynamics.features[j]),
+        latest[j],
+        lo,
+        hi
+    ))
+}
+
+/// The infraction with the most occurrences in the window.
+fn safety_advice(m: &Manifest, counts: &[f32], cost: f64) -> Option<String> {
+    let (j, n) = counts
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| **c > 0.0)
+        .max_by(|a, b| a.1.total_cmp(b.1))?;
+    let secs = m.window as f64 / m.sample_rate_hz;
+    Some(format!(
+        "{n:.0} {} in the last {secs:.0} s cost {cost:.0} points",
+        short(&m.safety.features[j])
+    ))
+}

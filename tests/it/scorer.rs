@@ -1,0 +1,263 @@
+//! The learned scorer: parity with PyTorch on the pipeline's golden
+//! vectors, streaming equal to batch, and load-time checks of the models.
+
+use std::path::{Path, PathBuf};
+
+use excaval::score::{ScoreError, Scorer};
+use serde_json::Value;
+
+fn models() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("models")
+}
+
+fn scorer() -> Scorer {
+    Scorer::load(&models()).expect("the committed models load (run `make setup`)")
+}
+
+fn golden() -> Value {
+    let text = std::fs::read_to_string(models().join("golden.json")).expect("golden.json");
+    serde_json::from_str(&text).expect("json")
+}
+
+fn rows(v: &Value) -> Vec<Vec<f32>> {
+    v.as_array()
+        .expect("rows")
+        .iter()
+        .map(|r| flat(r))
+        .collect()
+}
+
+fn flat(v: &Value) -> Vec<f32> {
+    match v {
+        Value::Array(a) => a.iter().flat_map(flat).collect(),
+        Value::Number(n) => vec![n.as_f64().expect("number") as f32],
+        _ => panic!("not numeric: {v}"),
+    }
+}
+
+fn assert_close(a: &[f32], b: &[f32], tol: f32, what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}");
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!((x - y).abs() <= tol, "{what}[{i}]: ort {x} vs PyTorch {y}");
+    }
+}
+
+#[test]
+fn ort_matches_pytorch_on_the_golden_vectors() {
+    let s = scorer();
+    let g = golden();
+    for (model, input) in [("dynamics", "window"), ("safety", "counts")] {
+        let inputs = rows(&g[model][input]);
+        let batch = inputs.len();
+        let data: Vec<f32> = inputs.concat();
+        let out = if model == "dynamics" {
+            s.encode_dynamics(&data, batch)
+        } else {
+            s.encode_safety(&data, batch)
+        }
+        .expect("runs");
+        let mu: Vec<f32> = rows(&g[model]["mu"]).concat();
+        let logvar: Vec<f32> = rows(&g[model]["logvar"]).concat();
+        assert_close(&out[0], &mu, 1e-5, &format!("{model} mu"));
+        assert_close(&out[1], &logvar, 1e-5, &format!("{model} logvar"));
+        // The closed-form KL to p_E agrees with the pipeline's (float64).
+        let latent = mu.len() / batch;
+        for (i, kl) in g[model]["kl"].as_array().expect("kl").iter().enumerate() {
+            let ours = s.kl(
+                model == "dynamics",
+                &mu[i * latent..(i + 1) * latent],
+                &logvar[i * latent..(i + 1) * latent],
+            );
+            let theirs = kl.as_f64().expect("kl");
+            assert!(
+                (ours - theirs).abs() <= 1e-6 * theirs.abs().max(1.0),
+                "{model} kl {i}: {ours} vs {theirs}"
+            );
+        }
+    }
+    let z = rows(&g["decoder"]["z"]);
+    let first = rows(&g["decoder"]["first"]);
+    let pred = rows(&g["decoder"]["prediction"]);
+    for i in 0..z.len() {
+        let ours = s.predict(&z[i], &first[i]).expect("runs");
+        assert_close(&ours, &pred[i], 1e-5, "decoder prediction");
+    }
+}
+
+fn a_session(style: excaval::operators::Style, seed: u64) -> Vec<(f64, excaval::sim::Metrics)> {
+    let profile = style.profile();
+    let (_, rec) = excaval::session::run_profile(
+        excaval::SimConfig::default(),
+        style.name(),
+        &profile,
+        seed,
+        seed,
+    )
+    .expect("runs");
+    rec.samples
+        .into_iter()
+        .map(|s| (s.time, s.metrics))
+        .collect()
+}
+
+#[test]
+fn streaming_and_batch_scores_agree_exactly() {
+    let s = scorer();
+    let samples = a_session(excaval::operators::Style::Aggressive, 2);
+    let batch = s.score_session(&samples).expect("scores");
+    let mut stream = s.stream().expect("stream");
+    let mut streamed = Vec::new();
+    for (t, m) in &samples {
+        streamed.extend(stream.push_all(*t, m).expect("scores"));
+    }
+    assert!(batch.points > 50, "{} points", batch.points);
+    assert_eq!(streamed.len(), batch.steps.len());
+    for (a, b) in streamed.iter().zip(&batch.steps) {
+        assert_eq!(
+            a.kl_dynamic.to_bits(),
+            b.kl_dynamic.to_bits(),
+            "at {}",
+            a.time
+        );
+        assert_eq!(
+            a.kl_safety.to_bits(),
+            b.kl_safety.to_bits(),
+            "at {}",
+            a.time
+        );
+        assert_eq!(a, b);
+    }
+}
+
+#[test]
+fn an_expert_scores_high_and_a_novice_clearly_lower() {
+    let s = scorer();
+    let smooth = s
+        .score_session(&a_session(excaval::operators::Style::Smooth, 5))
+        .expect("scores");
+    let novice = s
+        .score_session(&a_session(excaval::operators::Style::Novice, 5))
+        .expect("scores");
+    assert!(smooth.dynamic >= 80.0, "smooth dynamic {}", smooth.dynamic);
+    assert!(smooth.safety >= 80.0, "smooth safety {}", smooth.safety);
+    assert!(
+        novice.learned < smooth.learned - 30.0,
+        "novice {} vs smooth {}",
+        novice.learned,
+        smooth.learned
+    );
+    // The novice is told what to change.
+    assert!(novice.steps.iter().any(|p| p
+        .dynamic_advice
+        .as_deref()
+        .is_some_and(|a| a.contains("experts"))));
+    assert!(novice.steps.iter().any(|p| p.safety_advice.is_some()));
+}
+
+/// A copy of the models folder to break.
+fn copy_models() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().expect("tmp");
+    for f in [
+        "manifest.json",
+        "dynamics_encoder.onnx",
+        "dynamics_decoder.onnx",
+        "safety_encoder.onnx",
+    ] {
+        std::fs::copy(models().join(f), dir.path().join(f)).expect("copy");
+    }
+    dir
+}
+
+fn load_error(dir: &Path) -> String {
+    match Scorer::load(dir) {
+        Ok(_) => panic!("expected a load error"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn edit_manifest(dir: &Path, f: impl FnOnce(&mut Value)) {
+    let p = dir.join("manifest.json");
+    let mut v: Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).expect("read")).expect("json");
+    f(&mut v);
+    std::fs::write(&p, v.to_string()).expect("write");
+}
+
+#[test]
+fn missing_or_mismatched_models_fail_at_load_naming_the_file() {
+    // No manifest.
+    let e = load_error(Path::new("/nonexistent-models"));
+    assert!(e.contains("/nonexistent-models/manifest.json"), "{e}");
+    // A missing model file.
+    let d = copy_models();
+    std::fs::remove_file(d.path().join("safety_encoder.onnx")).expect("rm");
+    let e = load_error(d.path());
+    assert!(
+        e.contains("safety_encoder.onnx") && e.contains("no such file"),
+        "{e}"
+    );
+    // A file that is not a model.
+    let d = copy_models();
+    std::fs::write(d.path().join("dynamics_encoder.onnx"), b"not a model").expect("write");
+    let e = load_error(d.path());
+    assert!(
+        e.contains("dynamics_encoder.onnx") && e.contains("cannot load"),
+        "{e}"
+    );
+    // The encoders swapped: names and shapes do not match.
+    let d = copy_models();
+    edit_manifest(d.path(), |v| {
+        v["dynamics"]["encoder"] = "safety_encoder.onnx".into();
+    });
+    let e = load_error(d.path());
+    assert!(
+        e.contains("safety_encoder.onnx") && e.contains("inputs are [\"counts\"]"),
+        "{e}"
+    );
+    // A window the model was not exported for.
+    let d = copy_models();
+    edit_manifest(d.path(), |v| v["window"] = 16.into());
+    let e = load_error(d.path());
+    assert!(
+        e.contains("dynamics_encoder.onnx") && e.contains("shape [batch, 32, 3]"),
+        "{e}"
+    );
+    // Inconsistent manifest values.
+    for (edit, says) in [
+        (
+            Box::new(|v: &mut Value| v["dynamics"]["min"] = serde_json::json!([0.0]))
+                as Box<dyn FnOnce(&mut Value)>,
+            "dynamics.min has 1 values for 3 features",
+        ),
+        (Box::new(|v: &mut Value| v["format"] = 9.into()), "format 9"),
+        (
+            Box::new(|v: &mut Value| v["safety"]["features"][0] = "Wind".into()),
+            "\"Wind\" is not a metric",
+        ),
+        (
+            Box::new(|v: &mut Value| v["dynamics"]["calibration"]["kl_zero"] = (-1.0).into()),
+            "kl_full < kl_zero",
+        ),
+        (
+            Box::new(|v: &mut Value| {
+                v["safety"]["expert"]["cov"] = serde_json::json!([[1.0, 2.0], [2.0, 1.0]])
+            }),
+            "not symmetric positive definite",
+        ),
+        (
+            Box::new(|v: &mut Value| {
+                v.as_object_mut().map(|o| o.remove("window"));
+            }),
+            "missing field `window`",
+        ),
+    ] {
+        let d = copy_models();
+        edit_manifest(d.path(), edit);
+        let e = load_error(d.path());
+        assert!(
+            e.contains("manifest.json") && e.contains(says),
+            "{says}: {e}"
+        );
+    }
+    let _: Option<ScoreError> = None;
+}
