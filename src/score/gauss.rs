@@ -45,8 +45,8 @@ impl Reference {
         let k = self.mean.len();
         let mut trace = 0.0;
         let mut sum_logvar = 0.0;
-        for i in 0..k {
-            let lv = f64::from(logvar[i]);
+        for (i, lv) in logvar.iter().take(k).enumerate() {
+            let lv = f64::from(*lv);
             trace += self.inv[(i, i)] * lv.exp();
             sum_logvar += lv;
         }
