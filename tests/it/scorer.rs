@@ -20,11 +20,7 @@ fn golden() -> Value {
 }
 
 fn rows(v: &Value) -> Vec<Vec<f32>> {
-    v.as_array()
-        .expect("rows")
-        .iter()
-        .map(|r| flat(r))
-        .collect()
+    v.as_array().expect("rows").iter().map(flat).collect()
 }
 
 fn flat(v: &Value) -> Vec<f32> {
