@@ -42,6 +42,10 @@ pub struct DrivenSession {
     pub states: u64,
     /// Setpoint → first `state` reflecting it, ms, per setpoint.
     pub latencies_ms: Vec<f64>,
+    /// The session's learned scores from `summary` (`None` rubric-only).
+    pub learned: Option<crate::protocol::LearnedSession>,
+    /// `score` frames that carried a learned score.
+    pub learned_frames: u64,
 }
 
 /// Errors driving.
@@ -101,6 +105,7 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
     let mut last_time = 0.0;
     let mut sent: HashMap<u64, Instant> = HashMap::new();
     let mut latencies = Vec::new();
+    let mut learned_frames = 0u64;
     while let Some(msg) = rx.next().await {
         let msg = msg.map_err(|e| e.to_string())?;
         let Message::Text(t) = msg else { continue };
@@ -163,10 +168,14 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                 ExerciseEvent::ArcRestarted { expected_gate, .. } => next_gate = expected_gate,
                 _ => {}
             },
+            ServerMsg::Score {
+                learned: Some(_), ..
+            } => learned_frames += 1,
             ServerMsg::Summary {
                 status,
                 score,
                 steps,
+                learned,
                 ..
             } => {
                 let _ = tx.close().await;
@@ -176,6 +185,8 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                     score,
                     steps,
                     states,
+                    learned,
+                    learned_frames,
                     latencies_ms: latencies,
                 });
             }

@@ -23,6 +23,7 @@ pub mod rubric;
 pub mod score;
 pub mod session;
 pub mod sim;
+pub mod stats;
 
 pub use rubric::Rubric;
 pub use sim::{Setpoints, Sim, SimConfig, StepOutput};

@@ -31,6 +31,47 @@ enum Command {
     Import(ImportArgs),
     /// Export stored sessions in the Vortex wide layout.
     Export(ExportArgs),
+    /// Score the sessions of a Vortex wide CSV with the learned scorer.
+    Score(ScoreArgs),
+    /// Validate the learned scorer on held-out operators (AUROC expert vs
+    /// novice, Spearman ρ with the rubric).
+    Evaluate(EvaluateArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ScoreArgs {
+    /// The CSV file (Vortex wide layout).
+    file: std::path::PathBuf,
+    /// Folder of the learned scorer's models.
+    #[arg(long, env = "EXCAVAL_MODELS", default_value = "models")]
+    models: std::path::PathBuf,
+    /// Take the KL against the expert reference p_E or the prior N(0, I).
+    #[arg(long, value_enum, default_value = "expert")]
+    reference: excaval::score::ReferenceKind,
+    /// Print a JSON array, one object per session.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct EvaluateArgs {
+    /// Sessions to evaluate (Vortex wide CSV); default: the synthetic
+    /// population the models were trained on (40 operators, seed 7),
+    /// regenerated, of which only held-out operators count.
+    #[arg(long)]
+    data: Option<std::path::PathBuf>,
+    /// Folder of the learned scorer's models.
+    #[arg(long, env = "EXCAVAL_MODELS", default_value = "models")]
+    models: std::path::PathBuf,
+    /// Take the KL against the expert reference p_E or the prior N(0, I).
+    #[arg(long, value_enum, default_value = "expert")]
+    reference: excaval::score::ReferenceKind,
+    /// Also write the report to PREFIX.json and PREFIX.md.
+    #[arg(long)]
+    report: Option<std::path::PathBuf>,
+    /// Print the figures as one JSON object.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -93,6 +134,10 @@ struct ServeArgs {
     /// Simulation worker threads (default: one per core).
     #[arg(long, env = "EXCAVAL_WORKERS")]
     workers: Option<usize>,
+    /// Run without the learned scorer (rubric scores only) instead of
+    /// refusing to start when its models are missing or do not match.
+    #[arg(long, env = "EXCAVAL_RUBRIC_ONLY")]
+    rubric_only: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -312,12 +357,133 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn read_wide_file(path: &std::path::Path) -> anyhow::Result<excaval::vortex::ReadFile> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {name}"))?;
+    let read = excaval::vortex::read(&text, &name, Some(excaval::vortex::Layout::Wide))?;
+    for w in &read.warnings {
+        tracing::warn!("{w}");
+    }
+    Ok(read)
+}
+
+fn score(args: ScoreArgs) -> anyhow::Result<()> {
+    let scorer = excaval::score::Scorer::load_with(&args.models, args.reference)
+        .context("loading the learned scorer")?;
+    let read = read_wide_file(&args.file)?;
+    let out = scorer
+        .score_vortex(&read.sessions)
+        .context("scoring the sessions")?;
+    if args.json {
+        println!("{}", serde_json::to_string(&out)?);
+        return Ok(());
+    }
+    for s in &out {
+        println!(
+            "{}  dynamic {:5.1}  safety {:5.1}  learned {:5.1}  rubric {:4.0}  ({} points)",
+            s.session, s.dynamic, s.safety, s.learned, s.rubric, s.points
+        );
+    }
+    Ok(())
+}
+
+/// The population `make models` trains on.
+const MODEL_POPULATION: (usize, u64) = (40, 7);
+
+fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
+    use excaval::score::evaluate::LabelledSession;
+    let scorer = excaval::score::Scorer::load_with(&args.models, args.reference)
+        .context("loading the learned scorer")?;
+    let (sessions, title) = match &args.data {
+        Some(path) => {
+            let read = read_wide_file(path)?;
+            let rubric = excaval::Rubric::arc_swipe();
+            let sessions: Vec<LabelledSession> = read
+                .sessions
+                .iter()
+                .map(|s| LabelledSession {
+                    id: s.id.clone(),
+                    operator: s
+                        .trainee
+                        .clone()
+                        .unwrap_or_else(|| format!("vortex-{}", s.id)),
+                    rubric: s.file_score.unwrap_or_else(|| s.assess(&rubric).total),
+                    samples: s.samples(),
+                })
+                .collect();
+            (sessions, format!("Evaluation on {}", path.display()))
+        }
+        None => {
+            let (operators, seed) = MODEL_POPULATION;
+            let config = excaval::population::PopulationConfig {
+                operators,
+                seed,
+                ..Default::default()
+            };
+            let bar = excaval::progress::Bar::new("simulating", operators);
+            let pop = excaval::population::run(&config, &|done, _| bar.set(done))
+                .context("running the population")?;
+            bar.finish();
+            let sessions = pop
+                .iter()
+                .map(|s| LabelledSession {
+                    id: s.session_id(seed),
+                    operator: s.trainee_id(seed),
+                    rubric: s.summary.score,
+                    samples: s
+                        .recording
+                        .samples
+                        .iter()
+                        .map(|x| (x.time, x.metrics.clone()))
+                        .collect(),
+                })
+                .collect();
+            (
+                sessions,
+                format!(
+                    "Evaluation on the synthetic population ({operators} operators, seed {seed})"
+                ),
+            )
+        }
+    };
+    let eval = excaval::score::evaluate::evaluate(&scorer, &sessions).context("evaluating")?;
+    if let Some(prefix) = &args.report {
+        let json_path = prefix.with_extension("json");
+        let md_path = prefix.with_extension("md");
+        std::fs::write(&json_path, serde_json::to_string_pretty(&eval)?)
+            .with_context(|| format!("writing {}", json_path.display()))?;
+        std::fs::write(&md_path, eval.markdown(&title))
+            .with_context(|| format!("writing {}", md_path.display()))?;
+    }
+    if args.json {
+        let mut v = serde_json::to_value(&eval)?;
+        if let Some(o) = v.as_object_mut() {
+            o.remove("per_session");
+        }
+        println!("{v}");
+    } else {
+        print!("{}", eval.markdown(&title));
+    }
+    Ok(())
+}
+
 async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let mut live = excaval::live::LiveConfig::default();
     if let Some(w) = args.workers {
         live.workers = w.max(1);
     }
-    tracing::info!(models = %args.models.display(), "learned scorer not loaded yet: rubric scores only");
+    if args.rubric_only {
+        tracing::warn!("--rubric-only: the learned scorer is not loaded, rubric scores only");
+    } else {
+        let scorer = excaval::score::Scorer::load(&args.models).with_context(|| {
+            format!(
+                "loading the learned scorer from {} (pass --rubric-only to run without it)",
+                args.models.display()
+            )
+        })?;
+        tracing::info!(models = %args.models.display(), "learned scorer loaded");
+        live.scorer = Some(scorer);
+    }
     let config = excaval::server::ServeConfig {
         addr: args.addr,
         db: args.db,
@@ -398,5 +564,7 @@ fn main() -> anyhow::Result<()> {
         Command::Simulate(a) => simulate(a),
         Command::Import(a) => import(a),
         Command::Export(a) => export(a),
+        Command::Score(a) => score(a),
+        Command::Evaluate(a) => evaluate(a),
     }
 }

@@ -10,6 +10,8 @@ use crate::operators::{population, SkillProfile};
 use crate::session::{run_profile, Recording, SessionSummary};
 use crate::sim::{Metrics, SimConfig, SimError};
 
+pub use crate::stats::spearman;
+
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct PopulationConfig {
@@ -76,6 +78,20 @@ pub struct SessionReport<'a> {
 }
 
 impl SyntheticSession {
+    /// The trainee id it is stored under: `syn<population seed>-op-NN`.
+    pub fn trainee_id(&self, population_seed: u64) -> String {
+        format!("syn{population_seed}-{}", self.operator)
+    }
+
+    /// The session id it is stored under: `<trainee id>-s<session index>`.
+    pub fn session_id(&self, population_seed: u64) -> String {
+        format!(
+            "{}-s{}",
+            self.trainee_id(population_seed),
+            self.session_index
+        )
+    }
+
     /// Its `--json` object.
     pub fn report(&self) -> SessionReport<'_> {
         SessionReport {
@@ -170,55 +186,9 @@ fn one(
     })
 }
 
-/// Spearman rank correlation of two equally long series (average ranks
-/// for ties); `None` when shorter than 2 or either is constant.
-pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
-    if a.len() != b.len() || a.len() < 2 {
-        return None;
-    }
-    let (ra, rb) = (ranks(a), ranks(b));
-    let mean = (a.len() as f64 + 1.0) / 2.0;
-    let (mut num, mut da, mut db) = (0.0, 0.0, 0.0);
-    for (x, y) in ra.iter().zip(&rb) {
-        num += (x - mean) * (y - mean);
-        da += (x - mean).powi(2);
-        db += (y - mean).powi(2);
-    }
-    (da > 0.0 && db > 0.0).then(|| num / (da * db).sqrt())
-}
-
-/// 1-based ranks, ties sharing their average rank.
-fn ranks(v: &[f64]) -> Vec<f64> {
-    let mut idx: Vec<usize> = (0..v.len()).collect();
-    idx.sort_by(|&i, &j| v[i].total_cmp(&v[j]));
-    let mut out = vec![0.0; v.len()];
-    let mut i = 0;
-    while i < idx.len() {
-        let mut j = i;
-        while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
-            j += 1;
-        }
-        let rank = (i + j) as f64 / 2.0 + 1.0;
-        for &k in &idx[i..=j] {
-            out[k] = rank;
-        }
-        i = j + 1;
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn spearman_of_monotone_series_is_one_and_ties_average() {
-        let a = [1.0, 2.0, 3.0, 4.0];
-        assert_eq!(spearman(&a, &[10.0, 20.0, 30.0, 40.0]), Some(1.0));
-        assert_eq!(spearman(&a, &[4.0, 3.0, 2.0, 1.0]), Some(-1.0));
-        assert_eq!(ranks(&[5.0, 1.0, 5.0]), vec![2.5, 1.0, 2.5]);
-        assert_eq!(spearman(&a, &[1.0; 4]), None);
-    }
 
     #[test]
     fn derived_seeds_differ_per_stream() {

@@ -113,13 +113,62 @@ pub struct RubricScore {
     pub delta: f64,
 }
 
-/// The learned scores (the scorer issue fills them; `null` until then).
+/// The learned scores of the latest model point (`null` while the server
+/// runs rubric-only or before the first point).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LearnedScore {
+    /// Simulated time of the model point, s.
+    pub time: f64,
     /// Dynamic display score, 0–100.
     pub dynamic: f64,
     /// Safety display score, 0–100.
     pub safety: f64,
+    /// The paper's dynamic reward, 1 − KL_D.
+    pub r_dynamic: f64,
+    /// The paper's safety reward, 1 − KL_S.
+    pub r_safety: f64,
+    /// What pulls the dynamic score down, against the expert range.
+    pub dynamic_advice: Option<String>,
+    /// What cost the safety score.
+    pub safety_advice: Option<String>,
+}
+
+impl From<&crate::score::StepScore> for LearnedScore {
+    fn from(s: &crate::score::StepScore) -> Self {
+        Self {
+            time: s.time,
+            dynamic: s.dynamic,
+            safety: s.safety,
+            r_dynamic: s.r_dynamic,
+            r_safety: s.r_safety,
+            dynamic_advice: s.dynamic_advice.clone(),
+            safety_advice: s.safety_advice.clone(),
+        }
+    }
+}
+
+/// A session's learned scores at its end.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnedSession {
+    /// Mean dynamic display score, 0–100.
+    pub dynamic: f64,
+    /// Mean safety display score, 0–100.
+    pub safety: f64,
+    /// The session's learned score, the mean of the two.
+    pub learned: f64,
+    /// Model points scored.
+    pub points: usize,
+}
+
+impl From<&crate::score::SessionScore> for LearnedSession {
+    fn from(s: &crate::score::SessionScore) -> Self {
+        Self {
+            dynamic: s.dynamic,
+            safety: s.safety,
+            learned: s.learned,
+            points: s.points,
+        }
+    }
 }
 
 /// A server → client message.
@@ -206,6 +255,9 @@ pub enum ServerMsg {
         expert: bool,
         /// Final metrics.
         metrics: Metrics,
+        /// The session's learned scores (`null` rubric-only).
+        #[serde(default)]
+        learned: Option<LearnedSession>,
     },
     /// A problem with the client's input; the session goes on.
     Error {

@@ -133,6 +133,7 @@ impl Server {
             instructor_token: Arc::new(token.clone()),
             static_dir: config.static_dir.clone(),
             vendor_dir: config.vendor_dir.clone(),
+            scorer: config.live.scorer.clone(),
         };
         let listener = TcpListener::bind(config.addr)
             .await

@@ -32,10 +32,12 @@ DEFAULTS = {
     "patience": 40,
     "beta_dynamics": 0.01,
     "beta_safety": 0.01,
+    "val_teacher_forcing": 0,
+    "teacher_forcing": 1.0,
 }
 
 # The paper's settings, for the comparison `--paper-settings` runs.
-PAPER = {"lr": 1e-4, "batch": 8, "epochs": 1000, "patience": 1000}
+PAPER = {"lr": 1e-4, "batch": 8, "epochs": 1000, "patience": 1000, "teacher_forcing": 1.0}
 
 
 def export_onnx(model, args, names_in, names_out, dynamic, path):

@@ -117,13 +117,18 @@ def train_dynamics(train_s, held_s, lo, hi, settings, gen):
     def loss(m, xb, fb, yb):
         mu, logvar = m.encode(xb)
         z = mu + torch.randn(mu.shape, generator=gen) * (0.5 * logvar).exp()
-        pred = m.decode(z, fb, w, teacher=yb)
+        # Teacher forcing on a share of the batches, free-running (as
+        # evaluated) on the others.
+        forced = float(torch.rand(1, generator=gen)) < settings["teacher_forcing"]
+        pred = m.decode(z, fb, w, teacher=yb if forced else None)
         return torch.mean((pred - yb) ** 2) + beta * kl_to_standard(mu, logvar).mean()
 
     def val_loss(m):
-        # Held-out loss as evaluated: z = μ, free-running decoder.
+        # Held-out loss: z = μ; the decoder teacher-forced (the training
+        # objective) or free-running (as the display uses it).
         mu, logvar = m.encode(vx)
-        pred = m.decode(mu, vfirst, w)
+        teacher = vy if settings["val_teacher_forcing"] else None
+        pred = m.decode(mu, vfirst, w, teacher=teacher)
         return torch.mean((pred - vy) ** 2) + beta * kl_to_standard(mu, logvar).mean()
 
     return fit(model, loss, batches((x, first, y), settings["batch"], gen), val_loss, settings, "dynamics")

@@ -37,6 +37,8 @@ pub struct AppState {
     pub static_dir: std::path::PathBuf,
     /// Folder of the HUD's npm libraries, served at `/vendor/`.
     pub vendor_dir: std::path::PathBuf,
+    /// The learned scorer (`None`: rubric-only).
+    pub scorer: Option<crate::score::Scorer>,
 }
 
 /// Errors of the REST API, each with its status; no internal detail leaks.
@@ -54,6 +56,12 @@ pub enum ApiError {
     /// The request is wrong.
     #[error("bad request: {0}")]
     BadRequest(String),
+    /// The server runs without the learned scorer.
+    #[error("the learned scorer is not loaded (the server runs rubric-only)")]
+    NoScorer,
+    /// The learned scorer failed; logged, not shown.
+    #[error("internal error")]
+    Score(#[from] crate::score::ScoreError),
     /// Storage failed; logged, not shown.
     #[error("internal error")]
     Storage(#[from] StorageError),
@@ -69,6 +77,11 @@ impl IntoResponse for ApiError {
             ApiError::Forbidden => (StatusCode::FORBIDDEN, "forbidden"),
             ApiError::NotFound => (StatusCode::NOT_FOUND, "not_found"),
             ApiError::BadRequest(_) => (StatusCode::BAD_REQUEST, "bad_request"),
+            ApiError::NoScorer => (StatusCode::SERVICE_UNAVAILABLE, "no_scorer"),
+            ApiError::Score(e) => {
+                tracing::error!(error = %e, "scorer error");
+                (StatusCode::INTERNAL_SERVER_ERROR, "internal")
+            }
             ApiError::Storage(e) => {
                 tracing::error!(error = %e, "storage error");
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal")

@@ -27,6 +27,7 @@ pub(super) fn routes() -> Router<AppState> {
         .route("/api/sessions", get(sessions))
         .route("/api/sessions/{id}", get(report))
         .route("/api/sessions/{id}/csv", get(csv))
+        .route("/api/score", axum::routing::post(score_file))
 }
 
 async fn blocking<T: Send + 'static>(
@@ -124,9 +125,31 @@ async fn report(
             .collect();
         series.insert((*name).to_string(), col.into());
     }
+    // The learned scores per step and for the session, from the stored
+    // samples (live, synthetic and imported sessions alike).
+    let learned = match &st.scorer {
+        None => Value::Null,
+        Some(scorer) => {
+            let scorer = scorer.clone();
+            let timed: Vec<(f64, Metrics)> = samples
+                .iter()
+                .map(|(_, t, m)| (*t, serde_json::from_value(m.clone()).unwrap_or_default()))
+                .collect();
+            let scored = blocking(move || Ok(scorer.score_session(&timed))).await??;
+            json!({
+                "dynamic": scored.dynamic,
+                "safety": scored.safety,
+                "learned": scored.learned,
+                "dynamic_percentiles": scored.dynamic_percentiles,
+                "safety_percentiles": scored.safety_percentiles,
+                "steps": scored.steps,
+            })
+        }
+    };
     Ok(Json(json!({
         "session": row,
         "summary": summary,
+        "learned": learned,
         "rubric": { "total": rubric.total, "breakdown": rubric.breakdown, "expert": expert },
         "infractions": infractions,
         "time": m.exercise_time,
@@ -153,6 +176,24 @@ async fn csv(
         [(header::CONTENT_TYPE, "text/csv; charset=utf-8")],
         crate::vortex::write_wide(std::slice::from_ref(&session)),
     ))
+}
+
+/// Score an uploaded file in the Vortex wide layout (the request body):
+/// one object per session, as `excaval score --json` prints.
+async fn score_file(
+    State(st): State<AppState>,
+    headers: HeaderMap,
+    body: String,
+) -> Result<impl IntoResponse, ApiError> {
+    st.instructor(&headers)?;
+    let scorer = st.scorer.clone().ok_or(ApiError::NoScorer)?;
+    let out = blocking(move || {
+        let read = crate::vortex::read(&body, "upload", Some(crate::vortex::Layout::Wide))
+            .map_err(|e| ApiError::BadRequest(e.to_string()));
+        Ok(read.map(|r| scorer.score_vortex(&r.sessions)))
+    })
+    .await???;
+    Ok(Json(out))
 }
 
 async fn progress(

@@ -42,6 +42,8 @@ pub struct LiveConfig {
     /// Simulated seconds per wall second (1 = real time, the only rate a
     /// trainee should get; tests and demos may run faster).
     pub speedup: f64,
+    /// The learned scorer (`None`: rubric scores only).
+    pub scorer: Option<crate::score::Scorer>,
 }
 
 impl Default for LiveConfig {
@@ -54,6 +56,7 @@ impl Default for LiveConfig {
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
             reliable_capacity: 4096,
             speedup: 1.0,
+            scorer: None,
         }
     }
 }

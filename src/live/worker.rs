@@ -7,7 +7,9 @@ use std::time::{Duration, Instant};
 use tokio::sync::mpsc::error::TrySendError;
 
 use super::{random_id, Control, LiveConfig, LiveStats, NewSession, LATENESS_BOUNDS_MS};
-use crate::protocol::{MachineDescription, RubricScore, ServerMsg, VERSION};
+use crate::protocol::{
+    LearnedScore, LearnedSession, MachineDescription, RubricScore, ServerMsg, VERSION,
+};
 use crate::sim::{EndReason, Setpoints, Sim, SimEvent};
 use crate::storage::{now_ms, WriteOp, Writer};
 
@@ -30,6 +32,11 @@ struct Live {
     slot: u32,
     /// When the next step is due.
     deadline: Instant,
+    /// The learned scorer's stream of this session.
+    scoring: Option<crate::score::ScoreStream>,
+    /// Latest learned score and every one so far.
+    learned: Option<LearnedScore>,
+    learned_steps: Vec<crate::score::StepScore>,
 }
 
 pub(crate) fn spawn(
@@ -184,10 +191,48 @@ fn open(new: NewSession, config: &LiveConfig, writer: &Writer) -> Option<Live> {
         finished: false,
         slot: 0,
         deadline: Instant::now(),
+        scoring: None,
+        learned: None,
+        learned_steps: Vec::new(),
     };
+    let mut live = live;
+    live.scoring = new_stream(config);
     start_record(&live, writer);
     let _ = live.new.reliable.try_send(welcome(&live));
     Some(live)
+}
+
+/// A fresh learned-score stream, when the server has a scorer.
+fn new_stream(config: &LiveConfig) -> Option<crate::score::ScoreStream> {
+    let scorer = config.scorer.as_ref()?;
+    match scorer.stream() {
+        Ok(s) => Some(s),
+        Err(e) => {
+            tracing::error!(error = %e, "learned scorer stream");
+            None
+        }
+    }
+}
+
+/// Push the latest sample to the learned scorer; the score to show.
+fn learn(s: &mut Live) {
+    let Some(stream) = s.scoring.as_mut() else {
+        return;
+    };
+    let out = s.sim.output();
+    match stream.push_all(out.time, &out.metrics) {
+        Ok(scores) => {
+            if let Some(last) = scores.last() {
+                s.learned = Some(LearnedScore::from(last));
+            }
+            s.learned_steps.extend(scores);
+        }
+        Err(e) => {
+            // A scorer failure costs the learned score, never the session.
+            tracing::error!(error = %e, session = %s.id, "learned scorer");
+            s.scoring = None;
+        }
+    }
 }
 
 /// Send on the never-dropped queue; false when the client cannot keep up.
@@ -211,6 +256,10 @@ fn finish(s: &mut Live, status: &str, writer: &Writer, stats: &LiveStats) {
     // An expert session is a completed one above the rubric's threshold: a
     // session ended after two seconds with no deduction is not expert.
     let expert = status == "completed" && s.sim.rubric().is_expert(a.total);
+    let learned = s
+        .scoring
+        .is_some()
+        .then(|| LearnedSession::from(&crate::score::summarise(s.learned_steps.clone())));
     let summary = ServerMsg::Summary {
         v: VERSION,
         session_id: s.id.clone(),
@@ -219,6 +268,7 @@ fn finish(s: &mut Live, status: &str, writer: &Writer, stats: &LiveStats) {
         score: a.total,
         expert,
         metrics: out.metrics.clone(),
+        learned: learned.clone(),
     };
     let summary_json = serde_json::json!({
         "status": status,
@@ -227,6 +277,7 @@ fn finish(s: &mut Live, status: &str, writer: &Writer, stats: &LiveStats) {
         "expert": expert,
         "breakdown": a.breakdown,
         "metrics": out.metrics,
+        "learned": learned,
     });
     // A final sample so the stored series ends where the session ended.
     store_sample(s, writer);
@@ -288,6 +339,9 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
                 s.finished = false;
                 s.paused = false;
                 s.last_score = 0.0;
+                s.scoring = new_stream(config);
+                s.learned = None;
+                s.learned_steps.clear();
                 start_record(s, writer);
                 reliable(s, welcome(s));
             }
@@ -340,6 +394,8 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
         s.new.state.send_replace(Some(Arc::new(state)));
     }
     if step % config.score_every == 0 || done {
+        learn(s);
+        let out = s.sim.output();
         let total = out.metrics.score;
         let rubric = RubricScore {
             total,
@@ -352,8 +408,8 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
             time,
             rubric: total,
             delta: rubric.delta,
-            dynamic: None,
-            safety: None,
+            dynamic: s.learned.as_ref().map(|l| l.dynamic),
+            safety: s.learned.as_ref().map(|l| l.safety),
         });
         let metrics = out.metrics.clone();
         store_sample(s, writer);
@@ -364,7 +420,7 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
                 step,
                 time,
                 rubric,
-                learned: None,
+                learned: s.learned.clone(),
                 metrics,
             },
         );
@@ -374,7 +430,7 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
         return finish(s, "interrupted", writer, stats);
     }
     if done {
-        let reason = out.events.iter().find_map(|e| match e {
+        let reason = s.sim.output().events.iter().find_map(|e| match e {
             SimEvent::Ended { reason } => Some(*reason),
             _ => None,
         });

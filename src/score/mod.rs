@@ -12,6 +12,7 @@
 //! Per point: KL_D = KL(q_D(z|window) ‖ p_E,D), KL_S likewise, the paper's
 //! rewards R = 1 − KL, and 0–100 display scores from the calibration.
 
+pub mod evaluate;
 mod features;
 mod gauss;
 pub mod manifest;
@@ -336,6 +337,47 @@ impl Scorer {
     }
 }
 
+/// One session of a scored file: the `excaval score --json` object.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FileSessionScore {
+    /// Session id.
+    pub session: String,
+    /// Session dynamic display score, 0–100.
+    pub dynamic: f64,
+    /// Session safety display score, 0–100.
+    pub safety: f64,
+    /// Session learned score, the mean of the two.
+    pub learned: f64,
+    /// Rubric total: the file's own, else recomputed from its counters.
+    pub rubric: f64,
+    /// Model points scored.
+    pub points: usize,
+}
+
+impl Scorer {
+    /// Score every session read from a Vortex file.
+    pub fn score_vortex(
+        &self,
+        sessions: &[crate::vortex::VortexSession],
+    ) -> Result<Vec<FileSessionScore>, ScoreError> {
+        let rubric = crate::Rubric::arc_swipe();
+        sessions
+            .iter()
+            .map(|s| {
+                let scored = self.score_session(&s.samples())?;
+                Ok(FileSessionScore {
+                    session: s.id.clone(),
+                    dynamic: scored.dynamic,
+                    safety: scored.safety,
+                    learned: scored.learned,
+                    rubric: s.file_score.unwrap_or_else(|| s.assess(&rubric).total),
+                    points: scored.points,
+                })
+            })
+            .collect()
+    }
+}
+
 /// The streaming scorer of one session.
 #[derive(Debug, Clone)]
 pub struct ScoreStream {
@@ -365,13 +407,8 @@ impl ScoreStream {
     }
 }
 
-fn percentiles(mut v: Vec<f64>) -> [f64; 3] {
-    if v.is_empty() {
-        return [0.0; 3];
-    }
-    v.sort_by(f64::total_cmp);
-    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    [at(0.1), at(0.5), at(0.9)]
+fn percentiles(v: Vec<f64>) -> [f64; 3] {
+    crate::stats::percentiles(&v, [0.1, 0.5, 0.9])
 }
 
 /// Session figures from its step scores.

@@ -40,8 +40,8 @@ impl Storage {
         let now = now_ms();
         let mut ops = Vec::new();
         for s in sessions {
-            let trainee_id = format!("syn{population_seed}-{}", s.operator);
-            let id = format!("{trainee_id}-s{}", s.session_index);
+            let trainee_id = s.trainee_id(population_seed);
+            let id = s.session_id(population_seed);
             let origin = serde_json::json!({
                 "population_seed": population_seed,
                 "operator": s.operator,

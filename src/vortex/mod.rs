@@ -83,6 +83,13 @@ impl VortexSession {
         rubric.assess(|name| self.last(name))
     }
 
+    /// Every row as `(time, metrics)`, what the scorer reads.
+    pub fn samples(&self) -> Vec<(f64, Metrics)> {
+        (0..self.rows.len())
+            .map(|i| (self.times[i], self.metrics(i)))
+            .collect()
+    }
+
     /// Row `i` as excaval [`Metrics`] (metrics it does not model are left
     /// out, missing ones are 0).
     pub fn metrics(&self, i: usize) -> Metrics {

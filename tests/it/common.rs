@@ -110,9 +110,30 @@ pub fn serve_config(dir: &std::path::Path) -> excaval::server::ServeConfig {
         live: excaval::live::LiveConfig {
             workers: 2,
             speedup: 4.0,
+            scorer: Some(scorer()),
             ..Default::default()
         },
     }
+}
+
+/// The committed learned scorer.
+pub fn scorer() -> excaval::score::Scorer {
+    excaval::score::Scorer::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models"
+    )))
+    .expect("the committed models load")
+}
+
+/// POST `body` to `url`.
+pub async fn post(url: &str, token: Option<&str>, body: String) -> (u16, String) {
+    let mut req = reqwest::Client::new().post(url).body(body);
+    if let Some(t) = token {
+        req = req.bearer_auth(t);
+    }
+    let resp = req.send().await.expect("request");
+    let status = resp.status().as_u16();
+    (status, resp.text().await.expect("body"))
 }
 
 /// Start a test server.

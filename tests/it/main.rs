@@ -6,6 +6,7 @@ mod determinism;
 mod engine;
 mod infractions;
 mod kinematics;
+mod learned;
 mod onnx;
 mod operators;
 mod population;

@@ -1,0 +1,164 @@
+//! The learned scores where users see them: live `score` frames and the
+//! summary, stored scores, reports, the scoring endpoint, and the server's
+//! refusal to start without its models.
+
+use std::time::Duration;
+
+use excaval::drive::{self, DriveConfig};
+use excaval::operators::Style;
+use serde_json::Value;
+
+use crate::common::{get, post, serve_config, start_server, TOKEN};
+
+const WIDE: &str = include_str!("../data/vortex/wide.csv");
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_live_session_streams_learned_scores_and_its_report_has_them() {
+    let t = start_server().await;
+    let cfg = DriveConfig {
+        url: t.ws(),
+        style: Style::Smooth,
+        sessions: 1,
+        seed: 4,
+        timeout: Duration::from_secs(300),
+    };
+    let done = drive::run(&cfg).await.expect("driven");
+    let learned = done[0]
+        .learned
+        .clone()
+        .expect("summary carries learned scores");
+    // About one model point per simulated second, each carried by the
+    // following score frames.
+    assert!(learned.points >= 50, "{learned:?}");
+    assert!(done[0].learned_frames > 400, "{}", done[0].learned_frames);
+    assert!(
+        learned.dynamic >= 80.0 && learned.safety >= 80.0,
+        "an expert: {learned:?}"
+    );
+    let id = done[0].session_id.clone();
+    t.server_flush().await;
+    let (status, body) = get(&t.url(&format!("/api/sessions/{id}")), Some(TOKEN)).await;
+    assert_eq!(status, 200, "{body}");
+    let report: Value = serde_json::from_str(&body).expect("json");
+    let steps = report["learned"]["steps"]
+        .as_array()
+        .expect("learned steps");
+    assert_eq!(steps.len(), learned.points);
+    assert_eq!(report["learned"]["dynamic"].as_f64(), Some(learned.dynamic));
+    assert!(report["summary"]["learned"]["learned"].is_number());
+    let stored = report["scores"].as_array().expect("scores");
+    assert!(stored.iter().filter(|s| s["dynamic"].is_number()).count() > 400);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_scoring_endpoint_scores_an_uploaded_file() {
+    let t = start_server().await;
+    let url = t.url("/api/score");
+    let (status, body) = post(&url, Some(TOKEN), WIDE.to_string()).await;
+    assert_eq!(status, 200, "{body}");
+    let v: Value = serde_json::from_str(&body).expect("json");
+    let arr = v.as_array().expect("array");
+    assert_eq!(arr.len(), 2);
+    assert_eq!(arr[0]["session"], "fx-a");
+    assert_eq!(arr[1]["rubric"], -10.0);
+    for s in arr {
+        for k in ["dynamic", "safety", "learned"] {
+            assert!(
+                s[k].as_f64().is_some_and(|x| (0.0..=100.0).contains(&x)),
+                "{s}"
+            );
+        }
+    }
+    // Bad input: the reader's message, with line and column.
+    let (status, body) = post(
+        &url,
+        Some(TOKEN),
+        WIDE.replacen("fx-a,1,-2,", "fx-a,1,x,", 1),
+    )
+    .await;
+    assert_eq!(status, 400);
+    assert!(body.contains("upload:3:3"), "{body}");
+    assert_eq!(post(&url, None, WIDE.to_string()).await.0, 401);
+    assert_eq!(post(&url, Some("wrong"), WIDE.to_string()).await.0, 403);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_rubric_only_server_says_it_has_no_scorer() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut config = serve_config(dir.path());
+    config.live.scorer = None;
+    let server = excaval::server::Server::start(config)
+        .await
+        .expect("starts");
+    let url = format!("http://{}/api/score", server.addr);
+    let (status, body) = post(&url, Some(TOKEN), WIDE.to_string()).await;
+    assert_eq!(status, 503, "{body}");
+    assert!(body.contains("no_scorer"));
+    let cfg = DriveConfig {
+        url: format!("ws://{}/ws", server.addr),
+        style: Style::Aggressive,
+        sessions: 1,
+        seed: 1,
+        timeout: Duration::from_secs(300),
+    };
+    let done = drive::run(&cfg).await.expect("driven");
+    assert!(done[0].learned.is_none());
+    assert_eq!(done[0].learned_frames, 0);
+    server.stop().await.expect("stops");
+}
+
+#[test]
+fn serve_refuses_to_start_without_its_models() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_excaval"))
+        .args(["serve", "--addr", "127.0.0.1:0", "--models"])
+        .arg(dir.path().join("no-models"))
+        .arg("--db")
+        .arg(dir.path().join("x.db"))
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no-models/manifest.json") && err.contains("--rubric-only"),
+        "{err}"
+    );
+}
+
+#[test]
+fn score_and_evaluate_on_the_command_line() {
+    let fixture = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/vortex/wide.csv");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_excaval"))
+        .args(["score", fixture, "--json"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(v.as_array().map(Vec::len), Some(2));
+    assert_eq!(v[0]["session"], "fx-a");
+    assert!(v[0]["dynamic"].is_number() && v[0]["safety"].is_number() && v[0]["rubric"] == -6.0);
+    // The committed models meet the validation goals on held-out operators.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_excaval"))
+        .args(["evaluate", "--json"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("json");
+    let auroc = v["auroc"].as_f64().expect("auroc");
+    let rho = v["spearman"].as_f64().expect("spearman");
+    assert!(auroc >= 0.9, "AUROC {auroc}");
+    assert!(rho >= 0.6, "Spearman {rho}");
+    assert_eq!(v["trained_on"], 5, "the five training experts are left out");
+    assert!(v["expert_mean_dynamic"].as_f64().expect("mean") >= 80.0);
+}
