@@ -69,7 +69,7 @@ def fit(model, loss_fn, train_batches, val_loss_fn, settings, name):
             loss = loss_fn(model, *batch)
             loss.backward()
             opt.step()
-            total += float(loss) * len(batch[0])
+            total += float(loss.detach()) * len(batch[0])
             count += len(batch[0])
         model.eval()
         with torch.no_grad():
@@ -86,11 +86,13 @@ def fit(model, loss_fn, train_batches, val_loss_fn, settings, name):
             log.info("%s: early stop at epoch %d (best %d)", name, epoch, best_epoch)
             break
     model.load_state_dict(best)
+    # Wall time is logged, not recorded: the manifest is reproducible byte
+    # for byte.
+    log.info("%s: %d epochs in %.1f s", name, len(history), time.time() - t0)
     return model, {
         "best_epoch": best_epoch,
         "epochs_run": len(history),
         "best_held_out_loss": best_loss,
-        "seconds": round(time.time() - t0, 1),
     }
 
 
