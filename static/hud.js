@@ -6,7 +6,7 @@ import { drawChart } from './chart.js';
 const $ = id => document.getElementById(id);
 const view = new View($('view'));
 const input = new Input();
-let ws = null, seq = 0, paused = false, sendTimer = null, history = [];
+let ws = null, seq = 0, paused = false, sendTimer = null, history = [], learnedHistory = [];
 
 const counters = {
   'poles-touched': 'Number of poles touched', 'poles-fell': 'Number of poles that fell over',
@@ -35,9 +35,26 @@ function onScore(m) {
   $('load').textContent = load.toFixed(0);
   $('load-bar').style.width = `${Math.min(100, load)}%`;
   $('averages').textContent = [x['Engine Torque Average'], x['Engine Average Power'], x['Fuel Consumption Rate Average']].map(v => v.toFixed(1)).join(' / ');
-  if (m.learned) $('learned').textContent = `${m.learned.dynamic.toFixed(0)} / ${m.learned.safety.toFixed(0)}`;
   history.push([m.time, m.rubric.total]);
   drawChart($('score-chart'), { series: [{ points: history }], yMin: -100, yMax: 0, label: 'rubric score' });
+  onLearned(m.learned);
+}
+
+// The learned scores of the latest model point, and what to change.
+function onLearned(l) {
+  if (!l) return;
+  $('learned-dynamic').textContent = l.dynamic.toFixed(0);
+  $('learned-safety').textContent = l.safety.toFixed(0);
+  $('dynamic-bar').style.width = `${l.dynamic}%`;
+  $('safety-bar').style.width = `${l.safety}%`;
+  const advice = [l.dynamic_advice, l.safety_advice].filter(a => a);
+  $('advice').textContent = advice.length ? advice.join(' · ') : 'on the expert line: keep going';
+  const last = learnedHistory[learnedHistory.length - 1];
+  if (!last || last[0] !== l.time) learnedHistory.push([l.time, l.dynamic, l.safety]);
+  drawChart($('learned-chart'), {
+    series: [{ points: learnedHistory.map(p => [p[0], p[1]]), color: '#4fa3e0' }, { points: learnedHistory.map(p => [p[0], p[2]]), color: '#e0604f' }],
+    yMin: 0, yMax: 100, label: 'learned dynamic (blue) and safety (red)',
+  });
 }
 
 function onEvent(m) {
@@ -59,12 +76,15 @@ function onSummary(m) {
     ? 'expert level: course completed above −25'
     : m.status === 'completed' ? 'not yet expert level (−25 or below)' : 'course not completed';
   const rows = Object.values(counters).concat(['Exercise Time', 'Engine Torque Average', 'Engine Average Power', 'Fuel Consumption Rate Average']);
-  $('sum-table').innerHTML = rows.map(n => `<tr><td>${n}</td><td>${m.metrics[n].toFixed(n.startsWith('Number') || n.startsWith('Coll') || n.startsWith('Exercise N') ? 0 : 1)}</td></tr>`).join('');
+  const learned = m.learned
+    ? `<tr><td>Learned dynamic / safety (0–100)</td><td>${m.learned.dynamic.toFixed(0)} / ${m.learned.safety.toFixed(0)}</td></tr>`
+    : '';
+  $('sum-table').innerHTML = learned + rows.map(n => `<tr><td>${n}</td><td>${m.metrics[n].toFixed(n.startsWith('Number') || n.startsWith('Coll') || n.startsWith('Exercise N') ? 0 : 1)}</td></tr>`).join('');
   $('summary').classList.remove('hidden');
 }
 
 function connect(trainee, name, seed) {
-  history = []; seq = 0; paused = false;
+  history = []; learnedHistory = []; seq = 0; paused = false;
   const url = `${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`;
   ws = new WebSocket(url);
   $('status').textContent = 'connecting…';
@@ -108,6 +128,6 @@ $('connect').addEventListener('submit', e => {
   document.activeElement.blur();
 });
 $('pause').onclick = () => { paused = !paused; send({ type: paused ? 'pause' : 'resume' }); $('pause').textContent = paused ? 'Resume' : 'Pause'; };
-$('restart').onclick = () => { history = []; send({ type: 'restart' }); };
+$('restart').onclick = () => { history = []; learnedHistory = []; send({ type: 'restart' }); };
 $('end').onclick = () => send({ type: 'end' });
 $('again').onclick = () => $('connect').requestSubmit();

@@ -44,6 +44,18 @@ async function showReport(id) {
   const t = r.series.time;
   const pts = name => t.map((x, i) => [x, r.series[name][i]]);
   drawChart($('c-score'), { series: [{ points: pts('Current trainee score at that time') }], yMin: -100, yMax: 0, label: 'rubric score over time' });
+  if (r.learned) {
+    $('r-dynamic').textContent = r.learned.dynamic.toFixed(0);
+    $('r-safety').textContent = r.learned.safety.toFixed(0);
+    $('r-learned').textContent = r.learned.learned.toFixed(0);
+    drawChart($('c-learned'), {
+      series: [
+        { points: r.learned.steps.map(p => [p.time, p.dynamic]), color: '#4fa3e0' },
+        { points: r.learned.steps.map(p => [p.time, p.safety]), color: '#e0604f' },
+      ],
+      yMin: 0, yMax: 100, label: 'learned dynamic (blue) and safety (red) per second',
+    });
+  }
   const infractionEvents = r.events.filter(e => e.kind === 'infraction');
   drawChart($('c-infractions'), {
     series: [{ points: t.length ? [[t[0], 0], [t[t.length - 1], 0]] : [], color: '#334' }],

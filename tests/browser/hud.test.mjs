@@ -58,6 +58,11 @@ test('a trainee drives with the keyboard, hits a pole, ends, and reads the repor
   const after = await page.textContent('#joints');
   const swing1 = Number(after.trim().split(/\s+/)[0]);
   assert.ok(swing1 < swing0 - 0.05, `the machine swung right: ${swing0} → ${swing1}`);
+  // The learned scores arrive once a second; the touch costs safety
+  // points and the HUD says why.
+  await page.waitForFunction(() => document.querySelector('#advice').textContent.includes('poles touched'), null, { timeout: 10000 });
+  assert.ok(Number(await page.textContent('#learned-safety')) < 100, 'the touch cost learned safety points');
+  assert.ok(Number.isFinite(Number(await page.textContent('#learned-dynamic'))));
   await page.screenshot({ path: join(shots, 'hud-driving.png') });
 
   await page.click('#end');
@@ -70,6 +75,7 @@ test('a trainee drives with the keyboard, hits a pole, ends, and reads the repor
   await page.goto(base + href);
   await page.waitForFunction(() => document.querySelector('#r-status').textContent === 'ended', null, { timeout: 10000 });
   assert.ok(Number(await page.textContent('#r-score')) <= -2, 'the touch cost rubric points');
+  assert.ok(Number.isFinite(Number(await page.textContent('#r-learned'))), 'the report shows the learned score');
   await page.screenshot({ path: join(shots, 'report-trainee.png'), fullPage: true });
 
   // The instructor page with the instructor token lists the session.
