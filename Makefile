@@ -11,7 +11,7 @@ ORT_LIB     := $(ORT_DIR)/lib/libonnxruntime.so
 PYTHON      ?= python3
 CARGO       ?= cargo
 
-.PHONY: all setup serve simulate models test test-rust test-browser lint fmt bench load clean
+.PHONY: all setup serve simulate models bench-scorer test test-rust test-browser lint fmt bench load clean
 
 all: test
 
@@ -81,6 +81,10 @@ test-browser: setup $(CHROMIUM)
 
 bench: setup
 	$(CARGO) bench --bench sim_step
+
+# The learned scorer against PyTorch eager on the same windows (needs `make models`'s venv for the PyTorch side).
+bench-scorer: setup
+	$(CARGO) bench --bench scorer
 
 # N concurrent scripted sessions against one server (not a test).
 SESSIONS ?= 300

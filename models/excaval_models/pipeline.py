@@ -128,6 +128,9 @@ def run(csv_path: str, out: str, settings: dict) -> dict:
               for j in range(late.shape[1])]
 
     os.makedirs(out, exist_ok=True)
+    # The PyTorch weights too, for the eager-mode comparison benchmark.
+    torch.save(dyn.state_dict(), os.path.join(out, "dynamics_vae.pt"))
+    torch.save(safe.state_dict(), os.path.join(out, "safety_vae.pt"))
     files = {"dynamics_encoder": "dynamics_encoder.onnx", "dynamics_decoder": "dynamics_decoder.onnx",
              "safety_encoder": "safety_encoder.onnx"}
     p = lambda k: os.path.join(out, files[k])

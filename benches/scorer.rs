@@ -1,0 +1,156 @@
+//! The learned scorer's cost, side by side with PyTorch eager on the same
+//! windows.
+//!
+//! - streaming: `ScoreStream::push` for every 10 Hz sample of a recorded
+//!   `aggressive` session (most pushes only buffer; one in ten runs both
+//!   encoders): p50 and p99 per push, and per model point;
+//! - batch: `Scorer::score_session` on the same session (all points in one
+//!   batched run per model): time per point;
+//! - PyTorch eager (`models/excaval_models/bench.py`, one thread, the same
+//!   windows): per point one at a time and batched — run between our rounds.
+//!
+//! Prints each round and the medians; the ratios are the figures to quote.
+//! Run: `make bench-scorer`.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Instant;
+
+use excaval::operators::Style;
+use excaval::score::{FeatureStream, Scorer};
+
+const ROUNDS: usize = 5;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let models = root.join("models");
+    let scorer = match Scorer::load(&models) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("cannot load the models: {e}");
+            std::process::exit(1);
+        }
+    };
+    let profile = Style::Aggressive.profile();
+    let (_, rec) =
+        excaval::session::run_profile(excaval::SimConfig::default(), "aggressive", &profile, 1, 1)
+            .unwrap_or_else(|e| panic!("session: {e}"));
+    let samples: Vec<(f64, excaval::sim::Metrics)> = rec
+        .samples
+        .into_iter()
+        .map(|s| (s.time, s.metrics))
+        .collect();
+
+    // The windows, for PyTorch.
+    let mut features = FeatureStream::new(scorer.manifest()).unwrap_or_else(|e| panic!("{e}"));
+    let mut points = Vec::new();
+    for (t, m) in &samples {
+        points.extend(features.push(*t, m).unwrap_or_else(|e| panic!("{e}")));
+    }
+    let windows_file = root.join("target").join("scorer-bench-windows.json");
+    let windows: Vec<f32> = points.iter().flat_map(|p| p.window.clone()).collect();
+    let counts: Vec<f32> = points.iter().flat_map(|p| p.counts.clone()).collect();
+    std::fs::write(
+        &windows_file,
+        serde_json::json!({ "windows": windows, "counts": counts }).to_string(),
+    )
+    .unwrap_or_else(|e| panic!("writing {}: {e}", windows_file.display()));
+    let python = models.join(".venv").join("bin").join("python");
+    println!(
+        "{} samples (10 Hz), {} model points (1 Hz); {ROUNDS} rounds",
+        samples.len(),
+        points.len()
+    );
+
+    let (mut p50s, mut p99s, mut point_p50s, mut batch_pp, mut torch_one, mut torch_batch) =
+        (vec![], vec![], vec![], vec![], vec![], vec![]);
+    for round in 0..ROUNDS {
+        let mut stream = scorer.stream().unwrap_or_else(|e| panic!("{e}"));
+        let mut per_push = Vec::with_capacity(samples.len());
+        let mut per_point = Vec::new();
+        for (t, m) in &samples {
+            let t0 = Instant::now();
+            let out = stream.push(*t, m).unwrap_or_else(|e| panic!("{e}"));
+            let dt = t0.elapsed().as_secs_f64();
+            per_push.push(dt);
+            if out.is_some() {
+                per_point.push(dt);
+            }
+        }
+        let t0 = Instant::now();
+        let scored = scorer
+            .score_session(&samples)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let batch = t0.elapsed().as_secs_f64() / scored.points as f64;
+        let (p50, p99) = (quantile(&per_push, 0.5), quantile(&per_push, 0.99));
+        let pp = quantile(&per_point, 0.5);
+        print!(
+            "round {round}: push p50 {:.1} µs p99 {:.1} µs; per point {:.1} µs streaming, {:.1} µs batched",
+            p50 * 1e6,
+            p99 * 1e6,
+            pp * 1e6,
+            batch * 1e6
+        );
+        p50s.push(p50);
+        p99s.push(p99);
+        point_p50s.push(pp);
+        batch_pp.push(batch);
+        if python.is_file() {
+            let out = Command::new(&python)
+                .args(["-m", "excaval_models.bench"])
+                .arg(&windows_file)
+                .arg(&models)
+                .current_dir(root.join("models"))
+                .output();
+            match out
+                .ok()
+                .and_then(|o| serde_json::from_slice::<serde_json::Value>(&o.stdout).ok())
+            {
+                Some(v) => {
+                    let one = v["per_point_single"].as_f64().unwrap_or(f64::NAN);
+                    let b = v["per_point_batched"].as_f64().unwrap_or(f64::NAN);
+                    println!(
+                        "; PyTorch eager {:.1} µs one by one, {:.1} µs batched",
+                        one * 1e6,
+                        b * 1e6
+                    );
+                    torch_one.push(one);
+                    torch_batch.push(b);
+                }
+                None => println!("; PyTorch run failed"),
+            }
+        } else {
+            println!("; no models/.venv: run `make models` for the PyTorch side");
+        }
+    }
+    let (pp, b) = (median(point_p50s), median(batch_pp));
+    println!(
+        "median: push p50 {:.1} µs, p99 {:.1} µs; per point {:.1} µs streaming, {:.2} µs batched",
+        median(p50s) * 1e6,
+        median(p99s) * 1e6,
+        pp * 1e6,
+        b * 1e6
+    );
+    if !torch_one.is_empty() {
+        let (t1, tb) = (median(torch_one), median(torch_batch));
+        println!(
+            "PyTorch eager per point: {:.1} µs one by one, {:.2} µs batched; ratios: streaming {:.1}× faster, batch {:.1}× faster than eager one by one ({:.1}× than eager batched)",
+            t1 * 1e6,
+            tb * 1e6,
+            t1 / pp,
+            t1 / b,
+            tb / b
+        );
+    }
+}
