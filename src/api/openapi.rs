@@ -39,6 +39,18 @@ pub(super) async fn document() -> Json<Value> {
             ]), "application/json"),
             "/api/sessions/{id}": bearer_get("One session's report (instructor or that session's token)", path_id("id"), "application/json"),
             "/api/sessions/{id}/csv": bearer_get("One session in the Vortex wide CSV layout (instructor or that session's token)", path_id("id"), "text/csv"),
+            "/api/score": { "post": {
+                "summary": "Score an uploaded file in the Vortex wide layout with the learned scorer: one object per session (session, dynamic, safety, learned, rubric, points)",
+                "security": [{ "bearer": [] }],
+                "requestBody": { "required": true, "content": { "text/csv": {} } },
+                "responses": {
+                    "200": { "description": "OK", "content": { "application/json": {} } },
+                    "400": { "description": "The file cannot be read (the message names line and column)" },
+                    "401": { "description": "Missing or invalid bearer token" },
+                    "403": { "description": "The token does not grant this" },
+                    "503": { "description": "The server runs rubric-only" }
+                }
+            } },
             "/healthz": { "get": { "summary": "Liveness", "responses": { "200": { "description": "ok" } } } },
             "/metrics": { "get": { "summary": "Prometheus metrics", "responses": { "200": { "description": "text exposition format" } } } },
             "/ws": { "get": { "summary": "Live session WebSocket (docs/protocol.md)", "responses": { "101": { "description": "Switching protocols" } } } }
