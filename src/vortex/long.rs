@@ -12,8 +12,8 @@
 use std::collections::{BTreeMap, HashMap};
 
 use super::{
-    csv_error, csv_reader, human_name, number, ReadFile, VortexError, VortexSession, SCORE,
-    SESSION_ID, TIME_STEP,
+    cell_error, csv_error, csv_reader, human_name, ignoring, number, ReadFile, VortexError,
+    VortexSession, SCORE, SESSION_ID, TIME_STEP,
 };
 
 const METRIC_NAME: &str = "Metric Name";
@@ -70,26 +70,14 @@ pub fn read_long(text: &str, file: &str) -> Result<ReadFile, VortexError> {
         .map(String::as_str)
         .filter(|n| !known(n))
         .collect();
-    if !unknown.is_empty() {
-        out.warnings.push(format!(
-            "{file}: ignoring {} unknown column(s): {}",
-            unknown.len(),
-            unknown.join(", ")
-        ));
-    }
+    out.warnings.extend(ignoring(file, "column", &unknown));
     let mut order: Vec<String> = Vec::new();
     let mut sessions: HashMap<String, Changes> = HashMap::new();
     let mut unknown_metrics: Vec<String> = Vec::new();
     for record in rdr.records() {
         let record = record.map_err(|e| csv_error(file, &e))?;
         let line = record.position().map_or(0, |p| p.line());
-        let cell_err = |j: usize, why: String| VortexError::Cell {
-            file: file.into(),
-            line,
-            col: j + 1,
-            column: names[j].clone(),
-            why,
-        };
+        let cell_err = |j: usize, why: String| cell_error(file, line, &names, j, why);
         let cell = |j: usize| record.get(j).unwrap_or("").trim();
         let id = cell(id_col);
         if id.is_empty() {
@@ -148,13 +136,8 @@ pub fn read_long(text: &str, file: &str) -> Result<ReadFile, VortexError> {
         }
         series.push((time, value));
     }
-    if !unknown_metrics.is_empty() {
-        out.warnings.push(format!(
-            "{file}: ignoring {} unknown metric(s): {}",
-            unknown_metrics.len(),
-            unknown_metrics.join(", ")
-        ));
-    }
+    out.warnings
+        .extend(ignoring(file, "metric", &unknown_metrics));
     for id in order {
         let Some(c) = sessions.remove(&id) else {
             continue;

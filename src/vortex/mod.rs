@@ -233,6 +233,29 @@ fn csv_reader(text: &str) -> csv::Reader<&[u8]> {
         .from_reader(text.as_bytes())
 }
 
+/// The error of cell `j` (0-based) of `line`, whose header is `names`.
+fn cell_error(file: &str, line: u64, names: &[String], j: usize, why: String) -> VortexError {
+    VortexError::Cell {
+        file: file.into(),
+        line,
+        col: j + 1,
+        column: names.get(j).cloned().unwrap_or_default(),
+        why,
+    }
+}
+
+/// The one warning for the `kind`s (columns, metrics) a reader ignores.
+fn ignoring<S: AsRef<str>>(file: &str, kind: &str, items: &[S]) -> Option<String> {
+    (!items.is_empty()).then(|| {
+        let names: Vec<&str> = items.iter().map(AsRef::as_ref).collect();
+        format!(
+            "{file}: ignoring {} unknown {kind}(s): {}",
+            names.len(),
+            names.join(", ")
+        )
+    })
+}
+
 /// A CSV error as a row error.
 fn csv_error(file: &str, e: &csv::Error) -> VortexError {
     let line = e.position().map_or(0, |p| p.line());

@@ -5,8 +5,8 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 
 use super::{
-    csv_error, csv_reader, is_known_metric, number, ReadFile, VortexError, VortexSession,
-    REQUIRED_METRICS, SCORE, SESSION_ID, TIME_STEP, TRAINEE_ID,
+    cell_error, csv_error, csv_reader, ignoring, is_known_metric, number, ReadFile, VortexError,
+    VortexSession, REQUIRED_METRICS, SCORE, SESSION_ID, TIME_STEP, TRAINEE_ID,
 };
 
 /// Read a wide file. Every required column must be there; unknown columns
@@ -50,13 +50,7 @@ pub fn read_wide(text: &str, file: &str) -> Result<ReadFile, VortexError> {
         .map(|j| names[j].as_str())
         .collect();
     let mut out = ReadFile::default();
-    if !unknown.is_empty() {
-        out.warnings.push(format!(
-            "{file}: ignoring {} unknown column(s): {}",
-            unknown.len(),
-            unknown.join(", ")
-        ));
-    }
+    out.warnings.extend(ignoring(file, "column", &unknown));
     let columns: Vec<String> = metric_cols.iter().map(|&j| names[j].clone()).collect();
     let score_at = columns.iter().position(|c| c == SCORE);
     // Per session: its index in `out.sessions`, and which columns are
@@ -65,13 +59,7 @@ pub fn read_wide(text: &str, file: &str) -> Result<ReadFile, VortexError> {
     for record in rdr.records() {
         let record = record.map_err(|e| csv_error(file, &e))?;
         let line = record.position().map_or(0, |p| p.line());
-        let cell_err = |j: usize, why: String| VortexError::Cell {
-            file: file.into(),
-            line,
-            col: j + 1,
-            column: names[j].clone(),
-            why,
-        };
+        let cell_err = |j: usize, why: String| cell_error(file, line, &names, j, why);
         let id = record.get(id_col).unwrap_or("").trim();
         if id.is_empty() {
             return Err(cell_err(id_col, "empty session id".into()));

@@ -52,13 +52,7 @@ fn a_bad_config_file_names_the_file() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.json"));
 }
 
-fn excaval(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_excaval"))
-        .args(args)
-        .env_remove("RUST_BACKTRACE")
-        .output()
-        .expect("runs")
-}
+use crate::common::excaval;
 
 #[test]
 fn simulate_operators_prints_one_object_per_session_and_stores_them() {

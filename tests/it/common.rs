@@ -172,3 +172,14 @@ pub async fn get(url: &str, token: Option<&str>) -> (u16, String) {
     let status = resp.status().as_u16();
     (status, resp.text().await.expect("body"))
 }
+
+/// Run the `excaval` binary with `args` from the repository root (so it
+/// finds `models/`), without backtraces in its messages.
+pub fn excaval(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_excaval"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("runs")
+}

@@ -8,7 +8,7 @@ use excaval::drive::{self, DriveConfig};
 use excaval::operators::Style;
 use serde_json::Value;
 
-use crate::common::{get, post, serve_config, start_server, TOKEN};
+use crate::common::{excaval, get, post, serve_config, start_server, TOKEN};
 
 const WIDE: &str = include_str!("../data/vortex/wide.csv");
 
@@ -110,14 +110,17 @@ async fn a_rubric_only_server_says_it_has_no_scorer() {
 #[test]
 fn serve_refuses_to_start_without_its_models() {
     let dir = tempfile::tempdir().expect("tmp");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_excaval"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--models"])
-        .arg(dir.path().join("no-models"))
-        .arg("--db")
-        .arg(dir.path().join("x.db"))
-        .env_remove("RUST_BACKTRACE")
-        .output()
-        .expect("runs");
+    let path = |p: &str| dir.path().join(p).to_string_lossy().into_owned();
+    let (models, db) = (path("no-models"), path("x.db"));
+    let out = excaval(&[
+        "serve",
+        "--addr",
+        "127.0.0.1:0",
+        "--models",
+        &models,
+        "--db",
+        &db,
+    ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -129,11 +132,7 @@ fn serve_refuses_to_start_without_its_models() {
 #[test]
 fn score_and_evaluate_on_the_command_line() {
     let fixture = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/vortex/wide.csv");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_excaval"))
-        .args(["score", fixture, "--json"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("runs");
+    let out = excaval(&["score", fixture, "--json"]);
     assert!(
         out.status.success(),
         "{}",
@@ -144,11 +143,7 @@ fn score_and_evaluate_on_the_command_line() {
     assert_eq!(v[0]["session"], "fx-a");
     assert!(v[0]["dynamic"].is_number() && v[0]["safety"].is_number() && v[0]["rubric"] == -6.0);
     // The committed models meet the validation goals on held-out operators.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_excaval"))
-        .args(["evaluate", "--json"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("runs");
+    let out = excaval(&["evaluate", "--json"]);
     assert!(
         out.status.success(),
         "{}",
