@@ -11,7 +11,7 @@ ORT_LIB     := $(ORT_DIR)/lib/libonnxruntime.so
 PYTHON      ?= python3
 CARGO       ?= cargo
 
-.PHONY: all setup serve simulate models bench-scorer test test-rust test-browser lint fmt bench load clean
+.PHONY: all setup serve simulate models bench-scorer test test-models test-rust test-browser lint fmt bench load clean
 
 all: test
 
@@ -64,13 +64,18 @@ models: setup $(MODELS_VENV)/.installed
 	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
 	cd models && .venv/bin/python -m excaval_models train --data build/population.csv --out .
 
+# The pipeline's own tests on a tiny made-up dataset (installs the venv,
+# PyTorch included, when missing).
+test-models: $(MODELS_VENV)/.installed
+	cd models && .venv/bin/python -m pytest -q -p no:cacheprovider -W ignore::UserWarning -W ignore::DeprecationWarning tests
+
 fmt:
 	$(CARGO) fmt --all -- --check
 
 lint:
 	$(CARGO) clippy --all-targets -- -D warnings
 
-test: setup fmt lint test-rust test-browser
+test: setup fmt lint test-rust test-models test-browser
 
 test-rust:
 	$(CARGO) test --all-targets

@@ -93,6 +93,8 @@ def fit(model, loss_fn, train_batches, val_loss_fn, settings, name):
         "best_epoch": best_epoch,
         "epochs_run": len(history),
         "best_held_out_loss": best_loss,
+        "first_train_loss": history[0][1] if history else None,
+        "best_epoch_train_loss": history[best_epoch - 1][1] if best_epoch else None,
     }
 
 

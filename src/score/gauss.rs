@@ -77,6 +77,52 @@ mod tests {
     }
 
     #[test]
+    fn closed_form_kl_matches_a_monte_carlo_estimate() {
+        use rand::{Rng, SeedableRng};
+        // q = N(mu, diag var), p = N(m, S) with correlations.
+        let g = Gaussian {
+            mean: vec![0.3, -0.2, 0.1],
+            cov: vec![
+                vec![1.0, 0.3, 0.1],
+                vec![0.3, 0.5, -0.05],
+                vec![0.1, -0.05, 0.8],
+            ],
+        };
+        let r = Reference::new(&g).expect("SPD");
+        let mu = [0.8f32, -0.6, 0.4];
+        let logvar = [(-0.5f32), 0.2, -1.0];
+        let closed = r.kl(&mu, &logvar);
+        // E_q[ln q(z) − ln p(z)] by sampling q.
+        let k = 3;
+        let cov = DMatrix::from_fn(k, k, |i, j| g.cov[i][j]);
+        let inv = cov.clone().try_inverse().expect("invertible");
+        let ln_det_p = cov.determinant().ln();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let n = 200_000;
+        let mut sum = 0.0;
+        for _ in 0..n {
+            let mut z = DVector::zeros(k);
+            let mut ln_q = 0.0;
+            for i in 0..k {
+                // Box–Muller.
+                let (u1, u2): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random());
+                let e = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                let sd = (0.5 * f64::from(logvar[i])).exp();
+                z[i] = f64::from(mu[i]) + sd * e;
+                ln_q += -0.5 * e * e - sd.ln();
+            }
+            let d = &z - DVector::from_column_slice(&g.mean);
+            let ln_p = -0.5 * (d.transpose() * &inv * &d)[(0, 0)] - 0.5 * ln_det_p;
+            sum += ln_q - ln_p;
+        }
+        let estimate = sum / n as f64;
+        assert!(
+            (closed - estimate).abs() < 0.01,
+            "closed {closed} vs Monte Carlo {estimate}"
+        );
+    }
+
+    #[test]
     fn a_covariance_that_is_not_positive_definite_is_refused() {
         let g = Gaussian {
             mean: vec![0.0, 0.0],

@@ -126,6 +126,23 @@ fn streaming_and_batch_scores_agree_exactly() {
 }
 
 #[test]
+fn scoring_is_deterministic_across_runs_and_loads() {
+    let samples = a_session(excaval::operators::Style::Novice, 3);
+    let a = scorer().score_session(&samples).expect("scores");
+    let b = scorer().score_session(&samples).expect("scores");
+    let c = scorer().score_session(&samples).expect("scores");
+    let bits = |s: &excaval::score::SessionScore| -> Vec<u64> {
+        s.steps
+            .iter()
+            .flat_map(|p| [p.kl_dynamic.to_bits(), p.kl_safety.to_bits()])
+            .collect()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(bits(&a), bits(&c));
+    assert_eq!(a, b);
+}
+
+#[test]
 fn an_expert_scores_high_and_a_novice_clearly_lower() {
     let s = scorer();
     let smooth = s
