@@ -12,7 +12,8 @@ COPY --from=build /src/target/release/excaval /app/bin/excaval
 COPY --from=build /src/.ort/lib/libonnxruntime.so /app/.ort/lib/libonnxruntime.so
 COPY --from=build /src/static /app/static
 COPY --from=build /src/node_modules/three /app/node_modules/three
-COPY --from=build /src/models /app/models
+# The learned scorer's models (ONNX and manifest; the server checks them at start).
+COPY --from=build /src/models/manifest.json /src/models/dynamics_encoder.onnx /src/models/dynamics_decoder.onnx /src/models/safety_encoder.onnx /app/models/
 RUN mkdir -p /app/data && chown excaval /app/data
 USER excaval
 EXPOSE 8080
