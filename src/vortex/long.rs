@@ -31,6 +31,8 @@ struct Changes {
     metrics: BTreeMap<String, Vec<(f64, f64)>>,
     /// Last time step seen, for the order check.
     last_time: Option<f64>,
+    /// Line of the session's first row.
+    first_line: u64,
 }
 
 /// Read a long file. Required columns: `Session id`, `Metric Name`,
@@ -89,6 +91,9 @@ pub fn read_long(text: &str, file: &str) -> Result<ReadFile, VortexError> {
             order.push(id.to_string());
         }
         let changes = sessions.entry(id.to_string()).or_default();
+        if changes.first_line == 0 {
+            changes.first_line = line;
+        }
         if changes.header.is_empty() {
             changes.header = header_cols
                 .iter()
@@ -142,18 +147,25 @@ pub fn read_long(text: &str, file: &str) -> Result<ReadFile, VortexError> {
         let Some(c) = sessions.remove(&id) else {
             continue;
         };
-        out.sessions.push(pivot(id, c, file)?);
+        out.sessions.push(pivot(id, c, file, metric_col + 1)?);
     }
     if out.sessions.is_empty() {
         return Err(VortexError::Empty {
             file: file.into(),
+            line: 2,
+            col: id_col + 1,
             why: "no sessions (a header and no rows)".into(),
         });
     }
     Ok(out)
 }
 
-fn pivot(id: String, c: Changes, file: &str) -> Result<VortexSession, VortexError> {
+fn pivot(
+    id: String,
+    c: Changes,
+    file: &str,
+    metric_col: usize,
+) -> Result<VortexSession, VortexError> {
     let mut times: Vec<f64> = c
         .metrics
         .values()
@@ -164,7 +176,9 @@ fn pivot(id: String, c: Changes, file: &str) -> Result<VortexSession, VortexErro
     if times.is_empty() {
         return Err(VortexError::Empty {
             file: file.into(),
-            why: format!("session {id} has no rows of a known metric"),
+            line: c.first_line,
+            col: metric_col,
+            why: format!("session {id} (first row here) has no rows of a known metric"),
         });
     }
     let columns: Vec<String> = c.metrics.keys().cloned().collect();

@@ -153,11 +153,17 @@ pub enum VortexError {
         /// What is wrong.
         why: String,
     },
-    /// The file holds no session, or a session no row.
-    #[error("{file}: {why}")]
+    /// The file holds no session, or a session no row excaval can use:
+    /// `line` is where the first row (of the session) is, `col` the column
+    /// that decides it.
+    #[error("{file}:{line}:{col}: {why}")]
     Empty {
         /// File.
         file: String,
+        /// Line.
+        line: u64,
+        /// Column number.
+        col: usize,
         /// What is empty.
         why: String,
     },

@@ -150,6 +150,8 @@ pub fn read_wide(text: &str, file: &str) -> Result<ReadFile, VortexError> {
     if out.sessions.is_empty() {
         return Err(VortexError::Empty {
             file: file.into(),
+            line: 2,
+            col: id_col + 1,
             why: "no sessions (a header and no rows)".into(),
         });
     }

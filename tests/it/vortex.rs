@@ -159,7 +159,10 @@ fn wide_structure_errors_are_clear() {
     );
     // Header only: no sessions.
     let header = WIDE.lines().next().expect("header").to_string() + "\n";
-    assert!(error_of(&header, Layout::Wide).contains("no sessions"));
+    assert_eq!(
+        error_of(&header, Layout::Wide),
+        "t.csv:2:1: no sessions (a header and no rows)"
+    );
     assert!(error_of("", Layout::Wide).contains("missing required column \"Session id\""));
     // A short row.
     let short = WIDE.replacen("fx-a,1,-2,", "fx-a,1,", 1);
@@ -239,7 +242,11 @@ fn long_bad_input_names_file_line_and_column() {
     assert_eq!(e, "t.csv:1: missing required column \"Metric Name\"");
     // A session with rows of unknown metrics only is empty.
     let only_unknown = format!("{}\nfx-z,x,x,x,x,0,Nope.Metric,0,1,,\n", lines[0]);
-    assert!(error_of(&only_unknown, Layout::Long).contains("no rows of a known metric"));
+    let e = error_of(&only_unknown, Layout::Long);
+    assert!(
+        e.starts_with("t.csv:2:7: session fx-z") && e.contains("no rows of a known metric"),
+        "{e}"
+    );
 }
 
 fn stored_counts(db: &Storage) -> (usize, usize) {
