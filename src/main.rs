@@ -401,15 +401,7 @@ fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
             let sessions: Vec<LabelledSession> = read
                 .sessions
                 .iter()
-                .map(|s| LabelledSession {
-                    id: s.id.clone(),
-                    operator: s
-                        .trainee
-                        .clone()
-                        .unwrap_or_else(|| format!("vortex-{}", s.id)),
-                    rubric: s.file_score.unwrap_or_else(|| s.assess(&rubric).total),
-                    samples: s.samples(),
-                })
+                .map(|s| LabelledSession::from_vortex(s, &rubric))
                 .collect();
             (sessions, format!("Evaluation on {}", path.display()))
         }
@@ -426,17 +418,7 @@ fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
             bar.finish();
             let sessions = pop
                 .iter()
-                .map(|s| LabelledSession {
-                    id: s.session_id(seed),
-                    operator: s.trainee_id(seed),
-                    rubric: s.summary.score,
-                    samples: s
-                        .recording
-                        .samples
-                        .iter()
-                        .map(|x| (x.time, x.metrics.clone()))
-                        .collect(),
-                })
+                .map(|s| LabelledSession::from_synthetic(s, seed))
                 .collect();
             (
                 sessions,
