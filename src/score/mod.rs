@@ -484,7 +484,7 @@ fn safety_advice(m: &Manifest, counts: &[f32], cost: f64) -> Option<String> {
         .max_by(|a, b| a.1.total_cmp(b.1))?;
     let secs = m.window as f64 / m.sample_rate_hz;
     Some(format!(
-        "{n:.0} {} in the last {secs:.0} s cost {cost:.0} points",
+        "{}: {n:.0} in the last {secs:.0} s (−{cost:.0} points)",
         short(&m.safety.features[j])
     ))
 }
