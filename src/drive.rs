@@ -85,7 +85,9 @@ pub async fn run(config: &DriveConfig) -> Result<Vec<DrivenSession>, DriveError>
 }
 
 async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
-    let (ws, _) = tokio_tungstenite::connect_async(c.url.as_str())
+    let config = tokio_tungstenite::tungstenite::protocol::WebSocketConfig::default()
+        .read_buffer_size(crate::protocol::READ_BUFFER_BYTES);
+    let (ws, _) = tokio_tungstenite::connect_async_with_config(c.url.as_str(), Some(config), true)
         .await
         .map_err(|e| format!("connecting: {e}"))?;
     let (mut tx, mut rx) = ws.split();

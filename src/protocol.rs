@@ -10,6 +10,11 @@ use crate::sim::{BodyPose, JointState, Metrics, SimEvent};
 
 /// Protocol version.
 pub const VERSION: u32 = 1;
+/// WebSocket read buffer per connection, bytes. tungstenite zero-fills its
+/// read buffer up to this size before every socket read (128 KiB by
+/// default): with hundreds of connections that memset was a tenth of the
+/// server's CPU. Our frames are small; larger ones still grow the buffer.
+pub const READ_BUFFER_BYTES: usize = 8 * 1024;
 /// Largest accepted client frame, bytes.
 pub const MAX_FRAME_BYTES: usize = 64 * 1024;
 /// Most client messages accepted per second before the flood guard closes.

@@ -244,6 +244,7 @@ async fn websocket(State(state): State<AppState>, upgrade: WebSocketUpgrade) -> 
     // it; the handler answers those between with an `error`.
     upgrade
         .max_message_size(crate::protocol::MAX_FRAME_BYTES * 4)
+        .read_buffer_size(crate::protocol::READ_BUFFER_BYTES)
         .on_upgrade(move |socket| async move {
             use futures_util::StreamExt;
             let (tx, rx) = socket.split();

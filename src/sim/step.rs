@@ -116,7 +116,8 @@ impl Sim {
                 index,
             });
         };
-        for (i, touching) in self.world.poles_touched().enumerate() {
+        for i in 0..inf.pole_touch.len() {
+            let touching = i < 64 && contacts.poles & (1 << i) != 0;
             if inf.pole_touch[i].update(touching, dt) {
                 emit(Infraction::PoleTouched, Some(i), &mut inf.counts);
             }

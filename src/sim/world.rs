@@ -49,6 +49,9 @@ pub struct BodyPose {
 /// Contacts of one step relevant to infractions.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ContactReport {
+    /// Bit `i` set: a machine part touches pole `i` (any part of it: post,
+    /// base plate or seat).
+    pub poles: u64,
     /// Whether the bucket or stick touches the machine's own body.
     pub equipment: bool,
     /// Whether a machine part other than the tracks touches the ground.
@@ -66,6 +69,8 @@ pub struct World {
     pub course: CourseHandles,
     inertia: [LinkInertia; 4],
     stick_bucket_colliders: Vec<ColliderHandle>,
+    /// Every collider of the machine, with its part.
+    machine_colliders: Vec<(ColliderHandle, Part)>,
 }
 
 /// The collider of a pair that is not `me`.
@@ -121,12 +126,18 @@ impl World {
             .iter()
             .flat_map(|h| physics.bodies[*h].colliders().to_vec())
             .collect();
+        let machine_colliders = std::iter::once(machine.undercarriage)
+            .chain(machine.links)
+            .flat_map(|h| physics.bodies[h].colliders().to_vec())
+            .filter_map(|c| part_of(&physics.colliders, c).map(|part| (c, part)))
+            .collect();
         let mut w = Self {
             physics,
             machine,
             course,
             inertia,
             stick_bucket_colliders,
+            machine_colliders,
         };
         w.settle(q0);
         w
@@ -226,42 +237,42 @@ impl World {
             .map(|h| point_from(self.physics.bodies[*h].translation()))
     }
 
-    /// Whether a machine part touches each pole (any part of it: post, base
-    /// plate or seat), in pole order.
-    pub fn poles_touched(&self) -> impl Iterator<Item = bool> + '_ {
-        let colliders = &self.physics.colliders;
-        self.course.pole_colliders.iter().map(move |c| {
-            self.physics
-                .contact_pairs_with(*c)
-                .any(|p| p.has_any_active_contact() && part_of(colliders, other(p, *c)).is_some())
-        })
-    }
-
-    /// Machine contacts relevant to infractions (poles: [`World::poles_touched`]).
+    /// Machine contacts relevant to infractions, in one pass over the
+    /// machine's own colliders' contact pairs (a handful), not over every
+    /// pair of the world: the props' resting pairs with the ground are many
+    /// and never matter.
     pub fn contacts(&self) -> ContactReport {
         let colliders = &self.physics.colliders;
-        let equipment = self.stick_bucket_colliders.iter().any(|c| {
-            self.physics.contact_pairs_with(*c).any(|p| {
-                p.has_any_active_contact()
-                    && part_of(colliders, other(p, *c)).is_some_and(Part::is_own_body)
-            })
-        });
-        let g = self.course.ground;
-        let mut ground = false;
-        let mut ground_impulse: f64 = 0.0;
-        for p in self.physics.contact_pairs_with(g) {
-            let is_arm =
-                part_of(colliders, other(p, g)).is_some_and(|part| part != Part::Undercarriage);
-            if is_arm && p.has_any_active_contact() {
-                ground = true;
-                ground_impulse = ground_impulse.max(f64::from(p.total_impulse_magnitude()));
+        let mut r = ContactReport::default();
+        for &(c, part) in &self.machine_colliders {
+            let stick_or_bucket = self.stick_bucket_colliders.contains(&c);
+            for p in self.physics.contact_pairs_with(c) {
+                let Some(t) = colliders.get(other(p, c)).map(|o| o.user_data) else {
+                    continue;
+                };
+                match tag::kind(t) {
+                    tag::POLE if tag::index(t) < 64 && p.has_any_active_contact() => {
+                        r.poles |= 1 << tag::index(t);
+                    }
+                    tag::GROUND if part != Part::Undercarriage && p.has_any_active_contact() => {
+                        r.ground = true;
+                        r.ground_impulse =
+                            r.ground_impulse.max(f64::from(p.total_impulse_magnitude()));
+                    }
+                    tag::PART
+                        if stick_or_bucket
+                            && Part::ALL
+                                .get(tag::index(t))
+                                .is_some_and(|o| o.is_own_body())
+                            && p.has_any_active_contact() =>
+                    {
+                        r.equipment = true;
+                    }
+                    _ => {}
+                }
             }
         }
-        ContactReport {
-            equipment,
-            ground,
-            ground_impulse,
-        }
+        r
     }
 
     /// Poses of every moving body, for rendering.
@@ -322,6 +333,7 @@ impl Clone for World {
             course: self.course.clone(),
             inertia: self.inertia.clone(),
             stick_bucket_colliders: self.stick_bucket_colliders.clone(),
+            machine_colliders: self.machine_colliders.clone(),
         }
     }
 }
