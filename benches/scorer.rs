@@ -33,6 +33,10 @@ fn quantile(v: &[f64], q: f64) -> f64 {
 }
 
 fn main() {
+    // `cargo test --all-targets` runs this binary too, without `--bench`:
+    // then one quick round checks it works, and times nothing.
+    let benching = std::env::args().any(|a| a == "--bench");
+    let rounds = if benching { ROUNDS } else { 1 };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let models = root.join("models");
     let scorer = match Scorer::load(&models) {
@@ -68,14 +72,14 @@ fn main() {
     .unwrap_or_else(|e| panic!("writing {}: {e}", windows_file.display()));
     let python = models.join(".venv").join("bin").join("python");
     println!(
-        "{} samples (10 Hz), {} model points (1 Hz); {ROUNDS} rounds",
+        "{} samples (10 Hz), {} model points (1 Hz); {rounds} rounds",
         samples.len(),
         points.len()
     );
 
     let (mut p50s, mut p99s, mut point_p50s, mut batch_pp, mut torch_one, mut torch_batch) =
         (vec![], vec![], vec![], vec![], vec![], vec![]);
-    for round in 0..ROUNDS {
+    for round in 0..rounds {
         let mut stream = scorer.stream().unwrap_or_else(|e| panic!("{e}"));
         let mut per_push = Vec::with_capacity(samples.len());
         let mut per_point = Vec::new();
@@ -106,7 +110,7 @@ fn main() {
         p99s.push(p99);
         point_p50s.push(pp);
         batch_pp.push(batch);
-        if python.is_file() {
+        if benching && python.is_file() {
             let out = Command::new(&python)
                 .args(["-m", "excaval_models.bench"])
                 .arg(&windows_file)
@@ -131,7 +135,7 @@ fn main() {
                 None => println!("; PyTorch run failed"),
             }
         } else {
-            println!("; no models/.venv: run `make models` for the PyTorch side");
+            println!("; PyTorch side skipped (needs `make models`'s venv and `cargo bench`)");
         }
     }
     let (pp, b) = (median(point_p50s), median(batch_pp));
