@@ -34,8 +34,7 @@ struct Live {
     deadline: Instant,
     /// The learned scorer's stream of this session.
     scoring: Option<crate::score::ScoreStream>,
-    /// Latest learned score and every one so far.
-    learned: Option<LearnedScore>,
+    /// Every learned score so far (the latest is the one shown).
     learned_steps: Vec<crate::score::StepScore>,
 }
 
@@ -192,7 +191,6 @@ fn open(new: NewSession, config: &LiveConfig, writer: &Writer) -> Option<Live> {
         slot: 0,
         deadline: Instant::now(),
         scoring: None,
-        learned: None,
         learned_steps: Vec::new(),
     };
     let mut live = live;
@@ -214,19 +212,14 @@ fn new_stream(config: &LiveConfig) -> Option<crate::score::ScoreStream> {
     }
 }
 
-/// Push the latest sample to the learned scorer; the score to show.
+/// Push the latest sample to the learned scorer.
 fn learn(s: &mut Live) {
     let Some(stream) = s.scoring.as_mut() else {
         return;
     };
     let out = s.sim.output();
     match stream.push_all(out.time, &out.metrics) {
-        Ok(scores) => {
-            if let Some(last) = scores.last() {
-                s.learned = Some(LearnedScore::from(last));
-            }
-            s.learned_steps.extend(scores);
-        }
+        Ok(scores) => s.learned_steps.extend(scores),
         Err(e) => {
             // A scorer failure costs the learned score, never the session.
             tracing::error!(error = %e, session = %s.id, "learned scorer");
@@ -256,10 +249,11 @@ fn finish(s: &mut Live, status: &str, writer: &Writer, stats: &LiveStats) {
     // An expert session is a completed one above the rubric's threshold: a
     // session ended after two seconds with no deduction is not expert.
     let expert = status == "completed" && s.sim.rubric().is_expert(a.total);
-    let learned = s
-        .scoring
-        .is_some()
-        .then(|| LearnedSession::from(&crate::score::summarise(s.learned_steps.clone())));
+    let learned = s.scoring.is_some().then(|| {
+        LearnedSession::from(&crate::score::summarise(std::mem::take(
+            &mut s.learned_steps,
+        )))
+    });
     let summary = ServerMsg::Summary {
         v: VERSION,
         session_id: s.id.clone(),
@@ -340,7 +334,6 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
                 s.paused = false;
                 s.last_score = 0.0;
                 s.scoring = new_stream(config);
-                s.learned = None;
                 s.learned_steps.clear();
                 start_record(s, writer);
                 reliable(s, welcome(s));
@@ -395,6 +388,7 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
     }
     if step % config.score_every == 0 || done {
         learn(s);
+        let learned = s.learned_steps.last().map(LearnedScore::from);
         let out = s.sim.output();
         let total = out.metrics.score;
         let rubric = RubricScore {
@@ -408,8 +402,8 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
             time,
             rubric: total,
             delta: rubric.delta,
-            dynamic: s.learned.as_ref().map(|l| l.dynamic),
-            safety: s.learned.as_ref().map(|l| l.safety),
+            dynamic: learned.as_ref().map(|l| l.dynamic),
+            safety: learned.as_ref().map(|l| l.safety),
         });
         let metrics = out.metrics.clone();
         store_sample(s, writer);
@@ -420,7 +414,7 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
                 step,
                 time,
                 rubric,
-                learned: s.learned.clone(),
+                learned,
                 metrics,
             },
         );

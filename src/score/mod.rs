@@ -388,18 +388,16 @@ pub struct ScoreStream {
 impl ScoreStream {
     /// Push one sample; the score of the last model point it completes,
     /// if any (a sample can complete several when samples are sparser than
-    /// the model rate; all are scored, the last returned).
+    /// the model rate: [`ScoreStream::push_all`] returns them all).
     pub fn push(&mut self, time: f64, metrics: &Metrics) -> Result<Option<StepScore>, ScoreError> {
-        let points = self.features.push(time, metrics)?;
-        let mut scores = self.scorer.score_points(&points)?;
-        Ok(scores.pop())
+        Ok(self.push_all(time, metrics)?.pop())
     }
 
-    /// Every score of the points one sample completes.
+    /// Every score of the points one sample completes, each scored in its
+    /// own run, as a live session scores them.
     pub fn push_all(&mut self, time: f64, metrics: &Metrics) -> Result<Vec<StepScore>, ScoreError> {
         let points = self.features.push(time, metrics)?;
         let mut out = Vec::with_capacity(points.len());
-        // One point per run, as the live stream runs them.
         for p in points {
             out.extend(self.scorer.score_points(std::slice::from_ref(&p))?);
         }

@@ -117,7 +117,7 @@ impl Sim {
             });
         };
         for i in 0..inf.pole_touch.len() {
-            let touching = i < 64 && contacts.poles & (1 << i) != 0;
+            let touching = i < 128 && contacts.poles & (1 << i) != 0;
             if inf.pole_touch[i].update(touching, dt) {
                 emit(Infraction::PoleTouched, Some(i), &mut inf.counts);
             }

@@ -50,8 +50,8 @@ pub struct BodyPose {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ContactReport {
     /// Bit `i` set: a machine part touches pole `i` (any part of it: post,
-    /// base plate or seat).
-    pub poles: u64,
+    /// base plate or seat). A course has at most 64 gates, 128 poles.
+    pub poles: u128,
     /// Whether the bucket or stick touches the machine's own body.
     pub equipment: bool,
     /// Whether a machine part other than the tracks touches the ground.
@@ -251,7 +251,7 @@ impl World {
                     continue;
                 };
                 match tag::kind(t) {
-                    tag::POLE if tag::index(t) < 64 && p.has_any_active_contact() => {
+                    tag::POLE if tag::index(t) < 128 && p.has_any_active_contact() => {
                         r.poles |= 1 << tag::index(t);
                     }
                     tag::GROUND if part != Part::Undercarriage && p.has_any_active_contact() => {

@@ -66,23 +66,17 @@ impl Storage {
             });
             let mut last = 0.0;
             for sample in &s.recording.samples {
-                ops.push(WriteOp::Sample {
-                    session_id: id.clone(),
-                    step: sample.step,
-                    time: sample.time,
-                    metrics_json: json(&sample.metrics)?,
-                });
-                let total = sample.metrics.score;
-                ops.push(WriteOp::Score {
-                    session_id: id.clone(),
-                    step: sample.step,
-                    time: sample.time,
-                    rubric: total,
-                    delta: total - last,
-                    dynamic: None,
-                    safety: None,
-                });
-                last = total;
+                let metrics_json = json(&sample.metrics)?;
+                let total = Some(sample.metrics.score);
+                push_sample(
+                    &mut ops,
+                    &id,
+                    sample.step,
+                    sample.time,
+                    metrics_json,
+                    total,
+                    &mut last,
+                );
             }
             for e in &s.recording.events {
                 ops.push(WriteOp::Event {
@@ -114,6 +108,37 @@ impl Storage {
         }
         self.write_all(&ops)?;
         Ok(sessions.len())
+    }
+}
+
+/// A stored sample and, when the session has a running rubric total, its
+/// score row (the change since `last`, which it updates).
+pub(super) fn push_sample(
+    ops: &mut Vec<WriteOp>,
+    session_id: &str,
+    step: u64,
+    time: f64,
+    metrics_json: String,
+    rubric_total: Option<f64>,
+    last: &mut f64,
+) {
+    ops.push(WriteOp::Sample {
+        session_id: session_id.to_string(),
+        step,
+        time,
+        metrics_json,
+    });
+    if let Some(total) = rubric_total {
+        ops.push(WriteOp::Score {
+            session_id: session_id.to_string(),
+            step,
+            time,
+            rubric: total,
+            delta: total - *last,
+            dynamic: None,
+            safety: None,
+        });
+        *last = total;
     }
 }
 

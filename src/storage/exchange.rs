@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use super::bulk::push_sample;
 use super::writer::WriteOp;
 use super::{now_ms, Storage, StorageError};
 use crate::vortex::{VortexSession, SCORE};
@@ -81,28 +82,23 @@ impl Storage {
             let score_col = s.column(SCORE);
             let mut last = 0.0;
             for (i, (t, row)) in s.times.iter().zip(&s.rows).enumerate() {
-                ops.push(WriteOp::Sample {
-                    session_id: s.id.clone(),
-                    step: i as u64,
-                    time: *t,
-                    metrics_json: row_json(&s.columns, row),
-                });
-                if let Some(j) = score_col {
-                    ops.push(WriteOp::Score {
-                        session_id: s.id.clone(),
-                        step: i as u64,
-                        time: *t,
-                        rubric: row[j],
-                        delta: row[j] - last,
-                        dynamic: None,
-                        safety: None,
-                    });
-                    last = row[j];
-                }
+                let metrics_json = serde_json::Value::Object(row_map(&s.columns, row)).to_string();
+                let total = score_col.map(|j| row[j]);
+                push_sample(
+                    &mut ops,
+                    &s.id,
+                    i as u64,
+                    *t,
+                    metrics_json,
+                    total,
+                    &mut last,
+                );
             }
-            let metrics = s.rows.last().map_or_else(
-                || serde_json::Value::Object(Default::default()),
-                |r| serde_json::from_str(&row_json(&s.columns, r)).unwrap_or_default(),
+            let metrics = serde_json::Value::Object(
+                s.rows
+                    .last()
+                    .map(|r| row_map(&s.columns, r))
+                    .unwrap_or_default(),
             );
             let summary = serde_json::json!({
                 "status": "ended",
@@ -202,11 +198,10 @@ impl Storage {
 }
 
 /// A row as a JSON object of metric name → value.
-fn row_json(columns: &[String], row: &[f64]) -> String {
-    let map: serde_json::Map<String, serde_json::Value> = columns
+fn row_map(columns: &[String], row: &[f64]) -> serde_json::Map<String, serde_json::Value> {
+    columns
         .iter()
         .zip(row)
         .map(|(c, v)| (c.clone(), serde_json::Value::from(*v)))
-        .collect();
-    serde_json::Value::Object(map).to_string()
+        .collect()
 }

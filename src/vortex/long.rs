@@ -12,8 +12,8 @@
 use std::collections::{BTreeMap, HashMap};
 
 use super::{
-    cell_error, csv_error, csv_reader, human_name, ignoring, number, ReadFile, VortexError,
-    VortexSession, SCORE, SESSION_ID, TIME_STEP,
+    cell_error, csv_error, csv_reader, human_name, ignoring, no_sessions, number, ReadFile,
+    VortexError, VortexSession, SCORE, SESSION_ID, TIME_STEP,
 };
 
 const METRIC_NAME: &str = "Metric Name";
@@ -150,12 +150,7 @@ pub fn read_long(text: &str, file: &str) -> Result<ReadFile, VortexError> {
         out.sessions.push(pivot(id, c, file, metric_col + 1)?);
     }
     if out.sessions.is_empty() {
-        return Err(VortexError::Empty {
-            file: file.into(),
-            line: 2,
-            col: id_col + 1,
-            why: "no sessions (a header and no rows)".into(),
-        });
+        return Err(no_sessions(file, id_col));
     }
     Ok(out)
 }

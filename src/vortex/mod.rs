@@ -16,6 +16,7 @@ pub use long::read_long;
 pub use names::{human_name, VORTEX_METRICS};
 pub use wide::{read_wide, write_wide};
 
+use crate::sim::metrics::INFRACTION_COUNTERS;
 use crate::sim::Metrics;
 
 /// The wide layout's session id column.
@@ -28,21 +29,29 @@ pub const TRAINEE_ID: &str = "Trainee id";
 /// The running score metric (a per-row delta in wide files).
 pub const SCORE: &str = "Current trainee score at that time";
 
-/// Metrics a wide file must have: what the rubric and the learned scorer
-/// read.
-pub const REQUIRED_METRICS: &[&str] = &[
-    "Number of poles touched",
-    "Number of poles that fell over",
-    "Number of tennis balls knocked over by operator",
-    "Number of equipment collisions",
-    "Collisions with environment",
-    "Number of times user had to restart an arc",
+/// Metrics a wide file must have besides the infraction and restart
+/// counters ([`INFRACTION_COUNTERS`]): what the rubric and the learned
+/// scorer read.
+const REQUIRED_BESIDES_COUNTERS: [&str; 5] = [
     "Exercise Number of goals met",
     "Exercise Time",
     "Engine Average Power",
     "Engine Torque Average",
     "Fuel Consumption Rate Average",
 ];
+
+/// Every metric a wide file must have, in the order missing ones are named.
+pub fn required_metrics() -> impl Iterator<Item = &'static str> {
+    INFRACTION_COUNTERS
+        .iter()
+        .chain(REQUIRED_BESIDES_COUNTERS.iter())
+        .copied()
+}
+
+/// Whether a wide file must have the metric `name`.
+pub fn is_required(name: &str) -> bool {
+    required_metrics().any(|m| m == name)
+}
 
 /// One session read from (or to be written to) a Vortex file.
 #[derive(Debug, Clone, PartialEq)]
@@ -260,6 +269,17 @@ fn ignoring<S: AsRef<str>>(file: &str, kind: &str, items: &[S]) -> Option<String
             names.join(", ")
         )
     })
+}
+
+/// The error of a file with a header and no rows; `id_col` (0-based) is
+/// its session id column.
+fn no_sessions(file: &str, id_col: usize) -> VortexError {
+    VortexError::Empty {
+        file: file.into(),
+        line: 2,
+        col: id_col + 1,
+        why: "no sessions (a header and no rows)".into(),
+    }
 }
 
 /// A CSV error as a row error.

@@ -5,8 +5,8 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 
 use super::{
-    cell_error, csv_error, csv_reader, ignoring, is_known_metric, number, ReadFile, VortexError,
-    VortexSession, REQUIRED_METRICS, SCORE, SESSION_ID, TIME_STEP, TRAINEE_ID,
+    cell_error, csv_error, csv_reader, ignoring, is_known_metric, no_sessions, number, ReadFile,
+    VortexError, VortexSession, SCORE, SESSION_ID, TIME_STEP, TRAINEE_ID,
 };
 
 /// Read a wide file. Every required column must be there; unknown columns
@@ -36,7 +36,7 @@ pub fn read_wide(text: &str, file: &str) -> Result<ReadFile, VortexError> {
     };
     let id_col = find(SESSION_ID).ok_or_else(|| missing(SESSION_ID))?;
     let time_col = find(TIME_STEP).ok_or_else(|| missing(TIME_STEP))?;
-    if let Some(m) = REQUIRED_METRICS.iter().find(|m| find(m).is_none()) {
+    if let Some(m) = super::required_metrics().find(|m| find(m).is_none()) {
         return Err(missing(m));
     }
     let trainee_col = find(TRAINEE_ID);
@@ -70,7 +70,7 @@ pub fn read_wide(text: &str, file: &str) -> Result<ReadFile, VortexError> {
         let mut present = Vec::with_capacity(metric_cols.len());
         for &j in &metric_cols {
             let cell = record.get(j).unwrap_or("");
-            if cell.trim().is_empty() && !REQUIRED_METRICS.contains(&names[j].as_str()) {
+            if cell.trim().is_empty() && !super::is_required(&names[j]) {
                 present.push(false);
                 row.push(0.0);
             } else {
@@ -148,12 +148,7 @@ pub fn read_wide(text: &str, file: &str) -> Result<ReadFile, VortexError> {
         }
     }
     if out.sessions.is_empty() {
-        return Err(VortexError::Empty {
-            file: file.into(),
-            line: 2,
-            col: id_col + 1,
-            why: "no sessions (a header and no rows)".into(),
-        });
+        return Err(no_sessions(file, id_col));
     }
     Ok(out)
 }

@@ -2,17 +2,15 @@
 
 use std::process::Command;
 
+use crate::common::{excaval, succeeded};
+
 #[test]
 fn simulate_json_prints_one_object_with_the_summary() {
     let out = Command::new(env!("CARGO_BIN_EXE_excaval"))
         .args(["simulate", "--operator", "smooth", "--seed", "3", "--json"])
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(v["operator"], "smooth");
     assert_eq!(v["seed"], 3);
@@ -52,8 +50,6 @@ fn a_bad_config_file_names_the_file() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.json"));
 }
 
-use crate::common::excaval;
-
 #[test]
 fn simulate_operators_prints_one_object_per_session_and_stores_them() {
     let dir = tempfile::tempdir().expect("tmp");
@@ -71,11 +67,7 @@ fn simulate_operators_prints_one_object_per_session_and_stores_them() {
         "--db",
         db_arg,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("a JSON array");
     let arr = v.as_array().expect("array");
     assert_eq!(arr.len(), 3);
@@ -111,11 +103,7 @@ fn import_and_export_through_the_command_line() {
     let db_arg = db.to_str().expect("utf-8 path");
     let fixture = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/vortex/long.csv");
     let out = excaval(&["import", fixture, "--db", db_arg, "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     assert_eq!(report[1]["file_score"], -10.0);
     assert_eq!(report[1]["recomputed"], -5.0);
@@ -130,11 +118,7 @@ fn import_and_export_through_the_command_line() {
         "--db",
         db_arg,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let text = std::fs::read_to_string(&csv).expect("written");
     assert!(text.starts_with("Session id,Time Step,"));
     assert_eq!(text.lines().count(), 6);

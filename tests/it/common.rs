@@ -183,3 +183,12 @@ pub fn excaval(args: &[&str]) -> std::process::Output {
         .output()
         .expect("runs")
 }
+
+/// Assert that a command run by [`excaval`] succeeded, showing its stderr.
+pub fn succeeded(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -8,7 +8,7 @@ use excaval::drive::{self, DriveConfig};
 use excaval::operators::Style;
 use serde_json::Value;
 
-use crate::common::{excaval, get, post, serve_config, start_server, TOKEN};
+use crate::common::{excaval, get, post, serve_config, start_server, succeeded, TOKEN};
 
 const WIDE: &str = include_str!("../data/vortex/wide.csv");
 
@@ -133,22 +133,14 @@ fn serve_refuses_to_start_without_its_models() {
 fn score_and_evaluate_on_the_command_line() {
     let fixture = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/vortex/wide.csv");
     let out = excaval(&["score", fixture, "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let v: Value = serde_json::from_slice(&out.stdout).expect("json");
     assert_eq!(v.as_array().map(Vec::len), Some(2));
     assert_eq!(v[0]["session"], "fx-a");
     assert!(v[0]["dynamic"].is_number() && v[0]["safety"].is_number() && v[0]["rubric"] == -6.0);
     // The committed models meet the validation goals on held-out operators.
     let out = excaval(&["evaluate", "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let v: Value = serde_json::from_slice(&out.stdout).expect("json");
     let auroc = v["auroc"].as_f64().expect("auroc");
     let rho = v["spearman"].as_f64().expect("spearman");
