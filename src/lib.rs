@@ -11,12 +11,14 @@
 //! - [`onnx`]: finding and loading ONNX Runtime;
 //! - [`vortex`]: Vortex session files (wide and long layouts);
 //! - [`resample`]: bringing sessions to a common sample rate;
-//! - [`score`]: the learned scorer (ONNX VAEs run with `ort`).
+//! - [`score`]: the learned scorer (ONNX VAEs run with `ort`);
+//! - [`priority`]: thread niceness, so session ticks win the CPU over I/O.
 
 pub mod kinematics;
 pub mod onnx;
 pub mod operators;
 pub mod population;
+pub mod priority;
 pub mod progress;
 pub mod resample;
 pub mod rubric;

@@ -138,6 +138,16 @@ struct ServeArgs {
     /// refusing to start when its models are missing or do not match.
     #[arg(long, env = "EXCAVAL_RUBRIC_ONLY")]
     rubric_only: bool,
+    /// Niceness of the simulation (tick) threads, −20 … 19: below 0 puts
+    /// session ticks ahead of everything else on the machine and needs
+    /// CAP_SYS_NICE (without it they stay at 0, with a warning).
+    #[arg(long, env = "EXCAVAL_TICK_NICE", default_value_t = excaval::priority::Priorities::default().tick, allow_negative_numbers = true, value_parser = clap::value_parser!(i32).range(-20..=19))]
+    tick_nice: i32,
+    /// Niceness of the I/O threads (WebSocket, REST, database writer),
+    /// −20 … 19: above 0 lets a waking tick thread preempt them, with no
+    /// privilege needed. 0 turns it off.
+    #[arg(long, env = "EXCAVAL_IO_NICE", default_value_t = excaval::priority::Priorities::default().io, allow_negative_numbers = true, value_parser = clap::value_parser!(i32).range(-20..=19))]
+    io_nice: i32,
 }
 
 #[derive(clap::Args, Debug)]
@@ -454,6 +464,7 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     if let Some(w) = args.workers {
         live.workers = w.max(1);
     }
+    live.tick_nice = args.tick_nice;
     if args.rubric_only {
         tracing::warn!("--rubric-only: the learned scorer is not loaded, rubric scores only");
     } else {
@@ -473,6 +484,7 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         vendor_dir: args.vendor_dir,
         instructor_token: args.instructor_token,
         live,
+        writer_nice: Some(args.io_nice),
     };
     let mut server = excaval::server::Server::start(config)
         .await
@@ -534,15 +546,23 @@ fn main() -> anyhow::Result<()> {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
-    let runtime = || {
+    // The server's runtime threads (WebSocket, REST, blocking pool) run at
+    // the I/O niceness; the main thread, which spawns the tick threads, stays
+    // at the process's so they can keep or raise theirs.
+    let runtime = |io_nice: i32| {
         tokio::runtime::Builder::new_multi_thread()
             .enable_all()
+            .on_thread_start(move || {
+                if io_nice != 0 {
+                    excaval::priority::apply(io_nice, "async runtime");
+                }
+            })
             .build()
             .context("starting tokio")
     };
     match Cli::parse().command {
-        Command::Serve(a) => runtime()?.block_on(serve(a)),
-        Command::Drive(a) => runtime()?.block_on(drive(a)),
+        Command::Serve(a) => runtime(a.io_nice)?.block_on(serve(a)),
+        Command::Drive(a) => runtime(0)?.block_on(drive(a)),
         Command::Simulate(a) => simulate(a),
         Command::Import(a) => import(a),
         Command::Export(a) => export(a),

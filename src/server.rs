@@ -31,6 +31,8 @@ pub struct ServeConfig {
     pub instructor_token: Option<String>,
     /// Tick driver settings.
     pub live: LiveConfig,
+    /// Niceness of the database writer thread (`None`: the caller's).
+    pub writer_nice: Option<i32>,
 }
 
 /// Errors starting the server.
@@ -124,7 +126,7 @@ impl Server {
         if let Some(p) = &token_file {
             tracing::info!(file = %p.display(), "instructor token (bearer) is in this file");
         }
-        let writer = Writer::start(&storage)?;
+        let writer = Writer::start_niced(&storage, config.writer_nice)?;
         let hub = Hub::start(config.live.clone(), writer.clone());
         let state = AppState {
             storage: storage.clone(),

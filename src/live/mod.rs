@@ -14,7 +14,7 @@
 
 mod worker;
 
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize};
 use std::sync::{mpsc as std_mpsc, Arc, Mutex};
 
 use rand::Rng;
@@ -44,6 +44,9 @@ pub struct LiveConfig {
     pub speedup: f64,
     /// The learned scorer (`None`: rubric scores only).
     pub scorer: Option<crate::score::Scorer>,
+    /// Niceness the tick threads ask for (below 0 needs `CAP_SYS_NICE`;
+    /// refused, they stay at their spawner's); see [`crate::priority`].
+    pub tick_nice: i32,
 }
 
 impl Default for LiveConfig {
@@ -57,6 +60,7 @@ impl Default for LiveConfig {
             reliable_capacity: 4096,
             speedup: 1.0,
             scorer: None,
+            tick_nice: 0,
         }
     }
 }
@@ -147,14 +151,16 @@ pub(crate) struct NewSession {
     pub reliable: mpsc::Sender<ServerMsg>,
 }
 
-/// The tick driver: worker threads and their sessions.
+/// The tick driver: a builder thread that constructs sessions (a
+/// simulator takes about 2 ms to build, which would stall every session of
+/// a tick thread) and the tick threads that run them.
 #[derive(Clone)]
 pub struct Hub {
-    workers: Arc<Vec<std_mpsc::Sender<worker::Command>>>,
-    next: Arc<AtomicUsize>,
+    builder: std_mpsc::Sender<NewSession>,
     /// Counters.
     pub stats: Arc<LiveStats>,
     config: Arc<LiveConfig>,
+    workers: Arc<Vec<std_mpsc::Sender<worker::Command>>>,
 }
 
 /// Errors opening a session.
@@ -180,14 +186,22 @@ impl Hub {
     pub fn start(config: LiveConfig, writer: Writer) -> Self {
         let stats = Arc::new(LiveStats::default());
         let config = Arc::new(config);
-        let workers = (0..config.workers.max(1))
-            .map(|k| worker::spawn(k, config.clone(), writer.clone(), stats.clone()))
-            .collect();
+        let (builder, built) = std_mpsc::channel();
+        let workers: Arc<Vec<_>> = Arc::new(
+            (0..config.workers.max(1))
+                .map(|k| {
+                    let (config, writer, stats, builder) =
+                        (config.clone(), writer.clone(), stats.clone(), builder.clone());
+                    worker::spawn(k, config, writer, stats, builder)
+                })
+                .collect(),
+        );
+        worker::spawn_builder(built, config.clone(), writer, workers.clone(), stats.clone());
         Self {
-            workers: Arc::new(workers),
-            next: Arc::new(AtomicUsize::new(0)),
+            builder,
             stats,
             config,
+            workers,
         }
     }
 
@@ -208,7 +222,6 @@ impl Hub {
         let input = Arc::new(Mutex::new(Input::default()));
         let (state_tx, state_rx) = watch::channel(None);
         let (rel_tx, rel_rx) = mpsc::channel(self.config.reliable_capacity);
-        let k = self.next.fetch_add(1, Ordering::Relaxed) % self.workers.len();
         let new = NewSession {
             trainee_id: trainee_id.to_string(),
             trainee_name: trainee_name.to_string(),
@@ -217,8 +230,8 @@ impl Hub {
             state: state_tx,
             reliable: rel_tx,
         };
-        self.workers[k]
-            .send(worker::Command::Open(Box::new(new)))
+        self.builder
+            .send(new)
             .map_err(|_| LiveError::ShuttingDown)?;
         Ok(SessionHandle {
             input,

@@ -14,11 +14,12 @@ use crate::sim::{EndReason, Setpoints, Sim, SimEvent};
 use crate::storage::{now_ms, WriteOp, Writer};
 
 pub(crate) enum Command {
-    Open(Box<NewSession>),
+    /// Run this session, built by the builder thread.
+    Adopt(Box<Live>),
     Shutdown(std_mpsc::Sender<()>),
 }
 
-struct Live {
+pub(crate) struct Live {
     id: String,
     token: String,
     new: NewSession,
@@ -36,6 +37,9 @@ struct Live {
     scoring: Option<crate::score::ScoreStream>,
     /// Every learned score so far (the latest is the one shown).
     learned_steps: Vec<crate::score::StepScore>,
+    /// Ended by a `restart`: the builder opens a fresh session on the same
+    /// channels and seed.
+    restart: bool,
 }
 
 pub(crate) fn spawn(
@@ -43,15 +47,57 @@ pub(crate) fn spawn(
     config: Arc<LiveConfig>,
     writer: Writer,
     stats: Arc<LiveStats>,
+    builder: std_mpsc::Sender<NewSession>,
 ) -> std_mpsc::Sender<Command> {
     let (tx, rx) = std_mpsc::channel();
     let spawned = std::thread::Builder::new()
         .name(format!("excaval-tick-{k}"))
-        .spawn(move || run(&rx, &config, &writer, &stats));
+        .spawn(move || {
+            if config.tick_nice != 0 {
+                crate::priority::apply(config.tick_nice, "tick worker");
+            }
+            run(&rx, &config, &writer, &stats, &builder)
+        });
     if let Err(e) = spawned {
         tracing::error!(error = %e, "could not start a tick worker");
     }
     tx
+}
+
+/// The builder thread: constructs each new (or restarted) session's
+/// simulator, scorer stream and records, then hands it to the tick workers
+/// in turn. It runs at the spawner's niceness, below the tick threads'.
+pub(crate) fn spawn_builder(
+    rx: std_mpsc::Receiver<NewSession>,
+    config: Arc<LiveConfig>,
+    writer: Writer,
+    workers: Arc<Vec<std_mpsc::Sender<Command>>>,
+    stats: Arc<LiveStats>,
+) {
+    let spawned = std::thread::Builder::new()
+        .name("excaval-builder".into())
+        .spawn(move || {
+            let mut next = 0usize;
+            while let Ok(new) = rx.recv() {
+                let Some(live) = open(new, &config, &writer) else {
+                    continue;
+                };
+                stats.live_sessions.fetch_add(1, Ordering::Relaxed);
+                let k = next % workers.len().max(1);
+                next = next.wrapping_add(1);
+                let refused = match workers.get(k) {
+                    Some(w) => w.send(Command::Adopt(Box::new(live))).err().map(|e| e.0),
+                    None => Some(Command::Adopt(Box::new(live))),
+                };
+                // The workers have shut down: end the session as interrupted.
+                if let Some(Command::Adopt(mut live)) = refused {
+                    finish(&mut live, "interrupted", &writer, &stats);
+                }
+            }
+        });
+    if let Err(e) = spawned {
+        tracing::error!(error = %e, "could not start the session builder");
+    }
 }
 
 /// Phase slots per tick period: each session keeps its own 60 Hz beat, and
@@ -72,7 +118,13 @@ fn record_lateness(stats: &LiveStats, deadline: Instant, now: Instant) {
     }
 }
 
-fn run(rx: &std_mpsc::Receiver<Command>, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
+fn run(
+    rx: &std_mpsc::Receiver<Command>,
+    config: &LiveConfig,
+    writer: &Writer,
+    stats: &LiveStats,
+    builder: &std_mpsc::Sender<NewSession>,
+) {
     let period = Duration::from_secs_f64(config.sim.dt / config.speedup.clamp(0.01, 100.0));
     let slot_len = period / SLOTS;
     let epoch = Instant::now();
@@ -80,21 +132,18 @@ fn run(rx: &std_mpsc::Receiver<Command>, config: &LiveConfig, writer: &Writer, s
     loop {
         loop {
             match rx.try_recv() {
-                Ok(Command::Open(new)) => {
-                    if let Some(mut live) = open(*new, config, writer) {
-                        // The least-loaded phase slot, from the next period on.
-                        let mut load = [0u32; SLOTS as usize];
-                        for s in &sessions {
-                            load[s.slot as usize] += 1;
-                        }
-                        let slot = (0..SLOTS).min_by_key(|k| load[*k as usize]).unwrap_or(0);
-                        let periods =
-                            (Instant::now() - epoch).as_nanos() / period.as_nanos().max(1) + 1;
-                        live.slot = slot;
-                        live.deadline = epoch + period * periods as u32 + slot_len * slot;
-                        stats.live_sessions.fetch_add(1, Ordering::Relaxed);
-                        sessions.push(live);
+                Ok(Command::Adopt(mut live)) => {
+                    // The least-loaded phase slot, from the next period on.
+                    let mut load = [0u32; SLOTS as usize];
+                    for s in &sessions {
+                        load[s.slot as usize] += 1;
                     }
+                    let slot = (0..SLOTS).min_by_key(|k| load[*k as usize]).unwrap_or(0);
+                    let periods =
+                        (Instant::now() - epoch).as_nanos() / period.as_nanos().max(1) + 1;
+                    live.slot = slot;
+                    live.deadline = epoch + period * periods as u32 + slot_len * slot;
+                    sessions.push(*live);
                 }
                 Ok(Command::Shutdown(ack)) => {
                     for s in &mut sessions {
@@ -131,7 +180,12 @@ fn run(rx: &std_mpsc::Receiver<Command>, config: &LiveConfig, writer: &Writer, s
                 s.deadline = now + period;
             }
         }
-        sessions.retain(|s| !s.finished);
+        for s in sessions.extract_if(.., |s| s.finished) {
+            if s.restart {
+                // Rebuilt off this thread; a send fails only at shutdown.
+                let _ = builder.send(s.new);
+            }
+        }
     }
 }
 
@@ -192,6 +246,7 @@ fn open(new: NewSession, config: &LiveConfig, writer: &Writer) -> Option<Live> {
         deadline: Instant::now(),
         scoring: None,
         learned_steps: Vec::new(),
+        restart: false,
     };
     let mut live = live;
     live.scoring = new_stream(config);
@@ -312,31 +367,23 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
         }
         (input.setpoints, std::mem::take(&mut input.controls))
     };
-    for c in controls {
+    for (k, c) in controls.iter().enumerate() {
         match c {
             Control::Pause => s.paused = true,
             Control::Resume => s.paused = false,
             Control::End => return finish(s, "ended", writer, stats),
             Control::Detach => return finish(s, "interrupted", writer, stats),
             Control::Restart => {
+                // Ends this session; the builder opens its successor (same
+                // seed and channels, new id and token) with a `welcome`.
                 finish(s, "ended", writer, stats);
-                stats.live_sessions.fetch_add(1, Ordering::Relaxed);
-                if let Err(e) = s.sim.reset(s.new.seed) {
-                    let _ = s
-                        .new
-                        .reliable
-                        .try_send(ServerMsg::error("internal", e.to_string()));
-                    return;
+                s.restart = true;
+                // Controls after the restart are the successor's.
+                if let Ok(mut input) = s.new.input.lock() {
+                    let rest = controls[k + 1..].iter().copied();
+                    input.controls.splice(0..0, rest);
                 }
-                s.id = random_id();
-                s.token = random_id();
-                s.finished = false;
-                s.paused = false;
-                s.last_score = 0.0;
-                s.scoring = new_stream(config);
-                s.learned_steps.clear();
-                start_record(s, writer);
-                reliable(s, welcome(s));
+                return;
             }
         }
     }

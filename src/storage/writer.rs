@@ -133,6 +133,12 @@ pub struct WriterStats {
 impl Writer {
     /// Start the writer thread on `storage`.
     pub fn start(storage: &Storage) -> Result<Self, StorageError> {
+        Self::start_niced(storage, None)
+    }
+
+    /// Start the writer thread on `storage` at niceness `nice` (`None`: the
+    /// caller's); see [`crate::priority`].
+    pub fn start_niced(storage: &Storage, nice: Option<i32>) -> Result<Self, StorageError> {
         let conn = storage.connect()?;
         let (tx, rx) = mpsc::channel();
         let pending = Arc::new(AtomicU64::new(0));
@@ -140,7 +146,12 @@ impl Writer {
         let (p, s) = (pending.clone(), stats.clone());
         std::thread::Builder::new()
             .name("excaval-db-writer".into())
-            .spawn(move || run(conn, rx, p, s))
+            .spawn(move || {
+                if let Some(nice) = nice {
+                    crate::priority::apply(nice, "database writer");
+                }
+                run(conn, rx, p, s)
+            })
             .map_err(|source| StorageError::Io {
                 path: storage.path.display().to_string(),
                 source,
