@@ -464,7 +464,10 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     if let Some(w) = args.workers {
         live.workers = w.max(1);
     }
-    live.tick_nice = args.tick_nice;
+    live.priorities = excaval::priority::Priorities {
+        tick: args.tick_nice,
+        io: args.io_nice,
+    };
     if args.rubric_only {
         tracing::warn!("--rubric-only: the learned scorer is not loaded, rubric scores only");
     } else {
@@ -484,7 +487,6 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         vendor_dir: args.vendor_dir,
         instructor_token: args.instructor_token,
         live,
-        writer_nice: Some(args.io_nice),
     };
     let mut server = excaval::server::Server::start(config)
         .await

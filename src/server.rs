@@ -29,10 +29,9 @@ pub struct ServeConfig {
     pub vendor_dir: PathBuf,
     /// Instructor bearer token; generated and stored beside the database when `None`.
     pub instructor_token: Option<String>,
-    /// Tick driver settings.
+    /// Tick driver settings (its `priorities.io` also applies to the
+    /// database writer).
     pub live: LiveConfig,
-    /// Niceness of the database writer thread (`None`: the caller's).
-    pub writer_nice: Option<i32>,
 }
 
 /// Errors starting the server.
@@ -126,7 +125,8 @@ impl Server {
         if let Some(p) = &token_file {
             tracing::info!(file = %p.display(), "instructor token (bearer) is in this file");
         }
-        let writer = Writer::start_niced(&storage, config.writer_nice)?;
+        let io_nice = config.live.priorities.io;
+        let writer = Writer::start_niced(&storage, (io_nice != 0).then_some(io_nice))?;
         let hub = Hub::start(config.live.clone(), writer.clone());
         let state = AppState {
             storage: storage.clone(),

@@ -44,9 +44,10 @@ pub struct LiveConfig {
     pub speedup: f64,
     /// The learned scorer (`None`: rubric scores only).
     pub scorer: Option<crate::score::Scorer>,
-    /// Niceness the tick threads ask for (below 0 needs `CAP_SYS_NICE`;
-    /// refused, they stay at their spawner's); see [`crate::priority`].
-    pub tick_nice: i32,
+    /// Niceness of the tick threads and of the I/O-side threads (the session
+    /// builder; the server also applies it to its database writer); see
+    /// [`crate::priority`]. 0 leaves a thread at its spawner's niceness.
+    pub priorities: crate::priority::Priorities,
 }
 
 impl Default for LiveConfig {
@@ -60,7 +61,7 @@ impl Default for LiveConfig {
             reliable_capacity: 4096,
             speedup: 1.0,
             scorer: None,
-            tick_nice: 0,
+            priorities: crate::priority::Priorities::NORMAL,
         }
     }
 }
@@ -190,13 +191,23 @@ impl Hub {
         let workers: Arc<Vec<_>> = Arc::new(
             (0..config.workers.max(1))
                 .map(|k| {
-                    let (config, writer, stats, builder) =
-                        (config.clone(), writer.clone(), stats.clone(), builder.clone());
+                    let (config, writer, stats, builder) = (
+                        config.clone(),
+                        writer.clone(),
+                        stats.clone(),
+                        builder.clone(),
+                    );
                     worker::spawn(k, config, writer, stats, builder)
                 })
                 .collect(),
         );
-        worker::spawn_builder(built, config.clone(), writer, workers.clone(), stats.clone());
+        worker::spawn_builder(
+            built,
+            config.clone(),
+            writer,
+            workers.clone(),
+            stats.clone(),
+        );
         Self {
             builder,
             stats,

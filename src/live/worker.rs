@@ -53,8 +53,8 @@ pub(crate) fn spawn(
     let spawned = std::thread::Builder::new()
         .name(format!("excaval-tick-{k}"))
         .spawn(move || {
-            if config.tick_nice != 0 {
-                crate::priority::apply(config.tick_nice, "tick worker");
+            if config.priorities.tick != 0 {
+                crate::priority::apply(config.priorities.tick, "tick worker");
             }
             run(&rx, &config, &writer, &stats, &builder)
         });
@@ -66,7 +66,7 @@ pub(crate) fn spawn(
 
 /// The builder thread: constructs each new (or restarted) session's
 /// simulator, scorer stream and records, then hands it to the tick workers
-/// in turn. It runs at the spawner's niceness, below the tick threads'.
+/// in turn. It runs at the I/O niceness, below the tick threads'.
 pub(crate) fn spawn_builder(
     rx: std_mpsc::Receiver<NewSession>,
     config: Arc<LiveConfig>,
@@ -77,6 +77,9 @@ pub(crate) fn spawn_builder(
     let spawned = std::thread::Builder::new()
         .name("excaval-builder".into())
         .spawn(move || {
+            if config.priorities.io != 0 {
+                crate::priority::apply(config.priorities.io, "session builder");
+            }
             let mut next = 0usize;
             while let Ok(new) = rx.recv() {
                 let Some(live) = open(new, &config, &writer) else {

@@ -113,7 +113,6 @@ pub fn serve_config(dir: &std::path::Path) -> excaval::server::ServeConfig {
             scorer: Some(scorer()),
             ..Default::default()
         },
-        writer_nice: None,
     }
 }
 

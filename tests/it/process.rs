@@ -12,8 +12,14 @@ use tokio_tungstenite::tungstenite::Message;
 
 /// Start `excaval serve` on an ephemeral port; returns the child and its address.
 fn spawn_server(dir: &std::path::Path) -> (Child, String) {
+    spawn_server_with(dir, &[])
+}
+
+/// [`spawn_server`] with extra `serve` arguments.
+fn spawn_server_with(dir: &std::path::Path, extra: &[&str]) -> (Child, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_excaval"))
         .args(["serve", "--addr", "127.0.0.1:0", "--instructor-token", "t"])
+        .args(extra)
         .arg("--db")
         .arg(dir.join("excaval.db"))
         .env("RUST_LOG", "info")
@@ -124,4 +130,87 @@ async fn sigterm_flushes_marks_sessions_interrupted_and_exits_0() {
     assert_eq!(row.status, "interrupted");
     assert!(storage.session_summary(&id).expect("summary").is_some());
     assert!(!storage.samples(&id).expect("samples").is_empty());
+}
+
+/// Each thread of process `pid`: (name, niceness), from /proc.
+#[cfg(target_os = "linux")]
+fn thread_niceness(pid: u32) -> Vec<(String, i32)> {
+    let mut out = Vec::new();
+    for task in std::fs::read_dir(format!("/proc/{pid}/task")).expect("tasks") {
+        let path = task.expect("task").path();
+        let (Ok(comm), Ok(stat)) = (
+            std::fs::read_to_string(path.join("comm")),
+            std::fs::read_to_string(path.join("stat")),
+        ) else {
+            continue; // the thread ended meanwhile
+        };
+        // Fields after the parenthesised name; niceness is field 19 of stat.
+        let after = stat.rsplit_once(')').expect("stat").1;
+        let nice: i32 = after
+            .split_whitespace()
+            .nth(16)
+            .expect("nice")
+            .parse()
+            .expect("int");
+        out.push((comm.trim().to_string(), nice));
+    }
+    out
+}
+
+#[cfg(target_os = "linux")]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn serve_runs_its_tick_threads_ahead_of_its_io_threads() {
+    // Niceness above the test's own needs no privilege, so this holds
+    // with or without CAP_SYS_NICE: ticks at +2, I/O at +9.
+    let base = std::fs::read_to_string("/proc/self/stat").expect("stat");
+    let base: i32 = base
+        .rsplit_once(')')
+        .expect("stat")
+        .1
+        .split_whitespace()
+        .nth(16)
+        .expect("nice")
+        .parse()
+        .expect("int");
+    let (tick, io) = ((base + 2).min(19), (base + 9).min(19));
+    let dir = tempfile::tempdir().expect("tmp");
+    let (mut child, addr) = spawn_server_with(
+        dir.path(),
+        &[
+            "--tick-nice",
+            &tick.to_string(),
+            "--io-nice",
+            &io.to_string(),
+        ],
+    );
+    // A session makes sure the builder and the writer have work behind them.
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
+        .await
+        .expect("connects");
+    let (id, _) = drive_for(&mut ws, 0.5).await;
+    assert!(!id.is_empty(), "a welcome arrived");
+    let threads = thread_niceness(child.id());
+    child.kill().expect("kill");
+    let _ = child.wait();
+    let of = |prefix: &str| -> Vec<i32> {
+        threads
+            .iter()
+            .filter(|(n, _)| n.starts_with(prefix))
+            .map(|(_, v)| *v)
+            .collect()
+    };
+    let ticks = of("excaval-tick");
+    assert!(!ticks.is_empty(), "tick threads in {threads:?}");
+    assert!(
+        ticks.iter().all(|n| *n == tick),
+        "tick threads {ticks:?}, want {tick}"
+    );
+    for io_thread in ["tokio-rt-worker", "excaval-db-writ", "excaval-builder"] {
+        let got = of(io_thread);
+        assert!(!got.is_empty(), "{io_thread} in {threads:?}");
+        assert!(
+            got.iter().all(|n| *n == io),
+            "{io_thread} {got:?}, want {io}"
+        );
+    }
 }
