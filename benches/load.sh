@@ -19,13 +19,17 @@ for _ in $(seq 100); do
 done
 # Ticks before the load, to count only the run's own.
 before=$(curl -s "http://$ADDR/metrics")
+cpu() { awk '{print $14 + $15}' "/proc/$PID/stat"; }   # server CPU, clock ticks
+cpu0=$(cpu)
 start=$(date +%s.%N)
 "$BIN" drive --url "ws://$ADDR/ws" --sessions "$N" --json > "$DIR/drive.jsonl" 2> "$DIR/drive.log" || true
 end=$(date +%s.%N)
 after=$(curl -s "http://$ADDR/metrics")
-python3 - "$N" "$DIR/drive.jsonl" "$start" "$end" <<PY
+cpu1=$(cpu)
+python3 - "$N" "$DIR/drive.jsonl" "$start" "$end" "$cpu0" "$cpu1" "$(getconf CLK_TCK)" <<PY
 import json, sys
 n, path, t0, t1 = int(sys.argv[1]), sys.argv[2], float(sys.argv[3]), float(sys.argv[4])
+server_cpu = (float(sys.argv[6]) - float(sys.argv[5])) / float(sys.argv[7])
 def metrics(text):
     out = {}
     for line in text.splitlines():
@@ -45,5 +49,6 @@ q = lambda p: lat[min(len(lat) - 1, int(p * len(lat)))] if lat else float('nan')
 print(f'sessions asked {n}, completed {done}, wall {t1 - t0:.0f} s')
 print(f'ticks {ticks:.0f}, late (>5 ms) {d("excaval_late_ticks_total"):.0f} ({100 * d("excaval_late_ticks_total") / max(ticks, 1):.2f} %), p99 tick lateness <= {p99} ms')
 print('lateness histogram (cumulative):', ', '.join(f'<{le} ms: {100 * c / max(ticks, 1):.1f} %' for le, c in buckets))
+print(f'server CPU {server_cpu:.1f} s = {server_cpu / (t1 - t0):.2f} cores; {1e6 * server_cpu / max(ticks, 1):.1f} us per session tick')
 print(f'setpoint -> state latency: p50 {q(0.5):.1f} ms, p99 {q(0.99):.1f} ms over {len(lat)} setpoints')
 PY

@@ -148,6 +148,10 @@ struct ServeArgs {
     /// privilege needed. 0 turns it off.
     #[arg(long, env = "EXCAVAL_IO_NICE", default_value_t = excaval::priority::Priorities::default().io, allow_negative_numbers = true, value_parser = clap::value_parser!(i32).range(-20..=19))]
     io_nice: i32,
+    /// Let the tick threads float between CPUs instead of pinning each to
+    /// one of its own.
+    #[arg(long, env = "EXCAVAL_NO_PIN")]
+    no_pin: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -467,6 +471,7 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     live.priorities = excaval::priority::Priorities {
         tick: args.tick_nice,
         io: args.io_nice,
+        pin_ticks: !args.no_pin,
     };
     if args.rubric_only {
         tracing::warn!("--rubric-only: the learned scorer is not loaded, rubric scores only");

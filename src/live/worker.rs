@@ -40,6 +40,10 @@ pub(crate) struct Live {
     /// Ended by a `restart`: the builder opens a fresh session on the same
     /// channels and seed.
     restart: bool,
+    /// Messages of this round for the never-dropped queue, in order.
+    outbox: Vec<ServerMsg>,
+    /// This round's `state` frame.
+    state_out: Option<Arc<ServerMsg>>,
 }
 
 pub(crate) fn spawn(
@@ -56,12 +60,32 @@ pub(crate) fn spawn(
             if config.priorities.tick != 0 {
                 crate::priority::apply(config.priorities.tick, "tick worker");
             }
+            if config.priorities.pin_ticks {
+                pin(k, config.workers.max(1));
+            }
             run(&rx, &config, &writer, &stats, &builder)
         });
     if let Err(e) = spawned {
         tracing::error!(error = %e, "could not start a tick worker");
     }
     tx
+}
+
+/// Pin tick thread `k` of `threads` to a CPU of its own, if there are
+/// enough; otherwise (or refused) it floats, with a warning.
+fn pin(k: usize, threads: usize) {
+    let allowed = crate::priority::allowed_cpus();
+    let Some(cpu) = crate::priority::tick_cpu(k, threads, &allowed) else {
+        tracing::warn!(
+            threads,
+            cpus = allowed.len(),
+            "more tick threads than CPUs: not pinned"
+        );
+        return;
+    };
+    if let Err(e) = crate::priority::pin_current_thread(cpu) {
+        tracing::warn!(error = %e, "tick thread not pinned");
+    }
 }
 
 /// The builder thread: constructs each new (or restarted) session's
@@ -183,6 +207,12 @@ fn run(
                 s.deadline = now + period;
             }
         }
+        for s in &mut sessions {
+            let pending = s.state_out.is_some() || !s.outbox.is_empty();
+            if pending && !s.finished && !deliver(s) {
+                overflowed(s, writer, stats);
+            }
+        }
         for s in sessions.extract_if(.., |s| s.finished) {
             if s.restart {
                 // Rebuilt off this thread; a send fails only at shutdown.
@@ -250,6 +280,8 @@ fn open(new: NewSession, config: &LiveConfig, writer: &Writer) -> Option<Live> {
         scoring: None,
         learned_steps: Vec::new(),
         restart: false,
+        outbox: Vec::new(),
+        state_out: None,
     };
     let mut live = live;
     live.scoring = new_stream(config);
@@ -286,14 +318,38 @@ fn learn(s: &mut Live) {
     }
 }
 
-/// Send on the never-dropped queue; false when the client cannot keep up.
-fn reliable(s: &Live, msg: ServerMsg) -> bool {
-    match s.new.reliable.try_send(msg) {
-        Ok(()) => true,
-        // A gone client is not a slow one: the detach control ends the session.
-        Err(TrySendError::Closed(_)) => true,
-        Err(TrySendError::Full(_)) => false,
+/// Hand a session's output of this round to its client: the latest `state`
+/// frame and, in order, the never-dropped messages. False when the client
+/// cannot keep up (its queue is full).
+///
+/// Why per round and not per message: each send wakes the session's
+/// WebSocket task, and a wake from outside the async runtime that finds its
+/// workers parked is a syscall on this thread. Sent together at the end of
+/// a round, a round's sessions share a few wakes instead of one each.
+fn deliver(s: &mut Live) -> bool {
+    if let Some(state) = s.state_out.take() {
+        s.new.state.send_replace(Some(state));
     }
+    let mut ok = true;
+    for msg in s.outbox.drain(..) {
+        match s.new.reliable.try_send(msg) {
+            Ok(()) => {}
+            // A gone client is not a slow one: the detach control ends the session.
+            Err(TrySendError::Closed(_)) => {}
+            Err(TrySendError::Full(_)) => {
+                ok = false;
+                break;
+            }
+        }
+    }
+    s.outbox.clear();
+    ok
+}
+
+/// End a session whose client could not keep up.
+fn overflowed(s: &mut Live, writer: &Writer, stats: &LiveStats) {
+    stats.overflowed.fetch_add(1, Ordering::Relaxed);
+    finish(s, "interrupted", writer, stats);
 }
 
 fn finish(s: &mut Live, status: &str, writer: &Writer, stats: &LiveStats) {
@@ -342,7 +398,10 @@ fn finish(s: &mut Live, status: &str, writer: &Writer, stats: &LiveStats) {
         steps: out.step,
         summary_json: summary_json.to_string(),
     });
-    let _ = s.new.reliable.try_send(summary);
+    // After everything queued before it; a full queue loses only the summary
+    // (the session is stored whole).
+    s.outbox.push(summary);
+    deliver(s);
 }
 
 fn store_sample(s: &Live, writer: &Writer) {
@@ -402,7 +461,6 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
     s.sim.step(&sp);
     let out = s.sim.output();
     let (step, time, done) = (out.step, out.time, out.done);
-    let mut ok = true;
     for e in &out.events {
         let kind = e.kind();
         if let Ok(detail_json) = serde_json::to_string(e) {
@@ -414,15 +472,12 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
                 detail_json,
             });
         }
-        ok &= reliable(
-            s,
-            ServerMsg::Event {
-                v: VERSION,
-                step,
-                time,
-                event: *e,
-            },
-        );
+        s.outbox.push(ServerMsg::Event {
+            v: VERSION,
+            step,
+            time,
+            event: *e,
+        });
     }
     if step % config.state_every == 0 {
         let state = ServerMsg::State {
@@ -434,7 +489,7 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
             tip: out.tip,
             bodies: out.bodies.clone(),
         };
-        s.new.state.send_replace(Some(Arc::new(state)));
+        s.state_out = Some(Arc::new(state));
     }
     if step % config.score_every == 0 || done {
         learn(s);
@@ -457,21 +512,14 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
         });
         let metrics = out.metrics.clone();
         store_sample(s, writer);
-        ok &= reliable(
-            s,
-            ServerMsg::Score {
-                v: VERSION,
-                step,
-                time,
-                rubric,
-                learned,
-                metrics,
-            },
-        );
-    }
-    if !ok {
-        stats.overflowed.fetch_add(1, Ordering::Relaxed);
-        return finish(s, "interrupted", writer, stats);
+        s.outbox.push(ServerMsg::Score {
+            v: VERSION,
+            step,
+            time,
+            rubric,
+            learned,
+            metrics,
+        });
     }
     if done {
         let reason = s.sim.output().events.iter().find_map(|e| match e {

@@ -3,7 +3,7 @@
 //! operations), so a crash loses at most the last window of a session.
 
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -268,6 +268,13 @@ fn commit(
     }
 }
 
+/// How often the writer drains its queue within a batch window. Why not
+/// block on every operation: each send to a blocked receiver is a futex
+/// wake and a context switch (thousands a second under load, on the tick
+/// threads' cores); draining on a beat costs a wake per period instead.
+/// It also bounds how long a [`WriteOp::Flush`] waits.
+const DRAIN_PERIOD: Duration = Duration::from_millis(20);
+
 fn run(
     mut conn: Connection,
     rx: Receiver<WriteOp>,
@@ -275,29 +282,43 @@ fn run(
     stats: Arc<WriterStats>,
 ) {
     let mut batch: Vec<WriteOp> = Vec::new();
-    let mut window_start = Instant::now();
     loop {
-        let wait = if batch.is_empty() {
-            Duration::from_secs(3600)
-        } else {
-            BATCH_WINDOW.saturating_sub(window_start.elapsed())
-        };
-        match rx.recv_timeout(wait) {
-            Ok(op) => {
-                if batch.is_empty() {
-                    window_start = Instant::now();
-                }
-                let flush = matches!(op, WriteOp::Flush(_));
-                batch.push(op);
-                if flush || batch.len() >= BATCH_MAX || window_start.elapsed() >= BATCH_WINDOW {
-                    commit(&mut conn, &mut batch, &pending, &stats);
+        // Idle: block until the first operation of the next batch.
+        match rx.recv() {
+            Ok(op) => batch.push(op),
+            Err(_) => return,
+        }
+        let window_start = Instant::now();
+        let mut gone = false;
+        'window: loop {
+            if matches!(batch.last(), Some(WriteOp::Flush(_))) || batch.len() >= BATCH_MAX {
+                break;
+            }
+            loop {
+                match rx.try_recv() {
+                    Ok(op) => {
+                        let flush = matches!(op, WriteOp::Flush(_));
+                        batch.push(op);
+                        if flush || batch.len() >= BATCH_MAX {
+                            break 'window;
+                        }
+                    }
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => {
+                        gone = true;
+                        break 'window;
+                    }
                 }
             }
-            Err(RecvTimeoutError::Timeout) => commit(&mut conn, &mut batch, &pending, &stats),
-            Err(RecvTimeoutError::Disconnected) => {
-                commit(&mut conn, &mut batch, &pending, &stats);
-                return;
+            let left = BATCH_WINDOW.saturating_sub(window_start.elapsed());
+            if left.is_zero() {
+                break;
             }
+            std::thread::sleep(left.min(DRAIN_PERIOD));
+        }
+        commit(&mut conn, &mut batch, &pending, &stats);
+        if gone {
+            return;
         }
     }
 }

@@ -132,15 +132,16 @@ async fn sigterm_flushes_marks_sessions_interrupted_and_exits_0() {
     assert!(!storage.samples(&id).expect("samples").is_empty());
 }
 
-/// Each thread of process `pid`: (name, niceness), from /proc.
+/// Each thread of process `pid`: (name, niceness, CPUs it may run on), from /proc.
 #[cfg(target_os = "linux")]
-fn thread_niceness(pid: u32) -> Vec<(String, i32)> {
+fn thread_niceness(pid: u32) -> Vec<(String, i32, String)> {
     let mut out = Vec::new();
     for task in std::fs::read_dir(format!("/proc/{pid}/task")).expect("tasks") {
         let path = task.expect("task").path();
-        let (Ok(comm), Ok(stat)) = (
+        let (Ok(comm), Ok(stat), Ok(status)) = (
             std::fs::read_to_string(path.join("comm")),
             std::fs::read_to_string(path.join("stat")),
+            std::fs::read_to_string(path.join("status")),
         ) else {
             continue; // the thread ended meanwhile
         };
@@ -152,14 +153,20 @@ fn thread_niceness(pid: u32) -> Vec<(String, i32)> {
             .expect("nice")
             .parse()
             .expect("int");
-        out.push((comm.trim().to_string(), nice));
+        let cpus = status
+            .lines()
+            .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+            .expect("Cpus_allowed_list")
+            .trim()
+            .to_string();
+        out.push((comm.trim().to_string(), nice, cpus));
     }
     out
 }
 
 #[cfg(target_os = "linux")]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn serve_runs_its_tick_threads_ahead_of_its_io_threads() {
+async fn serve_runs_its_tick_threads_ahead_of_its_io_threads_each_on_a_cpu_of_its_own() {
     // Niceness above the test's own needs no privilege, so this holds
     // with or without CAP_SYS_NICE: ticks at +2, I/O at +9.
     let base = std::fs::read_to_string("/proc/self/stat").expect("stat");
@@ -195,8 +202,8 @@ async fn serve_runs_its_tick_threads_ahead_of_its_io_threads() {
     let of = |prefix: &str| -> Vec<i32> {
         threads
             .iter()
-            .filter(|(n, _)| n.starts_with(prefix))
-            .map(|(_, v)| *v)
+            .filter(|(n, ..)| n.starts_with(prefix))
+            .map(|(_, v, _)| *v)
             .collect()
     };
     let ticks = of("excaval-tick");
@@ -213,4 +220,17 @@ async fn serve_runs_its_tick_threads_ahead_of_its_io_threads() {
             "{io_thread} {got:?}, want {io}"
         );
     }
+    // One tick thread per CPU by default, each pinned to a different one.
+    let mut pinned: Vec<&str> = threads
+        .iter()
+        .filter(|(n, ..)| n.starts_with("excaval-tick"))
+        .map(|(_, _, cpus)| cpus.as_str())
+        .collect();
+    assert!(
+        pinned.iter().all(|c| c.parse::<usize>().is_ok()),
+        "each tick thread on one CPU: {pinned:?}"
+    );
+    pinned.sort_unstable();
+    pinned.dedup();
+    assert_eq!(pinned.len(), ticks.len(), "distinct CPUs: {threads:?}");
 }
