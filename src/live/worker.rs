@@ -213,7 +213,13 @@ fn run(
                 overflowed(s, writer, stats);
             }
         }
-        for s in sessions.extract_if(.., |s| s.finished) {
+        let mut k = 0;
+        while k < sessions.len() {
+            if !sessions[k].finished {
+                k += 1;
+                continue;
+            }
+            let s = sessions.remove(k);
             if s.restart {
                 // Rebuilt off this thread; a send fails only at shutdown.
                 let _ = builder.send(s.new);
