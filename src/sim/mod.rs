@@ -229,6 +229,10 @@ struct Infractions {
     pole_touch: Vec<Episode>,
     pole_fell: Vec<bool>,
     ball_knocked: Vec<bool>,
+    /// Props (pole `i`, ball `i`) asleep at the previous check: asleep then
+    /// and now, a prop has not moved (falling asleep takes rapier seconds of
+    /// rest), so its fall and knock checks can be skipped, exactly.
+    props_asleep: Vec<(bool, bool)>,
     equipment: Episode,
     environment: Episode,
     counts: [u32; 5],
@@ -311,6 +315,7 @@ impl Sim {
                 pole_touch: vec![Episode::default(); n],
                 pole_fell: vec![false; n],
                 ball_knocked: vec![false; n],
+                props_asleep: vec![(false, false); n],
                 ..Infractions::default()
             },
             acc: Accumulators::default(),

@@ -122,14 +122,18 @@ impl Sim {
                 emit(Infraction::PoleTouched, Some(i), &mut inf.counts);
             }
         }
-        for (i, tilt) in self.world.pole_tilts().enumerate() {
-            if !inf.pole_fell[i] && tilt > POLE_FALL_TILT {
+        for i in 0..inf.pole_fell.len() {
+            let asleep = self.world.props_asleep(i);
+            let was = std::mem::replace(&mut inf.props_asleep[i], asleep);
+            if !(was.0 && asleep.0) && !inf.pole_fell[i] && self.world.pole_tilt(i) > POLE_FALL_TILT
+            {
                 inf.pole_fell[i] = true;
                 emit(Infraction::PoleFell, Some(i), &mut inf.counts);
             }
-        }
-        for (i, p) in self.world.ball_positions().enumerate() {
-            if !inf.ball_knocked[i] && (p - self.ball_rest[i]).norm() > BALL_KNOCK_DISTANCE {
+            if !(was.1 && asleep.1)
+                && !inf.ball_knocked[i]
+                && (self.world.ball_position(i) - self.ball_rest[i]).norm() > BALL_KNOCK_DISTANCE
+            {
                 inf.ball_knocked[i] = true;
                 emit(Infraction::BallKnocked, Some(i), &mut inf.counts);
             }

@@ -223,10 +223,41 @@ impl World {
 
     /// Tilt of each pole's axis from vertical, rad.
     pub fn pole_tilts(&self) -> impl Iterator<Item = f64> + '_ {
-        self.course.poles.iter().map(|h| {
-            let up = pose_from(self.physics.bodies[*h].position()).rotation * Vector3::z();
-            up.z.clamp(-1.0, 1.0).acos()
-        })
+        (0..self.course.poles.len()).map(|i| self.pole_tilt(i))
+    }
+
+    /// Tilt of pole `i`'s axis from vertical, rad (0 for no such pole).
+    pub fn pole_tilt(&self, i: usize) -> f64 {
+        let Some(rb) = self
+            .course
+            .poles
+            .get(i)
+            .and_then(|h| self.physics.bodies.get(*h))
+        else {
+            return 0.0;
+        };
+        let up = pose_from(rb.position()).rotation * Vector3::z();
+        up.z.clamp(-1.0, 1.0).acos()
+    }
+
+    /// Ball `i`'s centre, world, m (the origin for no such ball).
+    pub fn ball_position(&self, i: usize) -> Point3<f64> {
+        self.course
+            .balls
+            .get(i)
+            .and_then(|h| self.physics.bodies.get(*h))
+            .map_or_else(Point3::origin, |rb| point_from(rb.translation()))
+    }
+
+    /// Whether pole `i` and ball `i` are asleep (a missing one counts as
+    /// awake, so it is never skipped).
+    pub fn props_asleep(&self, i: usize) -> (bool, bool) {
+        let asleep = |hs: &[RigidBodyHandle]| {
+            hs.get(i)
+                .and_then(|h| self.physics.bodies.get(*h))
+                .is_some_and(|rb| rb.is_sleeping())
+        };
+        (asleep(&self.course.poles), asleep(&self.course.balls))
     }
 
     /// Ball centre positions, world, m.
