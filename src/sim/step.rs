@@ -125,14 +125,15 @@ impl Sim {
         for i in 0..inf.pole_fell.len() {
             let asleep = self.world.props_asleep(i);
             let was = std::mem::replace(&mut inf.props_asleep[i], asleep);
-            if !(was.0 && asleep.0) && !inf.pole_fell[i] && self.world.pole_tilt(i) > POLE_FALL_TILT
-            {
+            let (pole_still, ball_still) = (was.0 && asleep.0, was.1 && asleep.1);
+            if !pole_still && !inf.pole_fell[i] && self.world.pole_tilt(i) > POLE_FALL_TILT {
                 inf.pole_fell[i] = true;
                 emit(Infraction::PoleFell, Some(i), &mut inf.counts);
             }
-            if !(was.1 && asleep.1)
+            let moved = |p: nalgebra::Point3<f64>| (p - self.ball_rest[i]).norm();
+            if !ball_still
                 && !inf.ball_knocked[i]
-                && (self.world.ball_position(i) - self.ball_rest[i]).norm() > BALL_KNOCK_DISTANCE
+                && moved(self.world.ball_position(i)) > BALL_KNOCK_DISTANCE
             {
                 inf.ball_knocked[i] = true;
                 emit(Infraction::BallKnocked, Some(i), &mut inf.counts);
