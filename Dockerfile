@@ -17,6 +17,8 @@ COPY --from=build /src/models/manifest.json /src/models/dynamics_encoder.onnx /s
 RUN mkdir -p /app/data && chown excaval /app/data
 USER excaval
 EXPOSE 8080
-# The binary finds .ort/lib/ one folder above itself.
+# The binary finds .ort/lib/ one folder above itself. Session ticks run at
+# niceness -10 only with CAP_SYS_NICE (`docker run --cap-add SYS_NICE ...`);
+# without it they stay at 0 and only the I/O threads are niced (+10).
 ENTRYPOINT ["/app/bin/excaval"]
 CMD ["serve", "--addr", "0.0.0.0:8080", "--db", "/app/data/excaval.db"]

@@ -4,6 +4,14 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 
 use excaval::operators::Style;
+
+/// mimalloc instead of glibc's malloc. Why: under load the tick threads
+/// allocate messages that the I/O threads free; with glibc those frees take
+/// the tick thread's arena lock, so a preempted low-priority I/O thread can
+/// stall a tick (priority inversion). mimalloc frees across threads without
+/// a lock, and is faster besides.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use excaval::sim::SimConfig;
 
 /// Open real-time operator-training score server for hydraulic excavators.
