@@ -146,6 +146,9 @@ where
     let mut flood = Flood::new();
     let mut restarting = false;
     let mut poses = SentPoses::default();
+    // False once the session's tick side is gone (its summary, if any, is
+    // already queued on `reliable`).
+    let mut state_open = true;
     loop {
         tokio::select! {
             incoming = rx.next() => {
@@ -216,16 +219,14 @@ where
                     return;
                 }
             }
-            changed = session.state.changed() => {
-                if changed.is_err() {
+            frame = session.state.next(), if state_open => {
+                let Some(state) = frame else {
+                    state_open = false;
                     continue;
-                }
-                let latest = session.state.borrow_and_update().clone();
-                if let Some(state) = latest {
-                    if let Some(delta) = poses.delta(&state) {
-                        if !send(&mut tx, &delta).await {
-                            return;
-                        }
+                };
+                if let Some(delta) = poses.delta(&state) {
+                    if !send(&mut tx, &delta).await {
+                        return;
                     }
                 }
             }

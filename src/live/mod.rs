@@ -6,8 +6,9 @@
 //! Input is latest-setpoint-wins (a mutex-guarded slot the WebSocket task
 //! overwrites; no lock is ever held across an `.await`); a session whose
 //! client sends nothing for [`LiveConfig::quiet_steps`] steps gets zero
-//! setpoints. Output goes two ways: `state` frames through a `watch` channel
-//! (the latest replaces the previous, so a slow client drops stale frames),
+//! setpoints. Output goes two ways: `state` frames through a latest-frame
+//! slot (the latest replaces the previous, so a slow client drops stale
+//! frames),
 //! and `score`, `event` and `summary` through a bounded queue that is never
 //! dropped from: when a client falls so far behind that it fills, the session
 //! ends as `interrupted` and its connection is closed (everything is stored).
@@ -18,7 +19,7 @@ use std::sync::atomic::{AtomicU64, AtomicUsize};
 use std::sync::{mpsc as std_mpsc, Arc, Mutex};
 
 use rand::Rng;
-use tokio::sync::{mpsc, watch};
+use tokio::sync::mpsc;
 
 use crate::protocol::ServerMsg;
 use crate::sim::{Setpoints, SimConfig};
@@ -90,12 +91,65 @@ pub(crate) struct Input {
     pub controls: Vec<Control>,
 }
 
+/// The tick thread's end of a session's latest-`state` slot. Why not a
+/// `tokio::sync::watch`: its sender takes a lock the client's task also
+/// takes, and a preempted low-priority I/O thread holding it would stall a
+/// tick thread (priority inversion). Here the frame is swapped in without a
+/// lock and the client is rung through a one-place queue (`try_send`, never
+/// blocks; a pending ring already covers the newer frame).
+#[derive(Debug)]
+pub(crate) struct StateSender {
+    slot: Arc<arc_swap::ArcSwapOption<ServerMsg>>,
+    bell: mpsc::Sender<()>,
+}
+
+impl StateSender {
+    /// Replace the latest frame and ring.
+    pub(crate) fn send(&self, frame: Arc<ServerMsg>) {
+        self.slot.store(Some(frame));
+        let _ = self.bell.try_send(());
+    }
+}
+
+/// The client's end of a session's latest-`state` slot: frames in between
+/// two reads are skipped, the newest always arrives.
+#[derive(Debug)]
+pub struct StateReceiver {
+    slot: Arc<arc_swap::ArcSwapOption<ServerMsg>>,
+    bell: mpsc::Receiver<()>,
+}
+
+impl StateReceiver {
+    /// Wait for a newer frame; `None` once the session's tick side is gone
+    /// and every frame has been taken.
+    pub async fn next(&mut self) -> Option<Arc<ServerMsg>> {
+        loop {
+            if let Some(frame) = self.slot.swap(None) {
+                return Some(frame);
+            }
+            self.bell.recv().await?;
+        }
+    }
+}
+
+fn state_slot() -> (StateSender, StateReceiver) {
+    let slot = Arc::new(arc_swap::ArcSwapOption::empty());
+    let (tx, rx) = mpsc::channel(1);
+    (
+        StateSender {
+            slot: slot.clone(),
+            bell: tx,
+        },
+        StateReceiver { slot, bell: rx },
+    )
+}
+
 /// A client's handle on its live session.
 #[derive(Debug)]
 pub struct SessionHandle {
     input: Arc<Mutex<Input>>,
     /// Latest `state` frame (may skip frames).
-    pub state: watch::Receiver<Option<Arc<ServerMsg>>>,
+    pub state: StateReceiver,
     /// `welcome`, `score`, `event`, `summary`, in order, never dropped.
     pub reliable: mpsc::Receiver<ServerMsg>,
 }
@@ -148,7 +202,7 @@ pub(crate) struct NewSession {
     pub trainee_name: String,
     pub seed: u64,
     pub input: Arc<Mutex<Input>>,
-    pub state: watch::Sender<Option<Arc<ServerMsg>>>,
+    pub state: StateSender,
     pub reliable: mpsc::Sender<ServerMsg>,
 }
 
@@ -231,7 +285,7 @@ impl Hub {
     ) -> Result<SessionHandle, LiveError> {
         let seed = seed.unwrap_or_else(|| rand::rng().random_range(0..1u64 << 53));
         let input = Arc::new(Mutex::new(Input::default()));
-        let (state_tx, state_rx) = watch::channel(None);
+        let (state_tx, state_rx) = state_slot();
         let (rel_tx, rel_rx) = mpsc::channel(self.config.reliable_capacity);
         let new = NewSession {
             trainee_id: trainee_id.to_string(),
@@ -264,5 +318,47 @@ impl Hub {
         for rx in acks {
             let _ = rx.recv_timeout(std::time::Duration::from_secs(5));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(n: u64) -> Arc<ServerMsg> {
+        Arc::new(ServerMsg::error("test", n.to_string()))
+    }
+
+    fn text(m: &ServerMsg) -> String {
+        match m {
+            ServerMsg::Error { message, .. } => message.clone(),
+            other => format!("{other:?}"),
+        }
+    }
+
+    #[tokio::test]
+    async fn the_state_slot_skips_to_the_newest_frame_and_ends_after_its_sender() {
+        let (tx, mut rx) = state_slot();
+        tx.send(frame(1));
+        tx.send(frame(2));
+        tx.send(frame(3));
+        let got = rx.next().await.expect("a frame");
+        assert_eq!(text(&got), "3", "frames in between are skipped");
+        tx.send(frame(4));
+        drop(tx);
+        // The last frame still arrives after the sender is gone, then the end.
+        assert_eq!(text(&rx.next().await.expect("the last frame")), "4");
+        assert!(rx.next().await.is_none());
+    }
+
+    #[tokio::test]
+    async fn the_state_slot_wakes_a_waiting_reader() {
+        let (tx, mut rx) = state_slot();
+        let reader = tokio::spawn(async move { rx.next().await.map(|m| text(&m)) });
+        tokio::task::yield_now().await;
+        std::thread::spawn(move || tx.send(frame(7)))
+            .join()
+            .expect("sender thread");
+        assert_eq!(reader.await.expect("reader"), Some("7".into()));
     }
 }

@@ -26,6 +26,8 @@ pub(crate) struct Live {
     sim: Sim,
     paused: bool,
     quiet: u64,
+    /// Setpoints read from the input slot last.
+    setpoints: Setpoints,
     seq: u64,
     last_score: f64,
     finished: bool,
@@ -278,6 +280,7 @@ fn open(new: NewSession, config: &LiveConfig, writer: &Writer) -> Option<Live> {
         sim,
         paused: false,
         quiet: 0,
+        setpoints: Setpoints::default(),
         seq: 0,
         last_score: 0.0,
         finished: false,
@@ -334,7 +337,7 @@ fn learn(s: &mut Live) {
 /// a round, a round's sessions share a few wakes instead of one each.
 fn deliver(s: &mut Live) -> bool {
     if let Some(state) = s.state_out.take() {
-        s.new.state.send_replace(Some(state));
+        s.new.state.send(state);
     }
     let mut ok = true;
     for msg in s.outbox.drain(..) {
@@ -423,17 +426,26 @@ fn store_sample(s: &Live, writer: &Writer) {
 }
 
 fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
-    let (setpoints, controls) = {
-        let Ok(mut input) = s.new.input.lock() else {
+    // Never wait for the input slot: its other user is a low-priority I/O
+    // thread that may be preempted while holding it. Held (rare, for
+    // nanoseconds), this tick keeps the setpoints read last and the quiet
+    // count where it is; controls wait a tick.
+    let input = s.new.input.clone();
+    let (setpoints, controls, read) = match input.try_lock() {
+        Ok(mut input) => {
+            if input.fresh {
+                input.fresh = false;
+                s.quiet = 0;
+                s.seq = input.seq;
+            }
+            s.setpoints = input.setpoints;
+            (input.setpoints, std::mem::take(&mut input.controls), true)
+        }
+        Err(std::sync::TryLockError::WouldBlock) => (s.setpoints, Vec::new(), false),
+        Err(std::sync::TryLockError::Poisoned(_)) => {
             finish(s, "interrupted", writer, stats);
             return;
-        };
-        if input.fresh {
-            input.fresh = false;
-            s.quiet = 0;
-            s.seq = input.seq;
         }
-        (input.setpoints, std::mem::take(&mut input.controls))
     };
     for (k, c) in controls.iter().enumerate() {
         match c {
@@ -458,7 +470,9 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
     if s.paused {
         return;
     }
-    s.quiet += 1;
+    if read {
+        s.quiet += 1;
+    }
     let sp = if s.quiet > config.quiet_steps {
         Setpoints::default()
     } else {
