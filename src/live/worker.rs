@@ -112,14 +112,12 @@ pub(crate) fn spawn_builder(
                     continue;
                 };
                 stats.live_sessions.fetch_add(1, Ordering::Relaxed);
-                let k = next % workers.len().max(1);
+                let worker = &workers[next % workers.len()];
                 next = next.wrapping_add(1);
-                let refused = match workers.get(k) {
-                    Some(w) => w.send(Command::Adopt(Box::new(live))).err().map(|e| e.0),
-                    None => Some(Command::Adopt(Box::new(live))),
-                };
                 // The workers have shut down: end the session as interrupted.
-                if let Some(Command::Adopt(mut live)) = refused {
+                if let Err(std_mpsc::SendError(Command::Adopt(mut live))) =
+                    worker.send(Command::Adopt(Box::new(live)))
+                {
                     finish(&mut live, "interrupted", &writer, &stats);
                 }
             }
@@ -210,8 +208,7 @@ fn run(
             }
         }
         for s in &mut sessions {
-            let pending = s.state_out.is_some() || !s.outbox.is_empty();
-            if pending && !s.finished && !deliver(s) {
+            if !s.finished && !deliver(s) {
                 overflowed(s, writer, stats);
             }
         }
@@ -351,7 +348,6 @@ fn deliver(s: &mut Live) -> bool {
             }
         }
     }
-    s.outbox.clear();
     ok
 }
 
@@ -430,8 +426,7 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
     // thread that may be preempted while holding it. Held (rare, for
     // nanoseconds), this tick keeps the setpoints read last and the quiet
     // count where it is; controls wait a tick.
-    let input = s.new.input.clone();
-    let (setpoints, controls, read) = match input.try_lock() {
+    let read = match s.new.input.try_lock() {
         Ok(mut input) => {
             if input.fresh {
                 input.fresh = false;
@@ -439,14 +434,15 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
                 s.seq = input.seq;
             }
             s.setpoints = input.setpoints;
-            (input.setpoints, std::mem::take(&mut input.controls), true)
+            Ok(Some(std::mem::take(&mut input.controls)))
         }
-        Err(std::sync::TryLockError::WouldBlock) => (s.setpoints, Vec::new(), false),
-        Err(std::sync::TryLockError::Poisoned(_)) => {
-            finish(s, "interrupted", writer, stats);
-            return;
-        }
+        Err(std::sync::TryLockError::WouldBlock) => Ok(None),
+        Err(std::sync::TryLockError::Poisoned(_)) => Err(()),
     };
+    let Ok(read) = read else {
+        return finish(s, "interrupted", writer, stats);
+    };
+    let controls = read.as_deref().unwrap_or_default();
     for (k, c) in controls.iter().enumerate() {
         match c {
             Control::Pause => s.paused = true,
@@ -470,13 +466,13 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
     if s.paused {
         return;
     }
-    if read {
+    if read.is_some() {
         s.quiet += 1;
     }
     let sp = if s.quiet > config.quiet_steps {
         Setpoints::default()
     } else {
-        setpoints
+        s.setpoints
     };
     s.sim.step(&sp);
     let out = s.sim.output();

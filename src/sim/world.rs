@@ -221,11 +221,6 @@ impl World {
         d.z.atan2(d.x.hypot(d.y))
     }
 
-    /// Tilt of each pole's axis from vertical, rad.
-    pub fn pole_tilts(&self) -> impl Iterator<Item = f64> + '_ {
-        (0..self.course.poles.len()).map(|i| self.pole_tilt(i))
-    }
-
     /// Tilt of pole `i`'s axis from vertical, rad (0 for no such pole).
     pub fn pole_tilt(&self, i: usize) -> f64 {
         let Some(rb) = self
@@ -262,10 +257,7 @@ impl World {
 
     /// Ball centre positions, world, m.
     pub fn ball_positions(&self) -> impl Iterator<Item = Point3<f64>> + '_ {
-        self.course
-            .balls
-            .iter()
-            .map(|h| point_from(self.physics.bodies[*h].translation()))
+        (0..self.course.balls.len()).map(|i| self.ball_position(i))
     }
 
     /// Machine contacts relevant to infractions, in one pass over the
