@@ -10,7 +10,7 @@ N=${1:-300}
 BIN=${EXCAVAL_BIN:-target/release/excaval}
 DIR=$(mktemp -d)
 trap 'kill $PID 2>/dev/null || true; rm -rf "$DIR"' EXIT
-"$BIN" serve --addr 127.0.0.1:0 --db "$DIR/load.db" --instructor-token load 2> "$DIR/server.log" &
+"$BIN" serve --addr 127.0.0.1:0 --db "$DIR/load.db" --instructor-token load --open-enrolment 2> "$DIR/server.log" &
 PID=$!
 for _ in $(seq 100); do
   ADDR=$(grep -o 'addr=[0-9.:]*' "$DIR/server.log" | head -1 | cut -d= -f2 || true)

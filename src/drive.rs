@@ -25,6 +25,11 @@ pub struct DriveConfig {
     pub seed: u64,
     /// Give up on a session after this long.
     pub timeout: Duration,
+    /// Drive as this trainee (every session); `None`: `driver-<style>-<k>`,
+    /// which a server admits only with open enrolment.
+    pub trainee: Option<String>,
+    /// The trainee's credential, sent in `hello`.
+    pub credential: Option<String>,
 }
 
 /// What one driven session saw.
@@ -93,10 +98,14 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
     let (mut tx, mut rx) = ws.split();
     let hello = ClientMsg::Hello {
         v: VERSION,
-        trainee_id: format!("driver-{}-{k}", c.style.name()),
+        trainee_id: c
+            .trainee
+            .clone()
+            .unwrap_or_else(|| format!("driver-{}-{k}", c.style.name())),
         name: format!("Scripted {} {k}", c.style.name()),
         exercise: "arc_swipe".into(),
         seed: Some(c.seed + k as u64),
+        credential: c.credential.clone(),
     };
     let text = |m: &ClientMsg| serde_json::to_string(m).map_err(|e| e.to_string());
     tx.send(Message::Text(text(&hello)?.into()))

@@ -4,6 +4,7 @@
 //! - [`sim`]: the authoritative simulator (rapier3d) with the Arc Swipe
 //!   exercise, its metrics and infractions;
 //! - [`rubric`]: the Vortex Arc Swipe scoring rules, loaded from data;
+//! - [`identity`]: the one id rule, random tokens, trainee credentials;
 //! - [`kinematics`]: forward and inverse kinematics of the arm;
 //! - [`operators`]: scripted reference operators;
 //! - [`session`]: running a headless session to its end;
@@ -14,6 +15,7 @@
 //! - [`score`]: the learned scorer (ONNX VAEs run with `ort`);
 //! - [`priority`]: thread niceness, so session ticks win the CPU over I/O.
 
+pub mod identity;
 pub mod kinematics;
 pub mod onnx;
 pub mod operators;

@@ -160,6 +160,29 @@ struct ServeArgs {
     /// one of its own.
     #[arg(long, env = "EXCAVAL_NO_PIN")]
     no_pin: bool,
+    /// Admit trainees who are not enrolled (demos, load tests): any
+    /// trainee id opens sessions without a credential, except enrolled
+    /// trainees, who always need theirs. Off: instructors enrol trainees
+    /// (POST /api/trainees or the instructor page) and hand out credentials.
+    #[arg(long, env = "EXCAVAL_OPEN_ENROLMENT")]
+    open_enrolment: bool,
+    /// Origins besides the server's own whose pages may open sessions,
+    /// comma-separated (e.g. `https://hud.example.org`; `*` allows any).
+    #[arg(long, env = "EXCAVAL_ALLOWED_ORIGINS", value_delimiter = ',')]
+    allowed_origins: Vec<String>,
+    /// Most sessions open at once; a `hello` beyond it gets a `capacity` error.
+    #[arg(long, env = "EXCAVAL_MAX_SESSIONS", default_value_t = excaval::live::LiveConfig::default().max_sessions)]
+    max_sessions: usize,
+    /// Most open connections (HTTP and WebSocket); lowered at start to fit
+    /// the open-file limit (raised to its hard limit first).
+    #[arg(long, env = "EXCAVAL_MAX_CONNECTIONS", default_value_t = excaval::api::connections::ConnectionLimits::default().max_connections)]
+    max_connections: usize,
+    /// Seconds a client may take to send a request's headers.
+    #[arg(long, env = "EXCAVAL_HEADER_TIMEOUT", default_value_t = excaval::api::connections::ConnectionLimits::default().header_timeout.as_secs_f64())]
+    header_timeout: f64,
+    /// Seconds a connection may stay open with no request in flight.
+    #[arg(long, env = "EXCAVAL_IDLE_TIMEOUT", default_value_t = excaval::api::connections::ConnectionLimits::default().idle_timeout.as_secs_f64())]
+    idle_timeout: f64,
 }
 
 #[derive(clap::Args, Debug)]
@@ -179,6 +202,13 @@ struct DriveArgs {
     /// Give up on a session after this many seconds.
     #[arg(long, env = "EXCAVAL_TIMEOUT", default_value_t = 900)]
     timeout: u64,
+    /// Drive as this (enrolled) trainee instead of `driver-<style>-<k>`
+    /// (which needs a server with --open-enrolment).
+    #[arg(long, env = "EXCAVAL_TRAINEE")]
+    trainee: Option<String>,
+    /// The trainee's credential from enrolment.
+    #[arg(long, env = "EXCAVAL_CREDENTIAL", hide_env_values = true)]
+    credential: Option<String>,
     /// Print one JSON object per session.
     #[arg(long)]
     json: bool,
@@ -334,6 +364,12 @@ fn import(args: ImportArgs) -> anyhow::Result<()> {
             "{}  rows {}  file score {file}  recomputed {:.0}  {verdict}",
             s.id, s.rows, s.recomputed
         );
+        if s.existing_trainee {
+            println!(
+                "    added to the stored trainee {} (their stored name is kept)",
+                s.trainee
+            );
+        }
         if s.disagrees() {
             for d in &s.breakdown {
                 println!("    {:>6.0}  {}", d.points, d.metric);
@@ -472,10 +508,27 @@ fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
 }
 
 async fn serve(args: ServeArgs) -> anyhow::Result<()> {
-    let mut live = excaval::live::LiveConfig::default();
+    let mut live = excaval::live::LiveConfig {
+        max_sessions: args.max_sessions,
+        ..Default::default()
+    };
     if let Some(w) = args.workers {
         live.workers = w.max(1);
     }
+    let seconds = |what: &str, s: f64| {
+        if s.is_finite() && (0.001..=86_400.0).contains(&s) {
+            Ok(std::time::Duration::from_secs_f64(s))
+        } else {
+            Err(anyhow::anyhow!(
+                "--{what} must be 0.001 … 86400 s (got {s})"
+            ))
+        }
+    };
+    let limits = excaval::api::connections::ConnectionLimits {
+        max_connections: args.max_connections.max(1),
+        header_timeout: seconds("header-timeout", args.header_timeout)?,
+        idle_timeout: seconds("idle-timeout", args.idle_timeout)?,
+    };
     live.priorities = excaval::priority::Priorities {
         tick: args.tick_nice,
         io: args.io_nice,
@@ -500,6 +553,9 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         vendor_dir: args.vendor_dir,
         instructor_token: args.instructor_token,
         live,
+        open_enrolment: args.open_enrolment,
+        allowed_origins: args.allowed_origins,
+        limits,
     };
     let mut server = excaval::server::Server::start(config)
         .await
@@ -538,6 +594,8 @@ async fn drive(args: DriveArgs) -> anyhow::Result<()> {
         sessions: args.sessions.max(1),
         seed: args.seed,
         timeout: std::time::Duration::from_secs(args.timeout),
+        trainee: args.trainee,
+        credential: args.credential,
     };
     let done = excaval::drive::run(&config).await.context("driving")?;
     for s in &done {

@@ -37,6 +37,12 @@ pub enum ClientMsg {
         /// Course seed; a random one when absent.
         #[serde(default)]
         seed: Option<u64>,
+        /// The trainee's credential from enrolment (required for an
+        /// enrolled trainee, and for everyone unless the server runs
+        /// `--open-enrolment`). Added in v1 without a version bump: old
+        /// clients that omit it still decode.
+        #[serde(default)]
+        credential: Option<String>,
     },
     /// Joystick setpoints, each in [−1, 1].
     Setpoints {
@@ -263,24 +269,89 @@ pub enum ServerMsg {
         /// The session's learned scores (`null` rubric-only).
         #[serde(default)]
         learned: Option<LearnedSession>,
+        /// True when this attempt ended by a `restart`: a `welcome` of the
+        /// next attempt follows on the same connection. False on the last
+        /// summary, after which the server closes.
+        #[serde(default)]
+        restarting: bool,
     },
-    /// A problem with the client's input; the session goes on.
+    /// A problem with the client's input; the session goes on unless the
+    /// code says otherwise (`timeout`, `unauthorized`, `capacity`,
+    /// `unavailable` are followed by a close).
     Error {
         /// Protocol version.
         v: u32,
         /// Machine-readable code.
-        code: String,
+        code: ErrorCode,
         /// Human-readable message.
         message: String,
     },
 }
 
+/// The code of an `error` message: every one the server sends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorCode {
+    /// A frame over [`MAX_FRAME_BYTES`].
+    TooLarge,
+    /// Not a message of this protocol (bad JSON, unknown type or field,
+    /// wrong type, a binary frame).
+    Malformed,
+    /// Another protocol version.
+    Version,
+    /// A value out of its domain.
+    Invalid,
+    /// Over [`MAX_MESSAGES_PER_SECOND`]; the excess is dropped.
+    Flood,
+    /// A second `hello` on a connection that has a session.
+    Unexpected,
+    /// The first message was not `hello`.
+    ExpectedHello,
+    /// No `hello` in time; the server closes.
+    Timeout,
+    /// The trainee is not enrolled or the credential is wrong; the server
+    /// closes.
+    Unauthorized,
+    /// The server runs as many sessions as it may; try again later (closes).
+    Capacity,
+    /// The server is stopping or could not start the session (closes).
+    Unavailable,
+    /// Something failed inside the server; details are in its log only.
+    Internal,
+}
+
+impl ErrorCode {
+    /// The code as sent (`too_large`, `capacity`, …).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ErrorCode::TooLarge => "too_large",
+            ErrorCode::Malformed => "malformed",
+            ErrorCode::Version => "version",
+            ErrorCode::Invalid => "invalid",
+            ErrorCode::Flood => "flood",
+            ErrorCode::Unexpected => "unexpected",
+            ErrorCode::ExpectedHello => "expected_hello",
+            ErrorCode::Timeout => "timeout",
+            ErrorCode::Unauthorized => "unauthorized",
+            ErrorCode::Capacity => "capacity",
+            ErrorCode::Unavailable => "unavailable",
+            ErrorCode::Internal => "internal",
+        }
+    }
+}
+
+impl std::fmt::Display for ErrorCode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 impl ServerMsg {
     /// An `error` message.
-    pub fn error(code: &str, message: impl Into<String>) -> Self {
+    pub fn error(code: ErrorCode, message: impl Into<String>) -> Self {
         ServerMsg::Error {
             v: VERSION,
-            code: code.to_string(),
+            code,
             message: message.into(),
         }
     }
@@ -305,20 +376,14 @@ pub enum DecodeError {
 
 impl DecodeError {
     /// The `error` message code.
-    pub fn code(&self) -> &'static str {
+    pub fn code(&self) -> ErrorCode {
         match self {
-            DecodeError::TooLarge(_) => "too_large",
-            DecodeError::Malformed(_) => "malformed",
-            DecodeError::Version(_) => "version",
-            DecodeError::Invalid(_) => "invalid",
+            DecodeError::TooLarge(_) => ErrorCode::TooLarge,
+            DecodeError::Malformed(_) => ErrorCode::Malformed,
+            DecodeError::Version(_) => ErrorCode::Version,
+            DecodeError::Invalid(_) => ErrorCode::Invalid,
         }
     }
-}
-
-fn valid_id(s: &str) -> bool {
-    (1..=64).contains(&s.len())
-        && s.bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b"_.-".contains(&b))
 }
 
 /// Decode and validate one client text frame.
@@ -335,16 +400,19 @@ pub fn decode(text: &str) -> Result<ClientMsg, DecodeError> {
         trainee_id,
         name,
         exercise,
+        credential,
         ..
     } = &msg
     {
-        if !valid_id(trainee_id) {
-            return Err(DecodeError::Invalid(
-                "trainee_id must be 1–64 characters of A-Za-z0-9_.-".into(),
-            ));
-        }
+        crate::identity::check_id("trainee_id", trainee_id)
+            .map_err(|e| DecodeError::Invalid(e.to_string()))?;
         if name.chars().count() > 128 {
             return Err(DecodeError::Invalid("name is over 128 characters".into()));
+        }
+        if credential.as_ref().is_some_and(|c| c.len() > 64) {
+            return Err(DecodeError::Invalid(
+                "credential is over 64 characters".into(),
+            ));
         }
         if exercise != "arc_swipe" {
             return Err(DecodeError::Invalid(format!(
@@ -369,42 +437,51 @@ mod tests {
 
     #[test]
     fn bad_frames_are_typed_errors() {
-        assert_eq!(decode("{").map_err(|e| e.code()), Err("malformed"));
+        assert_eq!(decode("{").map_err(|e| e.code()), Err(ErrorCode::Malformed));
         assert_eq!(
             decode(r#"{"v":1,"type":"setpoint","seq":1}"#).map_err(|e| e.code()),
-            Err("malformed")
+            Err(ErrorCode::Malformed)
         );
         assert_eq!(
             decode(r#"{"v":1,"type":"pause","x":1}"#).map_err(|e| e.code()),
-            Err("malformed")
+            Err(ErrorCode::Malformed)
         );
         assert_eq!(
             decode(
                 r#"{"v":1,"type":"setpoints","seq":"a","swing":0,"boom":0,"stick":0,"bucket":0}"#
             )
             .map_err(|e| e.code()),
-            Err("malformed")
+            Err(ErrorCode::Malformed)
         );
         assert_eq!(
             decode(r#"{"v":2,"type":"pause"}"#).map_err(|e| e.code()),
-            Err("version")
+            Err(ErrorCode::Version)
         );
         assert_eq!(
             decode(
                 r#"{"v":1,"type":"hello","trainee_id":"a b","name":"x","exercise":"arc_swipe"}"#
             )
             .map_err(|e| e.code()),
-            Err("invalid")
+            Err(ErrorCode::Invalid)
         );
+        // The serialised codes are the names `as_str` gives.
+        for code in [
+            ErrorCode::TooLarge,
+            ErrorCode::ExpectedHello,
+            ErrorCode::Capacity,
+        ] {
+            let json = serde_json::to_string(&code).expect("json");
+            assert_eq!(json, format!("\"{code}\""));
+        }
         let big = format!(r#"{{"v":1,"type":"pause","pad":"{}"}}"#, "x".repeat(70_000));
-        assert_eq!(decode(&big).map_err(|e| e.code()), Err("too_large"));
+        assert_eq!(decode(&big).map_err(|e| e.code()), Err(ErrorCode::TooLarge));
         // JSON has no NaN; a bare NaN token is malformed.
         assert_eq!(
             decode(
                 r#"{"v":1,"type":"setpoints","seq":1,"swing":NaN,"boom":0,"stick":0,"bucket":0}"#
             )
             .map_err(|e| e.code()),
-            Err("malformed")
+            Err(ErrorCode::Malformed)
         );
     }
 }

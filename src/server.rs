@@ -9,8 +9,11 @@ use tokio::net::TcpListener;
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
 
+use crate::api::admission::Admission;
+use crate::api::connections::{self, ConnectionLimits, ConnectionStats};
 use crate::api::{app, AppState};
-use crate::live::{random_id, Hub, LiveConfig};
+use crate::identity::random_id;
+use crate::live::{Hub, LiveConfig};
 use crate::storage::{now_ms, Storage, StorageError, Writer};
 
 /// How long open connections may take to close after the sessions ended.
@@ -32,6 +35,14 @@ pub struct ServeConfig {
     /// Tick driver settings (its `priorities.io` also applies to the
     /// database writer).
     pub live: LiveConfig,
+    /// Admit trainees who are not enrolled (demos): see
+    /// [`crate::api::admission`]. Enrolled trainees still need their
+    /// credential.
+    pub open_enrolment: bool,
+    /// Origins besides the server's own allowed to open WebSockets (`*`: any).
+    pub allowed_origins: Vec<String>,
+    /// Connection limits (the cap is fitted under the open-file limit).
+    pub limits: ConnectionLimits,
 }
 
 /// Errors starting the server.
@@ -125,6 +136,8 @@ impl Server {
         if let Some(p) = &token_file {
             tracing::info!(file = %p.display(), "instructor token (bearer) is in this file");
         }
+        let mut limits = config.limits.clone();
+        limits.max_connections = connections::fit_to_fd_limit(limits.max_connections);
         let io_nice = config.live.priorities.io;
         let writer = Writer::start_niced(&storage, (io_nice != 0).then_some(io_nice))?;
         let hub = Hub::start(config.live.clone(), writer.clone());
@@ -136,14 +149,25 @@ impl Server {
             static_dir: config.static_dir.clone(),
             vendor_dir: config.vendor_dir.clone(),
             scorer: config.live.scorer.clone(),
+            admission: Admission::new(storage.clone(), config.open_enrolment),
+            allowed_origins: Arc::new(config.allowed_origins.clone()),
+            connections: Arc::new(ConnectionStats::default()),
         };
+        let connection_stats = state.connections.clone();
         let listener = TcpListener::bind(config.addr)
             .await
             .map_err(io(format!("binding {}", config.addr)))?;
         let addr = listener
             .local_addr()
             .map_err(io("reading the bound address"))?;
-        tracing::info!(%addr, db = %config.db.display(), "excaval serving");
+        tracing::info!(
+            %addr,
+            db = %config.db.display(),
+            max_connections = limits.max_connections,
+            max_sessions = config.live.max_sessions,
+            open_enrolment = config.open_enrolment,
+            "excaval serving"
+        );
         let (stop_tx, stop_rx) = oneshot::channel::<()>();
         let task = tokio::spawn(async move {
             let shutdown_hub = hub.clone();
@@ -155,20 +179,21 @@ impl Server {
                 let _ = tokio::task::spawn_blocking(move || shutdown_hub.shutdown()).await;
                 let _ = ended_tx.send(());
             };
-            let serve = axum::serve(listener, app(state)).with_graceful_shutdown(shutdown);
-            // A client that stopped reading would hold graceful shutdown
-            // forever: give connections a grace period, then drop them.
-            let grace = async {
-                if ended_rx.await.is_ok() {
-                    tokio::time::sleep(SHUTDOWN_GRACE).await;
-                } else {
-                    std::future::pending::<()>().await;
-                }
+            // Connections get a grace period after the sessions ended (a
+            // client that stopped reading would hold shutdown forever).
+            let ended = async {
+                let _ = ended_rx.await;
             };
-            tokio::select! {
-                served = serve => served.map_err(io("serving"))?,
-                () = grace => tracing::warn!("connections still open after the grace period: closing them"),
-            }
+            connections::serve(
+                listener,
+                app(state),
+                limits,
+                connection_stats,
+                shutdown,
+                ended,
+                SHUTDOWN_GRACE,
+            )
+            .await;
             let w = writer.clone();
             let _ = tokio::task::spawn_blocking(move || w.flush()).await;
             storage.interrupt_live(now_ms())?;

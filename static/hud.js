@@ -2,11 +2,14 @@
 import { View } from './scene.js';
 import { Input } from './input.js';
 import { drawChart } from './chart.js';
+import { el, row, fill } from './dom.js';
 
 const $ = id => document.getElementById(id);
 const view = new View($('view'));
 const input = new Input();
 let ws = null, seq = 0, paused = false, sendTimer = null, history = [], learnedHistory = [];
+// What the trainee asked for, kept to reconnect after a dropped connection.
+let wanted = null, retries = 0, retryTimer = null, lastError = null;
 
 const counters = {
   'poles-touched': 'Number of poles touched', 'poles-fell': 'Number of poles that fell over',
@@ -77,26 +80,57 @@ function onSummary(m) {
     : m.status === 'completed' ? 'not yet expert level (−25 or below)' : 'course not completed';
   const rows = Object.values(counters).concat(['Exercise Time', 'Engine Torque Average', 'Engine Average Power', 'Fuel Consumption Rate Average']);
   const learned = m.learned
-    ? `<tr><td>Learned dynamic / safety (0–100)</td><td>${m.learned.dynamic.toFixed(0)} / ${m.learned.safety.toFixed(0)}</td></tr>`
-    : '';
-  $('sum-table').innerHTML = learned + rows.map(n => `<tr><td>${n}</td><td>${m.metrics[n].toFixed(n.startsWith('Number') || n.startsWith('Coll') || n.startsWith('Exercise N') ? 0 : 1)}</td></tr>`).join('');
-  $('summary').classList.remove('hidden');
+    ? [row(['Learned dynamic / safety (0–100)', `${m.learned.dynamic.toFixed(0)} / ${m.learned.safety.toFixed(0)}`])]
+    : [];
+  const digits = n => (n.startsWith('Number') || n.startsWith('Coll') || n.startsWith('Exercise N') ? 0 : 1);
+  fill($('sum-table'), learned.concat(rows.map(n => row([n, m.metrics[n].toFixed(digits(n))]))));
+  // A restarted attempt's summary is followed by the next attempt's welcome.
+  if (!m.restarting) $('summary').classList.remove('hidden');
 }
 
-function connect(trainee, name, seed) {
+// Why a connection closed, in words, from its close code (RFC 6455).
+const CLOSED = {
+  1000: 'the session ended', 1001: 'the server is stopping', 1002: 'a protocol error',
+  1006: 'the connection dropped', 1008: 'not admitted', 1009: 'a message too large',
+  1011: 'a server error', 1013: 'the server is full',
+};
+
+// After a dropped connection the HUD opens a new session (the dropped one
+// is stored as interrupted); not after a normal end or a refusal.
+function onClose(ev) {
+  const why = CLOSED[ev.code] ?? `close code ${ev.code}`;
+  $('status').textContent += ` · closed (${ev.code})`;
+  if (ev.code === 1000 || ev.code === 1008 || !wanted) {
+    if (ev.code === 1008) $('conn-message').textContent = `Not connected: ${lastError ?? why}.`;
+    return;
+  }
+  const delay = Math.min(30, 2 ** retries);
+  retries += 1;
+  $('conn-message').textContent = `Connection lost: ${why}. Reconnecting in ${delay} s with a new session (the interrupted one is kept in your record).`;
+  clearTimeout(retryTimer);
+  retryTimer = setTimeout(() => connect(wanted), delay * 1000);
+}
+
+function connect(want) {
+  wanted = want; lastError = null;
   history = []; learnedHistory = []; seq = 0; paused = false;
   const url = `${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`;
+  if (ws) { ws.onclose = null; ws.close(); }
   ws = new WebSocket(url);
   $('status').textContent = 'connecting…';
   ws.onopen = () => {
-    const hello = { type: 'hello', trainee_id: trainee, name, exercise: 'arc_swipe' };
-    if (seed !== '') hello.seed = Number(seed);
+    const hello = { type: 'hello', trainee_id: want.trainee, name: want.name, exercise: 'arc_swipe' };
+    if (want.seed !== '') hello.seed = Number(want.seed);
+    if (want.credential !== '') hello.credential = want.credential;
     send(hello);
   };
   ws.onmessage = ev => {
     const m = JSON.parse(ev.data);
     switch (m.type) {
       case 'welcome':
+        if (retries > 0) $('conn-message').textContent = `Reconnected: new session ${m.session_id.slice(0, 8)}.`;
+        else $('conn-message').textContent = '';
+        retries = 0;
         view.build(m);
         $('status').textContent = `session ${m.session_id.slice(0, 8)} · seed ${m.seed}`;
         $('status').dataset.session = m.session_id;
@@ -110,11 +144,14 @@ function connect(trainee, name, seed) {
         break;
       case 'score': onScore(m); break;
       case 'event': onEvent(m); break;
-      case 'summary': onSummary(m); break;
-      case 'error': logEvent(0, `error ${m.code}: ${m.message}`, 'infraction'); break;
+      case 'summary': onSummary(m); if (!m.restarting) wanted = null; break;
+      case 'error':
+        lastError = m.message;
+        logEvent(0, `error ${m.code}: ${m.message}`, 'infraction');
+        break;
     }
   };
-  ws.onclose = ev => { $('status').textContent += ` · closed (${ev.code})`; };
+  ws.onclose = onClose;
   clearInterval(sendTimer);
   sendTimer = setInterval(() => {
     const [swing, boom, stick, bucket] = input.read();
@@ -124,7 +161,9 @@ function connect(trainee, name, seed) {
 
 $('connect').addEventListener('submit', e => {
   e.preventDefault();
-  connect($('trainee').value, $('name').value, $('seed').value.trim());
+  clearTimeout(retryTimer);
+  retries = 0;
+  connect({ trainee: $('trainee').value, name: $('name').value, seed: $('seed').value.trim(), credential: $('credential').value.trim() });
   document.activeElement.blur();
 });
 $('pause').onclick = () => { paused = !paused; send({ type: paused ? 'pause' : 'resume' }); $('pause').textContent = paused ? 'Resume' : 'Pause'; };

@@ -1,34 +1,59 @@
-// The instructor page: sessions list and one session's report.
+// The instructor page: enrolment, the sessions list and one session's report.
 import { drawChart } from './chart.js';
+import { el, row, fill } from './dom.js';
 
 const $ = id => document.getElementById(id);
 const hash = new URLSearchParams(location.hash.slice(1));
 let token = hash.get('token') || sessionStorage.getItem('excaval-token') || '';
 $('token').value = hash.get('token') ? '' : token;
 
-async function api(path) {
-  const r = await fetch(path, { headers: { Authorization: `Bearer ${token}` } });
+async function api(path, init = {}) {
+  const r = await fetch(path, { ...init, headers: { Authorization: `Bearer ${token}`, ...(init.headers ?? {}) } });
   if (!r.ok) throw new Error(`${r.status} ${(await r.json().catch(() => ({}))).message ?? ''}`);
   return r.headers.get('content-type')?.includes('json') ? r.json() : r.text();
 }
 
+// A credential is shown once, here, for the instructor to hand over.
+function showCredential(e) {
+  fill($('enrol-result'), [
+    'Credential for ', el('b', null, e.id), ` (${e.name}): `, el('code', 'credential', e.credential),
+    ' — give it to the trainee now; it is not shown again.',
+  ]);
+}
+
+async function listTrainees() {
+  const rows = await api('/api/trainees');
+  fill($('trainees').querySelector('tbody'), rows.map(t => {
+    const again = el('button', null, t.enrolled ? 'new credential' : 'enrol');
+    again.type = 'button';
+    again.onclick = async () => {
+      try {
+        showCredential(t.enrolled
+          ? await api(`/api/trainees/${encodeURIComponent(t.id)}/credential`, { method: 'POST' })
+          : await api('/api/trainees', { method: 'POST', body: JSON.stringify({ id: t.id, name: t.name }) }));
+        await listTrainees();
+      } catch (err) { $('enrol-result').textContent = `Could not issue a credential: ${err.message}`; }
+    };
+    const tr = row([t.id, t.name, t.sessions, t.enrolled ? 'yes' : 'no']);
+    tr.append(el('td', null, again));
+    return tr;
+  }));
+}
+
 async function listSessions() {
   const rows = await api('/api/sessions?limit=200');
-  const body = $('sessions').querySelector('tbody');
-  body.innerHTML = '';
-  for (const s of rows) {
-    const tr = document.createElement('tr');
+  fill($('sessions').querySelector('tbody'), rows.map(s => {
+    const tr = row([new Date(s.started_ms).toLocaleString(), s.trainee_id, s.status, s.score ?? '', s.expert ?? '', s.seed]);
     tr.className = 'pick';
     tr.dataset.session = s.id;
-    tr.innerHTML = `<td>${new Date(s.started_ms).toLocaleString()}</td><td>${s.trainee_id}</td><td>${s.status}</td><td>${s.score ?? ''}</td><td>${s.expert ?? ''}</td><td>${s.seed}</td>`;
     tr.onclick = () => showReport(s.id);
-    body.appendChild(tr);
-  }
+    return tr;
+  }));
   $('list-section').classList.remove('hidden');
 }
 
 async function showReport(id) {
-  const r = await api(`/api/sessions/${id}`);
+  const r = await api(`/api/sessions/${encodeURIComponent(id)}`);
   $('report-section').classList.remove('hidden');
   $('r-id').textContent = id.slice(0, 8);
   $('r-trainee').textContent = r.session.trainee_id;
@@ -36,11 +61,12 @@ async function showReport(id) {
   $('r-score').textContent = r.rubric.total.toFixed(0);
   $('r-time').textContent = r.time.toFixed(1);
   $('r-goals').textContent = r.goals.toFixed(0);
-  $('r-breakdown').innerHTML = r.rubric.breakdown.length
-    ? r.rubric.breakdown.map(d => `<tr><td>${d.metric}</td><td>${d.points}</td></tr>`).join('')
-    : '<tr><td>no deductions</td></tr>';
-  $('r-engine').innerHTML = Object.entries(r.engine).map(([n, e]) =>
-    `<tr><td>${n}</td><td>${e.value.toFixed(1)} %</td><td>experts ${e.expert_range[0]}–${e.expert_range[1]} %</td><td class="verdict-${e.verdict}">${e.verdict}</td></tr>`).join('');
+  fill($('r-breakdown'), r.rubric.breakdown.length
+    ? r.rubric.breakdown.map(d => row([d.metric, d.points]))
+    : [row(['no deductions'])]);
+  fill($('r-engine'), Object.entries(r.engine).map(([n, e]) => row(
+    [n, `${e.value.toFixed(1)} %`, `experts ${e.expert_range[0]}–${e.expert_range[1]} %`, e.verdict],
+    [null, null, null, `verdict-${e.verdict}`])));
   const t = r.series.time;
   const pts = name => t.map((x, i) => [x, r.series[name][i]]);
   drawChart($('c-score'), { series: [{ points: pts('Current trainee score at that time') }], yMin: -100, yMax: 0, label: 'rubric score over time' });
@@ -66,10 +92,10 @@ async function showReport(id) {
   for (const [n, c] of Object.entries(bands)) {
     drawChart($(c), { series: [{ points: pts(n) }], band: r.engine[n].expert_range, yMin: 0, label: `${n} (%), expert band` });
   }
-  $('r-events').innerHTML = r.events.map(e => `<tr><td>${e.time.toFixed(1)} s</td><td>${e.kind}</td><td>${JSON.stringify(e.detail.infraction ?? e.detail.event ?? e.detail.reason)}</td></tr>`).join('');
+  fill($('r-events'), r.events.map(e => row([`${e.time.toFixed(1)} s`, e.kind, JSON.stringify(e.detail.infraction ?? e.detail.event ?? e.detail.reason)])));
   $('r-csv').onclick = async ev => {
     ev.preventDefault();
-    const csv = await api(`/api/sessions/${id}/csv`);
+    const csv = await api(`/api/sessions/${encodeURIComponent(id)}/csv`);
     const a = document.createElement('a');
     a.href = URL.createObjectURL(new Blob([csv], { type: 'text/csv' }));
     a.download = `${id}.csv`;
@@ -77,16 +103,33 @@ async function showReport(id) {
   };
 }
 
+async function loadAll() {
+  await listSessions();
+  await listTrainees();
+  $('enrol-section').classList.remove('hidden');
+}
+
 $('auth').addEventListener('submit', async e => {
   e.preventDefault();
   token = $('token').value.trim();
   sessionStorage.setItem('excaval-token', token);
-  try { await listSessions(); $('message').textContent = ''; } catch (err) { $('message').textContent = `Could not load sessions: ${err.message}`; }
+  try { await loadAll(); $('message').textContent = ''; } catch (err) { $('message').textContent = `Could not load sessions: ${err.message}`; }
+});
+
+$('enrol').addEventListener('submit', async e => {
+  e.preventDefault();
+  try {
+    showCredential(await api('/api/trainees', {
+      method: 'POST', headers: { 'Content-Type': 'application/json' },
+      body: JSON.stringify({ id: $('enrol-id').value.trim(), name: $('enrol-name').value.trim() }),
+    }));
+    await listTrainees();
+  } catch (err) { $('enrol-result').textContent = `Could not enrol: ${err.message}`; }
 });
 
 (async () => {
   try {
     if (hash.get('session')) await showReport(hash.get('session'));
-    else if (token) await listSessions();
+    else if (token) await loadAll();
   } catch (err) { $('message').textContent = `Could not load: ${err.message}`; }
 })();

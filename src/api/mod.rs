@@ -1,7 +1,11 @@
 //! The HTTP server: `app(state) -> Router` with the WebSocket endpoint, the
 //! instructor REST API, health and metrics, and the HUD's static files.
 
+pub mod admission;
+pub mod connections;
+mod enrolment;
 mod openapi;
+pub mod pages;
 mod reports;
 pub mod ws;
 
@@ -39,6 +43,13 @@ pub struct AppState {
     pub vendor_dir: std::path::PathBuf,
     /// The learned scorer (`None`: rubric-only).
     pub scorer: Option<crate::score::Scorer>,
+    /// Who may open a session.
+    pub admission: admission::Admission,
+    /// Origins besides the server's own whose pages may open a WebSocket
+    /// (`*`: any). Requests without an `Origin` (not from a browser) pass.
+    pub allowed_origins: Arc<Vec<String>>,
+    /// Open connections and their cap, for `/metrics`.
+    pub connections: Arc<connections::ConnectionStats>,
 }
 
 /// Errors of the REST API, each with its status; no internal detail leaks.
@@ -56,6 +67,9 @@ pub enum ApiError {
     /// The request is wrong.
     #[error("bad request: {0}")]
     BadRequest(String),
+    /// The request conflicts with what is stored.
+    #[error("conflict: {0}")]
+    Conflict(String),
     /// The server runs without the learned scorer.
     #[error("the learned scorer is not loaded (the server runs rubric-only)")]
     NoScorer,
@@ -77,6 +91,7 @@ impl IntoResponse for ApiError {
             ApiError::Forbidden => (StatusCode::FORBIDDEN, "forbidden"),
             ApiError::NotFound => (StatusCode::NOT_FOUND, "not_found"),
             ApiError::BadRequest(_) => (StatusCode::BAD_REQUEST, "bad_request"),
+            ApiError::Conflict(_) => (StatusCode::CONFLICT, "conflict"),
             ApiError::NoScorer => (StatusCode::SERVICE_UNAVAILABLE, "no_scorer"),
             ApiError::Score(e) => {
                 tracing::error!(error = %e, "scorer error");
@@ -115,28 +130,44 @@ pub(crate) enum Caller {
     Session(String),
 }
 
-/// Constant-time comparison of two tokens.
-fn same(a: &str, b: &str) -> bool {
-    a.len() == b.len()
-        && a.bytes()
-            .zip(b.bytes())
-            .fold(0u8, |acc, (x, y)| acc | (x ^ y))
-            == 0
-}
+use crate::identity::same_secret as same;
 
+/// The token of an `Authorization: Bearer <token>` header; the scheme is
+/// case-insensitive (RFC 7235 §2.1).
 pub(crate) fn bearer(headers: &HeaderMap) -> Result<&str, ApiError> {
     let value = headers
         .get(header::AUTHORIZATION)
         .ok_or(ApiError::Unauthorized)?;
     let text = value.to_str().map_err(|_| ApiError::Unauthorized)?;
-    let token = text
-        .strip_prefix("Bearer ")
-        .ok_or(ApiError::Unauthorized)?
-        .trim();
+    let (scheme, token) = text
+        .trim_start()
+        .split_once(' ')
+        .ok_or(ApiError::Unauthorized)?;
+    if !scheme.eq_ignore_ascii_case("bearer") {
+        return Err(ApiError::Unauthorized);
+    }
+    let token = token.trim();
     if token.is_empty() {
         return Err(ApiError::Unauthorized);
     }
     Ok(token)
+}
+
+/// Whether a WebSocket request from `origin` (its `Origin` header) may
+/// open: no header (not a browser), the server's own origin (same host as
+/// the `Host` header), or one of `allowed` (`*` allows any).
+pub fn origin_allowed(origin: Option<&str>, host: Option<&str>, allowed: &[String]) -> bool {
+    let Some(origin) = origin else { return true };
+    if allowed
+        .iter()
+        .any(|a| a == "*" || a.eq_ignore_ascii_case(origin))
+    {
+        return true;
+    }
+    let own = origin
+        .strip_prefix("http://")
+        .or_else(|| origin.strip_prefix("https://"));
+    matches!((own, host), (Some(o), Some(h)) if o.eq_ignore_ascii_case(h))
 }
 
 impl AppState {
@@ -219,6 +250,67 @@ async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
         "excaval_overflowed_sessions_total {}",
         s.overflowed.load(Relaxed)
     );
+    let gauge = |out: &mut String, name: &str, help: &str, value: u64| {
+        let _ = writeln!(
+            out,
+            "# HELP {name} {help}\n# TYPE {name} gauge\n{name} {value}"
+        );
+    };
+    let c = &state.connections;
+    gauge(
+        &mut out,
+        "excaval_open_sessions",
+        "Sessions held by connections now (what --max-sessions bounds).",
+        s.open_sessions.load(Relaxed) as u64,
+    );
+    gauge(
+        &mut out,
+        "excaval_session_capacity",
+        "Most sessions open at once (--max-sessions).",
+        state.hub.config().max_sessions as u64,
+    );
+    gauge(
+        &mut out,
+        "excaval_open_connections",
+        "HTTP and WebSocket connections open now.",
+        c.open.load(Relaxed) as u64,
+    );
+    gauge(
+        &mut out,
+        "excaval_connection_capacity",
+        "Most connections open at once (fitted under the open-file limit).",
+        c.max.load(Relaxed) as u64,
+    );
+    let counter = |out: &mut String, name: &str, help: &str, value: u64| {
+        let _ = writeln!(
+            out,
+            "# HELP {name} {help}\n# TYPE {name} counter\n{name} {value}"
+        );
+    };
+    counter(
+        &mut out,
+        "excaval_refused_sessions_total",
+        "Hellos refused for capacity.",
+        s.refused_capacity.load(Relaxed),
+    );
+    counter(
+        &mut out,
+        "excaval_evicted_connections_total",
+        "Idle connections closed to make room at the cap.",
+        c.evicted.load(Relaxed),
+    );
+    counter(
+        &mut out,
+        "excaval_idle_closed_connections_total",
+        "Connections closed by the idle timeout.",
+        c.idle_closed.load(Relaxed),
+    );
+    counter(
+        &mut out,
+        "excaval_refused_connections_total",
+        "Connections refused at the cap with none idle.",
+        c.refused.load(Relaxed),
+    );
     let commits = w.commits.load(Relaxed);
     let _ = writeln!(out, "# HELP excaval_db_commits_total Database transactions.\n# TYPE excaval_db_commits_total counter");
     let _ = writeln!(out, "excaval_db_commits_total {commits}");
@@ -239,38 +331,71 @@ async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], out)
 }
 
-async fn websocket(State(state): State<AppState>, upgrade: WebSocketUpgrade) -> Response {
+async fn websocket(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    connection: Option<axum::Extension<connections::ConnectionGuard>>,
+    upgrade: WebSocketUpgrade,
+) -> Response {
+    let text = |h: header::HeaderName| headers.get(h).and_then(|v| v.to_str().ok());
+    if !origin_allowed(
+        text(header::ORIGIN),
+        text(header::HOST),
+        &state.allowed_origins,
+    ) {
+        tracing::warn!(origin = ?text(header::ORIGIN), "WebSocket from a foreign origin refused");
+        return (StatusCode::FORBIDDEN, "origin not allowed").into_response();
+    }
     // Frames over the protocol limit are refused by the codec a little above
-    // it; the handler answers those between with an `error`.
+    // it (closing with 1009); the handler answers those between with an
+    // `error`.
+    let connection = connection.map(|axum::Extension(g)| g);
     upgrade
         .max_message_size(crate::protocol::MAX_FRAME_BYTES * 4)
         .read_buffer_size(crate::protocol::READ_BUFFER_BYTES)
         .on_upgrade(move |socket| async move {
             use futures_util::StreamExt;
+            // The socket keeps its connection's place, busy, till it ends.
+            let _busy = connection.as_ref().map(connections::ConnectionGuard::busy);
             let (tx, rx) = socket.split();
-            ws::serve(tx, rx, state.hub.clone()).await;
+            let session = ws::serve(tx, rx, state.hub.clone(), state.admission.clone());
+            match &connection {
+                Some(c) => {
+                    tokio::select! {
+                        () = session => {}
+                        () = c.killed() => {}
+                    }
+                }
+                None => session.await,
+            }
         })
 }
+
+/// Most REST requests served at once: each may hold a database
+/// connection (three descriptors), counted in
+/// [`connections::FD_RESERVE`].
+pub const MAX_CONCURRENT_REQUESTS: usize = 64;
 
 /// The whole application.
 pub fn app(state: AppState) -> Router {
     let api = reports::routes()
+        .merge(enrolment::routes())
         .route("/api/openapi.json", get(openapi::document))
         .layer(TimeoutLayer::with_status_code(
             StatusCode::REQUEST_TIMEOUT,
             Duration::from_secs(30),
         ))
-        .layer(RequestBodyLimitLayer::new(8 * 1024 * 1024));
+        .layer(RequestBodyLimitLayer::new(8 * 1024 * 1024))
+        .layer(ConcurrencyLimitLayer::new(MAX_CONCURRENT_REQUESTS));
     let hud = ServeDir::new(&state.static_dir);
-    let vendor = ServeDir::new(&state.vendor_dir);
     Router::new()
-        .nest_service("/vendor", vendor)
+        .route("/vendor/{*path}", get(pages::vendor))
         .route("/ws", get(websocket))
         .route("/healthz", get(healthz))
         .route("/metrics", get(metrics))
         .merge(api)
         .fallback_service(hud)
-        .layer(ConcurrencyLimitLayer::new(1024))
+        .layer(axum::middleware::from_fn(pages::security_headers))
         .layer(TraceLayer::new_for_http())
         .with_state(state)
 }

@@ -31,7 +31,32 @@ pub(super) async fn document() -> Json<Value> {
         "info": { "title": "excaval instructor API", "version": env!("CARGO_PKG_VERSION") },
         "components": { "securitySchemes": { "bearer": { "type": "http", "scheme": "bearer" } } },
         "paths": {
-            "/api/trainees": bearer_get("List trainees", json!([]), "application/json"),
+            "/api/trainees": {
+                "get": bearer_get("List trainees (id, name, sessions, enrolled)", json!([]), "application/json")["get"],
+                "post": {
+                    "summary": "Enrol a trainee: {\"id\", \"name\"} → {\"id\", \"name\", \"credential\"} (the credential is shown once; their hello must carry it)",
+                    "security": [{ "bearer": [] }],
+                    "requestBody": { "required": true, "content": { "application/json": {} } },
+                    "responses": {
+                        "201": { "description": "Enrolled", "content": { "application/json": {} } },
+                        "400": { "description": "The id breaks the id rule, or the body is not {id, name}" },
+                        "401": { "description": "Missing or invalid bearer token" },
+                        "403": { "description": "The token does not grant this" },
+                        "409": { "description": "Already enrolled (issue a new credential instead)" }
+                    }
+                }
+            },
+            "/api/trainees/{id}/credential": { "post": {
+                "summary": "A new credential for a trainee; the previous one stops working",
+                "security": [{ "bearer": [] }],
+                "parameters": path_id("id"),
+                "responses": {
+                    "200": { "description": "OK", "content": { "application/json": {} } },
+                    "401": { "description": "Missing or invalid bearer token" },
+                    "403": { "description": "The token does not grant this" },
+                    "404": { "description": "No such trainee" }
+                }
+            } },
             "/api/trainees/{id}/progress": bearer_get("A trainee's progress across sessions, oldest first", path_id("id"), "application/json"),
             "/api/sessions": bearer_get("List sessions, newest first", json!([
                 query("trainee", "string"), query("status", "string"), query("expert", "boolean"),

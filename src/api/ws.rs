@@ -14,21 +14,64 @@ use axum::extract::ws::{CloseFrame, Message};
 use futures_util::{Sink, SinkExt, Stream, StreamExt};
 use tokio::time::Instant;
 
+use super::admission::{Admission, Refusal};
+use crate::live::LiveError;
 use crate::live::{Control, Hub, SessionHandle};
-use crate::protocol::{decode, ClientMsg, ServerMsg, MAX_MESSAGES_PER_SECOND};
+use crate::protocol::{decode, ClientMsg, ErrorCode, ServerMsg, MAX_MESSAGES_PER_SECOND};
 use crate::sim::Setpoints;
 
 /// How long a client may take to say `hello`.
 pub const HELLO_TIMEOUT: Duration = Duration::from_secs(10);
 
-/// Close codes (RFC 6455).
+/// Close codes (RFC 6455 §7.4.1).
 pub mod close {
     /// Normal closure: the session ended.
     pub const NORMAL: u16 = 1000;
     /// Going away: the server is stopping.
     pub const GOING_AWAY: u16 = 1001;
-    /// Policy violation: no `hello` in time.
+    /// Protocol error: a frame the WebSocket protocol does not allow.
+    pub const PROTOCOL: u16 = 1002;
+    /// Policy violation: no `hello` in time, or not admitted.
     pub const POLICY: u16 = 1008;
+    /// Message too big: a frame over the codec's limit.
+    pub const TOO_BIG: u16 = 1009;
+    /// Try again later: the server runs as many sessions as it may.
+    pub const TRY_AGAIN_LATER: u16 = 1013;
+}
+
+/// The close code for a read error of the socket: 1009 for a frame over
+/// the size limit, 1002 for a protocol violation, `None` when the
+/// connection itself is gone (nothing can be sent).
+fn close_code_for<E: std::fmt::Display + 'static>(error: &E) -> Option<u16> {
+    use tokio_tungstenite::tungstenite::Error as WsError;
+    let any: &dyn std::any::Any = error;
+    // Over a real socket the error is axum's, wrapping tungstenite's.
+    let inner = any
+        .downcast_ref::<axum::Error>()
+        .and_then(|e| std::error::Error::source(e))
+        .and_then(|e| e.downcast_ref::<WsError>());
+    match inner {
+        Some(WsError::Capacity(_)) => Some(close::TOO_BIG),
+        Some(WsError::Protocol(_) | WsError::Utf8(_)) => Some(close::PROTOCOL),
+        _ => None,
+    }
+}
+
+/// End a connection after a read error: a close frame with its code when
+/// the socket can still carry one.
+async fn fail<S, E>(tx: &mut S, error: &E)
+where
+    S: Sink<Message> + Unpin,
+    E: std::fmt::Display + 'static,
+{
+    if let Some(code) = close_code_for(error) {
+        let reason = if code == close::TOO_BIG {
+            "frame too large"
+        } else {
+            "protocol error"
+        };
+        close(tx, code, reason).await;
+    }
 }
 
 async fn send<S>(tx: &mut S, msg: &ServerMsg) -> bool
@@ -134,17 +177,18 @@ impl Flood {
     }
 }
 
-/// Serve one connection until the session ends or the client goes away.
-pub async fn serve<S, R, E>(mut tx: S, mut rx: R, hub: Hub)
+/// Serve one connection until the session ends or the client goes away;
+/// `admission` decides who may open a session.
+pub async fn serve<S, R, E>(mut tx: S, mut rx: R, hub: Hub, admission: Admission)
 where
     S: Sink<Message> + Unpin,
     R: Stream<Item = Result<Message, E>> + Unpin,
+    E: std::fmt::Display + 'static,
 {
-    let Some(mut session) = hello(&mut tx, &mut rx, &hub).await else {
+    let Some(mut session) = hello(&mut tx, &mut rx, &hub, &admission).await else {
         return;
     };
     let mut flood = Flood::new();
-    let mut restarting = false;
     let mut poses = SentPoses::default();
     // False once the session's tick side is gone (its summary, if any, is
     // already queued on `reliable`).
@@ -152,9 +196,13 @@ where
     loop {
         tokio::select! {
             incoming = rx.next() => {
-                let Some(Ok(message)) = incoming else { return };
+                let message = match incoming {
+                    Some(Ok(m)) => m,
+                    Some(Err(e)) => return fail(&mut tx, &e).await,
+                    None => return,
+                };
                 let (admitted, warn) = flood.admit();
-                if warn && !send(&mut tx, &ServerMsg::error("flood", format!("over {MAX_MESSAGES_PER_SECOND} messages per second; the excess is dropped"))).await {
+                if warn && !send(&mut tx, &ServerMsg::error(ErrorCode::Flood, format!("over {MAX_MESSAGES_PER_SECOND} messages per second; the excess is dropped"))).await {
                     return;
                 }
                 if !admitted {
@@ -167,13 +215,10 @@ where
                         }
                         Ok(ClientMsg::Pause { .. }) => session.control(Control::Pause),
                         Ok(ClientMsg::Resume { .. }) => session.control(Control::Resume),
-                        Ok(ClientMsg::Restart { .. }) => {
-                            restarting = true;
-                            session.control(Control::Restart);
-                        }
+                        Ok(ClientMsg::Restart { .. }) => session.control(Control::Restart),
                         Ok(ClientMsg::End { .. }) => session.control(Control::End),
                         Ok(ClientMsg::Hello { .. }) => {
-                            if !send(&mut tx, &ServerMsg::error("unexpected", "this connection already has a session")).await {
+                            if !send(&mut tx, &ServerMsg::error(ErrorCode::Unexpected, "this connection already has a session")).await {
                                 return;
                             }
                         }
@@ -184,7 +229,7 @@ where
                         }
                     },
                     Message::Binary(_) => {
-                        if !send(&mut tx, &ServerMsg::error("malformed", "binary frames are not part of the protocol; send JSON text")).await {
+                        if !send(&mut tx, &ServerMsg::error(ErrorCode::Malformed, "binary frames are not part of the protocol; send JSON text")).await {
                             return;
                         }
                     }
@@ -201,7 +246,8 @@ where
                     close(&mut tx, close::GOING_AWAY, "session closed").await;
                     return;
                 };
-                let is_summary = matches!(msg, ServerMsg::Summary { .. });
+                // The last summary is one that no next attempt follows.
+                let last = matches!(msg, ServerMsg::Summary { restarting: false, .. });
                 if matches!(msg, ServerMsg::Welcome { .. }) {
                     // A restarted session starts over with a full frame.
                     poses = SentPoses::default();
@@ -209,11 +255,7 @@ where
                 if !send(&mut tx, &msg).await {
                     return;
                 }
-                if is_summary {
-                    if restarting {
-                        restarting = false;
-                        continue;
-                    }
+                if last {
                     close(&mut tx, close::NORMAL, "session ended").await;
                     drain_until_close(&mut rx).await;
                     return;
@@ -249,21 +291,35 @@ where
     .await;
 }
 
-async fn hello<S, R, E>(tx: &mut S, rx: &mut R, hub: &Hub) -> Option<SessionHandle>
+async fn hello<S, R, E>(
+    tx: &mut S,
+    rx: &mut R,
+    hub: &Hub,
+    admission: &Admission,
+) -> Option<SessionHandle>
 where
     S: Sink<Message> + Unpin,
     R: Stream<Item = Result<Message, E>> + Unpin,
+    E: std::fmt::Display + 'static,
 {
     let deadline = Instant::now() + HELLO_TIMEOUT;
     loop {
         let next = tokio::time::timeout_at(deadline, rx.next()).await;
         let message = match next {
             Err(_) => {
-                let _ = send(tx, &ServerMsg::error("timeout", "no hello within 10 s")).await;
+                let _ = send(
+                    tx,
+                    &ServerMsg::error(ErrorCode::Timeout, "no hello within 10 s"),
+                )
+                .await;
                 close(tx, close::POLICY, "no hello").await;
                 return None;
             }
-            Ok(None) | Ok(Some(Err(_))) => return None,
+            Ok(None) => return None,
+            Ok(Some(Err(e))) => {
+                fail(tx, &e).await;
+                return None;
+            }
             Ok(Some(Ok(m))) => m,
         };
         let text = match message {
@@ -271,7 +327,11 @@ where
             Message::Close(_) => return None,
             Message::Ping(_) | Message::Pong(_) => continue,
             Message::Binary(_) => {
-                send(tx, &ServerMsg::error("malformed", "send JSON text")).await;
+                send(
+                    tx,
+                    &ServerMsg::error(ErrorCode::Malformed, "send JSON text"),
+                )
+                .await;
                 continue;
             }
         };
@@ -280,19 +340,40 @@ where
                 trainee_id,
                 name,
                 seed,
+                credential,
                 ..
-            }) => match hub.open(&trainee_id, &name, seed) {
-                Ok(h) => return Some(h),
-                Err(e) => {
-                    let _ = send(tx, &ServerMsg::error("unavailable", e.to_string())).await;
-                    close(tx, close::GOING_AWAY, "unavailable").await;
+            }) => {
+                if let Err(refusal) = admission.admit(&trainee_id, credential.as_deref()).await {
+                    let (code, message) = match refusal {
+                        Refusal::Unauthorized(why) => (ErrorCode::Unauthorized, why),
+                        Refusal::Internal => (
+                            ErrorCode::Internal,
+                            "could not check the trainee; try again".to_string(),
+                        ),
+                    };
+                    let _ = send(tx, &ServerMsg::error(code, message)).await;
+                    close(tx, close::POLICY, "not admitted").await;
                     return None;
                 }
-            },
+                match hub.open(&trainee_id, &name, seed) {
+                    Ok(h) => return Some(h),
+                    Err(e) => {
+                        let (code, close_code) = match e {
+                            LiveError::Capacity { .. } => {
+                                (ErrorCode::Capacity, close::TRY_AGAIN_LATER)
+                            }
+                            _ => (ErrorCode::Unavailable, close::GOING_AWAY),
+                        };
+                        let _ = send(tx, &ServerMsg::error(code, e.to_string())).await;
+                        close(tx, close_code, "unavailable").await;
+                        return None;
+                    }
+                }
+            }
             Ok(_) => {
                 if !send(
                     tx,
-                    &ServerMsg::error("expected_hello", "the first message must be hello"),
+                    &ServerMsg::error(ErrorCode::ExpectedHello, "the first message must be hello"),
                 )
                 .await
                 {

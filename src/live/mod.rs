@@ -15,7 +15,7 @@
 
 mod worker;
 
-use std::sync::atomic::{AtomicU64, AtomicUsize};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{mpsc as std_mpsc, Arc, Mutex};
 
 use rand::Rng;
@@ -38,6 +38,9 @@ pub struct LiveConfig {
     pub quiet_steps: u64,
     /// Worker threads.
     pub workers: usize,
+    /// Most sessions open at once (connections past their `hello`); a
+    /// `hello` beyond it gets a `capacity` error.
+    pub max_sessions: usize,
     /// Capacity of a session's never-dropped queue, messages.
     pub reliable_capacity: usize,
     /// Simulated seconds per wall second (1 = real time, the only rate a
@@ -59,6 +62,7 @@ impl Default for LiveConfig {
             score_every: 6,
             quiet_steps: 30,
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
+            max_sessions: 500,
             reliable_capacity: 4096,
             speedup: 1.0,
             scorer: None,
@@ -144,9 +148,20 @@ fn state_slot() -> (StateSender, StateReceiver) {
     )
 }
 
+/// One place under [`LiveConfig::max_sessions`], given back on drop.
+#[derive(Debug)]
+struct SessionPermit(Arc<LiveStats>);
+
+impl Drop for SessionPermit {
+    fn drop(&mut self) {
+        self.0.open_sessions.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
 /// A client's handle on its live session.
 #[derive(Debug)]
 pub struct SessionHandle {
+    _permit: SessionPermit,
     input: Arc<Mutex<Input>>,
     /// Latest `state` frame (may skip frames).
     pub state: StateReceiver,
@@ -183,6 +198,11 @@ impl Drop for SessionHandle {
 pub struct LiveStats {
     /// Sessions running now.
     pub live_sessions: AtomicUsize,
+    /// Sessions held by connections now (a restart keeps its place);
+    /// what [`LiveConfig::max_sessions`] bounds.
+    pub open_sessions: AtomicUsize,
+    /// `hello`s refused for capacity.
+    pub refused_capacity: AtomicU64,
     /// Session ticks (one session, one step) so far.
     pub ticks: AtomicU64,
     /// Session ticks whose step started more than 5 ms after its deadline.
@@ -227,13 +247,12 @@ pub enum LiveError {
     /// The tick driver is shutting down.
     #[error("the server is shutting down")]
     ShuttingDown,
-}
-
-/// A fresh random identifier or token: 128 bits, hex. Not seeded: it must be
-/// unpredictable (simulation RNGs are all seeded; this is not one of them).
-pub fn random_id() -> String {
-    let v: u128 = rand::rng().random();
-    format!("{v:032x}")
+    /// As many sessions are open as the server may run.
+    #[error("the server runs its maximum of {max} sessions; try again later")]
+    Capacity {
+        /// [`LiveConfig::max_sessions`].
+        max: usize,
+    },
 }
 
 impl Hub {
@@ -283,6 +302,13 @@ impl Hub {
         trainee_name: &str,
         seed: Option<u64>,
     ) -> Result<SessionHandle, LiveError> {
+        let max = self.config.max_sessions;
+        let held = self.stats.open_sessions.fetch_add(1, Ordering::Relaxed);
+        let permit = SessionPermit(self.stats.clone());
+        if held >= max {
+            self.stats.refused_capacity.fetch_add(1, Ordering::Relaxed);
+            return Err(LiveError::Capacity { max });
+        }
         let seed = seed.unwrap_or_else(|| rand::rng().random_range(0..1u64 << 53));
         let input = Arc::new(Mutex::new(Input::default()));
         let (state_tx, state_rx) = state_slot();
@@ -299,6 +325,7 @@ impl Hub {
             .send(new)
             .map_err(|_| LiveError::ShuttingDown)?;
         Ok(SessionHandle {
+            _permit: permit,
             input,
             state: state_rx,
             reliable: rel_rx,
@@ -326,7 +353,10 @@ mod tests {
     use super::*;
 
     fn frame(n: u64) -> Arc<ServerMsg> {
-        Arc::new(ServerMsg::error("test", n.to_string()))
+        Arc::new(ServerMsg::error(
+            crate::protocol::ErrorCode::Internal,
+            n.to_string(),
+        ))
     }
 
     fn text(m: &ServerMsg) -> String {

@@ -6,9 +6,10 @@ use std::time::{Duration, Instant};
 
 use tokio::sync::mpsc::error::TrySendError;
 
-use super::{random_id, Control, LiveConfig, LiveStats, NewSession, LATENESS_BOUNDS_MS};
+use super::{Control, LiveConfig, LiveStats, NewSession, LATENESS_BOUNDS_MS};
+use crate::identity::random_id;
 use crate::protocol::{
-    LearnedScore, LearnedSession, MachineDescription, RubricScore, ServerMsg, VERSION,
+    ErrorCode, LearnedScore, LearnedSession, MachineDescription, RubricScore, ServerMsg, VERSION,
 };
 use crate::sim::{EndReason, Setpoints, Sim, SimEvent};
 use crate::storage::{now_ms, WriteOp, Writer};
@@ -263,9 +264,11 @@ fn open(new: NewSession, config: &LiveConfig, writer: &Writer) -> Option<Live> {
     let sim = match Sim::new(config.sim.clone(), new.seed) {
         Ok(sim) => sim,
         Err(e) => {
+            // The cause goes to the log; the client learns only that it failed.
+            tracing::error!(error = %e, trainee = %new.trainee_id, "could not start the simulator");
             let _ = new.reliable.try_send(ServerMsg::error(
-                "internal",
-                format!("could not start the simulator: {e}"),
+                ErrorCode::Internal,
+                "could not start the session",
             ));
             return None;
         }
@@ -382,6 +385,7 @@ fn finish(s: &mut Live, status: &str, writer: &Writer, stats: &LiveStats) {
         expert,
         metrics: out.metrics.clone(),
         learned: learned.clone(),
+        restarting: s.restart,
     };
     let summary_json = serde_json::json!({
         "status": status,
@@ -451,13 +455,16 @@ fn tick(s: &mut Live, config: &LiveConfig, writer: &Writer, stats: &LiveStats) {
             Control::Detach => return finish(s, "interrupted", writer, stats),
             Control::Restart => {
                 // Ends this session; the builder opens its successor (same
-                // seed and channels, new id and token) with a `welcome`.
-                finish(s, "ended", writer, stats);
+                // seed and channels, new id and token) with a `welcome`;
+                // the summary says a successor follows.
                 s.restart = true;
-                // Controls after the restart are the successor's.
+                finish(s, "ended", writer, stats);
+                // Controls after the restart are the successor's; restarts
+                // right behind this one are this one again (idempotent).
+                let rest = &controls[k + 1..];
+                let repeats = rest.iter().take_while(|c| **c == Control::Restart).count();
                 if let Ok(mut input) = s.new.input.lock() {
-                    let rest = controls[k + 1..].iter().copied();
-                    input.controls.splice(0..0, rest);
+                    input.controls.splice(0..0, rest[repeats..].iter().copied());
                 }
                 return;
             }

@@ -42,6 +42,8 @@ impl Storage {
         for s in sessions {
             let trainee_id = s.trainee_id(population_seed);
             let id = s.session_id(population_seed);
+            crate::identity::check_id("trainee id", &trainee_id)?;
+            crate::identity::check_id("session id", &id)?;
             let origin = serde_json::json!({
                 "population_seed": population_seed,
                 "operator": s.operator,

@@ -15,6 +15,9 @@ pub struct ImportedSession {
     pub id: String,
     /// Trainee id it was stored under.
     pub trainee: String,
+    /// Whether that trainee was already stored: the session was added to
+    /// them and their stored name kept (an import never renames anyone).
+    pub existing_trainee: bool,
     /// Rows (samples) stored.
     pub rows: usize,
     /// The file's own score, when it has one.
@@ -39,7 +42,9 @@ impl Storage {
     /// Store the sessions of one file (source `imported`) in one
     /// transaction: all of them or none. Each session's trainee is the
     /// file's `Trainee id` when it has one, else `vortex-<session id>`
-    /// (Vortex files do not name the operator). The expert flag follows the
+    /// (Vortex files do not name the operator); both must pass the id rule
+    /// ([`crate::identity::check_id`]). A trainee already stored keeps its
+    /// name (reported as `existing_trainee`). The expert flag follows the
     /// file's score when present, else the recomputed rubric.
     pub fn store_imported(
         &self,
@@ -56,6 +61,12 @@ impl Storage {
                 .trainee
                 .clone()
                 .unwrap_or_else(|| format!("vortex-{}", s.id));
+            crate::identity::check_id("session id", &s.id)?;
+            crate::identity::check_id("trainee id", &trainee)?;
+            let existing_trainee = !matches!(
+                self.trainee_access(&trainee)?,
+                super::TraineeAccess::Unknown
+            );
             let score = s.file_score.unwrap_or(a.total);
             let expert = rubric.is_expert(score);
             ops.push(WriteOp::Trainee {
@@ -120,6 +131,7 @@ impl Storage {
             report.push(ImportedSession {
                 id: s.id.clone(),
                 trainee,
+                existing_trainee,
                 rows: s.rows.len(),
                 file_score: s.file_score,
                 recomputed: a.total,

@@ -6,6 +6,7 @@
 mod bulk;
 mod exchange;
 mod read;
+mod trainees;
 mod writer;
 
 use std::path::{Path, PathBuf};
@@ -14,12 +15,14 @@ use rusqlite::Connection;
 
 pub use exchange::ImportedSession;
 pub use read::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
+pub use trainees::{Enrolment, TraineeAccess};
 pub use writer::{WriteOp, Writer};
 
 /// Migrations in order; `schema_version` records how many ran.
 const MIGRATIONS: &[&str] = &[
     include_str!("migrations/0001_init.sql"),
     include_str!("migrations/0002_origin.sql"),
+    include_str!("migrations/0003_enrolment.sql"),
 ];
 
 /// Storage errors.
@@ -57,6 +60,15 @@ pub enum StorageError {
         /// Session id.
         id: String,
     },
+    /// The trainee already holds a credential (issue a new one instead).
+    #[error("trainee {id} is already enrolled")]
+    AlreadyEnrolled {
+        /// Trainee id.
+        id: String,
+    },
+    /// An id breaks the id rule ([`crate::identity::check_id`]).
+    #[error(transparent)]
+    Id(#[from] crate::identity::IdError),
     /// The writer thread is gone.
     #[error("the database writer has stopped")]
     WriterGone,
@@ -132,11 +144,36 @@ impl Storage {
     }
 
     /// Mark every session still `live` as `interrupted` (at start-up after a
-    /// crash, and at shutdown). Returns how many.
+    /// crash, and at shutdown), completing its record from what was stored
+    /// before the end: `ended_ms` is the start plus its last stored sample's
+    /// simulated time (`now_ms` when it has none), `steps` that sample's
+    /// step, `score` its last rubric total, `expert` false (an interrupted
+    /// session is not a completed one), and a summary with the last
+    /// metrics. Returns how many.
     pub fn interrupt_live(&self, now_ms: i64) -> Result<usize, StorageError> {
         let conn = self.connect()?;
         conn.execute(
-            "UPDATE sessions SET status = 'interrupted', ended_ms = ?1 WHERE status = 'live'",
+            "WITH last AS (
+                SELECT s.id AS id,
+                    (SELECT MAX(step) FROM samples WHERE session_id = s.id) AS step,
+                    (SELECT MAX(time) FROM samples WHERE session_id = s.id) AS time,
+                    (SELECT rubric FROM scores WHERE session_id = s.id ORDER BY step DESC LIMIT 1) AS score,
+                    (SELECT metrics FROM samples WHERE session_id = s.id ORDER BY step DESC LIMIT 1) AS metrics
+                FROM sessions s WHERE s.status = 'live')
+             UPDATE sessions SET
+                status = 'interrupted',
+                ended_ms = COALESCE(started_ms + CAST(ROUND(1000.0 * last.time) AS INTEGER), ?1),
+                steps = COALESCE(last.step, 0),
+                score = COALESCE(last.score, 0),
+                expert = 0,
+                summary = COALESCE(summary, json_object(
+                    'status', 'interrupted',
+                    'steps', COALESCE(last.step, 0),
+                    'score', COALESCE(last.score, 0),
+                    'expert', json('false'),
+                    'breakdown', json('[]'),
+                    'metrics', json(COALESCE(last.metrics, '{}'))))
+             FROM last WHERE sessions.id = last.id",
             [now_ms],
         )
         .map_err(|e| self.err(e))

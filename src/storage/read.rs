@@ -14,6 +14,8 @@ pub struct TraineeRow {
     pub name: String,
     /// Sessions stored.
     pub sessions: i64,
+    /// Whether the trainee holds a credential (enrolled by an instructor).
+    pub enrolled: bool,
 }
 
 /// A session's header.
@@ -127,9 +129,12 @@ impl Storage {
     pub fn trainees(&self) -> Result<Vec<TraineeRow>, StorageError> {
         self.q(|c| {
             let mut st = c.prepare(
-                "SELECT t.id, t.name, (SELECT COUNT(*) FROM sessions WHERE trainee_id = t.id) FROM trainees t ORDER BY t.id",
+                "SELECT t.id, t.name, (SELECT COUNT(*) FROM sessions WHERE trainee_id = t.id), t.credential_hash IS NOT NULL
+                 FROM trainees t ORDER BY t.id",
             )?;
-            let rows = st.query_map([], |r| Ok(TraineeRow { id: r.get(0)?, name: r.get(1)?, sessions: r.get(2)? }))?;
+            let rows = st.query_map([], |r| {
+                Ok(TraineeRow { id: r.get(0)?, name: r.get(1)?, sessions: r.get(2)?, enrolled: r.get(3)? })
+            })?;
             rows.collect()
         })
     }

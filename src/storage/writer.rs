@@ -19,7 +19,8 @@ pub const BATCH_MAX: usize = 2_000;
 /// One write.
 #[derive(Debug, Clone)]
 pub enum WriteOp {
-    /// Insert or rename a trainee.
+    /// Insert a trainee unless one with this id exists (never renames: a
+    /// `hello` or an import cannot change who a stored trainee is).
     Trainee {
         /// Trainee id.
         id: String,
@@ -185,7 +186,7 @@ pub(super) fn apply(conn: &Connection, op: &WriteOp) -> rusqlite::Result<()> {
         WriteOp::Trainee { id, name, now_ms } => conn
             .execute(
                 "INSERT INTO trainees (id, name, created_ms) VALUES (?1, ?2, ?3)
-                 ON CONFLICT(id) DO UPDATE SET name = excluded.name",
+                 ON CONFLICT(id) DO NOTHING",
                 params![id, name, now_ms],
             )
             .map(|_| ()),

@@ -85,6 +85,7 @@ pub fn read_long(text: &str, file: &str) -> Result<ReadFile, VortexError> {
         if id.is_empty() {
             return Err(cell_err(id_col, "empty session id".into()));
         }
+        crate::identity::check_id("session id", id).map_err(|e| cell_err(id_col, e.to_string()))?;
         let time = number(cell(time_col)).map_err(|why| cell_err(time_col, why))?;
         let value = number(cell(value_col)).map_err(|why| cell_err(value_col, why))?;
         if !sessions.contains_key(id) {

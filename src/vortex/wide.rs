@@ -64,6 +64,14 @@ pub fn read_wide(text: &str, file: &str) -> Result<ReadFile, VortexError> {
         if id.is_empty() {
             return Err(cell_err(id_col, "empty session id".into()));
         }
+        crate::identity::check_id("session id", id).map_err(|e| cell_err(id_col, e.to_string()))?;
+        if let Some(j) = trainee_col {
+            let trainee = record.get(j).unwrap_or("").trim();
+            if !trainee.is_empty() {
+                crate::identity::check_id("trainee id", trainee)
+                    .map_err(|e| cell_err(j, e.to_string()))?;
+            }
+        }
         let time =
             number(record.get(time_col).unwrap_or("")).map_err(|why| cell_err(time_col, why))?;
         let mut row = Vec::with_capacity(metric_cols.len());

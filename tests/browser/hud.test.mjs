@@ -1,6 +1,6 @@
-// The HUD in a real browser: Debian's chromium, headless, driven by
-// playwright-core against a server this test starts. Screenshots go to
-// artifacts/ (ignored).
+// The HUD and the instructor page in a real browser: Debian's chromium,
+// headless, driven by playwright-core against a server this test starts
+// (closed enrolment, as deployed). Screenshots go to artifacts/ (ignored).
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn } from 'node:child_process';
@@ -14,18 +14,23 @@ const root = new URL('../..', import.meta.url).pathname;
 const bin = process.env.EXCAVAL_BIN ?? join(root, 'target/debug/excaval');
 const shots = join(root, 'artifacts');
 const TOKEN = 'browser-test-token';
-let server, base, browser;
+let server, base, browser, dir;
+
+// Start the server on `addr` (port 0: any) and resolve with its address.
+function startServer(addr) {
+  server = spawn(bin, ['serve', '--addr', addr, '--db', join(dir, 'x.db'), '--instructor-token', TOKEN,
+    '--static', join(root, 'static'), '--vendor', join(root, 'node_modules')], { stdio: ['ignore', 'ignore', 'pipe'] });
+  return new Promise((resolve, reject) => {
+    const lines = createInterface({ input: server.stderr });
+    lines.on('line', l => { const m = l.match(/addr=(\S+)/); if (m) resolve(m[1]); });
+    server.on('exit', c => reject(new Error(`server exited ${c}`)));
+  });
+}
 
 before(async () => {
   mkdirSync(shots, { recursive: true });
-  const dir = mkdtempSync(join(tmpdir(), 'excaval-hud-'));
-  server = spawn(bin, ['serve', '--addr', '127.0.0.1:0', '--db', join(dir, 'x.db'), '--instructor-token', TOKEN,
-    '--static', join(root, 'static'), '--vendor', join(root, 'node_modules')], { stdio: ['ignore', 'ignore', 'pipe'] });
-  base = await new Promise((resolve, reject) => {
-    const lines = createInterface({ input: server.stderr });
-    lines.on('line', l => { const m = l.match(/addr=(\S+)/); if (m) resolve(`http://${m[1]}`); });
-    server.on('exit', c => reject(new Error(`server exited ${c}`)));
-  });
+  dir = mkdtempSync(join(tmpdir(), 'excaval-hud-'));
+  base = `http://${await startServer('127.0.0.1:0')}`;
   browser = await chromium.launch({
     executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
     args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-quic',
@@ -38,15 +43,49 @@ after(async () => {
   server?.kill('SIGTERM');
 });
 
-test('a trainee drives with the keyboard, hits a pole, ends, and reads the report', async () => {
+// A page that records script errors and Content-Security-Policy violations.
+async function watchedPage() {
   const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
   const errors = [];
   page.on('pageerror', e => errors.push(String(e)));
+  page.on('console', m => { if (m.type() === 'error' && /Content Security Policy/i.test(m.text())) errors.push(m.text()); });
+  return { page, errors };
+}
+
+// Enrol a trainee on the instructor page; the credential it shows.
+async function enrolOnPage(page, id, name) {
+  await page.goto(base + '/instructor.html');
+  await page.fill('#token', TOKEN);
+  await page.click('#auth button');
+  await page.waitForSelector('#enrol-section:not(.hidden)');
+  await page.fill('#enrol-id', id);
+  await page.fill('#enrol-name', name);
+  await page.click('#enrol button');
+  await page.waitForSelector('#enrol-result code.credential');
+  return (await page.textContent('#enrol-result code.credential')).trim();
+}
+
+async function startSession(page, id, credential, seed) {
+  await page.goto(base + '/');
+  await page.fill('#trainee', id);
+  await page.fill('#credential', credential);
+  await page.fill('#seed', String(seed));
+  await page.click('#start');
+  await page.waitForFunction(s => document.querySelector('#status').textContent.includes(`seed ${s}`), seed);
+}
+
+test('an enrolled trainee drives with the keyboard, hits a pole, ends, and reads the report', async () => {
+  const { page, errors } = await watchedPage();
+  const credential = await enrolOnPage(page, 'browser-1', 'Browser One');
+  assert.match(credential, /^[0-9A-Z]{5}-[0-9A-Z]{5}$/);
+
+  // Without the credential the HUD says why and does not retry.
   await page.goto(base + '/');
   await page.fill('#trainee', 'browser-1');
-  await page.fill('#seed', '4');
   await page.click('#start');
-  await page.waitForFunction(() => document.querySelector('#status').textContent.includes('seed 4'));
+  await page.waitForFunction(() => document.querySelector('#conn-message').textContent.includes('Not connected'));
+
+  await startSession(page, 'browser-1', credential, 4);
   await page.waitForFunction(() => document.querySelector('#joints').textContent !== '–');
   const before = await page.textContent('#joints');
   const swing0 = Number(before.trim().split(/\s+/)[0]);
@@ -68,6 +107,7 @@ test('a trainee drives with the keyboard, hits a pole, ends, and reads the repor
   await page.click('#end');
   await page.waitForSelector('#summary:not(.hidden)');
   assert.equal(await page.textContent('#sum-status'), 'ended');
+  assert.ok((await page.$$('#sum-table tr')).length > 5, 'the summary table is filled');
   await page.screenshot({ path: join(shots, 'hud-summary.png') });
 
   // The HUD's own report link carries the session token: it reads this report only.
@@ -86,5 +126,41 @@ test('a trainee drives with the keyboard, hits a pole, ends, and reads the repor
   await page.click('#sessions tbody tr');
   await page.waitForFunction(() => document.querySelector('#r-trainee').textContent === 'browser-1');
   await page.screenshot({ path: join(shots, 'report-instructor.png'), fullPage: true });
+  assert.deepEqual(errors, []);
+});
+
+test('server data is shown as text: markup in a session list never runs', async () => {
+  const { page, errors } = await watchedPage();
+  const evil = '<img src=x onerror="window.__xss=1">';
+  await page.route('**/api/sessions?limit=200', route => route.fulfill({
+    contentType: 'application/json',
+    body: JSON.stringify([{ id: 'x1', trainee_id: evil, status: evil, score: 0, expert: false, seed: 1, started_ms: 0 }]),
+  }));
+  await page.goto(base + '/instructor.html');
+  await page.fill('#token', TOKEN);
+  await page.click('#auth button');
+  await page.waitForSelector('#sessions tbody tr');
+  assert.equal(await page.evaluate(() => window.__xss), undefined, 'no injected script ran');
+  assert.equal(await page.evaluate(() => document.querySelectorAll('#sessions img').length), 0, 'no element was made');
+  assert.ok((await page.textContent('#sessions tbody')).includes(evil), 'the text is shown as it is');
+  assert.deepEqual(errors, []);
+});
+
+test('the HUD reconnects after the server drops and says what happened', async () => {
+  const { page, errors } = await watchedPage();
+  const credential = await enrolOnPage(page, 'browser-2', 'Browser Two');
+  await startSession(page, 'browser-2', credential, 6);
+  const first = await page.getAttribute('#status', 'data-session');
+  // The server dies (SIGKILL) and comes back on the same address.
+  const addr = base.slice('http://'.length);
+  const dead = new Promise(r => server.once('exit', r));
+  server.kill('SIGKILL');
+  await dead;
+  await page.waitForFunction(() => document.querySelector('#conn-message').textContent.includes('Reconnecting'), null, { timeout: 15000 });
+  await page.screenshot({ path: join(shots, 'hud-reconnecting.png') });
+  await startServer(addr);
+  await page.waitForFunction(() => document.querySelector('#conn-message').textContent.includes('Reconnected'), null, { timeout: 60000 });
+  const second = await page.getAttribute('#status', 'data-session');
+  assert.notEqual(second, first, 'a new session');
   assert.deepEqual(errors, []);
 });

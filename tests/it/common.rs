@@ -113,6 +113,11 @@ pub fn serve_config(dir: &std::path::Path) -> excaval::server::ServeConfig {
             scorer: Some(scorer()),
             ..Default::default()
         },
+        // Most tests are about sessions, not identity: open enrolment
+        // (tests/it/security.rs covers enrolment and credentials).
+        open_enrolment: true,
+        allowed_origins: Vec::new(),
+        limits: excaval::api::connections::ConnectionLimits::default(),
     }
 }
 

@@ -21,6 +21,8 @@ async fn a_live_session_streams_learned_scores_and_its_report_has_them() {
         sessions: 1,
         seed: 4,
         timeout: Duration::from_secs(300),
+        trainee: None,
+        credential: None,
     };
     let done = drive::run(&cfg).await.expect("driven");
     let learned = done[0]
@@ -100,6 +102,8 @@ async fn a_rubric_only_server_says_it_has_no_scorer() {
         sessions: 1,
         seed: 1,
         timeout: Duration::from_secs(300),
+        trainee: None,
+        credential: None,
     };
     let done = drive::run(&cfg).await.expect("driven");
     assert!(done[0].learned.is_none());

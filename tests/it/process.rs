@@ -19,6 +19,8 @@ fn spawn_server(dir: &std::path::Path) -> (Child, String) {
 fn spawn_server_with(dir: &std::path::Path, extra: &[&str]) -> (Child, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_excaval"))
         .args(["serve", "--addr", "127.0.0.1:0", "--instructor-token", "t"])
+        // Durability, not identity: any trainee id opens a session.
+        .arg("--open-enrolment")
         .args(extra)
         .arg("--db")
         .arg(dir.join("excaval.db"))
@@ -93,10 +95,29 @@ async fn sigkill_loses_at_most_the_last_second_of_a_session() {
         stored >= last_time - 1.0,
         "stored up to {stored} s, client saw {last_time} s"
     );
+    let row = storage.session(&id).expect("row").expect("session");
+    assert_eq!(row.status, "live");
+    // The next start completes the interrupted record from what was stored.
+    let (mut again, _) = spawn_server(dir.path());
+    again.kill().expect("SIGKILL");
+    let _ = again.wait();
+    let row = storage.session(&id).expect("row").expect("session");
+    let last = samples.last().expect("a sample");
+    assert_eq!(row.status, "interrupted");
+    assert_eq!(row.steps, Some(last.0), "steps of the last stored sample");
     assert_eq!(
-        storage.session(&id).expect("row").expect("session").status,
-        "live"
+        row.expert,
+        Some(false),
+        "an interrupted session is not expert"
     );
+    assert_eq!(
+        row.ended_ms,
+        Some(row.started_ms + (1000.0 * last.1).round() as i64),
+        "ended at its last stored instant"
+    );
+    let summary = storage.session_summary(&id).expect("q").expect("a summary");
+    assert_eq!(summary["status"], "interrupted");
+    assert_eq!(summary["metrics"], last.2, "the last stored metrics");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

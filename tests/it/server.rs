@@ -56,6 +56,8 @@ async fn a_scripted_session_runs_to_its_end_and_its_report_is_stored_and_survive
         sessions: 1,
         seed: 3,
         timeout: Duration::from_secs(300),
+        trainee: None,
+        credential: None,
     };
     let done = drive::run(&cfg).await.expect("driven");
     assert_eq!(done[0].status, "completed");

@@ -375,3 +375,69 @@ proptest! {
         let _ = long(&text);
     }
 }
+
+/// Regression (stored XSS): an import accepted any `Session id` and
+/// `Trainee id` — markup, paths, quotes, megabyte ids — which the
+/// instructor page then rendered.
+#[test]
+fn an_import_refuses_ids_outside_the_id_rule_and_stores_nothing() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let db = Storage::open(&dir.path().join("x.db")).expect("db");
+    let huge = "a".repeat(1_000_000);
+    for bad in [
+        "<img src=x onerror=alert(1)>",
+        "../../etc/passwd",
+        "quote\"d",
+        huge.as_str(),
+    ] {
+        let e = error_of(&wide_with(2, "Session id", bad), Layout::Wide);
+        assert!(
+            e.starts_with("t.csv:2:1: column \"Session id\": session id must be"),
+            "{e}"
+        );
+        assert!(e.len() < 300, "the message stays short");
+    }
+    // The trainee column of excaval's wide extension, on its own line.
+    let with_trainee = WIDE
+        .lines()
+        .enumerate()
+        .map(|(i, l)| match i {
+            0 => format!("{l},Trainee id"),
+            1 => format!("{l},<script>alert(1)</script>"),
+            _ => format!("{l},ok-trainee"),
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let e = error_of(&with_trainee, Layout::Wide);
+    assert!(
+        e.starts_with("t.csv:2:") && e.contains("trainee id must be"),
+        "{e}"
+    );
+    assert_eq!(stored_counts(&db), (0, 0));
+}
+
+#[test]
+fn an_import_never_renames_a_stored_trainee() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let db = Storage::open(&dir.path().join("x.db")).expect("db");
+    db.enrol("vortex-fx-a", "Ann Operator", 1)
+        .expect("enrolled");
+    let f = wide(WIDE).expect("reads");
+    let report = db
+        .store_imported(&f.sessions, "wide.csv", &Rubric::arc_swipe())
+        .expect("stored");
+    assert!(
+        report[0].existing_trainee,
+        "reported as added to the stored trainee"
+    );
+    assert!(!report[1].existing_trainee);
+    let trainees = db.trainees().expect("list");
+    let ann = trainees
+        .iter()
+        .find(|t| t.id == "vortex-fx-a")
+        .expect("there");
+    assert_eq!(
+        (ann.name.as_str(), ann.enrolled, ann.sessions),
+        ("Ann Operator", true, 1)
+    );
+}

@@ -4,6 +4,7 @@ use std::convert::Infallible;
 use std::time::Duration;
 
 use axum::extract::ws::Message;
+use excaval::api::admission::Admission;
 use excaval::api::ws;
 use excaval::live::{Hub, LiveConfig};
 use excaval::storage::{Storage, Writer};
@@ -40,7 +41,7 @@ async fn open_session(
 ) -> (ToServer, FromServer, tokio::task::JoinHandle<()>) {
     let (mut to_server, server_in) = mpsc::channel::<Result<Message, Infallible>>(64);
     let (server_out, from_server) = mpsc::channel::<Message>(64);
-    let task = tokio::spawn(ws::serve(server_out, server_in, hub));
+    let task = tokio::spawn(ws::serve(server_out, server_in, hub, Admission::everyone()));
     let hello = serde_json::json!({"v":1,"type":"hello","trainee_id":trainee,"name":trainee,"exercise":"arc_swipe","seed":seed});
     to_server.send(text(hello)).await.expect("send");
     (to_server, from_server, task)
@@ -95,7 +96,7 @@ async fn no_hello_in_time_is_an_error_and_a_policy_close() {
     let (hub, _storage, _writer) = hub(dir.path());
     let (_to_server, server_in) = mpsc::channel::<Result<Message, Infallible>>(4);
     let (server_out, mut from_server) = mpsc::channel::<Message>(4);
-    let task = tokio::spawn(ws::serve(server_out, server_in, hub));
+    let task = tokio::spawn(ws::serve(server_out, server_in, hub, Admission::everyone()));
     let first = from_server.next().await.expect("a message");
     let Message::Text(t) = first else {
         panic!("expected an error message, got {first:?}")
@@ -183,12 +184,12 @@ async fn a_stalled_client_ends_its_own_session_and_never_slows_another() {
     let (mut stalled_in, s_rx) = mpsc::channel::<Result<Message, Infallible>>(4);
     let (s_tx, _stalled_out) = mpsc::channel::<Message>(0);
     stalled_in.send(hello("stalled")).await.expect("send");
-    tokio::spawn(ws::serve(s_tx, s_rx, hub.clone()));
+    tokio::spawn(ws::serve(s_tx, s_rx, hub.clone(), Admission::everyone()));
     // The healthy client, on the same worker thread.
     let (mut healthy_in, h_rx) = mpsc::channel::<Result<Message, Infallible>>(4);
     let (h_tx, mut healthy_out) = mpsc::channel::<Message>(64);
     healthy_in.send(hello("healthy")).await.expect("send");
-    tokio::spawn(ws::serve(h_tx, h_rx, hub.clone()));
+    tokio::spawn(ws::serve(h_tx, h_rx, hub.clone(), Admission::everyone()));
     // Two simulated seconds (a quarter of a wall second at 8×) of states.
     let start = tokio::time::Instant::now();
     let mut last_time = 0.0;
@@ -225,4 +226,70 @@ async fn a_stalled_client_ends_its_own_session_and_never_slows_another() {
             .load(std::sync::atomic::Ordering::Relaxed)
             >= 1
     );
+}
+
+/// Regression: two `restart`s without a pause closed the connection at the
+/// second summary and stored the third attempt as interrupted after one
+/// step.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn back_to_back_restarts_keep_the_session_and_lose_no_attempt() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let (hub, storage, writer) = hub(dir.path());
+    let (mut to_server, mut from_server, task) = open_session(hub, "restarter", 5).await;
+    let (mut welcomes, mut summaries, mut closed) = (Vec::new(), Vec::new(), None);
+    let mut ended = false;
+    while let Some(m) = from_server.next().await {
+        let v: Value = match m {
+            Message::Text(t) => serde_json::from_str(&t).expect("json"),
+            Message::Close(frame) => {
+                closed = frame.map(|f| f.code);
+                break;
+            }
+            _ => continue,
+        };
+        match v["type"].as_str() {
+            Some("welcome") => {
+                welcomes.push(v["session_id"].as_str().expect("id").to_string());
+                if welcomes.len() == 1 {
+                    // Three restarts in one burst, no gap between them.
+                    for _ in 0..3 {
+                        to_server
+                            .send(text(serde_json::json!({"v":1,"type":"restart"})))
+                            .await
+                            .expect("send");
+                    }
+                }
+            }
+            Some("state") => {
+                let last_state_time = v["time"].as_f64().expect("time");
+                // The attempt after the burst runs on; end it after 2 s.
+                if welcomes.len() >= 2 && last_state_time > 2.0 && !ended {
+                    ended = true;
+                    to_server
+                        .send(text(serde_json::json!({"v":1,"type":"end"})))
+                        .await
+                        .expect("send");
+                }
+            }
+            Some("summary") => summaries.push(v),
+            _ => {}
+        }
+    }
+    drop(to_server);
+    let _ = tokio::time::timeout(Duration::from_secs(5), task).await;
+    assert_eq!(closed, Some(ws::close::NORMAL), "closed only after the end");
+    assert!(welcomes.len() >= 2, "the restart opened a successor");
+    assert_eq!(summaries.len(), welcomes.len(), "one summary per attempt");
+    let (last, earlier) = summaries.split_last().expect("summaries");
+    assert!(earlier.iter().all(|s| s["restarting"] == true));
+    assert_eq!(last["restarting"], false);
+    assert!(
+        last["steps"].as_u64().expect("steps") > 60,
+        "the last attempt ran"
+    );
+    writer.flush().expect("flush");
+    for id in &welcomes {
+        let row = storage.session(id).expect("query").expect("stored");
+        assert_eq!(row.status, "ended", "no attempt is lost as interrupted");
+    }
 }
