@@ -48,7 +48,7 @@ fn main() {
     };
     let profile = Style::Aggressive.profile();
     let (_, rec) =
-        excaval::session::run_profile(excaval::SimConfig::default(), "aggressive", &profile, 1, 1)
+        excaval::operators::headless::run_profile(excaval::SimConfig::default(), "aggressive", &profile, 1, 1)
             .unwrap_or_else(|e| panic!("session: {e}"));
     let samples: Vec<(f64, excaval::sim::Metrics)> = rec
         .samples

@@ -6,6 +6,7 @@ pub mod connections;
 mod enrolment;
 mod openapi;
 pub mod pages;
+pub mod protocol;
 mod reports;
 pub mod ws;
 
@@ -351,8 +352,8 @@ async fn websocket(
     // `error`.
     let connection = connection.map(|axum::Extension(g)| g);
     upgrade
-        .max_message_size(crate::protocol::MAX_FRAME_BYTES * 4)
-        .read_buffer_size(crate::protocol::READ_BUFFER_BYTES)
+        .max_message_size(crate::api::protocol::MAX_FRAME_BYTES * 4)
+        .read_buffer_size(crate::api::protocol::READ_BUFFER_BYTES)
         .on_upgrade(move |socket| async move {
             use futures_util::StreamExt;
             // The socket keeps its connection's place, busy, till it ends.

@@ -17,7 +17,7 @@ use tokio::time::Instant;
 use super::admission::{Admission, Refusal};
 use crate::live::LiveError;
 use crate::live::{Control, Hub, SessionHandle};
-use crate::protocol::{decode, ClientMsg, ErrorCode, ServerMsg, MAX_MESSAGES_PER_SECOND};
+use crate::api::protocol::{decode, ClientMsg, ErrorCode, ServerMsg, MAX_MESSAGES_PER_SECOND};
 use crate::sim::Setpoints;
 
 /// How long a client may take to say `hello`.

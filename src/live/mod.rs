@@ -13,6 +13,7 @@
 //! dropped from: when a client falls so far behind that it fills, the session
 //! ends as `interrupted` and its connection is closed (everything is stored).
 
+pub mod priority;
 mod worker;
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -21,7 +22,7 @@ use std::sync::{mpsc as std_mpsc, Arc, Mutex};
 use rand::Rng;
 use tokio::sync::mpsc;
 
-use crate::protocol::ServerMsg;
+use crate::api::protocol::ServerMsg;
 use crate::sim::{Setpoints, SimConfig};
 use crate::storage::Writer;
 
@@ -50,8 +51,8 @@ pub struct LiveConfig {
     pub scorer: Option<crate::score::Scorer>,
     /// Niceness of the tick threads and of the I/O-side threads (the session
     /// builder; the server also applies it to its database writer); see
-    /// [`crate::priority`]. 0 leaves a thread at its spawner's niceness.
-    pub priorities: crate::priority::Priorities,
+    /// [`crate::live::priority`]. 0 leaves a thread at its spawner's niceness.
+    pub priorities: crate::live::priority::Priorities,
 }
 
 impl Default for LiveConfig {
@@ -66,7 +67,7 @@ impl Default for LiveConfig {
             reliable_capacity: 4096,
             speedup: 1.0,
             scorer: None,
-            priorities: crate::priority::Priorities::NORMAL,
+            priorities: crate::live::priority::Priorities::NORMAL,
         }
     }
 }
@@ -354,7 +355,7 @@ mod tests {
 
     fn frame(n: u64) -> Arc<ServerMsg> {
         Arc::new(ServerMsg::error(
-            crate::protocol::ErrorCode::Internal,
+            crate::api::protocol::ErrorCode::Internal,
             n.to_string(),
         ))
     }

@@ -8,7 +8,7 @@ use tokio::sync::mpsc::error::TrySendError;
 
 use super::{Control, LiveConfig, LiveStats, NewSession, LATENESS_BOUNDS_MS};
 use crate::identity::random_id;
-use crate::protocol::{
+use crate::api::protocol::{
     ErrorCode, LearnedScore, LearnedSession, MachineDescription, RubricScore, ServerMsg, VERSION,
 };
 use crate::sim::{EndReason, Setpoints, Sim, SimEvent};
@@ -61,7 +61,7 @@ pub(crate) fn spawn(
         .name(format!("excaval-tick-{k}"))
         .spawn(move || {
             if config.priorities.tick != 0 {
-                crate::priority::apply(config.priorities.tick, "tick worker");
+                crate::live::priority::apply(config.priorities.tick, "tick worker");
             }
             if config.priorities.pin_ticks {
                 pin(k, config.workers.max(1));
@@ -77,8 +77,8 @@ pub(crate) fn spawn(
 /// Pin tick thread `k` of `threads` to a CPU of its own, if there are
 /// enough; otherwise (or refused) it floats, with a warning.
 fn pin(k: usize, threads: usize) {
-    let allowed = crate::priority::allowed_cpus();
-    let Some(cpu) = crate::priority::tick_cpu(k, threads, &allowed) else {
+    let allowed = crate::live::priority::allowed_cpus();
+    let Some(cpu) = crate::live::priority::tick_cpu(k, threads, &allowed) else {
         tracing::warn!(
             threads,
             cpus = allowed.len(),
@@ -86,7 +86,7 @@ fn pin(k: usize, threads: usize) {
         );
         return;
     };
-    if let Err(e) = crate::priority::pin_current_thread(cpu) {
+    if let Err(e) = crate::live::priority::pin_current_thread(cpu) {
         tracing::warn!(error = %e, "tick thread not pinned");
     }
 }
@@ -105,7 +105,7 @@ pub(crate) fn spawn_builder(
         .name("excaval-builder".into())
         .spawn(move || {
             if config.priorities.io != 0 {
-                crate::priority::apply(config.priorities.io, "session builder");
+                crate::live::priority::apply(config.priorities.io, "session builder");
             }
             let mut next = 0usize;
             while let Ok(new) = rx.recv() {

@@ -16,6 +16,8 @@
 //! filtered), `aggressive` (the paper's task-reward-only policy: bang-bang
 //! at full stroke, a fast carrot) and `novice`.
 
+pub mod headless;
+pub mod population;
 pub mod skill;
 
 use nalgebra::Vector2;
@@ -25,9 +27,9 @@ use std::collections::VecDeque;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-pub use skill::{population, ControlLaw, SkillProfile, Style};
+pub use skill::{draw_profiles, ControlLaw, SkillProfile, Style};
 
-use crate::kinematics::solve_arm;
+use crate::sim::kinematics::solve_arm;
 use crate::sim::machine::JOINT_LIMITS;
 use crate::sim::{Course, JointState, Setpoints, Sim};
 

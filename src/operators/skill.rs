@@ -59,7 +59,7 @@ pub struct SkillProfile {
 }
 
 /// The named profiles.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Style {
     /// An expert: smooth, coordinated and careful.
@@ -70,16 +70,13 @@ pub enum Style {
     Novice,
 }
 
-impl Style {
-    /// The name used on the command line and in output.
-    pub fn name(self) -> &'static str {
-        match self {
-            Style::Smooth => "smooth",
-            Style::Aggressive => "aggressive",
-            Style::Novice => "novice",
-        }
-    }
+crate::choices::named_choices!(Style {
+    Smooth => "smooth",
+    Aggressive => "aggressive",
+    Novice => "novice",
+});
 
+impl Style {
     /// The profile of this style.
     pub fn profile(self) -> SkillProfile {
         match self {
@@ -219,7 +216,7 @@ pub const SKILL_SKEW: f64 = 1.2;
 /// A seeded population of `n` operator profiles. The latent skills are
 /// stratified over [0, 1] (one per `1/n` band, jittered inside it, then
 /// raised to [`SKILL_SKEW`]) so every population spans novice to expert; returned in operator order.
-pub fn population(n: usize, seed: u64) -> Vec<SkillProfile> {
+pub fn draw_profiles(n: usize, seed: u64) -> Vec<SkillProfile> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
         .map(|i| {
@@ -250,9 +247,9 @@ mod tests {
 
     #[test]
     fn population_is_seeded_and_spans_the_skill_range() {
-        let a = population(40, 7);
-        assert_eq!(a, population(40, 7));
-        assert_ne!(a, population(40, 8));
+        let a = draw_profiles(40, 7);
+        assert_eq!(a, draw_profiles(40, 7));
+        assert_ne!(a, draw_profiles(40, 8));
         for p in &a {
             p.validate().expect("valid");
         }

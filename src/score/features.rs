@@ -2,7 +2,7 @@
 //! reward (and mirrored by `models/excaval_models/data.py`):
 //!
 //! - samples are resampled to the model rate by sample-and-hold
-//!   ([`crate::resample::Resampler`]);
+//!   ([`crate::score::resample::Resampler`]);
 //! - the dynamics input at a point is the last `window` points of the
 //!   dynamics features (the first point repeated in front while the
 //!   session is shorter than a window), min–max normalised with the
@@ -15,7 +15,7 @@
 
 use std::collections::VecDeque;
 
-use crate::resample::{ResampleError, Resampler};
+use crate::score::resample::{ResampleError, Resampler};
 use crate::sim::Metrics;
 
 use super::manifest::Manifest;

@@ -16,6 +16,8 @@ pub mod evaluate;
 mod features;
 mod gauss;
 pub mod manifest;
+pub mod resample;
+pub mod runtime;
 mod model;
 
 use std::path::{Path, PathBuf};
@@ -70,11 +72,11 @@ pub enum ScoreError {
     },
     /// Samples out of order or not finite.
     #[error(transparent)]
-    Samples(#[from] crate::resample::ResampleError),
+    Samples(#[from] crate::score::resample::ResampleError),
 }
 
 /// Which reference the KL is taken against.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ReferenceKind {
     /// p_E, moment-matched to the training experts' posteriors.
@@ -83,6 +85,8 @@ pub enum ReferenceKind {
     /// The prior N(0, I), as the paper's published code has it.
     Prior,
 }
+
+crate::choices::named_choices!(ReferenceKind { Expert => "expert", Prior => "prior" });
 
 /// The learned score of one model point.
 #[derive(Debug, Clone, PartialEq, Serialize)]

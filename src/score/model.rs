@@ -61,7 +61,7 @@ impl OnnxModel {
         if !path.is_file() {
             return Err(model_err("no such file".into()));
         }
-        let env = crate::onnx::environment().map_err(|e| model_err(e.to_string()))?;
+        let env = crate::score::runtime::environment().map_err(|e| model_err(e.to_string()))?;
         let session = Session::builder(env)
             .and_then(|b| b.with_intra_threads(1).map_err(Into::into))
             .and_then(|mut b| b.commit_from_file(path))

@@ -19,7 +19,7 @@
 //! Total ≈ 22.7 t. Maximum reach at ground level (teeth on z = 0, stick
 //! extended to its limit, bucket in line with the foot–tip line) is 9.95 m
 //! from the swing axis; maximum reach at any height is 10.19 m (both from
-//! [`crate::kinematics`], checked against the simulated machine in tests).
+//! [`crate::sim::kinematics`], checked against the simulated machine in tests).
 
 use rapier3d::prelude::*;
 

@@ -16,6 +16,7 @@ pub mod engine;
 pub mod exercise;
 pub mod hydraulics;
 pub mod infractions;
+pub mod kinematics;
 pub mod loads;
 pub mod machine;
 pub mod metrics;

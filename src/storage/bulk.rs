@@ -5,7 +5,7 @@ use rusqlite::OptionalExtension;
 
 use super::writer::{apply, WriteOp};
 use super::{now_ms, Storage, StorageError};
-use crate::population::SyntheticSession;
+use crate::operators::population::SyntheticSession;
 
 impl Storage {
     /// Apply `ops` in one transaction: all of them or, on the first error,

@@ -138,7 +138,7 @@ impl Writer {
     }
 
     /// Start the writer thread on `storage` at niceness `nice` (`None`: the
-    /// caller's); see [`crate::priority`].
+    /// caller's); see [`crate::live::priority`].
     pub fn start_niced(storage: &Storage, nice: Option<i32>) -> Result<Self, StorageError> {
         let conn = storage.connect()?;
         let (tx, rx) = mpsc::channel();
@@ -149,7 +149,7 @@ impl Writer {
             .name("excaval-db-writer".into())
             .spawn(move || {
                 if let Some(nice) = nice {
-                    crate::priority::apply(nice, "database writer");
+                    crate::live::priority::apply(nice, "database writer");
                 }
                 run(conn, rx, p, s)
             })

@@ -179,13 +179,15 @@ pub enum VortexError {
 }
 
 /// Which layout a file has.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Layout {
     /// One row per time step, one column per metric.
     Wide,
     /// One row per metric change.
     Long,
 }
+
+crate::choices::named_choices!(Layout { Wide => "wide", Long => "long" });
 
 /// A file read: its sessions and the warnings (unknown columns or
 /// metrics, ignored).

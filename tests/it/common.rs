@@ -1,6 +1,6 @@
 //! Shared helpers: configurations and setpoint scripts.
 
-use excaval::kinematics::solve_arm;
+use excaval::sim::kinematics::solve_arm;
 use excaval::sim::course::CourseParams;
 use excaval::sim::hydraulics::HydraulicSpec;
 use excaval::sim::machine::JOINT_LIMITS;

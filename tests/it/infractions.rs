@@ -5,7 +5,7 @@
 use crate::common::{
     drive_to, hold, joint_targets, metric, one_gate_config, COUNTERS, ONE_GATE_START_SWING,
 };
-use excaval::kinematics::solve_boom_stick;
+use excaval::sim::kinematics::solve_boom_stick;
 use excaval::sim::{ExerciseEvent, Infraction, SimEvent};
 use excaval::{Setpoints, Sim};
 use nalgebra::Vector2;

@@ -1,7 +1,7 @@
 //! Joint limits, the reach envelope and load holding, on the simulated machine.
 
 use crate::common::{drive_to, hold};
-use excaval::kinematics::{arm_plane, tip_world};
+use excaval::sim::kinematics::{arm_plane, tip_world};
 use excaval::sim::machine::JOINT_LIMITS;
 use excaval::{Setpoints, Sim, SimConfig};
 

@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use excaval::drive::{self, DriveConfig};
+use excaval::scripted_clients::{self, DriveConfig};
 use excaval::operators::Style;
 use serde_json::Value;
 

@@ -1,7 +1,7 @@
 //! The scripted reference operators on the default course.
 
 use excaval::operators::Style;
-use excaval::session;
+use excaval::operators::headless;
 use excaval::SimConfig;
 
 use crate::common::COUNTERS;

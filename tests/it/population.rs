@@ -1,7 +1,7 @@
 //! The synthetic operator population: determinism, the expert share, every
 //! infraction type, and the rubric ranking following skill.
 
-use excaval::population::{run, spearman, PopulationConfig, SyntheticSession};
+use excaval::operators::population::{run, spearman, PopulationConfig, SyntheticSession};
 use excaval::sim::Metrics;
 
 fn bits(s: &SyntheticSession) -> Vec<u64> {

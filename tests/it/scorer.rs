@@ -82,7 +82,7 @@ fn ort_matches_pytorch_on_the_golden_vectors() {
 
 fn a_session(style: excaval::operators::Style, seed: u64) -> Vec<(f64, excaval::sim::Metrics)> {
     let profile = style.profile();
-    let (_, rec) = excaval::session::run_profile(
+    let (_, rec) = excaval::operators::headless::run_profile(
         excaval::SimConfig::default(),
         style.name(),
         &profile,

@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use excaval::drive::{self, DriveConfig};
+use excaval::scripted_clients::{self, DriveConfig};
 use excaval::operators::Style;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::Value;

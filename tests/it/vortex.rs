@@ -298,12 +298,12 @@ fn export_then_import_gives_identical_samples() {
     let src = Storage::open(&dir.path().join("src.db")).expect("db");
     // Synthetic sessions (with noise and lapses) and imported ones with a
     // metric excaval does not simulate.
-    let config = excaval::population::PopulationConfig {
+    let config = excaval::operators::population::PopulationConfig {
         operators: 3,
         seed: 11,
         ..Default::default()
     };
-    let pop = excaval::population::run(&config, &|_, _| {}).expect("population");
+    let pop = excaval::operators::population::run(&config, &|_, _| {}).expect("population");
     src.store_synthetic(&pop, config.seed).expect("stored");
     let f = wide(WIDE).expect("reads");
     src.store_imported(&f.sessions, "wide.csv", &Rubric::arc_swipe())

@@ -9,7 +9,7 @@ use serde::Serialize;
 use tokio_tungstenite::tungstenite::Message;
 
 use crate::operators::{Observation, ScriptedOperator, Style};
-use crate::protocol::{ClientMsg, ServerMsg, VERSION};
+use crate::api::protocol::{ClientMsg, ServerMsg, VERSION};
 use crate::sim::{ExerciseEvent, JointState, SimEvent};
 
 /// Driving settings.
@@ -48,7 +48,7 @@ pub struct DrivenSession {
     /// Setpoint → first `state` reflecting it, ms, per setpoint.
     pub latencies_ms: Vec<f64>,
     /// The session's learned scores from `summary` (`None` rubric-only).
-    pub learned: Option<crate::protocol::LearnedSession>,
+    pub learned: Option<crate::api::protocol::LearnedSession>,
     /// `score` frames that carried a learned score.
     pub learned_frames: u64,
 }
@@ -91,7 +91,7 @@ pub async fn run(config: &DriveConfig) -> Result<Vec<DrivenSession>, DriveError>
 
 async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
     let config = tokio_tungstenite::tungstenite::protocol::WebSocketConfig::default()
-        .read_buffer_size(crate::protocol::READ_BUFFER_BYTES);
+        .read_buffer_size(crate::api::protocol::READ_BUFFER_BYTES);
     let (ws, _) = tokio_tungstenite::connect_async_with_config(c.url.as_str(), Some(config), true)
         .await
         .map_err(|e| format!("connecting: {e}"))?;

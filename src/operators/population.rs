@@ -6,8 +6,8 @@ use std::sync::Mutex;
 
 use serde::Serialize;
 
-use crate::operators::{population, SkillProfile};
-use crate::session::{run_profile, Recording, SessionSummary};
+use crate::operators::{draw_profiles, SkillProfile};
+use crate::operators::headless::{run_profile, Recording, SessionSummary};
 use crate::sim::{Metrics, SimConfig, SimError};
 
 pub use crate::stats::spearman;
@@ -122,7 +122,7 @@ pub fn run(
     config: &PopulationConfig,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<SyntheticSession>, SimError> {
-    let profiles = population(config.operators, config.seed);
+    let profiles = draw_profiles(config.operators, config.seed);
     let jobs: Vec<(usize, usize)> = (0..config.operators)
         .flat_map(|o| (0..config.sessions).map(move |s| (o, s)))
         .collect();
