@@ -20,6 +20,7 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::sim::config::{check_count, num, ConfigError, Domain};
 use crate::sim::convert::vec_to;
 use crate::sim::machine::tag;
 
@@ -35,9 +36,10 @@ pub fn ball_rest_height(ball_radius: f64) -> f64 {
     0.006 + (ball_radius * ball_radius - edge * edge).max(0.0).sqrt() + 0.0005
 }
 
-/// Parameters of a course layout.
+/// Parameters of a course layout. In a configuration file any field may be
+/// omitted (it keeps its default) and an unknown field is an error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct CourseParams {
     /// Number of gates.
     pub gates: usize,
@@ -90,17 +92,78 @@ impl Default for CourseParams {
     }
 }
 
-/// Errors in course parameters.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum CourseError {
-    /// A parameter is out of its meaningful range.
-    #[error("invalid course parameter `{name}`: {why}")]
-    Invalid {
-        /// Parameter name.
-        name: &'static str,
-        /// What is wrong.
-        why: String,
-    },
+/// Most gates a course may have (a pole bit mask holds 128 poles).
+pub const MAX_GATES: usize = 64;
+/// Distance band from the swing axis every arc must lie in, m.
+pub const ARC_RADIUS_RANGE: [f64; 2] = [4.0, 9.0];
+/// Smallest angular sector each arc must get, rad.
+pub const MIN_SECTOR: f64 = 0.1;
+/// Tallest pole, m.
+pub const MAX_POLE_HEIGHT: f64 = 5.0;
+/// Least height of a pole above the corridor's floor, m.
+pub const POLE_ABOVE_CORRIDOR: f64 = 0.8;
+
+impl CourseParams {
+    /// Angle of each arc's sector, rad.
+    fn sector(&self) -> f64 {
+        (self.sweep - self.sector_gap * (self.arcs as f64 - 1.0)) / self.arcs as f64
+    }
+
+    /// Check every field against its domain (`docs/SIMULATOR.md`,
+    /// Configuration); fields are named `course.<field>`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_count("course.gates", self.gates, 1, MAX_GATES)?;
+        check_count("course.arcs", self.arcs, 1, self.gates)?;
+        let [r_lo, r_hi] = ARC_RADIUS_RANGE;
+        Domain::closed(r_lo, r_hi, "m").check("course.inner_radius", self.inner_radius)?;
+        Domain::closed(r_lo - r_hi, r_hi - r_lo, "m")
+            .check("course.arc_spacing", self.arc_spacing)?;
+        let last = self.inner_radius + self.arc_spacing * (self.arcs as f64 - 1.0);
+        if !(r_lo..=r_hi).contains(&last) {
+            return Err(ConfigError::invalid(
+                "course.arc_spacing",
+                num(self.arc_spacing),
+                format!(
+                    "puts the last arc at {} m; every arc must lie within \
+                     {r_lo}…{r_hi} m of the swing axis",
+                    num(last)
+                ),
+            ));
+        }
+        Domain::above(0.0, 4.0, "rad").check("course.sweep", self.sweep)?;
+        Domain::closed(0.0, 4.0, "rad").check("course.sector_gap", self.sector_gap)?;
+        if self.sector() <= MIN_SECTOR {
+            return Err(ConfigError::invalid(
+                "course.sweep",
+                num(self.sweep),
+                format!(
+                    "leaves {} rad per arc; (sweep − sector_gap · (arcs − 1)) / arcs \
+                     must exceed {MIN_SECTOR} rad",
+                    num(self.sector())
+                ),
+            ));
+        }
+        Domain::closed(1.8, 5.0, "m (a 1.2 m bucket passes between)")
+            .check("course.gap", self.gap)?;
+        Domain::closed(0.0, MAX_POLE_HEIGHT - POLE_ABOVE_CORRIDOR, "m")
+            .check("course.corridor_low", self.corridor_low)?;
+        let [h_min, h_max] = self.pole_height;
+        Domain::closed(
+            self.corridor_low + POLE_ABOVE_CORRIDOR,
+            MAX_POLE_HEIGHT,
+            "m (at least corridor_low + 0.8 m)",
+        )
+        .check("course.pole_height[0]", h_min)?;
+        Domain::closed(h_min, MAX_POLE_HEIGHT, "m (at least pole_height[0])")
+            .check("course.pole_height[1]", h_max)?;
+        Domain::closed(0.0, 0.5, "rad").check("course.jitter[0]", self.jitter[0])?;
+        Domain::closed(0.0, 1.0, "m").check("course.jitter[1]", self.jitter[1])?;
+        Domain::closed(0.005, 0.2, "m").check("course.pole_radius", self.pole_radius)?;
+        Domain::closed(0.1, 1000.0, "kg").check("course.pole_mass", self.pole_mass)?;
+        Domain::closed(0.005, 0.5, "m").check("course.ball_radius", self.ball_radius)?;
+        Domain::closed(0.001, 100.0, "kg").check("course.ball_mass", self.ball_mass)?;
+        Ok(())
+    }
 }
 
 /// One gate.
@@ -137,59 +200,9 @@ pub struct Course {
 
 impl Course {
     /// Draw a layout from `params` with `seed`.
-    pub fn generate(params: &CourseParams, seed: u64) -> Result<Self, CourseError> {
-        let bad = |name, why: &str| {
-            Err(CourseError::Invalid {
-                name,
-                why: why.to_string(),
-            })
-        };
-        if params.gates == 0 || params.gates > 64 {
-            return bad("gates", "must be 1…64");
-        }
-        if params.arcs == 0 || params.arcs > params.gates {
-            return bad("arcs", "must be 1…gates");
-        }
-        let finite = [
-            params.inner_radius,
-            params.arc_spacing,
-            params.sweep,
-            params.sector_gap,
-            params.gap,
-            params.pole_height[0],
-            params.pole_height[1],
-            params.corridor_low,
-        ];
-        if finite.iter().any(|v| !v.is_finite()) {
-            return bad("course", "every parameter must be finite");
-        }
-        if params.inner_radius < 4.0
-            || params.inner_radius + params.arc_spacing * (params.arcs as f64 - 1.0) > 9.0
-        {
-            return bad(
-                "inner_radius",
-                "every arc must lie within 4…9 m of the swing axis",
-            );
-        }
-        if params.gap < 1.8 || params.gap > 5.0 {
-            return bad("gap", "must be 1.8…5 m for a 1.2 m bucket");
-        }
-        if params.pole_height[0] > params.pole_height[1]
-            || params.pole_height[0] < params.corridor_low + 0.8
-        {
-            return bad(
-                "pole_height",
-                "need min ≤ max and min ≥ corridor_low + 0.8 m",
-            );
-        }
-        let sector =
-            (params.sweep - params.sector_gap * (params.arcs as f64 - 1.0)) / params.arcs as f64;
-        if params.sweep <= 0.0 || params.sweep > 4.0 || params.sector_gap < 0.0 || sector <= 0.1 {
-            return bad(
-                "sweep",
-                "need 0 < sweep ≤ 4 rad and room for every arc's sector",
-            );
-        }
+    pub fn generate(params: &CourseParams, seed: u64) -> Result<Self, ConfigError> {
+        params.validate()?;
+        let sector = params.sector();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut gates = Vec::with_capacity(params.gates);
         let mut arc_direction = Vec::with_capacity(params.arcs);
@@ -363,6 +376,9 @@ pub fn build(world: &mut PhysicsWorld, course: &Course) -> CourseHandles {
 mod tests {
     use super::*;
 
+    /// An edit of the defaults and the field its error must name.
+    type Case = (fn(&mut CourseParams), &'static str);
+
     #[test]
     fn default_course_has_two_arcs_of_four() {
         let c = Course::generate(&CourseParams::default(), 1).expect("valid");
@@ -382,6 +398,84 @@ mod tests {
         let c = Course::generate(&p, 2).expect("valid");
         assert_eq!(a, b);
         assert_ne!(a.gates, c.gates);
+    }
+
+    fn field_of(p: &CourseParams) -> String {
+        p.validate().expect_err("refused").field().to_string()
+    }
+
+    #[test]
+    fn negative_or_non_finite_jitter_is_refused() {
+        for (i, v) in [
+            (0, -0.05),
+            (1, -0.2),
+            (0, f64::NAN),
+            (1, f64::INFINITY),
+            (0, 1e300),
+        ] {
+            let mut p = CourseParams::default();
+            p.jitter[i] = v;
+            assert_eq!(field_of(&p), format!("course.jitter[{i}]"), "{v}");
+            assert!(Course::generate(&p, 1).is_err());
+        }
+    }
+
+    #[test]
+    fn negative_masses_and_radii_are_refused() {
+        let d = CourseParams::default();
+        let cases: [Case; 6] = [
+            (|p| p.pole_mass = -4.0, "course.pole_mass"),
+            (|p| p.ball_mass = -0.058, "course.ball_mass"),
+            (|p| p.pole_radius = -0.025, "course.pole_radius"),
+            (|p| p.ball_radius = -0.034, "course.ball_radius"),
+            (|p| p.ball_radius = 1e-300, "course.ball_radius"),
+            (|p| p.pole_mass = 0.0, "course.pole_mass"),
+        ];
+        for (edit, field) in cases {
+            let mut p = d.clone();
+            edit(&mut p);
+            assert_eq!(field_of(&p), field);
+        }
+    }
+
+    #[test]
+    fn layout_rules_name_their_field() {
+        let d = CourseParams::default();
+        let cases: [Case; 11] = [
+            (|p| p.gates = 65, "course.gates"),
+            (|p| p.arcs = 9, "course.arcs"),
+            (|p| p.inner_radius = 3.0, "course.inner_radius"),
+            (|p| p.arc_spacing = 3.0, "course.arc_spacing"),
+            (|p| p.arc_spacing = -3.0, "course.arc_spacing"),
+            (|p| p.sweep = -3.0, "course.sweep"),
+            (|p| p.sector_gap = 2.95, "course.sweep"),
+            (|p| p.sector_gap = -0.6, "course.sector_gap"),
+            (|p| p.corridor_low = -1.0, "course.corridor_low"),
+            (|p| p.pole_height = [2.2, 1.6], "course.pole_height[1]"),
+            (|p| p.pole_height = [1.6, 50.0], "course.pole_height[1]"),
+        ];
+        for (edit, field) in cases {
+            let mut p = d.clone();
+            edit(&mut p);
+            assert_eq!(field_of(&p), field);
+        }
+        let mut p = d.clone();
+        p.corridor_low = 1.0;
+        assert_eq!(field_of(&p), "course.pole_height[0]");
+    }
+
+    #[test]
+    fn a_partial_course_keeps_the_other_defaults_and_unknown_fields_are_refused() {
+        let p: CourseParams = serde_json::from_str(r#"{"gates": 4}"#).expect("partial");
+        assert_eq!(
+            p,
+            CourseParams {
+                gates: 4,
+                ..CourseParams::default()
+            }
+        );
+        let e = serde_json::from_str::<CourseParams>(r#"{"poles": 4}"#).expect_err("refused");
+        assert!(e.to_string().contains("unknown field `poles`"), "{e}");
     }
 
     #[test]

@@ -17,8 +17,12 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Engine constants.
+use super::config::{num, ConfigError, Domain};
+
+/// Engine constants. In a configuration file any field may be omitted (it
+/// keeps its default) and an unknown field is an error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct EngineSpec {
     /// Rated brake power, W.
     pub rated_power: f64,
@@ -71,6 +75,46 @@ impl Default for EngineSpec {
             fuel_density: 0.835,
             fuel_rate_reference: 35.7e-3,
         }
+    }
+}
+
+impl EngineSpec {
+    /// Check every field against its domain (`docs/SIMULATOR.md`,
+    /// Configuration); fields are named `engine.<field>`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let rpm = Domain::closed(100.0, 1e4, "rpm");
+        Domain::closed(1e3, 1e7, "W").check("engine.rated_power", self.rated_power)?;
+        Domain::closed(10.0, 1e6, "N·m").check("engine.peak_torque", self.peak_torque)?;
+        rpm.check("engine.high_idle_rpm", self.high_idle_rpm)?;
+        rpm.check("engine.rated_rpm", self.rated_rpm)?;
+        rpm.check("engine.max_rpm", self.max_rpm)?;
+        Domain::closed(0.0, 100.0, "rpm/(N·m)")
+            .check("engine.droop_rpm_per_nm", self.droop_rpm_per_nm)?;
+        // The governed speed at peak torque must stay above zero.
+        if self.droop_rpm_per_nm * self.peak_torque >= self.high_idle_rpm {
+            return Err(ConfigError::invalid(
+                "engine.droop_rpm_per_nm",
+                num(self.droop_rpm_per_nm),
+                format!(
+                    "droop × peak_torque must stay below high_idle_rpm ({} rpm), \
+                     or the governed speed falls to zero",
+                    num(self.high_idle_rpm)
+                ),
+            ));
+        }
+        Domain::closed(1e-3, 100.0, "s").check("engine.speed_tau", self.speed_tau)?;
+        Domain::closed(0.0, 1e5, "N·m").check("engine.friction_base", self.friction_base)?;
+        Domain::closed(0.0, 100.0, "N·m/rpm")
+            .check("engine.friction_per_rpm", self.friction_per_rpm)?;
+        Domain::closed(0.0, 1e6, "W").check("engine.accessory_power", self.accessory_power)?;
+        Domain::closed(0.0, 1.0, "kg/s").check("engine.idle_fuel", self.idle_fuel)?;
+        Domain::closed(0.01, 1.0, "")
+            .check("engine.marginal_efficiency", self.marginal_efficiency)?;
+        Domain::closed(1e6, 1e9, "J/kg").check("engine.fuel_lhv", self.fuel_lhv)?;
+        Domain::closed(0.1, 10.0, "kg/L").check("engine.fuel_density", self.fuel_density)?;
+        Domain::closed(1e-4, 10.0, "kg/s")
+            .check("engine.fuel_rate_reference", self.fuel_rate_reference)?;
+        Ok(())
     }
 }
 
@@ -149,6 +193,67 @@ impl EngineOutput {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An edit of the defaults and the field its error must name.
+    type Case = (fn(&mut EngineSpec), &'static str);
+
+    #[test]
+    fn the_default_spec_is_valid() {
+        assert_eq!(EngineSpec::default().validate(), Ok(()));
+    }
+
+    #[test]
+    fn out_of_domain_fields_are_named() {
+        let d = EngineSpec::default();
+        let cases: [Case; 16] = [
+            (|s| s.rated_power = -110e3, "engine.rated_power"),
+            (|s| s.peak_torque = 0.0, "engine.peak_torque"),
+            (|s| s.high_idle_rpm = f64::NAN, "engine.high_idle_rpm"),
+            (|s| s.rated_rpm = 0.0, "engine.rated_rpm"),
+            (|s| s.max_rpm = 1e300, "engine.max_rpm"),
+            (|s| s.droop_rpm_per_nm = -0.45, "engine.droop_rpm_per_nm"),
+            (|s| s.droop_rpm_per_nm = 3.0, "engine.droop_rpm_per_nm"),
+            (|s| s.speed_tau = -0.3, "engine.speed_tau"),
+            (|s| s.friction_base = -60.0, "engine.friction_base"),
+            (|s| s.friction_per_rpm = -0.02, "engine.friction_per_rpm"),
+            (|s| s.accessory_power = -5e3, "engine.accessory_power"),
+            (|s| s.idle_fuel = -1e-3, "engine.idle_fuel"),
+            (
+                |s| s.marginal_efficiency = 0.0,
+                "engine.marginal_efficiency",
+            ),
+            (|s| s.fuel_lhv = f64::INFINITY, "engine.fuel_lhv"),
+            (|s| s.fuel_density = 0.0, "engine.fuel_density"),
+            (
+                |s| s.fuel_rate_reference = -35.7e-3,
+                "engine.fuel_rate_reference",
+            ),
+        ];
+        for (edit, field) in cases {
+            let mut s = d.clone();
+            edit(&mut s);
+            let e = s.validate().expect_err("refused");
+            assert_eq!(e.field(), field, "{e}");
+        }
+    }
+
+    #[test]
+    fn a_partial_section_keeps_the_other_defaults() {
+        let s: EngineSpec = serde_json::from_str(r#"{"rated_power": 90000}"#).expect("partial");
+        assert_eq!(
+            s,
+            EngineSpec {
+                rated_power: 90_000.0,
+                ..EngineSpec::default()
+            }
+        );
+    }
+
+    #[test]
+    fn an_unknown_field_is_refused() {
+        let e = serde_json::from_str::<EngineSpec>(r#"{"rated_kw": 110}"#).expect_err("refused");
+        assert!(e.to_string().contains("unknown field `rated_kw`"), "{e}");
+    }
 
     fn settle(spec: &EngineSpec, pump: f64) -> EngineOutput {
         let mut e = Engine::new(spec);

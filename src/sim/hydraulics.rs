@@ -17,8 +17,12 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Hydraulic system constants.
+use super::config::{ConfigError, Domain};
+
+/// Hydraulic system constants. In a configuration file any field may be
+/// omitted (it keeps its default) and an unknown field is an error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct HydraulicSpec {
     /// Spool time constant, s.
     pub spool_tau: f64,
@@ -63,6 +67,30 @@ impl Default for HydraulicSpec {
 }
 
 impl HydraulicSpec {
+    /// Check every field against its domain (`docs/SIMULATOR.md`,
+    /// Configuration); fields are named `hydraulics.<field>`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        Domain::closed(1e-3, 10.0, "s").check("hydraulics.spool_tau", self.spool_tau)?;
+        // A dead band of the full stroke would divide by zero.
+        Domain::closed(0.0, 0.5, "of full stroke").check("hydraulics.dead_band", self.dead_band)?;
+        Domain::closed(0.01, 10.0, "rad/s").check_each("hydraulics.max_speed", &self.max_speed)?;
+        Domain::closed(10.0, 1e7, "N·m").check_each("hydraulics.max_torque", &self.max_torque)?;
+        Domain::closed(1e5, 1e9, "Pa").check("hydraulics.relief_pressure", self.relief_pressure)?;
+        Domain::closed(0.0, 1e8, "Pa").check("hydraulics.ls_margin", self.ls_margin)?;
+        // The pump never idles above its relief valve.
+        Domain::closed(
+            1e4,
+            self.relief_pressure.min(1e8),
+            "Pa (and ≤ relief_pressure)",
+        )
+        .check("hydraulics.standby_pressure", self.standby_pressure)?;
+        Domain::closed(0.0, 0.1, "m³/s").check("hydraulics.standby_flow", self.standby_flow)?;
+        Domain::closed(1e-6, 1.0, "m³/s").check("hydraulics.max_flow", self.max_flow)?;
+        Domain::closed(100.0, 1e7, "W").check("hydraulics.max_pump_power", self.max_pump_power)?;
+        Domain::closed(0.01, 1.0, "").check("hydraulics.pump_efficiency", self.pump_efficiency)?;
+        Ok(())
+    }
+
     /// Displacement of function `i`, m³/rad.
     pub fn displacement(&self, i: usize) -> f64 {
         self.max_torque[i] / self.relief_pressure
@@ -181,6 +209,79 @@ impl Valves {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An edit of the defaults and the field its error must name.
+    type Case = (fn(&mut HydraulicSpec), &'static str);
+
+    fn field_of(spec: &HydraulicSpec) -> String {
+        spec.validate().expect_err("refused").field().to_string()
+    }
+
+    #[test]
+    fn the_default_spec_is_valid() {
+        assert_eq!(HydraulicSpec::default().validate(), Ok(()));
+    }
+
+    #[test]
+    fn negative_max_torque_is_refused() {
+        let mut spec = HydraulicSpec::default();
+        spec.max_torque[2] = -120_000.0;
+        let e = spec.validate().expect_err("refused");
+        assert_eq!(e.field(), "hydraulics.max_torque[2]");
+        assert!(e.to_string().contains("-120000"), "{e}");
+    }
+
+    #[test]
+    fn out_of_domain_fields_are_named() {
+        let d = HydraulicSpec::default();
+        let cases: [Case; 12] = [
+            (|s| s.spool_tau = 0.0, "hydraulics.spool_tau"),
+            (|s| s.dead_band = 1.0, "hydraulics.dead_band"),
+            (|s| s.max_speed[0] = -1.15, "hydraulics.max_speed[0]"),
+            (|s| s.max_torque[3] = f64::NAN, "hydraulics.max_torque[3]"),
+            (
+                |s| s.relief_pressure = -34.3e6,
+                "hydraulics.relief_pressure",
+            ),
+            (|s| s.ls_margin = -1.0, "hydraulics.ls_margin"),
+            (|s| s.standby_pressure = 0.0, "hydraulics.standby_pressure"),
+            (|s| s.standby_pressure = 40e6, "hydraulics.standby_pressure"),
+            (|s| s.standby_flow = -1e-3, "hydraulics.standby_flow"),
+            (|s| s.max_flow = 0.0, "hydraulics.max_flow"),
+            (
+                |s| s.max_pump_power = f64::INFINITY,
+                "hydraulics.max_pump_power",
+            ),
+            (|s| s.pump_efficiency = 1.5, "hydraulics.pump_efficiency"),
+        ];
+        for (edit, field) in cases {
+            let mut s = d.clone();
+            edit(&mut s);
+            assert_eq!(field_of(&s), field);
+        }
+    }
+
+    #[test]
+    fn a_partial_section_keeps_the_other_defaults() {
+        let s: HydraulicSpec = serde_json::from_str(r#"{"max_flow": 5e-3}"#).expect("partial");
+        assert_eq!(
+            s,
+            HydraulicSpec {
+                max_flow: 5e-3,
+                ..HydraulicSpec::default()
+            }
+        );
+    }
+
+    #[test]
+    fn an_unknown_field_is_refused() {
+        let e =
+            serde_json::from_str::<HydraulicSpec>(r#"{"max_flow_lpm": 440}"#).expect_err("refused");
+        assert!(
+            e.to_string().contains("unknown field `max_flow_lpm`"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn spool_lag_is_first_order() {

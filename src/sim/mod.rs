@@ -10,6 +10,7 @@
 //! actuator loads from the new poses → pump load → engine → infractions →
 //! exercise progress → metrics → rubric.
 
+pub mod config;
 pub mod convert;
 pub mod course;
 pub mod engine;
@@ -24,6 +25,7 @@ pub mod world;
 
 use serde::{Deserialize, Serialize};
 
+pub use config::ConfigError;
 pub use course::{Course, CourseParams};
 pub use exercise::ExerciseEvent;
 pub use infractions::Infraction;
@@ -38,9 +40,11 @@ use infractions::Episode;
 use metrics::{IdleTracker, RunningMean};
 use world::World;
 
-/// Simulator configuration.
+/// Simulator configuration. In a configuration file any field of any
+/// section may be omitted (it keeps its default) and an unknown field is an
+/// error; [`SimConfig::validate`] checks every field's domain.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     /// Physics step, s.
     pub dt: f64,
@@ -88,9 +92,9 @@ pub enum SimError {
     /// A configuration value is out of range.
     #[error("invalid simulator configuration: {0}")]
     Config(String),
-    /// The course parameters are invalid.
-    #[error(transparent)]
-    Course(#[from] course::CourseError),
+    /// A field of the configuration is outside its domain.
+    #[error("invalid simulator configuration: {0}")]
+    Invalid(#[from] ConfigError),
 }
 
 /// Operator joystick setpoints, each in [−1, 1]: positive swings left
@@ -275,30 +279,16 @@ pub struct Sim {
 pub struct Snapshot(Box<Sim>);
 
 impl Sim {
-    /// A simulator of the Arc Swipe course drawn from `seed`.
+    /// A simulator of the Arc Swipe course drawn from `seed`; a
+    /// configuration outside its domain ([`SimConfig::validate`]) is an
+    /// error.
     pub fn new(config: SimConfig, seed: u64) -> Result<Self, SimError> {
         Self::with_rubric(config, Rubric::arc_swipe(), seed)
     }
 
     /// As [`Sim::new`] with a given rubric.
     pub fn with_rubric(config: SimConfig, rubric: Rubric, seed: u64) -> Result<Self, SimError> {
-        if !(config.dt.is_finite() && config.dt > 0.0 && config.dt <= 0.05) {
-            return Err(SimError::Config(format!(
-                "dt must be in (0, 0.05] s, got {}",
-                config.dt
-            )));
-        }
-        if !(config.max_exercise_time.is_finite() && config.max_exercise_time > 0.0) {
-            return Err(SimError::Config(
-                "max_exercise_time must be positive".into(),
-            ));
-        }
-        if !(1..=16).contains(&config.solver_iterations) {
-            return Err(SimError::Config("solver_iterations must be 1…16".into()));
-        }
-        if config.initial_joints.iter().any(|q| !q.is_finite()) {
-            return Err(SimError::Config("initial_joints must be finite".into()));
-        }
+        config.validate()?;
         let course = Course::generate(&config.course, seed)?;
         let world = World::new(&course, &config);
         let n = course.pole_count();

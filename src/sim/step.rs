@@ -29,8 +29,15 @@ impl Sim {
         for i in 0..4 {
             let lead = self.config.servo_lead;
             let (lo, hi) = (JOINT_LIMITS[i][0], JOINT_LIMITS[i][1]);
-            let r = (self.servo_ref[i] + cmd.speed[i] * dt)
-                .clamp(before[i].0 - lead, before[i].0 + lead);
+            let r = self.servo_ref[i] + cmd.speed[i] * dt;
+            // `servo_lead` is validated positive, so the band is empty only
+            // for a non-finite joint angle, which must not panic the clamp.
+            let (band_lo, band_hi) = (before[i].0 - lead, before[i].0 + lead);
+            let r = if band_lo <= band_hi {
+                r.clamp(band_lo, band_hi)
+            } else {
+                r
+            };
             self.servo_ref[i] = r.clamp(lo, hi);
         }
         self.world
