@@ -209,17 +209,27 @@ struct SimulateArgs {
     /// instead of a table.
     #[arg(long)]
     json: bool,
-    /// Simulator configuration as a JSON file (any field may be omitted).
+    /// Simulator configuration as a JSON file: any field of any section
+    /// (course, hydraulics, engine) may be omitted and keeps its default; an
+    /// unknown field or a value outside its domain is an error
+    /// (docs/SIMULATOR.md, Configuration).
     #[arg(long, env = "EXCAVAL_SIM_CONFIG")]
     config: Option<std::path::PathBuf>,
 }
 
+/// The configuration in `path` (default without one), parsed and validated;
+/// an error is one line naming the file and the field.
 fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<SimConfig> {
     let Some(p) = path else {
         return Ok(SimConfig::default());
     };
     let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))
+    let config: SimConfig =
+        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("parsing {}: {e}", p.display()))?;
+    config
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{}: invalid simulator configuration: {e}", p.display()))?;
+    Ok(config)
 }
 
 fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
