@@ -47,9 +47,14 @@ fn main() {
         }
     };
     let profile = Style::Aggressive.profile();
-    let (_, rec) =
-        excaval::operators::headless::run_profile(excaval::SimConfig::default(), "aggressive", &profile, 1, 1)
-            .unwrap_or_else(|e| panic!("session: {e}"));
+    let (_, rec) = excaval::operators::headless::run_profile(
+        excaval::SimConfig::default(),
+        "aggressive",
+        &profile,
+        1,
+        1,
+    )
+    .unwrap_or_else(|e| panic!("session: {e}"));
     let samples: Vec<(f64, excaval::sim::Metrics)> = rec
         .samples
         .into_iter()

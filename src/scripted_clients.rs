@@ -8,8 +8,8 @@ use futures_util::{SinkExt, StreamExt};
 use serde::Serialize;
 use tokio_tungstenite::tungstenite::Message;
 
-use crate::operators::{Observation, ScriptedOperator, Style};
 use crate::api::protocol::{ClientMsg, ServerMsg, VERSION};
+use crate::operators::{Observation, ScriptedOperator, Style};
 use crate::sim::{ExerciseEvent, JointState, SimEvent};
 
 /// Driving settings.

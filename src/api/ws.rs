@@ -15,9 +15,9 @@ use futures_util::{Sink, SinkExt, Stream, StreamExt};
 use tokio::time::Instant;
 
 use super::admission::{Admission, Refusal};
+use crate::api::protocol::{decode, ClientMsg, ErrorCode, ServerMsg, MAX_MESSAGES_PER_SECOND};
 use crate::live::LiveError;
 use crate::live::{Control, Hub, SessionHandle};
-use crate::api::protocol::{decode, ClientMsg, ErrorCode, ServerMsg, MAX_MESSAGES_PER_SECOND};
 use crate::sim::Setpoints;
 
 /// How long a client may take to say `hello`.

@@ -43,7 +43,9 @@ pub async fn drive(args: DriveArgs) -> anyhow::Result<()> {
         trainee: args.trainee,
         credential: args.credential,
     };
-    let done = excaval::scripted_clients::run(&config).await.context("driving")?;
+    let done = excaval::scripted_clients::run(&config)
+        .await
+        .context("driving")?;
     for s in &done {
         if args.json {
             println!("{}", serde_json::to_string(s)?);

@@ -44,8 +44,10 @@ pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let bar = super::progress::bar("simulating", operators);
-            let pop = excaval::operators::population::run(&config, &|done, _| bar.set_position(done as u64))
-                .context("running the population")?;
+            let pop = excaval::operators::population::run(&config, &|done, _| {
+                bar.set_position(done as u64)
+            })
+            .context("running the population")?;
             bar.finish_and_clear();
             let sessions = pop
                 .iter()

@@ -19,7 +19,8 @@ pub struct ExportArgs {
 }
 
 pub fn export(args: ExportArgs) -> anyhow::Result<()> {
-    let storage = excaval::storage::Storage::open(&args.store.db).context("opening the database")?;
+    let storage =
+        excaval::storage::Storage::open(&args.store.db).context("opening the database")?;
     let ids = if args.all {
         storage.session_ids()?
     } else {

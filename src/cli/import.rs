@@ -23,7 +23,8 @@ pub fn import(args: ImportArgs) -> anyhow::Result<()> {
     for w in &read.warnings {
         tracing::warn!("{w}");
     }
-    let storage = excaval::storage::Storage::open(&args.store.db).context("opening the database")?;
+    let storage =
+        excaval::storage::Storage::open(&args.store.db).context("opening the database")?;
     let report = storage
         .store_imported(&read.sessions, &name, &excaval::Rubric::arc_swipe())
         .context("storing the sessions (nothing was stored)")?;

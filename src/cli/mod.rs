@@ -74,7 +74,8 @@ where
     T: std::str::FromStr + Clone + Send + Sync + 'static,
 {
     use clap::builder::TypedValueParser;
-    clap::builder::PossibleValuesParser::new(names).try_map(|s| s.parse::<T>().map_err(|_| format!("unknown value {s}")))
+    clap::builder::PossibleValuesParser::new(names)
+        .try_map(|s| s.parse::<T>().map_err(|_| format!("unknown value {s}")))
 }
 
 /// Parse the command line and run the command.

@@ -59,8 +59,8 @@ pub fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
         return simulate_population(&args, config, operators);
     }
     let seed = args.seed.unwrap_or(1);
-    let summary =
-        excaval::operators::headless::run(config, args.operator, seed).context("running the session")?;
+    let summary = excaval::operators::headless::run(config, args.operator, seed)
+        .context("running the session")?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
         return Ok(());
@@ -102,8 +102,9 @@ fn simulate_population(
         threads: args.threads,
     };
     let bar = super::progress::bar("simulating", operators * args.sessions);
-    let sessions = excaval::operators::population::run(&config, &|done, _| bar.set_position(done as u64))
-        .context("running the population")?;
+    let sessions =
+        excaval::operators::population::run(&config, &|done, _| bar.set_position(done as u64))
+            .context("running the population")?;
     bar.finish_and_clear();
     if let Some(storage) = &storage {
         let stored = storage

@@ -7,10 +7,10 @@ use std::time::{Duration, Instant};
 use tokio::sync::mpsc::error::TrySendError;
 
 use super::{Control, LiveConfig, LiveStats, NewSession, LATENESS_BOUNDS_MS};
-use crate::identity::random_id;
 use crate::api::protocol::{
     ErrorCode, LearnedScore, LearnedSession, MachineDescription, RubricScore, ServerMsg, VERSION,
 };
+use crate::identity::random_id;
 use crate::sim::{EndReason, Setpoints, Sim, SimEvent};
 use crate::storage::{now_ms, WriteOp, Writer};
 

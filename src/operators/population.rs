@@ -6,8 +6,8 @@ use std::sync::Mutex;
 
 use serde::Serialize;
 
-use crate::operators::{draw_profiles, SkillProfile};
 use crate::operators::headless::{run_profile, Recording, SessionSummary};
+use crate::operators::{draw_profiles, SkillProfile};
 use crate::sim::{Metrics, SimConfig, SimError};
 
 pub use crate::stats::spearman;

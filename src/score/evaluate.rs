@@ -38,7 +38,10 @@ impl LabelledSession {
 
     /// A session of a synthetic population of `population_seed`, under the
     /// ids it is stored and exported with.
-    pub fn from_synthetic(s: &crate::operators::population::SyntheticSession, population_seed: u64) -> Self {
+    pub fn from_synthetic(
+        s: &crate::operators::population::SyntheticSession,
+        population_seed: u64,
+    ) -> Self {
         Self {
             id: s.session_id(population_seed),
             operator: s.trainee_id(population_seed),

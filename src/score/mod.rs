@@ -16,9 +16,9 @@ pub mod evaluate;
 mod features;
 mod gauss;
 pub mod manifest;
+mod model;
 pub mod resample;
 pub mod runtime;
-mod model;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

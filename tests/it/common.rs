@@ -1,8 +1,8 @@
 //! Shared helpers: configurations and setpoint scripts.
 
-use excaval::sim::kinematics::solve_arm;
 use excaval::sim::course::CourseParams;
 use excaval::sim::hydraulics::HydraulicSpec;
+use excaval::sim::kinematics::solve_arm;
 use excaval::sim::machine::JOINT_LIMITS;
 use excaval::{Setpoints, Sim, SimConfig};
 use nalgebra::Vector2;

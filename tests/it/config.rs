@@ -139,7 +139,7 @@ fn an_empty_config_is_the_default_bit_for_bit() {
 
 #[test]
 fn the_population_refuses_an_invalid_config_before_simulating() {
-    let config = excaval::population::PopulationConfig {
+    let config = excaval::operators::population::PopulationConfig {
         operators: 2,
         sessions: 1,
         seed: 7,
@@ -149,7 +149,7 @@ fn the_population_refuses_an_invalid_config_before_simulating() {
         },
         threads: 1,
     };
-    let e = excaval::population::run(&config, &|_, _| {}).expect_err("refused");
+    let e = excaval::operators::population::run(&config, &|_, _| {}).expect_err("refused");
     assert!(e.to_string().contains("servo_lead"), "{e}");
 }
 

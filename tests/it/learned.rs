@@ -4,8 +4,8 @@
 
 use std::time::Duration;
 
-use excaval::scripted_clients::{self, DriveConfig};
 use excaval::operators::Style;
+use excaval::scripted_clients::{self, DriveConfig};
 use serde_json::Value;
 
 use crate::common::{excaval, get, post, serve_config, start_server, succeeded, TOKEN};
@@ -24,7 +24,7 @@ async fn a_live_session_streams_learned_scores_and_its_report_has_them() {
         trainee: None,
         credential: None,
     };
-    let done = drive::run(&cfg).await.expect("driven");
+    let done = scripted_clients::run(&cfg).await.expect("driven");
     let learned = done[0]
         .learned
         .clone()
@@ -105,7 +105,7 @@ async fn a_rubric_only_server_says_it_has_no_scorer() {
         trainee: None,
         credential: None,
     };
-    let done = drive::run(&cfg).await.expect("driven");
+    let done = scripted_clients::run(&cfg).await.expect("driven");
     assert!(done[0].learned.is_none());
     assert_eq!(done[0].learned_frames, 0);
     server.stop().await.expect("stops");

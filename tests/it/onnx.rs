@@ -5,7 +5,8 @@ use ort::value::Tensor;
 
 #[test]
 fn ort_loads_the_installed_runtime_and_runs_a_tiny_graph() {
-    let env = excaval::score::runtime::environment().expect("ONNX Runtime loads (run `make setup`)");
+    let env =
+        excaval::score::runtime::environment().expect("ONNX Runtime loads (run `make setup`)");
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/tiny_affine.onnx");
     let mut session = Session::builder(env)
         .and_then(|mut b| b.commit_from_file(path))

@@ -1,7 +1,7 @@
 //! The scripted reference operators on the default course.
 
-use excaval::operators::Style;
 use excaval::operators::headless;
+use excaval::operators::Style;
 use excaval::SimConfig;
 
 use crate::common::COUNTERS;
@@ -15,7 +15,7 @@ fn in_expert_ranges(m: &excaval::sim::Metrics) -> bool {
 #[test]
 fn smooth_completes_the_default_course_with_no_infraction_in_the_expert_ranges() {
     for seed in [1, 2, 3] {
-        let s = session::run(SimConfig::default(), Style::Smooth, seed).expect("session");
+        let s = headless::run(SimConfig::default(), Style::Smooth, seed).expect("session");
         let m = &s.summary;
         assert_eq!(m.goals_met, 8.0, "seed {seed}");
         for name in COUNTERS {
@@ -35,7 +35,7 @@ fn smooth_completes_the_default_course_with_no_infraction_in_the_expert_ranges()
 
 #[test]
 fn aggressive_lands_clearly_above_the_expert_engine_ranges() {
-    let s = session::run(SimConfig::default(), Style::Aggressive, 1).expect("session");
+    let s = headless::run(SimConfig::default(), Style::Aggressive, 1).expect("session");
     let m = &s.summary;
     assert!(!in_expert_ranges(m));
     assert!(

@@ -3,8 +3,8 @@
 
 use std::time::Duration;
 
-use excaval::scripted_clients::{self, DriveConfig};
 use excaval::operators::Style;
+use excaval::scripted_clients::{self, DriveConfig};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::Value;
 use tokio_tungstenite::tungstenite::Message;
@@ -59,7 +59,7 @@ async fn a_scripted_session_runs_to_its_end_and_its_report_is_stored_and_survive
         trainee: None,
         credential: None,
     };
-    let done = drive::run(&cfg).await.expect("driven");
+    let done = scripted_clients::run(&cfg).await.expect("driven");
     assert_eq!(done[0].status, "completed");
     assert_eq!(done[0].score, 0.0);
     let id = done[0].session_id.clone();
