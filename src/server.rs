@@ -139,7 +139,11 @@ impl Server {
         let mut limits = config.limits.clone();
         limits.max_connections = connections::fit_to_fd_limit(limits.max_connections);
         let io_nice = config.live.priorities.io;
-        let writer = Writer::start_niced(&storage, (io_nice != 0).then_some(io_nice))?;
+        let writer = Writer::start_with(&storage, move || {
+            if io_nice != 0 {
+                crate::live::priority::apply(io_nice, "database writer");
+            }
+        })?;
         let hub = Hub::start(config.live.clone(), writer.clone());
         let state = AppState {
             storage: storage.clone(),

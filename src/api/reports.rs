@@ -168,7 +168,7 @@ async fn csv(
 ) -> Result<impl IntoResponse, ApiError> {
     st.instructor_or_session(&headers, &id).await?;
     let s = st.storage.clone();
-    let session = blocking(move || s.export_session(&id))
+    let session = blocking(move || crate::vortex::export_session(&s, &id))
         .await?
         .ok_or(ApiError::NotFound)?;
     // The same writer as `excaval export`: one wide layout everywhere.
@@ -190,7 +190,7 @@ async fn score_file(
     let out = blocking(move || {
         let read = crate::vortex::read(&body, "upload", Some(crate::vortex::Layout::Wide))
             .map_err(|e| ApiError::BadRequest(e.to_string()));
-        Ok(read.map(|r| scorer.score_vortex(&r.sessions)))
+        Ok(read.map(|r| crate::vortex::scoring::score_sessions(&scorer, &r.sessions)))
     })
     .await???;
     Ok(Json(out))

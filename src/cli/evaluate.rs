@@ -32,7 +32,7 @@ pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
             let sessions: Vec<LabelledSession> = read
                 .sessions
                 .iter()
-                .map(|s| LabelledSession::from_vortex(s, &rubric))
+                .map(|s| excaval::vortex::scoring::labelled(s, &rubric))
                 .collect();
             (sessions, format!("Evaluation on {}", path.display()))
         }
@@ -51,7 +51,7 @@ pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
             bar.finish_and_clear();
             let sessions = pop
                 .iter()
-                .map(|s| LabelledSession::from_synthetic(s, seed))
+                .map(|s| excaval::operators::population::labelled(s, seed))
                 .collect();
             (
                 sessions,

@@ -28,8 +28,7 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
     };
     let mut sessions = Vec::with_capacity(ids.len());
     for id in &ids {
-        let s = storage
-            .export_session(id)?
+        let s = excaval::vortex::export_session(&storage, id)?
             .with_context(|| format!("no session {id} in {}", args.store.db.display()))?;
         sessions.push(s);
     }

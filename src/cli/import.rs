@@ -25,9 +25,13 @@ pub fn import(args: ImportArgs) -> anyhow::Result<()> {
     }
     let storage =
         excaval::storage::Storage::open(&args.store.db).context("opening the database")?;
-    let report = storage
-        .store_imported(&read.sessions, &name, &excaval::Rubric::arc_swipe())
-        .context("storing the sessions (nothing was stored)")?;
+    let report = excaval::vortex::store_imported(
+        &storage,
+        &read.sessions,
+        &name,
+        &excaval::Rubric::arc_swipe(),
+    )
+    .context("storing the sessions (nothing was stored)")?;
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
         return Ok(());

@@ -17,8 +17,7 @@ pub fn score(args: ScoreArgs) -> anyhow::Result<()> {
     let scorer = excaval::score::Scorer::load_with(&args.model.models, args.model.reference)
         .context("loading the learned scorer")?;
     let read = read_wide_file(&args.file)?;
-    let out = scorer
-        .score_vortex(&read.sessions)
+    let out = excaval::vortex::scoring::score_sessions(&scorer, &read.sessions)
         .context("scoring the sessions")?;
     if args.json {
         println!("{}", serde_json::to_string(&out)?);

@@ -107,8 +107,7 @@ fn simulate_population(
             .context("running the population")?;
     bar.finish_and_clear();
     if let Some(storage) = &storage {
-        let stored = storage
-            .store_synthetic(&sessions, config.seed)
+        let stored = excaval::operators::population::store(storage, &sessions, config.seed)
             .context("storing the sessions")?;
         eprintln!("stored {stored} sessions in {}", storage.path().display());
     }

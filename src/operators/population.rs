@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::operators::headless::{run_profile, Recording, SessionSummary};
 use crate::operators::{draw_profiles, SkillProfile};
 use crate::sim::{Metrics, SimConfig, SimError};
+use crate::storage::{now_ms, push_sample, Storage, StorageError, WriteOp};
 
 pub use crate::stats::spearman;
 
@@ -183,6 +184,115 @@ fn one(
         operator_seed,
         summary,
         recording,
+    })
+}
+
+/// A session of a synthetic population of `population_seed`, under the
+/// ids it is stored and exported with.
+pub fn labelled(
+    s: &SyntheticSession,
+    population_seed: u64,
+) -> crate::score::evaluate::LabelledSession {
+    crate::score::evaluate::LabelledSession {
+        id: s.session_id(population_seed),
+        operator: s.trainee_id(population_seed),
+        rubric: s.summary.score,
+        samples: s
+            .recording
+            .samples
+            .iter()
+            .map(|x| (x.time, x.metrics.clone()))
+            .collect(),
+    }
+}
+
+/// Store a synthetic population (source `synthetic`, the skill profile
+/// in `origin`) like live sessions: trainee, session, samples, scores,
+/// events and the final summary. Returns how many sessions.
+pub fn store(
+    storage: &Storage,
+    sessions: &[SyntheticSession],
+    population_seed: u64,
+) -> Result<usize, StorageError> {
+    let now = now_ms();
+    let mut ops = Vec::new();
+    for s in sessions {
+        let trainee_id = s.trainee_id(population_seed);
+        let id = s.session_id(population_seed);
+        crate::identity::check_id("trainee id", &trainee_id)?;
+        crate::identity::check_id("session id", &id)?;
+        let origin = serde_json::json!({
+            "population_seed": population_seed,
+            "operator": s.operator,
+            "skill": s.skill,
+            "operator_seed": s.operator_seed,
+            "profile": s.profile,
+        });
+        ops.push(WriteOp::Trainee {
+            id: trainee_id.clone(),
+            name: format!("Synthetic {} (population {population_seed})", s.operator),
+            now_ms: now,
+        });
+        ops.push(WriteOp::SessionStarted {
+            id: id.clone(),
+            trainee_id,
+            exercise: "arc_swipe".into(),
+            seed: s.summary.seed,
+            started_ms: now,
+            source: "synthetic".into(),
+            token: None,
+            origin: Some(origin.to_string()),
+        });
+        let mut last = 0.0;
+        for sample in &s.recording.samples {
+            let metrics_json = to_json(&sample.metrics)?;
+            let total = Some(sample.metrics.score);
+            push_sample(
+                &mut ops,
+                &id,
+                sample.step,
+                sample.time,
+                metrics_json,
+                total,
+                &mut last,
+            );
+        }
+        for e in &s.recording.events {
+            ops.push(WriteOp::Event {
+                session_id: id.clone(),
+                step: e.step,
+                time: e.time,
+                kind: e.event.kind().into(),
+                detail_json: to_json(&e.event)?,
+            });
+        }
+        let sum = &s.summary;
+        let summary_json = serde_json::json!({
+            "status": sum.status,
+            "steps": sum.steps,
+            "score": sum.score,
+            "expert": sum.expert,
+            "breakdown": sum.breakdown,
+            "metrics": sum.summary,
+        });
+        ops.push(WriteOp::SessionEnded {
+            id,
+            status: sum.status.clone(),
+            ended_ms: now + (sum.summary.exercise_time * 1000.0) as i64,
+            score: sum.score,
+            expert: sum.expert,
+            steps: sum.steps,
+            summary_json: summary_json.to_string(),
+        });
+    }
+    storage.write_all(&ops)?;
+    Ok(sessions.len())
+}
+
+fn to_json<T: serde::Serialize>(v: &T) -> Result<String, StorageError> {
+    serde_json::to_string(v).map_err(|e| StorageError::Corrupt {
+        table: "samples",
+        why: e.to_string(),
     })
 }
 

@@ -110,11 +110,19 @@ pub struct Assessment {
 }
 
 impl Rubric {
-    /// The embedded Arc Swipe rubric.
-    pub fn arc_swipe() -> Self {
-        // The embedded file is part of the build and checked by a unit test.
-        Self::from_toml(include_str!("arc_swipe.toml"), "embedded")
-            .expect("embedded rubric is valid")
+    /// The embedded Arc Swipe rubric, parsed once and shared (every
+    /// simulator, report and import holds the same one).
+    pub fn arc_swipe() -> std::sync::Arc<Self> {
+        static SHARED: std::sync::OnceLock<std::sync::Arc<Rubric>> = std::sync::OnceLock::new();
+        SHARED
+            .get_or_init(|| {
+                // The embedded file is part of the build and checked by a unit test.
+                std::sync::Arc::new(
+                    Self::from_toml(include_str!("arc_swipe.toml"), "embedded")
+                        .expect("embedded rubric is valid"),
+                )
+            })
+            .clone()
     }
 
     /// Parse and validate a rubric.

@@ -21,41 +21,6 @@ pub struct LabelledSession {
     pub samples: Vec<(f64, Metrics)>,
 }
 
-impl LabelledSession {
-    /// A session read from a Vortex file: its trainee (or `vortex-<id>`),
-    /// the file's score (or the rubric recomputed from its counters).
-    pub fn from_vortex(s: &crate::vortex::VortexSession, rubric: &crate::Rubric) -> Self {
-        Self {
-            id: s.id.clone(),
-            operator: s
-                .trainee
-                .clone()
-                .unwrap_or_else(|| format!("vortex-{}", s.id)),
-            rubric: s.file_score.unwrap_or_else(|| s.assess(rubric).total),
-            samples: s.samples(),
-        }
-    }
-
-    /// A session of a synthetic population of `population_seed`, under the
-    /// ids it is stored and exported with.
-    pub fn from_synthetic(
-        s: &crate::operators::population::SyntheticSession,
-        population_seed: u64,
-    ) -> Self {
-        Self {
-            id: s.session_id(population_seed),
-            operator: s.trainee_id(population_seed),
-            rubric: s.summary.score,
-            samples: s
-                .recording
-                .samples
-                .iter()
-                .map(|x| (x.time, x.metrics.clone()))
-                .collect(),
-        }
-    }
-}
-
 /// One evaluated session.
 #[derive(Debug, Clone, Serialize)]
 pub struct EvaluatedSession {

@@ -341,47 +341,6 @@ impl Scorer {
     }
 }
 
-/// One session of a scored file: the `excaval score --json` object.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct FileSessionScore {
-    /// Session id.
-    pub session: String,
-    /// Session dynamic display score, 0–100.
-    pub dynamic: f64,
-    /// Session safety display score, 0–100.
-    pub safety: f64,
-    /// Session learned score, the mean of the two.
-    pub learned: f64,
-    /// Rubric total: the file's own, else recomputed from its counters.
-    pub rubric: f64,
-    /// Model points scored.
-    pub points: usize,
-}
-
-impl Scorer {
-    /// Score every session read from a Vortex file.
-    pub fn score_vortex(
-        &self,
-        sessions: &[crate::vortex::VortexSession],
-    ) -> Result<Vec<FileSessionScore>, ScoreError> {
-        let rubric = crate::Rubric::arc_swipe();
-        sessions
-            .iter()
-            .map(|s| {
-                let scored = self.score_session(&s.samples())?;
-                Ok(FileSessionScore {
-                    session: s.id.clone(),
-                    dynamic: scored.dynamic,
-                    safety: scored.safety,
-                    learned: scored.learned,
-                    rubric: s.file_score.unwrap_or_else(|| s.assess(&rubric).total),
-                    points: scored.points,
-                })
-            })
-            .collect()
-    }
-}
-
 /// The streaming scorer of one session.
 #[derive(Debug, Clone)]
 pub struct ScoreStream {

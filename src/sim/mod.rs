@@ -21,6 +21,8 @@ pub mod kinematics;
 pub mod loads;
 pub mod machine;
 pub mod metrics;
+pub mod multibody;
+pub mod props;
 mod step;
 pub mod world;
 
@@ -260,7 +262,7 @@ struct Accumulators {
 #[derive(Clone)]
 pub struct Sim {
     config: SimConfig,
-    rubric: Rubric,
+    rubric: std::sync::Arc<Rubric>,
     course: Course,
     world: World,
     valves: Valves,
@@ -288,7 +290,11 @@ impl Sim {
     }
 
     /// As [`Sim::new`] with a given rubric.
-    pub fn with_rubric(config: SimConfig, rubric: Rubric, seed: u64) -> Result<Self, SimError> {
+    pub fn with_rubric(
+        config: SimConfig,
+        rubric: std::sync::Arc<Rubric>,
+        seed: u64,
+    ) -> Result<Self, SimError> {
         config.validate()?;
         let course = Course::generate(&config.course, seed)?;
         let world = World::new(&course, &config);

@@ -8,9 +8,11 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::sim::convert::{point_from, pose_from, vec_from};
-use crate::sim::course::{self, Course, CourseHandles};
+use crate::sim::course::Course;
 use crate::sim::loads::{ArmFrames, LinkInertia};
-use crate::sim::machine::{self, tag, MachineHandles, Part, BUCKET_LENGTH};
+use crate::sim::machine::{tag, Part, BUCKET_LENGTH};
+use crate::sim::multibody::{self, MachineHandles};
+use crate::sim::props::{self, CourseHandles};
 use crate::sim::SimConfig;
 
 /// Physics steps run at construction to let the props settle.
@@ -99,8 +101,8 @@ impl World {
         physics.integration_parameters.dt = dt as f32;
         physics.integration_parameters.num_solver_iterations = config.solver_iterations;
         let q0 = &config.initial_joints;
-        let machine = machine::build(&mut physics, q0, &config.hydraulics.max_torque);
-        let course = course::build(&mut physics, course_desc);
+        let machine = multibody::build(&mut physics, q0, &config.hydraulics.max_torque);
+        let course = props::build(&mut physics, course_desc);
         let inertia = machine.links.map(|h| {
             let mp = &physics.bodies[h].mass_properties().local_mprops;
             let inv = vec_from(mp.inv_principal_inertia);
@@ -153,7 +155,7 @@ impl World {
         }
         let hold = [(400.0, 40.0); 4];
         for _ in 0..SETTLE_STEPS {
-            machine::drive(&mut self.physics, &self.machine, q0, &[0.0; 4], &hold);
+            multibody::drive(&mut self.physics, &self.machine, q0, &[0.0; 4], &hold);
             self.physics.step();
         }
         for b in self.course.poles.iter().chain(&self.course.balls) {
@@ -172,12 +174,12 @@ impl World {
 
     /// Joint coordinate (rad) and speed (rad/s) of swing, boom, stick, bucket.
     pub fn joint_state(&self) -> [(f64, f64); 4] {
-        machine::joint_state(&self.physics, &self.machine)
+        multibody::joint_state(&self.physics, &self.machine)
     }
 
     /// Servo the joints toward `target` at feed-forward `speed`.
     pub fn drive(&mut self, target: &[f64; 4], speed: &[f64; 4], gains: &[(f64, f64); 4]) {
-        machine::drive(&mut self.physics, &self.machine, target, speed, gains);
+        multibody::drive(&mut self.physics, &self.machine, target, speed, gains);
     }
 
     /// Mass properties of house, boom, stick, bucket.

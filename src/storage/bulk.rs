@@ -1,11 +1,11 @@
-//! Storing whole sessions at once (synthetic populations, imports): every
-//! session of a call in one transaction, so a call stores all or nothing.
+//! Storing whole sessions at once (synthetic populations, imports, through
+//! their adapters in `operators` and `vortex`): every session of a call in
+//! one transaction, so a call stores all or nothing.
 
 use rusqlite::OptionalExtension;
 
 use super::writer::{apply, WriteOp};
-use super::{now_ms, Storage, StorageError};
-use crate::operators::population::SyntheticSession;
+use super::{Storage, StorageError};
 
 impl Storage {
     /// Apply `ops` in one transaction: all of them or, on the first error,
@@ -28,94 +28,11 @@ impl Storage {
         }
         tx.commit().map_err(|e| self.err(e))
     }
-
-    /// Store a synthetic population (source `synthetic`, the skill profile
-    /// in `origin`) like live sessions: trainee, session, samples, scores,
-    /// events and the final summary. Returns how many sessions.
-    pub fn store_synthetic(
-        &self,
-        sessions: &[SyntheticSession],
-        population_seed: u64,
-    ) -> Result<usize, StorageError> {
-        let now = now_ms();
-        let mut ops = Vec::new();
-        for s in sessions {
-            let trainee_id = s.trainee_id(population_seed);
-            let id = s.session_id(population_seed);
-            crate::identity::check_id("trainee id", &trainee_id)?;
-            crate::identity::check_id("session id", &id)?;
-            let origin = serde_json::json!({
-                "population_seed": population_seed,
-                "operator": s.operator,
-                "skill": s.skill,
-                "operator_seed": s.operator_seed,
-                "profile": s.profile,
-            });
-            ops.push(WriteOp::Trainee {
-                id: trainee_id.clone(),
-                name: format!("Synthetic {} (population {population_seed})", s.operator),
-                now_ms: now,
-            });
-            ops.push(WriteOp::SessionStarted {
-                id: id.clone(),
-                trainee_id,
-                exercise: "arc_swipe".into(),
-                seed: s.summary.seed,
-                started_ms: now,
-                source: "synthetic".into(),
-                token: None,
-                origin: Some(origin.to_string()),
-            });
-            let mut last = 0.0;
-            for sample in &s.recording.samples {
-                let metrics_json = json(&sample.metrics)?;
-                let total = Some(sample.metrics.score);
-                push_sample(
-                    &mut ops,
-                    &id,
-                    sample.step,
-                    sample.time,
-                    metrics_json,
-                    total,
-                    &mut last,
-                );
-            }
-            for e in &s.recording.events {
-                ops.push(WriteOp::Event {
-                    session_id: id.clone(),
-                    step: e.step,
-                    time: e.time,
-                    kind: e.event.kind().into(),
-                    detail_json: json(&e.event)?,
-                });
-            }
-            let sum = &s.summary;
-            let summary_json = serde_json::json!({
-                "status": sum.status,
-                "steps": sum.steps,
-                "score": sum.score,
-                "expert": sum.expert,
-                "breakdown": sum.breakdown,
-                "metrics": sum.summary,
-            });
-            ops.push(WriteOp::SessionEnded {
-                id,
-                status: sum.status.clone(),
-                ended_ms: now + (sum.summary.exercise_time * 1000.0) as i64,
-                score: sum.score,
-                expert: sum.expert,
-                steps: sum.steps,
-                summary_json: summary_json.to_string(),
-            });
-        }
-        self.write_all(&ops)?;
-        Ok(sessions.len())
-    }
 }
 
 /// A stored sample and, when the session has a running rubric total, its
 /// score row (the change since `last`, which it updates).
-pub(super) fn push_sample(
+pub fn push_sample(
     ops: &mut Vec<WriteOp>,
     session_id: &str,
     step: u64,
@@ -144,9 +61,14 @@ pub(super) fn push_sample(
     }
 }
 
-fn json<T: serde::Serialize>(v: &T) -> Result<String, StorageError> {
-    serde_json::to_string(v).map_err(|e| StorageError::Corrupt {
-        table: "samples",
-        why: e.to_string(),
-    })
+impl Storage {
+    /// Every stored session id, oldest first.
+    pub fn session_ids(&self) -> Result<Vec<String>, StorageError> {
+        let conn = self.connect()?;
+        let mut st = conn
+            .prepare("SELECT id FROM sessions ORDER BY started_ms, id")
+            .map_err(|e| self.err(e))?;
+        let rows = st.query_map([], |r| r.get(0)).map_err(|e| self.err(e))?;
+        rows.collect::<Result<_, _>>().map_err(|e| self.err(e))
+    }
 }

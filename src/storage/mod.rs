@@ -4,7 +4,6 @@
 //! beside the writer).
 
 mod bulk;
-mod exchange;
 mod read;
 mod trainees;
 mod writer;
@@ -13,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use rusqlite::Connection;
 
-pub use exchange::ImportedSession;
+pub use bulk::push_sample;
 pub use read::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
 pub use trainees::{Enrolment, TraineeAccess};
 pub use writer::{WriteOp, Writer};

@@ -134,12 +134,15 @@ pub struct WriterStats {
 impl Writer {
     /// Start the writer thread on `storage`.
     pub fn start(storage: &Storage) -> Result<Self, StorageError> {
-        Self::start_niced(storage, None)
+        Self::start_with(storage, || {})
     }
 
-    /// Start the writer thread on `storage` at niceness `nice` (`None`: the
-    /// caller's); see [`crate::live::priority`].
-    pub fn start_niced(storage: &Storage, nice: Option<i32>) -> Result<Self, StorageError> {
+    /// Start the writer thread on `storage`: `on_start` runs first on the writer thread (the server sets
+    /// its niceness there; storage knows no scheduling).
+    pub fn start_with(
+        storage: &Storage,
+        on_start: impl FnOnce() + Send + 'static,
+    ) -> Result<Self, StorageError> {
         let conn = storage.connect()?;
         let (tx, rx) = mpsc::channel();
         let pending = Arc::new(AtomicU64::new(0));
@@ -148,9 +151,7 @@ impl Writer {
         std::thread::Builder::new()
             .name("excaval-db-writer".into())
             .spawn(move || {
-                if let Some(nice) = nice {
-                    crate::live::priority::apply(nice, "database writer");
-                }
+                on_start();
                 run(conn, rx, p, s)
             })
             .map_err(|source| StorageError::Io {

@@ -10,10 +10,13 @@
 
 mod long;
 mod names;
+pub mod scoring;
+mod stored;
 mod wide;
 
 pub use long::read_long;
 pub use names::{human_name, VORTEX_METRICS};
+pub use stored::{export_session, store_imported, ImportedSession};
 pub use wide::{read_wide, write_wide};
 
 use crate::sim::metrics::INFRACTION_COUNTERS;

@@ -1,5 +1,6 @@
 //! excaval's integration tests: one binary, one module per area.
 
+mod architecture;
 mod cli;
 mod common;
 mod config;

@@ -264,9 +264,7 @@ fn an_import_stores_every_session_of_a_file_or_none() {
     let db = Storage::open(&dir.path().join("x.db")).expect("db");
     let rubric = Rubric::arc_swipe();
     let f = wide(WIDE).expect("reads");
-    let report = db
-        .store_imported(&f.sessions, "wide.csv", &rubric)
-        .expect("stored");
+    let report = vortex::store_imported(&db, &f.sessions, "wide.csv", &rubric).expect("stored");
     assert_eq!(report.len(), 2);
     assert!(!report[0].disagrees());
     assert!(report[1].disagrees());
@@ -284,9 +282,7 @@ fn an_import_stores_every_session_of_a_file_or_none() {
     // is stored, and what was stored stays.
     let mut again = wide(WIDE).expect("reads").sessions;
     again[0].id = "fx-new".into();
-    let e = db
-        .store_imported(&again, "again.csv", &rubric)
-        .expect_err("duplicate");
+    let e = vortex::store_imported(&db, &again, "again.csv", &rubric).expect_err("duplicate");
     assert!(e.to_string().contains("fx-b is already stored"), "{e}");
     assert_eq!(stored_counts(&db), (2, 8));
     assert!(db.session("fx-new").expect("read").is_none());
@@ -304,21 +300,24 @@ fn export_then_import_gives_identical_samples() {
         ..Default::default()
     };
     let pop = excaval::operators::population::run(&config, &|_, _| {}).expect("population");
-    src.store_synthetic(&pop, config.seed).expect("stored");
+    excaval::operators::population::store(&src, &pop, config.seed).expect("stored");
     let f = wide(WIDE).expect("reads");
-    src.store_imported(&f.sessions, "wide.csv", &Rubric::arc_swipe())
-        .expect("stored");
+    vortex::store_imported(&src, &f.sessions, "wide.csv", &Rubric::arc_swipe()).expect("stored");
     let ids = src.session_ids().expect("ids");
     assert_eq!(ids.len(), 5);
     let sessions: Vec<VortexSession> = ids
         .iter()
-        .map(|id| src.export_session(id).expect("read").expect("there"))
+        .map(|id| {
+            vortex::export_session(&src, id)
+                .expect("read")
+                .expect("there")
+        })
         .collect();
     let text = vortex::write_wide(&sessions);
     let back = wide(&text).expect("reads back");
     assert!(back.warnings.is_empty(), "{:?}", back.warnings);
     let dst = Storage::open(&dir.path().join("dst.db")).expect("db");
-    dst.store_imported(&back.sessions, "export.csv", &Rubric::arc_swipe())
+    vortex::store_imported(&dst, &back.sessions, "export.csv", &Rubric::arc_swipe())
         .expect("stored");
     for id in &ids {
         let a = src.samples(id).expect("samples");
@@ -423,9 +422,8 @@ fn an_import_never_renames_a_stored_trainee() {
     db.enrol("vortex-fx-a", "Ann Operator", 1)
         .expect("enrolled");
     let f = wide(WIDE).expect("reads");
-    let report = db
-        .store_imported(&f.sessions, "wide.csv", &Rubric::arc_swipe())
-        .expect("stored");
+    let report =
+        vortex::store_imported(&db, &f.sessions, "wide.csv", &Rubric::arc_swipe()).expect("stored");
     assert!(
         report[0].existing_trainee,
         "reported as added to the stored trainee"
