@@ -51,10 +51,14 @@ simulate: setup
 
 # The learned scorer's models, trained from scratch on the default
 # synthetic population (40 operators, seed 7) and exported into models/.
+# The pipeline's source is models/pipeline/ (package excaval_pipeline); its
+# venv and the population it trains on are scratch under models/ (ignored).
 MODELS_VENV := models/.venv
-$(MODELS_VENV)/.installed: models/requirements.txt
+PIPELINE    := models/pipeline
+MODELS_PY   := $(CURDIR)/$(MODELS_VENV)/bin/python
+$(MODELS_VENV)/.installed: $(PIPELINE)/requirements.txt
 	$(PYTHON) -m venv $(MODELS_VENV)
-	$(MODELS_VENV)/bin/pip install --quiet -r models/requirements.txt
+	$(MODELS_VENV)/bin/pip install --quiet -r $(PIPELINE)/requirements.txt
 	@touch $@
 
 models: setup $(MODELS_VENV)/.installed
@@ -62,12 +66,12 @@ models: setup $(MODELS_VENV)/.installed
 	rm -rf models/build && mkdir -p models/build
 	./target/release/excaval simulate --operators 40 --sessions 1 --seed 7 --db models/build/population.db
 	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
-	cd models && .venv/bin/python -m excaval_models train --data build/population.csv --out .
+	cd $(PIPELINE) && $(MODELS_PY) -m excaval_pipeline train --data ../build/population.csv --out ..
 
 # The pipeline's own tests on a tiny made-up dataset (installs the venv,
 # PyTorch included, when missing).
 test-models: $(MODELS_VENV)/.installed
-	cd models && .venv/bin/python -m pytest -q -p no:cacheprovider -W ignore::UserWarning -W ignore::DeprecationWarning tests
+	cd $(PIPELINE) && $(MODELS_PY) -m pytest -q -p no:cacheprovider -W ignore::UserWarning -W ignore::DeprecationWarning tests
 
 fmt:
 	$(CARGO) fmt --all -- --check

@@ -6,8 +6,9 @@
 //!   encoders): p50 and p99 per push, and per model point;
 //! - batch: `Scorer::score_session` on the same session (all points in one
 //!   batched run per model): time per point;
-//! - PyTorch eager (`models/excaval_models/bench.py`, one thread, the same
-//!   windows): per point one at a time and batched — run between our rounds.
+//! - PyTorch eager (`models/pipeline/excaval_pipeline/bench.py`, one
+//!   thread, the same windows): per point one at a time and batched — run
+//!   between our rounds.
 //!
 //! Prints each round and the medians; the ratios are the figures to quote.
 //! Run: `make bench-scorer`.
@@ -112,10 +113,10 @@ fn main() {
         batch_pp.push(batch);
         if benching && python.is_file() {
             let out = Command::new(&python)
-                .args(["-m", "excaval_models.bench"])
+                .args(["-m", "excaval_pipeline.bench"])
                 .arg(&windows_file)
                 .arg(&models)
-                .current_dir(root.join("models"))
+                .current_dir(models.join("pipeline"))
                 .output();
             match out
                 .ok()

@@ -1,5 +1,5 @@
 //! The scorer's features, shared by streaming, batch scoring and the PPO
-//! reward (and mirrored by `models/excaval_models/data.py`):
+//! reward (and mirrored by `models/pipeline/excaval_pipeline/data.py`):
 //!
 //! - samples are resampled to the model rate by sample-and-hold
 //!   ([`crate::resample::Resampler`]);

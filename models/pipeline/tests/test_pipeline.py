@@ -10,8 +10,8 @@ import numpy as np
 import onnxruntime
 import pytest
 
-from excaval_models import data
-from excaval_models.pipeline import DEFAULTS, run
+from excaval_pipeline import data
+from excaval_pipeline.pipeline import DEFAULTS, run
 
 COLUMNS = [data.SESSION_ID, data.TIME_STEP, data.SCORE, *data.DYNAMIC_FEATURES, *data.SAFETY_FEATURES,
            "Number of times user had to restart an arc", "Exercise Number of goals met", "Exercise Time",

@@ -12,7 +12,7 @@ import torch
 from . import data
 from .nets import DynamicsVAE, SafetyVAE, kl_to_standard
 
-log = logging.getLogger("excaval_models")
+log = logging.getLogger("excaval_pipeline")
 
 
 def seed_everything(seed: int) -> None:

@@ -16,7 +16,7 @@ from .evaluate import auroc, calibrate, display, spearman, step_kls
 from .nets import DynamicsDecoder, Encoder
 from .train import expert_reference, prepare, seed_everything, train_dynamics, train_safety
 
-log = logging.getLogger("excaval_models")
+log = logging.getLogger("excaval_pipeline")
 
 DEFAULTS = {
     "seed": 7,

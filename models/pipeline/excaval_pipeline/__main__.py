@@ -1,4 +1,4 @@
-"""Command line: ``python -m excaval_models train --data FILE.csv --out DIR``."""
+"""Command line: ``python -m excaval_pipeline train --data FILE.csv --out DIR``."""
 
 import argparse
 import json
@@ -8,7 +8,7 @@ from .pipeline import DEFAULTS, PAPER, run
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(prog="excaval_models", description=__doc__)
+    ap = argparse.ArgumentParser(prog="excaval_pipeline", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="train both VAEs and export them")
     t.add_argument("--data", required=True, help="sessions in the Vortex wide layout")

@@ -1,7 +1,7 @@
 """Write tests/data/tiny_affine.onnx: y = x @ W + b for a 1x3 input.
 
 A hand-built graph so the Rust test can prove ONNX Runtime loads and runs
-without PyTorch. Run: python models/tools/make_tiny_onnx.py
+without PyTorch. Run: python models/pipeline/tools/make_tiny_onnx.py
 """
 import onnx
 from onnx import TensorProto, helper
