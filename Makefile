@@ -51,14 +51,15 @@ simulate: setup
 
 # The learned scorer's models, trained from scratch on the default
 # synthetic population (40 operators, seed 7) and exported into models/.
-# The pipeline's source is models/pipeline/ (package excaval_pipeline); its
-# venv and the population it trains on are scratch under models/ (ignored).
+# The pipeline's source is models/pipeline/ (package excaval_pipeline, run
+# from that folder); its venv and the population it trains on are scratch
+# under models/ (ignored).
 MODELS_VENV := models/.venv
 PIPELINE    := models/pipeline
-MODELS_PY   := $(CURDIR)/$(MODELS_VENV)/bin/python
-$(MODELS_VENV)/.installed: $(PIPELINE)/requirements.txt
+MODELS_BIN  := $(CURDIR)/$(MODELS_VENV)/bin
+$(MODELS_VENV)/.installed: $(PIPELINE)/requirements.txt $(PIPELINE)/requirements-dev.txt
 	$(PYTHON) -m venv $(MODELS_VENV)
-	$(MODELS_VENV)/bin/pip install --quiet -r $(PIPELINE)/requirements.txt
+	$(MODELS_VENV)/bin/pip install --quiet -r $(PIPELINE)/requirements.txt -r $(PIPELINE)/requirements-dev.txt
 	@touch $@
 
 models: setup $(MODELS_VENV)/.installed
@@ -66,12 +67,16 @@ models: setup $(MODELS_VENV)/.installed
 	rm -rf models/build && mkdir -p models/build
 	./target/release/excaval simulate --operators 40 --sessions 1 --seed 7 --db models/build/population.db
 	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
-	cd $(PIPELINE) && $(MODELS_PY) -m excaval_pipeline train --data ../build/population.csv --out ..
+	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ..
 
-# The pipeline's own tests on a tiny made-up dataset (installs the venv,
-# PyTorch included, when missing).
+# The pipeline's own checks (installs the venv, PyTorch included, when
+# missing): lint, formatting, types (mypy --strict), then its tests on a tiny
+# made-up dataset. Configured in models/pipeline/pyproject.toml.
 test-models: $(MODELS_VENV)/.installed
-	cd $(PIPELINE) && $(MODELS_PY) -m pytest -q -p no:cacheprovider -W ignore::UserWarning -W ignore::DeprecationWarning tests
+	cd $(PIPELINE) && $(MODELS_BIN)/ruff check .
+	cd $(PIPELINE) && $(MODELS_BIN)/ruff format --check .
+	cd $(PIPELINE) && $(MODELS_BIN)/mypy
+	cd $(PIPELINE) && $(MODELS_BIN)/python -m pytest
 
 fmt:
 	$(CARGO) fmt --all -- --check

@@ -29,11 +29,13 @@ def main() -> None:
     xd = torch.tensor(w["windows"], dtype=torch.float32).reshape(n, m["window"], -1)
     xs = torch.tensor(w["counts"], dtype=torch.float32).reshape(n, -1)
     with torch.no_grad():
-        dyn.encode(xd[:1]); safe.encode(xs[:1])  # warm up
+        # Warm up.
+        dyn.encode(xd[:1])
+        safe.encode(xs[:1])
         t0 = time.perf_counter()
         for i in range(n):
-            dyn.encode(xd[i: i + 1])
-            safe.encode(xs[i: i + 1])
+            dyn.encode(xd[i : i + 1])
+            safe.encode(xs[i : i + 1])
         one = (time.perf_counter() - t0) / n
         t0 = time.perf_counter()
         dyn.encode(xd)

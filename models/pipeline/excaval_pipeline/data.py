@@ -1,12 +1,26 @@
-"""Reading sessions in the Vortex wide layout and turning them into the
-scorer's features, exactly as the Rust side does (``src/score/features.rs``).
-"""
+"""The data job: reading sessions in the Vortex wide layout, splitting them
+by operator, resampling them to the model rate and the training experts'
+normalisation; and the scorer's features, exactly as the Rust side computes
+them (``src/score/features.rs``)."""
+
+from __future__ import annotations
 
 import csv
 import hashlib
-from dataclasses import dataclass, field
+import logging
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
+import torch
+
+from .settings import TrainSettings
+
+log = logging.getLogger("excaval_pipeline")
+
+FloatArray = npt.NDArray[np.float64]
 
 SESSION_ID = "Session id"
 TIME_STEP = "Time Step"
@@ -28,21 +42,51 @@ SAFETY_FEATURES = [
 EXPERT_ABOVE = -25.0
 
 
-@dataclass
+@dataclass(frozen=True)
 class Session:
-    """One session: sample times (s) and the metrics the scorer reads."""
+    """One session as the file has it: sample times (s) and the metrics the
+    scorer reads."""
 
     id: str
     trainee: str
-    score: float  # the file's total (sum of the score deltas)
-    times: np.ndarray  # (n,)
-    dynamic: np.ndarray  # (n, 3) raw, in %
-    safety: np.ndarray  # (n, 5) cumulative counters
-    resampled: dict = field(default_factory=dict)
+    score: float  # the file's total (sum of the score deltas); NaN without a score column
+    times: FloatArray  # (n,)
+    dynamic: FloatArray  # (n, 3) raw, in %
+    safety: FloatArray  # (n, 5) cumulative counters
 
     @property
     def expert(self) -> bool:
         return self.score > EXPERT_ABOVE
+
+
+@dataclass(frozen=True)
+class ResampledSession:
+    """A session at the model rate: what every later job reads."""
+
+    id: str
+    trainee: str
+    score: float
+    expert: bool
+    dynamic: FloatArray  # (points, 3) raw, in %
+    safety: FloatArray  # (points, 5) cumulative counters
+
+
+@dataclass(frozen=True)
+class TrainingData:
+    """The data job's output: the sessions split by operator and the
+    training experts' statistics."""
+
+    source: str  # the data file's name, as the manifest records it
+    fingerprint: str  # SHA-256 of the data file
+    sessions: list[ResampledSession]  # all of them, in file order
+    train_operators: list[str]
+    held_out_operators: list[str]  # the held-out expert operators
+    train_sessions: list[ResampledSession]
+    held_out_expert_sessions: list[ResampledSession]  # for early stopping and calibration
+    held_out_sessions: list[ResampledSession]  # every session not trained on: validation
+    feature_min: FloatArray  # min–max normalisation of the dynamics features,
+    feature_max: FloatArray  # from the training experts' points
+    expert_range: list[list[float]]  # per dynamics feature: training experts' 5th–95th percentile
 
 
 def read_wide(path: str) -> tuple[list[Session], str]:
@@ -53,11 +97,14 @@ def read_wide(path: str) -> tuple[list[Session], str]:
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             digest.update(chunk)
-    rows: dict[str, list[dict]] = {}
+    rows: dict[str, list[dict[str, str]]] = {}
     with open(path, newline="") as f:
         reader = csv.DictReader(f)
-        missing = [c for c in [SESSION_ID, TIME_STEP, *DYNAMIC_FEATURES, *SAFETY_FEATURES]
-                   if c not in (reader.fieldnames or [])]
+        missing = [
+            c
+            for c in [SESSION_ID, TIME_STEP, *DYNAMIC_FEATURES, *SAFETY_FEATURES]
+            if c not in (reader.fieldnames or [])
+        ]
         if missing:
             raise ValueError(f"{path}: missing required column(s): {', '.join(missing)}")
         for line, r in enumerate(reader, start=2):
@@ -80,7 +127,7 @@ def read_wide(path: str) -> tuple[list[Session], str]:
     return sessions, digest.hexdigest()
 
 
-def resample(times: np.ndarray, values: np.ndarray, rate_hz: float) -> np.ndarray:
+def resample(times: FloatArray, values: FloatArray, rate_hz: float) -> FloatArray:
     """Sample-and-hold to ``rate_hz``, as ``src/resample.rs``: a point every
     1/rate s from the first sample's time to the last's (grid time computed
     as ``t0 + k * period``), each taking the latest sample at or before it."""
@@ -101,27 +148,40 @@ def resample(times: np.ndarray, values: np.ndarray, rate_hz: float) -> np.ndarra
     return np.array(out)
 
 
-def window_at(points: np.ndarray, end: int, window: int) -> np.ndarray:
+def resample_session(s: Session, rate_hz: float) -> ResampledSession:
+    return ResampledSession(
+        s.id,
+        s.trainee,
+        s.score,
+        s.expert,
+        resample(s.times, s.dynamic, rate_hz),
+        resample(s.times, s.safety, rate_hz),
+    )
+
+
+def window_at(points: FloatArray, end: int, window: int) -> FloatArray:
     """The ``window`` points ending at index ``end`` (inclusive), the first
     point repeated in front while the session is shorter than a window."""
     idx = np.clip(np.arange(end - window + 1, end + 1), 0, None)
     return points[idx]
 
 
-def safety_at(counters: np.ndarray, end: int, window: int) -> np.ndarray:
+def safety_at(counters: FloatArray, end: int, window: int) -> FloatArray:
     """Infractions of each type within the window ending at ``end``: the
     counter's rise over it (counters are 0 before the session starts)."""
     before = counters[end - window] if end - window >= 0 else np.zeros(counters.shape[1])
-    return counters[end] - before
+    rise: FloatArray = counters[end] - before
+    return rise
 
 
-def normalise(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def normalise(x: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
     """Min–max with the training statistics (a constant feature maps to 0)."""
     span = np.where(hi > lo, hi - lo, 1.0)
-    return (x - lo) / span
+    scaled: FloatArray = (x - lo) / span
+    return scaled
 
 
-def split_by_operator(sessions: list[Session], n_train: int, seed: int):
+def split_by_operator(sessions: Sequence[Session], n_train: int, seed: int) -> tuple[list[str], list[str]]:
     """Expert operators: ``n_train`` of them (a seeded draw) for training,
     the others held out. An operator is an expert when all its sessions
     are. Returns (train operators, held-out expert operators)."""
@@ -134,3 +194,77 @@ def split_by_operator(sessions: list[Session], n_train: int, seed: int):
     train = sorted(experts[i] for i in order[:n_train])
     held = sorted(experts[i] for i in order[n_train:])
     return train, held
+
+
+def load(csv_path: str, settings: TrainSettings) -> TrainingData:
+    """The data job: read, split by operator, resample, and the training
+    experts' normalisation and ranges."""
+    raw, fingerprint = read_wide(csv_path)
+    train_ops, held_ops = split_by_operator(raw, settings.train_experts, settings.seed)
+    log.info("%d sessions; training experts %s; held-out experts %s", len(raw), train_ops, held_ops)
+    sessions = [resample_session(s, settings.sample_rate_hz) for s in raw]
+    train = [s for s in sessions if s.trainee in train_ops]
+    held_expert = [s for s in sessions if s.trainee in held_ops]
+    held = [s for s in sessions if s.trainee not in train_ops]
+    if not train or not held_expert:
+        raise SystemExit("need expert sessions both to train on and to hold out")
+    pts = np.concatenate([s.dynamic for s in train])
+    # Expert ranges for the explanations: 5th–95th percentile of the
+    # training experts' points after their first window.
+    w = settings.window
+    late = np.concatenate([s.dynamic[w:] if len(s.dynamic) > w else s.dynamic for s in train])
+    ranges = [[float(np.percentile(late[:, j], 5)), float(np.percentile(late[:, j], 95))] for j in range(late.shape[1])]
+    return TrainingData(
+        source=os.path.basename(csv_path),
+        fingerprint=fingerprint,
+        sessions=sessions,
+        train_operators=train_ops,
+        held_out_operators=held_ops,
+        train_sessions=train,
+        held_out_expert_sessions=held_expert,
+        held_out_sessions=held,
+        feature_min=pts.min(axis=0),
+        feature_max=pts.max(axis=0),
+        expert_range=ranges,
+    )
+
+
+def _as_tensor(rows: list[FloatArray]) -> torch.Tensor:
+    return torch.tensor(np.array(rows), dtype=torch.float32)
+
+
+def dynamic_windows(sessions: Sequence[ResampledSession], lo: FloatArray, hi: FloatArray, window: int) -> torch.Tensor:
+    """The normalised dynamics window at every point of every session
+    (batch × window × 3): what the encoder scores."""
+    xs = []
+    for s in sessions:
+        pts = normalise(s.dynamic, lo, hi)
+        for e in range(len(pts)):
+            xs.append(window_at(pts, e, window))
+    return _as_tensor(xs)
+
+
+def dynamic_training_windows(
+    sessions: Sequence[ResampledSession], lo: FloatArray, hi: FloatArray, window: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(windows, each window's last point — the decoder's first input —, the
+    next ``window`` points) at every point of every session that has the
+    next ``window`` points: what the dynamics VAE trains on."""
+    xs, firsts, ys = [], [], []
+    for s in sessions:
+        pts = normalise(s.dynamic, lo, hi)
+        for e in range(len(pts) - window):
+            xs.append(window_at(pts, e, window))
+            firsts.append(pts[e])
+            ys.append(pts[e + 1 : e + 1 + window])
+    return _as_tensor(xs), _as_tensor(firsts), _as_tensor(ys)
+
+
+def safety_inputs(sessions: Sequence[ResampledSession], window: int) -> torch.Tensor:
+    """Infractions per type within the window at every point of every
+    session (batch × 5)."""
+    xs = []
+    for s in sessions:
+        for e in range(len(s.safety)):
+            xs.append(safety_at(s.safety, e, window))
+    return _as_tensor(xs)

@@ -1,5 +1,7 @@
 """The two VAEs, as the paper has them (Agarwal et al., section 3)."""
 
+from __future__ import annotations
+
 import torch
 from torch import nn
 
@@ -21,22 +23,25 @@ class DynamicsVAE(nn.Module):
         self.decoder = nn.LSTM(features, hidden, batch_first=True)
         self.out = nn.Linear(hidden, features)
 
-    def encode(self, x: torch.Tensor):
+    def encode(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         _, (h, _) = self.encoder(x)
         h = h[-1]
         return self.mu(h), self.logvar(h)
 
-    def decode(self, z: torch.Tensor, first: torch.Tensor, steps: int,
-               teacher: torch.Tensor | None = None) -> torch.Tensor:
+    def decode(
+        self, z: torch.Tensor, first: torch.Tensor, steps: int, teacher: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Predict ``steps`` samples after ``first`` (batch × features).
         With ``teacher`` (batch × steps × features, the true samples),
         step k is fed the true sample k−1; without, its own prediction."""
         hc = torch.tanh(self.init_state(z))
-        h0, c0 = hc[:, : self.hidden].unsqueeze(0).contiguous(), hc[:, self.hidden:].unsqueeze(0).contiguous()
+        h0 = hc[:, : self.hidden].unsqueeze(0).contiguous()
+        c0 = hc[:, self.hidden :].unsqueeze(0).contiguous()
         if teacher is not None:
             inputs = torch.cat([first.unsqueeze(1), teacher[:, :-1]], dim=1)
             y, _ = self.decoder(inputs, (h0, c0))
-            return self.out(y)
+            forced: torch.Tensor = self.out(y)
+            return forced
         outs = []
         prev, state = first.unsqueeze(1), (h0, c0)
         for _ in range(steps):
@@ -58,7 +63,7 @@ class SafetyVAE(nn.Module):
         self.logvar = nn.Linear(width, latent)
         self.decoder = nn.Sequential(nn.Linear(latent, width), nn.ELU(), nn.Linear(width, 1))
 
-    def encode(self, x: torch.Tensor):
+    def encode(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         h = self.body(x)
         return self.mu(h), self.logvar(h)
 
@@ -66,11 +71,11 @@ class SafetyVAE(nn.Module):
 class Encoder(nn.Module):
     """Export wrapper: input → (mu, logvar)."""
 
-    def __init__(self, vae):
+    def __init__(self, vae: DynamicsVAE | SafetyVAE):
         super().__init__()
         self.vae = vae
 
-    def forward(self, x):
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.vae.encode(x)
 
 
@@ -83,7 +88,7 @@ class DynamicsDecoder(nn.Module):
         self.vae = vae
         self.steps = steps
 
-    def forward(self, z, first):
+    def forward(self, z: torch.Tensor, first: torch.Tensor) -> torch.Tensor:
         return self.vae.decode(z, first, self.steps)
 
 

@@ -1,184 +1,239 @@
-"""Training both VAEs on expert sessions, fitting the expert reference
-p_E, calibrating the display scores on held-out operators."""
+"""The train job: both VAEs on the training experts, early stopping on the
+held-out experts."""
+
+from __future__ import annotations
 
 import copy
 import logging
 import math
 import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import torch
+from torch import nn
+from torch.utils.data import DataLoader, Sampler, TensorDataset
 
 from . import data
+from .data import TrainingData
 from .nets import DynamicsVAE, SafetyVAE, kl_to_standard
+from .settings import TrainSettings
 
 log = logging.getLogger("excaval_pipeline")
+
+Model = TypeVar("Model", bound=nn.Module)
+Batch = Sequence[torch.Tensor]
+
+
+@dataclass(frozen=True)
+class FitRecord:
+    """How a model's training went, as the manifest records it."""
+
+    best_epoch: int
+    epochs_run: int
+    best_held_out_loss: float
+    first_train_loss: float | None
+    best_epoch_train_loss: float | None
+
+
+@dataclass(frozen=True)
+class TrainedModels:
+    """The train job's output: both models, in eval mode, with the best
+    held-out epoch's weights."""
+
+    dynamics: DynamicsVAE
+    safety: SafetyVAE
+    dynamics_record: FitRecord
+    safety_record: FitRecord
 
 
 def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
-    np.random.seed(seed)
+    # Nothing draws from NumPy's global RNG (the operator split has a
+    # Generator of its own); seeded all the same, so that nothing ever can
+    # unseeded.
+    np.random.seed(seed)  # noqa: NPY002
     torch.use_deterministic_algorithms(True)
 
 
-def prepare(sessions, rate_hz: float) -> None:
-    """Resample every session's features to the model rate."""
-    for s in sessions:
-        s.resampled["dynamic"] = data.resample(s.times, s.dynamic, rate_hz)
-        s.resampled["safety"] = data.resample(s.times, s.safety, rate_hz)
+class EpochPermutation(Sampler[int]):
+    """The indices 0…n−1 in the order of one ``torch.randperm(n, generator)``,
+    drawn anew at the start of each pass.
+
+    Not ``RandomSampler(generator=...)``: it draws the same permutation
+    first but, when its iterator runs out, one more (unused) one. The
+    generator is shared with the training noise, so that extra draw would
+    shift every later random number and change the trained models. This
+    sampler draws exactly once per epoch, when the first batch is asked
+    for, as the hand-made batcher it replaces did."""
+
+    def __init__(self, n: int, generator: torch.Generator):
+        self.n = n
+        self.generator = generator
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __iter__(self) -> Iterator[int]:
+        order: list[int] = torch.randperm(self.n, generator=self.generator).tolist()
+        yield from order
 
 
-def dynamic_windows(sessions, lo, hi, window: int, with_targets: bool):
-    """(inputs, firsts, targets) over every window end of every session;
-    with targets only where the next ``window`` samples exist."""
-    xs, firsts, ys = [], [], []
-    for s in sessions:
-        pts = data.normalise(s.resampled["dynamic"], lo, hi)
-        n = len(pts)
-        last = n - window - 1 if with_targets else n - 1
-        for e in range(0, last + 1):
-            xs.append(data.window_at(pts, e, window))
-            firsts.append(pts[e])
-            if with_targets:
-                ys.append(pts[e + 1: e + 1 + window])
-    as_t = lambda a: torch.tensor(np.array(a), dtype=torch.float32)
-    return as_t(xs), as_t(firsts), (as_t(ys) if with_targets else None)
+def epoch_batches(
+    tensors: Sequence[torch.Tensor], batch: int, gen: torch.Generator
+) -> DataLoader[tuple[torch.Tensor, ...]]:
+    """Shuffled batches of rows of ``tensors``, a fresh order each pass,
+    drawn from ``gen``."""
+    dataset = TensorDataset(*tensors)
+    return DataLoader(
+        dataset,
+        batch_size=batch,
+        sampler=EpochPermutation(len(dataset), gen),
+        # Each pass draws a worker base seed from this generator (from the
+        # global RNG when there is none, which would shift the next model's
+        # initial weights). No workers run, so its values are never used:
+        # a generator of its own keeps both ``gen`` and the global RNG
+        # untouched.
+        generator=torch.Generator().manual_seed(0),
+    )
 
 
-def safety_inputs(sessions, window: int):
-    xs = []
-    for s in sessions:
-        c = s.resampled["safety"]
-        for e in range(len(c)):
-            xs.append(data.safety_at(c, e, window))
-    return torch.tensor(np.array(xs), dtype=torch.float32)
-
-
-def fit(model, loss_fn, train_batches, val_loss_fn, settings, name):
+def fit(
+    model: Model,
+    batch_loss: Callable[[Model, Batch], torch.Tensor],
+    batches: DataLoader[tuple[torch.Tensor, ...]],
+    held_out_loss: Callable[[Model], torch.Tensor],
+    settings: TrainSettings,
+    name: str,
+) -> tuple[Model, FitRecord]:
     """Adam with early stopping on the held-out experts' loss; returns the
-    best model and the training record."""
-    opt = torch.optim.Adam(model.parameters(), lr=settings["lr"])
+    model with the best epoch's weights and the training record."""
+    opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     best, best_loss, best_epoch, since = copy.deepcopy(model.state_dict()), math.inf, 0, 0
     history = []
     t0 = time.time()
-    for epoch in range(1, settings["epochs"] + 1):
+    for epoch in range(1, settings.epochs + 1):
         model.train()
         total, count = 0.0, 0
-        for batch in train_batches():
+        for batch in batches:
             opt.zero_grad()
-            loss = loss_fn(model, *batch)
-            loss.backward()
+            loss = batch_loss(model, batch)
+            loss.backward()  # type: ignore[no-untyped-call]  # torch leaves Tensor.backward unannotated
             opt.step()
             total += float(loss.detach()) * len(batch[0])
             count += len(batch[0])
         model.eval()
         with torch.no_grad():
-            val = float(val_loss_fn(model))
+            val = float(held_out_loss(model))
         history.append((epoch, total / max(count, 1), val))
         if val < best_loss - 1e-7:
             best, best_loss, best_epoch, since = copy.deepcopy(model.state_dict()), val, epoch, 0
         else:
             since += 1
         if epoch % 25 == 0 or epoch == 1:
-            log.info("%s epoch %d: train %.5f, held-out %.5f (best %.5f at %d)",
-                     name, epoch, total / max(count, 1), val, best_loss, best_epoch)
-        if since >= settings["patience"]:
+            log.info(
+                "%s epoch %d: train %.5f, held-out %.5f (best %.5f at %d)",
+                name,
+                epoch,
+                total / max(count, 1),
+                val,
+                best_loss,
+                best_epoch,
+            )
+        if since >= settings.patience:
             log.info("%s: early stop at epoch %d (best %d)", name, epoch, best_epoch)
             break
     model.load_state_dict(best)
     # Wall time is logged, not recorded: the manifest is reproducible byte
     # for byte.
     log.info("%s: %d epochs in %.1f s", name, len(history), time.time() - t0)
-    return model, {
-        "best_epoch": best_epoch,
-        "epochs_run": len(history),
-        "best_held_out_loss": best_loss,
-        "first_train_loss": history[0][1] if history else None,
-        "best_epoch_train_loss": history[best_epoch - 1][1] if best_epoch else None,
-    }
+    return model, FitRecord(
+        best_epoch=best_epoch,
+        epochs_run=len(history),
+        best_held_out_loss=best_loss,
+        first_train_loss=history[0][1] if history else None,
+        best_epoch_train_loss=history[best_epoch - 1][1] if best_epoch else None,
+    )
 
 
-def batches(tensors, batch: int, gen: torch.Generator):
-    n = len(tensors[0])
-
-    def it():
-        perm = torch.randperm(n, generator=gen)
-        for i in range(0, n, batch):
-            idx = perm[i: i + batch]
-            yield tuple(t[idx] for t in tensors)
-
-    return it
-
-
-def train_dynamics(train_s, held_s, lo, hi, settings, gen):
-    w = settings["window"]
-    x, first, y = dynamic_windows(train_s, lo, hi, w, True)
-    vx, vfirst, vy = dynamic_windows(held_s, lo, hi, w, True)
+def train_dynamics(
+    train_s: Sequence[data.ResampledSession],
+    held_s: Sequence[data.ResampledSession],
+    lo: data.FloatArray,
+    hi: data.FloatArray,
+    settings: TrainSettings,
+    gen: torch.Generator,
+) -> tuple[DynamicsVAE, FitRecord]:
+    w = settings.window
+    x, first, y = data.dynamic_training_windows(train_s, lo, hi, w)
+    vx, vfirst, vy = data.dynamic_training_windows(held_s, lo, hi, w)
     log.info("dynamics: %d training windows, %d held-out", len(x), len(vx))
-    model = DynamicsVAE(hidden=settings["hidden"], latent=settings["dyn_latent"])
-    beta = settings["beta_dynamics"]
+    model = DynamicsVAE(hidden=settings.hidden, latent=settings.dyn_latent)
+    beta = settings.beta_dynamics
 
-    def loss(m, xb, fb, yb):
+    def loss(m: DynamicsVAE, batch: Batch) -> torch.Tensor:
+        xb, fb, yb = batch
         mu, logvar = m.encode(xb)
         z = mu + torch.randn(mu.shape, generator=gen) * (0.5 * logvar).exp()
         # Teacher forcing on a share of the batches, free-running (as
         # evaluated) on the others.
-        forced = float(torch.rand(1, generator=gen)) < settings["teacher_forcing"]
+        forced = float(torch.rand(1, generator=gen)) < settings.teacher_forcing
         pred = m.decode(z, fb, w, teacher=yb if forced else None)
         return torch.mean((pred - yb) ** 2) + beta * kl_to_standard(mu, logvar).mean()
 
-    def val_loss(m):
+    def val_loss(m: DynamicsVAE) -> torch.Tensor:
         # Held-out loss: z = μ; the decoder teacher-forced (the training
         # objective) or free-running (as the display uses it).
         mu, logvar = m.encode(vx)
-        teacher = vy if settings["val_teacher_forcing"] else None
+        teacher = vy if settings.val_teacher_forcing else None
         pred = m.decode(mu, vfirst, w, teacher=teacher)
         return torch.mean((pred - vy) ** 2) + beta * kl_to_standard(mu, logvar).mean()
 
-    return fit(model, loss, batches((x, first, y), settings["batch"], gen), val_loss, settings, "dynamics")
+    return fit(model, loss, epoch_batches((x, first, y), settings.batch, gen), val_loss, settings, "dynamics")
 
 
-def train_safety(train_s, held_s, settings, gen):
-    w = settings["window"]
-    x = safety_inputs(train_s, w)
-    vx = safety_inputs(held_s, w)
-    log.info("safety: %d training steps (%d with an infraction), %d held-out",
-             len(x), int((x.sum(1) > 0).sum()), len(vx))
-    model = SafetyVAE(latent=settings["safe_latent"])
-    beta = settings["beta_safety"]
+def train_safety(
+    train_s: Sequence[data.ResampledSession],
+    held_s: Sequence[data.ResampledSession],
+    settings: TrainSettings,
+    gen: torch.Generator,
+) -> tuple[SafetyVAE, FitRecord]:
+    w = settings.window
+    x = data.safety_inputs(train_s, w)
+    vx = data.safety_inputs(held_s, w)
+    log.info(
+        "safety: %d training steps (%d with an infraction), %d held-out", len(x), int((x.sum(1) > 0).sum()), len(vx)
+    )
+    model = SafetyVAE(latent=settings.safe_latent)
+    beta = settings.beta_safety
 
-    def loss(m, xb):
+    def loss(m: SafetyVAE, batch: Batch) -> torch.Tensor:
+        (xb,) = batch
         mu, logvar = m.encode(xb)
         z = mu + torch.randn(mu.shape, generator=gen) * (0.5 * logvar).exp()
         pred = m.decoder(z).squeeze(1)
         return torch.mean((pred - xb.sum(1)) ** 2) + beta * kl_to_standard(mu, logvar).mean()
 
-    def val_loss(m):
+    def val_loss(m: SafetyVAE) -> torch.Tensor:
         mu, logvar = m.encode(vx)
         pred = m.decoder(mu).squeeze(1)
         return torch.mean((pred - vx.sum(1)) ** 2) + beta * kl_to_standard(mu, logvar).mean()
 
-    return fit(model, loss, batches((x,), settings["batch"], gen), val_loss, settings, "safety")
+    return fit(model, loss, epoch_batches((x,), settings.batch, gen), val_loss, settings, "safety")
 
 
-def expert_reference(mu: np.ndarray, logvar: np.ndarray, ridge: float = 1e-6):
-    """p_E: the Gaussian moment-matched to the mixture of the training
-    experts' posteriors N(μ_i, diag σ_i²): mean of μ, covariance the mean
-    σ² plus the covariance of μ (plus a ridge to keep it invertible)."""
-    m = mu.mean(axis=0)
-    d = mu - m
-    cov = np.diag(np.exp(logvar).mean(axis=0)) + d.T @ d / len(mu)
-    cov = cov + ridge * np.eye(len(m))
-    return m, cov
-
-
-def kl_to_reference(mu: np.ndarray, logvar: np.ndarray, m: np.ndarray, cov: np.ndarray) -> np.ndarray:
-    """KL(N(μ, diag σ²) ‖ N(m, cov)) per row, closed form (float64)."""
-    k = len(m)
-    inv = np.linalg.inv(cov)
-    _, logdet = np.linalg.slogdet(cov)
-    var = np.exp(logvar)
-    d = m - mu
-    trace = var @ np.diag(inv)
-    maha = np.einsum("ij,jk,ik->i", d, inv, d)
-    return 0.5 * (trace + maha - k + logdet - logvar.sum(axis=1))
+def train(training: TrainingData, settings: TrainSettings) -> TrainedModels:
+    """The train job: seeded from ``settings.seed`` alone, so two runs on the
+    same data give the same weights. One generator, in this order, drives
+    the dynamics VAE's batches and noise, then the safety VAE's; the global
+    RNG gives each model's initial weights."""
+    seed_everything(settings.seed)
+    gen = torch.Generator().manual_seed(settings.seed)
+    lo, hi = training.feature_min, training.feature_max
+    dyn, dyn_rec = train_dynamics(training.train_sessions, training.held_out_expert_sessions, lo, hi, settings, gen)
+    safe, safe_rec = train_safety(training.train_sessions, training.held_out_expert_sessions, settings, gen)
+    dyn.eval()
+    safe.eval()
+    return TrainedModels(dyn, safe, dyn_rec, safe_rec)

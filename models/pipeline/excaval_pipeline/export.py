@@ -1,0 +1,205 @@
+"""The export job: what the Rust scorer loads — the ONNX models, the golden
+vectors its parity test runs, the manifest — and the PyTorch weights for
+the eager-mode benchmark."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import os
+import platform
+from typing import Any
+
+import numpy as np
+import onnx
+import onnxruntime
+import torch
+from torch import nn
+
+from . import data
+from .calibrate import Calibration
+from .data import TrainingData
+from .evaluate import Evaluation
+from .nets import DynamicsDecoder, Encoder
+from .scoring import posterior_kl
+from .settings import TrainSettings
+from .train import TrainedModels
+
+log = logging.getLogger("excaval_pipeline")
+
+DYNAMICS_ENCODER = "dynamics_encoder.onnx"
+DYNAMICS_DECODER = "dynamics_decoder.onnx"
+SAFETY_ENCODER = "safety_encoder.onnx"
+MANIFEST_FORMAT = 1
+
+
+def export_onnx(
+    model: nn.Module,
+    args: tuple[torch.Tensor, ...],
+    names_in: list[str],
+    names_out: list[str],
+    dynamic: dict[str, dict[int, str]],
+    path: str,
+) -> None:
+    torch.onnx.export(
+        model,
+        args,
+        path,
+        input_names=names_in,
+        output_names=names_out,
+        dynamic_axes=dynamic,
+        opset_version=17,
+        dynamo=False,
+    )
+    onnx.checker.check_model(onnx.load(path))
+
+
+def ort_outputs(path: str, feeds: dict[str, torch.Tensor]) -> list[np.ndarray[Any, Any]]:
+    sess = onnxruntime.InferenceSession(path, providers=["CPUExecutionProvider"])
+    outputs: list[np.ndarray[Any, Any]] = sess.run(None, {k: v.numpy() for k, v in feeds.items()})
+    return outputs
+
+
+def as_list(t: torch.Tensor) -> Any:
+    """A tensor as nested lists of Python floats (float32 values widened to
+    float64, so JSON holds them exactly)."""
+    return t.numpy().astype(float).tolist()
+
+
+def export(
+    out: str,
+    training: TrainingData,
+    models: TrainedModels,
+    calibration: Calibration,
+    evaluation: Evaluation,
+    settings: TrainSettings,
+) -> dict[str, Any]:
+    """Writes the models, ``golden.json`` and ``manifest.json`` into ``out``
+    (which must exist); returns the manifest."""
+    w = settings.window
+    lo, hi = training.feature_min, training.feature_max
+    dyn, safe = models.dynamics, models.safety
+    ref = calibration.reference
+
+    # The PyTorch weights too, for the eager-mode comparison benchmark.
+    torch.save(dyn.state_dict(), os.path.join(out, "dynamics_vae.pt"))
+    torch.save(safe.state_dict(), os.path.join(out, "safety_vae.pt"))
+
+    # Example inputs to trace the models with (the graphs do not depend on
+    # their values; these are the training experts' first windows).
+    xd = data.dynamic_windows(training.train_sessions, lo, hi, w)
+    xs = data.safety_inputs(training.train_sessions, w)
+    with torch.no_grad():
+        mu_d, _ = dyn.encode(xd)
+    batch = {0: "batch"}
+    export_onnx(
+        Encoder(dyn),
+        (xd[:2],),
+        ["window"],
+        ["mu", "logvar"],
+        {"window": batch, "mu": batch, "logvar": batch},
+        os.path.join(out, DYNAMICS_ENCODER),
+    )
+    export_onnx(
+        Encoder(safe),
+        (xs[:2],),
+        ["counts"],
+        ["mu", "logvar"],
+        {"counts": batch, "mu": batch, "logvar": batch},
+        os.path.join(out, SAFETY_ENCODER),
+    )
+    export_onnx(
+        DynamicsDecoder(dyn, w),
+        (mu_d[:2], xd[:2, -1]),
+        ["z", "first"],
+        ["prediction"],
+        {"z": batch, "first": batch, "prediction": batch},
+        os.path.join(out, DYNAMICS_DECODER),
+    )
+
+    # Golden vectors: held-out inputs and the PyTorch outputs. A generator
+    # of their own, so that choosing them draws nothing from training's.
+    g = torch.Generator().manual_seed(settings.seed + 1)
+    vd = data.dynamic_windows(training.held_out_sessions, lo, hi, w)
+    vs = data.safety_inputs(training.held_out_sessions, w)
+    pick_d = vd[torch.randperm(len(vd), generator=g)[:8]]
+    nonzero = vs[vs.sum(1) > 0][:4]
+    pick_s = torch.cat([vs[:2], nonzero, torch.tensor([[1.0, 0, 0, 0, 0], [4.0, 2, 3, 1, 2]])])
+    with torch.no_grad():
+        gd_mu, gd_lv = dyn.encode(pick_d)
+        gs_mu, gs_lv = safe.encode(pick_s)
+        gpred = dyn.decode(gd_mu, pick_d[:, -1], w)
+    worst = 0.0
+    for file, feeds, outs in [
+        (DYNAMICS_ENCODER, {"window": pick_d}, [gd_mu, gd_lv]),
+        (SAFETY_ENCODER, {"counts": pick_s}, [gs_mu, gs_lv]),
+        (DYNAMICS_DECODER, {"z": gd_mu, "first": pick_d[:, -1]}, [gpred]),
+    ]:
+        for a, b in zip(ort_outputs(os.path.join(out, file), feeds), outs, strict=True):
+            worst = max(worst, float(np.abs(a - b.numpy()).max()))
+    log.info("ONNX Runtime vs PyTorch on the golden vectors: max |diff| %.2e", worst)
+    golden = {
+        "dynamics": {
+            "window": as_list(pick_d),
+            "mu": as_list(gd_mu),
+            "logvar": as_list(gd_lv),
+            "kl": posterior_kl(gd_mu, gd_lv, ref.dynamic).tolist(),
+        },
+        "safety": {
+            "counts": as_list(pick_s),
+            "mu": as_list(gs_mu),
+            "logvar": as_list(gs_lv),
+            "kl": posterior_kl(gs_mu, gs_lv, ref.safety).tolist(),
+        },
+        "decoder": {"z": as_list(gd_mu), "first": as_list(pick_d[:, -1]), "prediction": as_list(gpred)},
+    }
+    with open(os.path.join(out, "golden.json"), "w") as f:
+        json.dump(golden, f)
+
+    manifest = {
+        "format": MANIFEST_FORMAT,
+        "sample_rate_hz": settings.sample_rate_hz,
+        "window": w,
+        "dynamics": {
+            "features": data.DYNAMIC_FEATURES,
+            "min": lo.tolist(),
+            "max": hi.tolist(),
+            "latent": settings.dyn_latent,
+            "hidden": settings.hidden,
+            "encoder": DYNAMICS_ENCODER,
+            "decoder": DYNAMICS_DECODER,
+            "expert": {"mean": ref.dynamic.mean.tolist(), "cov": ref.dynamic.cov.tolist()},
+            "calibration": dataclasses.asdict(calibration.dynamic),
+            "expert_range": training.expert_range,
+        },
+        "safety": {
+            "features": data.SAFETY_FEATURES,
+            "latent": settings.safe_latent,
+            "encoder": SAFETY_ENCODER,
+            "expert": {"mean": ref.safety.mean.tolist(), "cov": ref.safety.cov.tolist()},
+            "calibration": dataclasses.asdict(calibration.safety),
+        },
+        "training": {
+            "data": training.source,
+            "fingerprint": "sha256:" + training.fingerprint,
+            "sessions": len(training.sessions),
+            "train_operators": training.train_operators,
+            "held_out_experts": training.held_out_operators,
+            "settings": dataclasses.asdict(settings),
+            "dynamics": dataclasses.asdict(models.dynamics_record),
+            "safety": dataclasses.asdict(models.safety_record),
+            "onnx_vs_pytorch_max_abs": worst,
+        },
+        "versions": {
+            "python": platform.python_version(),
+            "torch": torch.__version__,
+            "onnx": onnx.__version__,
+            "onnxruntime": onnxruntime.__version__,
+            "numpy": np.__version__,
+        },
+        "validation": dataclasses.asdict(evaluation.validation),
+    }
+    with open(os.path.join(out, "manifest.json"), "w") as f:
+        json.dump(manifest, f, indent=1)
+    return manifest

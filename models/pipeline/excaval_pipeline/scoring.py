@@ -1,0 +1,113 @@
+"""Scoring as the Rust side does it (``src/score/gauss.rs``,
+``src/score/mod.rs``): the expert reference p_E, the closed-form KL of a
+posterior to it, per step, and the 0–100 display score."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from . import data
+from .data import FloatArray, ResampledSession
+from .nets import DynamicsVAE, SafetyVAE
+
+
+@dataclass(frozen=True)
+class Gaussian:
+    mean: FloatArray  # (k,)
+    cov: FloatArray  # (k, k)
+
+
+@dataclass(frozen=True)
+class ExpertReference:
+    """p_E of each model."""
+
+    dynamic: Gaussian
+    safety: Gaussian
+
+
+@dataclass(frozen=True)
+class DisplayCalibration:
+    """The display score is 100 at or below ``kl_full``, 0 at or above
+    ``kl_zero``, linear between."""
+
+    kl_full: float
+    kl_zero: float
+
+
+@dataclass(frozen=True)
+class StepKLs:
+    """A session's per-step (resampled point) KL to p_E of each model."""
+
+    dynamic: FloatArray
+    safety: FloatArray
+
+
+def expert_reference(mu: FloatArray, logvar: FloatArray, ridge: float = 1e-6) -> Gaussian:
+    """p_E: the Gaussian moment-matched to the mixture of the training
+    experts' posteriors N(μ_i, diag σ_i²): mean of μ, covariance the mean
+    σ² plus the covariance of μ (plus a ridge to keep it invertible)."""
+    m = mu.mean(axis=0)
+    d = mu - m
+    cov = np.diag(np.exp(logvar).mean(axis=0)) + d.T @ d / len(mu)
+    cov = cov + ridge * np.eye(len(m))
+    return Gaussian(m, cov)
+
+
+def kl_to_reference(mu: FloatArray, logvar: FloatArray, ref: Gaussian) -> FloatArray:
+    """KL(N(μ, diag σ²) ‖ N(m, cov)) per row, closed form (float64)."""
+    m, cov = ref.mean, ref.cov
+    k = len(m)
+    inv = np.linalg.inv(cov)
+    _, logdet = np.linalg.slogdet(cov)
+    var = np.exp(logvar)
+    d = m - mu
+    trace = var @ np.diag(inv)
+    maha = np.einsum("ij,jk,ik->i", d, inv, d)
+    kl: FloatArray = 0.5 * (trace + maha - k + logdet - logvar.sum(axis=1))
+    return kl
+
+
+def posterior_kl(mu: torch.Tensor, logvar: torch.Tensor, ref: Gaussian) -> FloatArray:
+    """``kl_to_reference`` of an encoder's float32 outputs, in float64."""
+    return kl_to_reference(mu.double().numpy(), logvar.double().numpy(), ref)
+
+
+def step_kls(
+    session: ResampledSession,
+    dyn: DynamicsVAE,
+    safe: SafetyVAE,
+    ref: ExpertReference,
+    lo: FloatArray,
+    hi: FloatArray,
+    window: int,
+) -> StepKLs:
+    """Per-step (resampled point) KL to p_E of both models."""
+    xd = data.dynamic_windows([session], lo, hi, window)
+    xs = data.safety_inputs([session], window)
+    with torch.no_grad():
+        mu_d, lv_d = dyn.encode(xd)
+        mu_s, lv_s = safe.encode(xs)
+    return StepKLs(posterior_kl(mu_d, lv_d, ref.dynamic), posterior_kl(mu_s, lv_s, ref.safety))
+
+
+def display(kl: FloatArray, cal: DisplayCalibration) -> FloatArray:
+    """0–100: 100 at or below ``kl_full``, 0 at or above ``kl_zero``,
+    linear between."""
+    full, zero = cal.kl_full, cal.kl_zero
+    score: FloatArray = 100.0 * np.clip((zero - kl) / (zero - full), 0.0, 1.0)
+    return score
+
+
+def display_calibration(expert_kl: FloatArray, novice_kl: FloatArray) -> DisplayCalibration:
+    """Display calibration from held-out per-step KLs: full marks up to the
+    75th percentile of held-out experts' steps; zero at the median of the
+    novices' steps that are worse than that (what a clearly off step looks
+    like), never closer than 1e-3 above it."""
+    full = float(np.percentile(expert_kl, 75))
+    worse = novice_kl[novice_kl > full]
+    zero = float(np.median(worse)) if len(worse) else 2.0 * full
+    zero = max(zero, full + 1e-3)
+    return DisplayCalibration(full, zero)

@@ -1,0 +1,49 @@
+"""The settings of a training run: one frozen dataclass, ours by default,
+the paper's (Agarwal et al., 2022) one call away."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """Every setting of a training run. The field names are the command
+    line's flags (``beta_dynamics`` is ``--beta-dynamics``) and, in this
+    order, the keys of the manifest's ``training.settings``; the types are
+    what argparse parses them as."""
+
+    # Seeds the operator split, PyTorch (weights, batch order, the
+    # reparameterisation noise) and the draw of the golden vectors.
+    seed: int = 7
+    # The model rate: sessions are brought to it by sample-and-hold.
+    sample_rate_hz: float = 1.0
+    # Samples per window, of both models' inputs and of the dynamics
+    # decoder's prediction.
+    window: int = 32
+    hidden: int = 32
+    dyn_latent: int = 8
+    safe_latent: int = 2
+    # How many expert operators are trained on; the other experts are held
+    # out for early stopping and calibration.
+    train_experts: int = 5
+    lr: float = 1e-3
+    batch: int = 32
+    epochs: int = 400
+    # Epochs without a better held-out loss before training stops.
+    patience: int = 40
+    beta_dynamics: float = 0.01
+    beta_safety: float = 0.01
+    # 1: the held-out loss decodes with teacher forcing; 0: free-running, as
+    # the display uses the decoder. An int, not a bool, because the manifest
+    # has always recorded it as 0/1 and the flag takes ``1``.
+    val_teacher_forcing: int = 0
+    # The share of training batches decoded with teacher forcing (the rest
+    # free-running).
+    teacher_forcing: float = 1.0
+
+    def paper(self) -> TrainSettings:
+        """The paper's optimiser settings: Adam lr 1e-4, batch 8, 1,000
+        epochs and no early stop (patience as long as the run)."""
+        return dataclasses.replace(self, lr=1e-4, batch=8, epochs=1000, patience=1000, teacher_forcing=1.0)
