@@ -67,7 +67,7 @@ class EpochPermutation(Sampler[int]):
     generator is shared with the training noise, so that extra draw would
     shift every later random number and change the trained models. This
     sampler draws exactly once per epoch, when the first batch is asked
-    for, as the hand-made batcher it replaces did."""
+    for, as the hand-made batcher it replaced did (checked against torch 2.15)."""
 
     def __init__(self, n: int, generator: torch.Generator):
         self.n = n
