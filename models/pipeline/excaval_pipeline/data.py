@@ -1,0 +1,270 @@
+"""The data job: reading sessions in the Vortex wide layout, splitting them
+by operator, resampling them to the model rate and the training experts'
+normalisation; and the scorer's features, exactly as the Rust side computes
+them (``src/score/features.rs``)."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import logging
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import torch
+
+from .settings import TrainSettings
+
+log = logging.getLogger("excaval_pipeline")
+
+FloatArray = npt.NDArray[np.float64]
+
+SESSION_ID = "Session id"
+TIME_STEP = "Time Step"
+TRAINEE_ID = "Trainee id"
+SCORE = "Current trainee score at that time"
+
+DYNAMIC_FEATURES = [
+    "Engine Average Power",
+    "Engine Torque Average",
+    "Fuel Consumption Rate Average",
+]
+SAFETY_FEATURES = [
+    "Number of poles touched",
+    "Number of poles that fell over",
+    "Number of tennis balls knocked over by operator",
+    "Number of equipment collisions",
+    "Collisions with environment",
+]
+EXPERT_ABOVE = -25.0
+
+
+@dataclass(frozen=True)
+class Session:
+    """One session as the file has it: sample times (s) and the metrics the
+    scorer reads."""
+
+    id: str
+    trainee: str
+    score: float  # the file's total (sum of the score deltas); NaN without a score column
+    times: FloatArray  # (n,)
+    dynamic: FloatArray  # (n, 3) raw, in %
+    safety: FloatArray  # (n, 5) cumulative counters
+
+    @property
+    def expert(self) -> bool:
+        return self.score > EXPERT_ABOVE
+
+
+@dataclass(frozen=True)
+class ResampledSession:
+    """A session at the model rate: what every later job reads."""
+
+    id: str
+    trainee: str
+    score: float
+    expert: bool
+    dynamic: FloatArray  # (points, 3) raw, in %
+    safety: FloatArray  # (points, 5) cumulative counters
+
+
+@dataclass(frozen=True)
+class TrainingData:
+    """The data job's output: the sessions split by operator and the
+    training experts' statistics."""
+
+    source: str  # the data file's name, as the manifest records it
+    fingerprint: str  # SHA-256 of the data file
+    sessions: list[ResampledSession]  # all of them, in file order
+    train_operators: list[str]
+    held_out_operators: list[str]  # the held-out expert operators
+    train_sessions: list[ResampledSession]
+    held_out_expert_sessions: list[ResampledSession]  # for early stopping and calibration
+    held_out_sessions: list[ResampledSession]  # every session not trained on: validation
+    feature_min: FloatArray  # min–max normalisation of the dynamics features,
+    feature_max: FloatArray  # from the training experts' points
+    expert_range: list[list[float]]  # per dynamics feature: training experts' 5th–95th percentile
+
+
+def read_wide(path: str) -> tuple[list[Session], str]:
+    """Sessions of a wide CSV and the SHA-256 of the file (the training
+    data's fingerprint). Each session's trainee is its ``Trainee id`` when
+    the file has one (excaval's export), else the session itself."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            digest.update(chunk)
+    rows: dict[str, list[dict[str, str]]] = {}
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        missing = [
+            c
+            for c in [SESSION_ID, TIME_STEP, *DYNAMIC_FEATURES, *SAFETY_FEATURES]
+            if c not in (reader.fieldnames or [])
+        ]
+        if missing:
+            raise ValueError(f"{path}: missing required column(s): {', '.join(missing)}")
+        for line, r in enumerate(reader, start=2):
+            sid = r[SESSION_ID].strip()
+            if not sid:
+                raise ValueError(f"{path}:{line}: empty session id")
+            rows.setdefault(sid, []).append(r)
+    sessions = []
+    for sid, rs in rows.items():
+        times = np.array([float(r[TIME_STEP]) for r in rs])
+        if np.any(np.diff(times) <= 0):
+            raise ValueError(f"{path}: session {sid}: time steps do not increase")
+        score = sum(float(r[SCORE]) for r in rs) if SCORE in rs[0] else float("nan")
+        trainee = (rs[0].get(TRAINEE_ID) or "").strip() or f"vortex-{sid}"
+        dyn = np.array([[float(r[c]) for c in DYNAMIC_FEATURES] for r in rs])
+        saf = np.array([[float(r[c]) for c in SAFETY_FEATURES] for r in rs])
+        if not (np.isfinite(dyn).all() and np.isfinite(saf).all()):
+            raise ValueError(f"{path}: session {sid}: non-finite values")
+        sessions.append(Session(sid, trainee, score, times, dyn, saf))
+    return sessions, digest.hexdigest()
+
+
+def resample(times: FloatArray, values: FloatArray, rate_hz: float) -> FloatArray:
+    """Sample-and-hold to ``rate_hz``, as ``src/resample.rs``: a point every
+    1/rate s from the first sample's time to the last's (grid time computed
+    as ``t0 + k * period``), each taking the latest sample at or before it."""
+    period = 1.0 / rate_hz
+    t0 = times[0]
+    out = []
+    j = 0
+    k = 0
+    n = len(times)
+    while True:
+        g = t0 + k * period
+        if g > times[-1]:
+            break
+        while j + 1 < n and times[j + 1] <= g:
+            j += 1
+        out.append(values[j])
+        k += 1
+    return np.array(out)
+
+
+def resample_session(s: Session, rate_hz: float) -> ResampledSession:
+    return ResampledSession(
+        s.id,
+        s.trainee,
+        s.score,
+        s.expert,
+        resample(s.times, s.dynamic, rate_hz),
+        resample(s.times, s.safety, rate_hz),
+    )
+
+
+def window_at(points: FloatArray, end: int, window: int) -> FloatArray:
+    """The ``window`` points ending at index ``end`` (inclusive), the first
+    point repeated in front while the session is shorter than a window."""
+    idx = np.clip(np.arange(end - window + 1, end + 1), 0, None)
+    return points[idx]
+
+
+def safety_at(counters: FloatArray, end: int, window: int) -> FloatArray:
+    """Infractions of each type within the window ending at ``end``: the
+    counter's rise over it (counters are 0 before the session starts)."""
+    before = counters[end - window] if end - window >= 0 else np.zeros(counters.shape[1])
+    rise: FloatArray = counters[end] - before
+    return rise
+
+
+def normalise(x: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """Min–max with the training statistics (a constant feature maps to 0)."""
+    span = np.where(hi > lo, hi - lo, 1.0)
+    scaled: FloatArray = (x - lo) / span
+    return scaled
+
+
+def split_by_operator(sessions: Sequence[Session], n_train: int, seed: int) -> tuple[list[str], list[str]]:
+    """Expert operators: ``n_train`` of them (a seeded draw) for training,
+    the others held out. An operator is an expert when all its sessions
+    are. Returns (train operators, held-out expert operators)."""
+    by_op: dict[str, list[Session]] = {}
+    for s in sessions:
+        by_op.setdefault(s.trainee, []).append(s)
+    experts = sorted(op for op, ss in by_op.items() if all(s.expert for s in ss))
+    rng = np.random.default_rng(seed)
+    order = list(rng.permutation(len(experts)))
+    train = sorted(experts[i] for i in order[:n_train])
+    held = sorted(experts[i] for i in order[n_train:])
+    return train, held
+
+
+def load(csv_path: str, settings: TrainSettings) -> TrainingData:
+    """The data job: read, split by operator, resample, and the training
+    experts' normalisation and ranges."""
+    raw, fingerprint = read_wide(csv_path)
+    train_ops, held_ops = split_by_operator(raw, settings.train_experts, settings.seed)
+    log.info("%d sessions; training experts %s; held-out experts %s", len(raw), train_ops, held_ops)
+    sessions = [resample_session(s, settings.sample_rate_hz) for s in raw]
+    train = [s for s in sessions if s.trainee in train_ops]
+    held_expert = [s for s in sessions if s.trainee in held_ops]
+    held = [s for s in sessions if s.trainee not in train_ops]
+    if not train or not held_expert:
+        raise SystemExit("need expert sessions both to train on and to hold out")
+    pts = np.concatenate([s.dynamic for s in train])
+    # Expert ranges for the explanations: 5th–95th percentile of the
+    # training experts' points after their first window.
+    w = settings.window
+    late = np.concatenate([s.dynamic[w:] if len(s.dynamic) > w else s.dynamic for s in train])
+    ranges = [[float(np.percentile(late[:, j], 5)), float(np.percentile(late[:, j], 95))] for j in range(late.shape[1])]
+    return TrainingData(
+        source=os.path.basename(csv_path),
+        fingerprint=fingerprint,
+        sessions=sessions,
+        train_operators=train_ops,
+        held_out_operators=held_ops,
+        train_sessions=train,
+        held_out_expert_sessions=held_expert,
+        held_out_sessions=held,
+        feature_min=pts.min(axis=0),
+        feature_max=pts.max(axis=0),
+        expert_range=ranges,
+    )
+
+
+def _as_tensor(rows: list[FloatArray]) -> torch.Tensor:
+    return torch.tensor(np.array(rows), dtype=torch.float32)
+
+
+def dynamic_windows(sessions: Sequence[ResampledSession], lo: FloatArray, hi: FloatArray, window: int) -> torch.Tensor:
+    """The normalised dynamics window at every point of every session
+    (batch × window × 3): what the encoder scores."""
+    xs = []
+    for s in sessions:
+        pts = normalise(s.dynamic, lo, hi)
+        for e in range(len(pts)):
+            xs.append(window_at(pts, e, window))
+    return _as_tensor(xs)
+
+
+def dynamic_training_windows(
+    sessions: Sequence[ResampledSession], lo: FloatArray, hi: FloatArray, window: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(windows, each window's last point — the decoder's first input —, the
+    next ``window`` points) at every point of every session that has the
+    next ``window`` points: what the dynamics VAE trains on."""
+    xs, firsts, ys = [], [], []
+    for s in sessions:
+        pts = normalise(s.dynamic, lo, hi)
+        for e in range(len(pts) - window):
+            xs.append(window_at(pts, e, window))
+            firsts.append(pts[e])
+            ys.append(pts[e + 1 : e + 1 + window])
+    return _as_tensor(xs), _as_tensor(firsts), _as_tensor(ys)
+
+
+def safety_inputs(sessions: Sequence[ResampledSession], window: int) -> torch.Tensor:
+    """Infractions per type within the window at every point of every
+    session (batch × 5)."""
+    xs = []
+    for s in sessions:
+        for e in range(len(s.safety)):
+            xs.append(safety_at(s.safety, e, window))
+    return _as_tensor(xs)
