@@ -8,6 +8,17 @@ const $ = id => document.getElementById(id);
 const view = new View($('view'));
 const input = new Input();
 let ws = null, seq = 0, paused = false, sendTimer = null, history = [], learnedHistory = [];
+// The server's facts (GET /api/config): the expert rule and ranges, the
+// engine's rated power. Until they arrive, nothing is claimed about experts.
+let config = null;
+const AVERAGES = ['Engine Torque Average', 'Engine Average Power', 'Fuel Consumption Rate Average'];
+fetch('/api/config').then(r => r.json()).then(c => {
+  config = c;
+  const range = n => c.expert_ranges.find(r => r.metric === n);
+  const shown = AVERAGES.map(range).filter(Boolean).map(r => `${r.low.toFixed(0)}–${r.high.toFixed(0)}`);
+  $('averages-label').textContent = `Average torque / power / fuel (%) — experts ${shown.join(' / ')}`;
+}).catch(() => {});
+
 // What the trainee asked for, kept to reconnect after a dropped connection.
 let wanted = null, retries = 0, retryTimer = null, lastError = null;
 
@@ -34,10 +45,10 @@ function onScore(m) {
   $('score').textContent = m.rubric.total.toFixed(0);
   $('time').textContent = x['Exercise Time'].toFixed(1);
   for (const [id, name] of Object.entries(counters)) $(id).textContent = x[name].toFixed(0);
-  const load = 100 * x['Current Engine Power'] / 110000;
+  const load = config ? 100 * x['Current Engine Power'] / config.rated_power_w : 0;
   $('load').textContent = load.toFixed(0);
   $('load-bar').style.width = `${Math.min(100, load)}%`;
-  $('averages').textContent = [x['Engine Torque Average'], x['Engine Average Power'], x['Fuel Consumption Rate Average']].map(v => v.toFixed(1)).join(' / ');
+  $('averages').textContent = AVERAGES.map(n => x[n].toFixed(1)).join(' / ');
   history.push([m.time, m.rubric.total]);
   drawChart($('score-chart'), { series: [{ points: history }], yMin: -100, yMax: 0, label: 'rubric score' });
   onLearned(m.learned);
@@ -75,9 +86,10 @@ function onSummary(m) {
   $('status').textContent = `session ${m.status}`;
   $('sum-status').textContent = m.status;
   $('sum-score').textContent = m.score.toFixed(0);
+  const above = config ? config.expert_rule.expert_above.toFixed(0) : '';
   $('sum-expert').textContent = m.expert
-    ? 'expert level: course completed above −25'
-    : m.status === 'completed' ? 'not yet expert level (−25 or below)' : 'course not completed';
+    ? `expert level: course completed above ${above}`
+    : m.status === 'completed' ? `not yet expert level (${above} or below)` : 'course not completed';
   const rows = Object.values(counters).concat(['Exercise Time', 'Engine Torque Average', 'Engine Average Power', 'Fuel Consumption Rate Average']);
   const learned = m.learned
     ? [row(['Learned dynamic / safety (0–100)', `${m.learned.dynamic.toFixed(0)} / ${m.learned.safety.toFixed(0)}`])]

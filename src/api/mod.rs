@@ -8,6 +8,7 @@ mod openapi;
 pub mod pages;
 pub mod protocol;
 mod reports;
+pub mod settings;
 pub mod ws;
 
 use std::sync::Arc;
@@ -393,6 +394,7 @@ pub fn app(state: AppState) -> Router {
         .route("/vendor/{*path}", get(pages::vendor))
         .route("/ws", get(websocket))
         .route("/healthz", get(healthz))
+        .route("/api/config", get(settings::config))
         .route("/metrics", get(metrics))
         .merge(api)
         .fallback_service(hud)

@@ -11,13 +11,6 @@ use super::{ApiError, AppState};
 use crate::sim::Metrics;
 use crate::storage::SessionFilter;
 
-/// The paper's expert ranges of the dynamic features, %.
-pub const EXPERT_RANGES: [(&str, [f64; 2]); 3] = [
-    ("Engine Torque Average", [24.0, 34.0]),
-    ("Engine Average Power", [10.0, 20.0]),
-    ("Fuel Consumption Rate Average", [3.0, 5.0]),
-];
-
 use crate::sim::metrics::INFRACTION_COUNTERS as INFRACTIONS;
 
 pub(super) fn routes() -> Router<AppState> {
@@ -87,20 +80,15 @@ async fn report(
     // As stored at the end: completed above the threshold (false while live).
     let expert = row.expert.unwrap_or(false);
     let rubric = crate::rubric::Rubric::arc_swipe().assess(|k| m.get(k));
-    let engine: Value = EXPERT_RANGES
-        .iter()
-        .map(|(name, range)| {
-            let v = m.get(name).unwrap_or(0.0);
-            let verdict = if v < range[0] {
-                "below"
-            } else if v > range[1] {
-                "above"
-            } else {
-                "within"
-            };
+    // The one set of expert ranges (the scorer's, else the paper's): what
+    // the HUD's gauges and the advice use too.
+    let engine: Value = crate::score::ranges::expert_ranges(st.scorer.as_ref())
+        .into_iter()
+        .map(|r| {
+            let v = m.get(&r.metric).unwrap_or(0.0);
             (
-                (*name).to_string(),
-                json!({ "value": v, "expert_range": range, "verdict": verdict }),
+                r.metric.clone(),
+                json!({ "value": v, "expert_range": [r.low, r.high], "verdict": r.verdict(v), "source": r.source }),
             )
         })
         .collect::<serde_json::Map<_, _>>()
@@ -237,7 +225,7 @@ async fn progress(
                 "time": metric("Exercise Time"),
                 "goals": metric("Exercise Number of goals met"),
                 "infractions": infractions,
-                "engine": EXPERT_RANGES.iter().map(|(n, _)| ((*n).to_string(), json!(metric(n)))).collect::<serde_json::Map<_, _>>(),
+                "engine": crate::score::ranges::PAPER_EXPERT_RANGES.iter().map(|(n, _)| ((*n).to_string(), json!(metric(n)))).collect::<serde_json::Map<_, _>>(),
             })
         })
         .collect();

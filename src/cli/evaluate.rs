@@ -32,7 +32,8 @@ pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
             let sessions: Vec<LabelledSession> = read
                 .sessions
                 .iter()
-                .map(|s| excaval::vortex::scoring::labelled(s, &rubric))
+                .zip(excaval::vortex::completed(&read.sessions))
+                .map(|(s, done)| excaval::vortex::scoring::labelled(s, &rubric, done))
                 .collect();
             (sessions, format!("Evaluation on {}", path.display()))
         }

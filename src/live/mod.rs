@@ -59,8 +59,8 @@ impl Default for LiveConfig {
     fn default() -> Self {
         Self {
             sim: SimConfig::default(),
-            state_every: 2,
-            score_every: 6,
+            state_every: crate::sim::STATE_EVERY,
+            score_every: crate::sim::RECORD_EVERY,
             quiet_steps: 30,
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
             max_sessions: 500,

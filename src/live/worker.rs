@@ -370,7 +370,10 @@ fn finish(s: &mut Live, status: &str, writer: &Writer, stats: &LiveStats) {
     let a = s.sim.assessment();
     // An expert session is a completed one above the rubric's threshold: a
     // session ended after two seconds with no deduction is not expert.
-    let expert = status == "completed" && s.sim.rubric().is_expert(a.total);
+    let expert = s
+        .sim
+        .rubric()
+        .is_expert_session(status == "completed", a.total);
     let learned = s.scoring.is_some().then(|| {
         LearnedSession::from(&crate::score::summarise(std::mem::take(
             &mut s.learned_steps,

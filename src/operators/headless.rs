@@ -9,7 +9,7 @@ use crate::sim::{Sim, SimConfig, SimError};
 
 /// Physics steps per stored sample and score: 10 Hz at the default 60 Hz,
 /// the live server's scoring rate.
-pub const SAMPLE_EVERY: u64 = 6;
+pub const SAMPLE_EVERY: u64 = crate::sim::RECORD_EVERY;
 
 /// Result of a headless session: the `excaval simulate --json` object.
 #[derive(Debug, Clone, Serialize)]
@@ -140,7 +140,7 @@ fn drive(
         summary: sim.output().metrics.clone(),
         score: a.total,
         // Expert: the course completed with a total above the threshold.
-        expert: completed && sim.rubric().is_expert(a.total),
+        expert: sim.rubric().is_expert_session(completed, a.total),
         breakdown: a.breakdown,
     };
     (summary, rec)

@@ -194,6 +194,7 @@ pub fn labelled(
     population_seed: u64,
 ) -> crate::score::evaluate::LabelledSession {
     crate::score::evaluate::LabelledSession {
+        completed: s.summary.status == "completed",
         id: s.session_id(population_seed),
         operator: s.trainee_id(population_seed),
         rubric: s.summary.score,

@@ -210,9 +210,39 @@ impl Rubric {
             .chain(self.above.iter().map(|t| t.metric.as_str()))
     }
 
-    /// Whether a total is an expert session.
-    pub fn is_expert(&self, total: f64) -> bool {
-        total > self.expert_above
+    /// The expert rule, the one definition every part of excaval uses
+    /// (live sessions, populations, imports, evaluation, reports, the
+    /// pipeline through the manifest, the HUD through `/api/config`): an
+    /// expert session is a **completed** course with a rubric total above
+    /// `expert_above`. A session ended after one goal with no deduction is
+    /// not an expert one.
+    pub fn is_expert_session(&self, completed: bool, total: f64) -> bool {
+        completed && total > self.expert_above
+    }
+
+    /// The expert rule as data.
+    pub fn expert_rule(&self) -> ExpertRule {
+        ExpertRule {
+            requires_completion: true,
+            expert_above: self.expert_above,
+        }
+    }
+}
+
+/// The expert rule as data ([`Rubric::is_expert_session`]): what the
+/// manifest records and `/api/config` serves.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ExpertRule {
+    /// Only completed courses can be expert sessions.
+    pub requires_completion: bool,
+    /// Rubric totals above this (0 best … −100).
+    pub expert_above: f64,
+}
+
+impl ExpertRule {
+    /// Whether a session is an expert one under this rule.
+    pub fn holds(&self, completed: bool, total: f64) -> bool {
+        (completed || !self.requires_completion) && total > self.expert_above
     }
 }
 

@@ -17,6 +17,8 @@ pub struct LabelledSession {
     pub operator: String,
     /// Rubric total (0 best … −100).
     pub rubric: f64,
+    /// Whether it completed the course (the expert rule needs it).
+    pub completed: bool,
     /// Samples `(time s, metrics)` in time order.
     pub samples: Vec<(f64, Metrics)>,
 }
@@ -90,7 +92,7 @@ pub fn evaluate(scorer: &Scorer, sessions: &[LabelledSession]) -> Result<Evaluat
             continue;
         }
         let score = scorer.score_session(&s.samples)?;
-        let expert = s.rubric > crate::Rubric::arc_swipe().expert_above;
+        let expert = crate::Rubric::arc_swipe().is_expert_session(s.completed, s.rubric);
         let into = if expert { &mut steps_e } else { &mut steps_n };
         into.0.extend(score.steps.iter().map(|p| p.dynamic));
         into.1.extend(score.steps.iter().map(|p| p.safety));

@@ -107,6 +107,12 @@ pub struct Manifest {
     pub sample_rate_hz: f64,
     /// Window length, samples.
     pub window: usize,
+    /// The expert rule the training data was labelled with; it must be the
+    /// rubric's ([`crate::Rubric::is_expert_session`]), or the models learned
+    /// another notion of expert than the one reports show. Manifests of
+    /// earlier pipelines lack it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expert_rule: Option<crate::rubric::ExpertRule>,
     /// The dynamics model.
     pub dynamics: DynamicsSpec,
     /// The safety model.
@@ -144,6 +150,12 @@ impl Manifest {
             return Err(format!(
                 "sample_rate_hz {} is not positive",
                 self.sample_rate_hz
+            ));
+        }
+        let rule = crate::Rubric::arc_swipe().expert_rule();
+        if let Some(trained) = self.expert_rule.filter(|r| *r != rule) {
+            return Err(format!(
+                "expert_rule {trained:?} is not the rubric's {rule:?}: retrain with `make models`"
             ));
         }
         if self.window == 0 || self.window > 4096 {

@@ -17,6 +17,7 @@ mod features;
 mod gauss;
 pub mod manifest;
 mod model;
+pub mod ranges;
 pub mod resample;
 pub mod runtime;
 

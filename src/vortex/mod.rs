@@ -77,6 +77,26 @@ pub struct VortexSession {
     pub rows: Vec<Vec<f64>>,
 }
 
+/// Metric of the goals reached.
+pub const GOALS: &str = "Exercise Number of goals met";
+
+/// Which sessions of one file completed their course. A Vortex file has no
+/// status column; its sessions are of one exercise, so the course's goal
+/// count is the most goals any session of the file reached, and a session
+/// completed when it reached that many (at least one). Feeds the one
+/// expert rule ([`crate::Rubric::is_expert_session`]).
+pub fn completed(sessions: &[VortexSession]) -> Vec<bool> {
+    let goals: Vec<f64> = sessions
+        .iter()
+        .map(|s| s.last(GOALS).unwrap_or(0.0))
+        .collect();
+    let course = goals.iter().copied().fold(0.0, f64::max);
+    goals
+        .iter()
+        .map(|g| course >= 1.0 && *g >= course)
+        .collect()
+}
+
 impl VortexSession {
     /// Index of the metric called `name`.
     pub fn column(&self, name: &str) -> Option<usize> {

@@ -48,9 +48,11 @@ pub fn score_sessions(
 }
 
 /// A session read from a Vortex file: its trainee (or `vortex-<id>`),
-/// the file's score (or the rubric recomputed from its counters).
-pub fn labelled(s: &VortexSession, rubric: &crate::Rubric) -> LabelledSession {
+/// the file's score (or the rubric recomputed from its counters), and
+/// whether it `completed` its course ([`crate::vortex::completed`]).
+pub fn labelled(s: &VortexSession, rubric: &crate::Rubric, completed: bool) -> LabelledSession {
     LabelledSession {
+        completed,
         id: s.id.clone(),
         operator: s
             .trainee

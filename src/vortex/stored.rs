@@ -53,7 +53,8 @@ pub fn store_imported(
     let now = now_ms();
     let mut ops = Vec::new();
     let mut report = Vec::new();
-    for s in sessions {
+    let completed = crate::vortex::completed(sessions);
+    for (s, completed) in sessions.iter().zip(completed) {
         let a = s.assess(rubric);
         let trainee = s
             .trainee
@@ -63,7 +64,7 @@ pub fn store_imported(
         crate::identity::check_id("trainee id", &trainee)?;
         let existing_trainee = !matches!(storage.trainee_access(&trainee)?, TraineeAccess::Unknown);
         let score = s.file_score.unwrap_or(a.total);
-        let expert = rubric.is_expert(score);
+        let expert = rubric.is_expert_session(completed, score);
         ops.push(WriteOp::Trainee {
             id: trainee.clone(),
             name: trainee.clone(),

@@ -6,6 +6,7 @@ mod common;
 mod config;
 mod determinism;
 mod engine;
+mod facts;
 mod infractions;
 mod kinematics;
 mod learned;

@@ -263,6 +263,13 @@ fn missing_or_mismatched_models_fail_at_load_naming_the_file() {
             }),
             "missing field `window`",
         ),
+        (
+            Box::new(|v: &mut Value| {
+                v["expert_rule"] =
+                    serde_json::json!({"requires_completion": false, "expert_above": -25.0})
+            }),
+            "is not the rubric's",
+        ),
     ] {
         let d = copy_models();
         edit_manifest(d.path(), edit);

@@ -273,11 +273,15 @@ fn an_import_stores_every_session_of_a_file_or_none() {
         (Some(-10.0), -5.0)
     );
     assert_eq!(stored_counts(&db), (2, 8));
+    // The one expert rule: fx-b is above −25 but stopped after 1 of the
+    // file's 4 goals, so it is not an expert session; fx-a completed.
     let row = db.session("fx-b").expect("read").expect("there");
     assert_eq!(
         (row.source.as_str(), row.score, row.expert),
-        ("imported", Some(-10.0), Some(true))
+        ("imported", Some(-10.0), Some(false))
     );
+    let row = db.session("fx-a").expect("read").expect("there");
+    assert_eq!((row.score, row.expert), (Some(-6.0), Some(true)));
     // A second file whose second session is already stored: nothing of it
     // is stored, and what was stored stays.
     let mut again = wide(WIDE).expect("reads").sessions;

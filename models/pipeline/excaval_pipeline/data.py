@@ -39,7 +39,12 @@ SAFETY_FEATURES = [
     "Number of equipment collisions",
     "Collisions with environment",
 ]
+GOALS = "Exercise Number of goals met"
+# The one expert rule (Rust: `Rubric::is_expert_session`; recorded in the
+# manifest, which the Rust side checks against its rubric at load): a
+# completed course with a rubric total above -25.
 EXPERT_ABOVE = -25.0
+EXPERT_RULE = {"requires_completion": True, "expert_above": EXPERT_ABOVE}
 
 
 @dataclass(frozen=True)
@@ -53,10 +58,11 @@ class Session:
     times: FloatArray  # (n,)
     dynamic: FloatArray  # (n, 3) raw, in %
     safety: FloatArray  # (n, 5) cumulative counters
+    completed: bool  # reached the course's goal count (see `read_wide`)
 
     @property
     def expert(self) -> bool:
-        return self.score > EXPERT_ABOVE
+        return self.completed and self.score > EXPERT_ABOVE
 
 
 @dataclass(frozen=True)
@@ -92,7 +98,11 @@ class TrainingData:
 def read_wide(path: str) -> tuple[list[Session], str]:
     """Sessions of a wide CSV and the SHA-256 of the file (the training
     data's fingerprint). Each session's trainee is its ``Trainee id`` when
-    the file has one (excaval's export), else the session itself."""
+    the file has one (excaval's export), else the session itself. A file has
+    no status column; its sessions are of one exercise, so a session
+    completed when it reached the most goals any session of the file reached
+    (as `vortex::completed` in Rust); without a goals column every session
+    counts as completed."""
     digest = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -112,6 +122,9 @@ def read_wide(path: str) -> tuple[list[Session], str]:
             if not sid:
                 raise ValueError(f"{path}:{line}: empty session id")
             rows.setdefault(sid, []).append(r)
+    finals = {sid: float(rs[-1][GOALS]) if GOALS in rs[-1] else None for sid, rs in rows.items()}
+    known = [g for g in finals.values() if g is not None]
+    course = max(known) if known else None
     sessions = []
     for sid, rs in rows.items():
         times = np.array([float(r[TIME_STEP]) for r in rs])
@@ -123,7 +136,9 @@ def read_wide(path: str) -> tuple[list[Session], str]:
         saf = np.array([[float(r[c]) for c in SAFETY_FEATURES] for r in rs])
         if not (np.isfinite(dyn).all() and np.isfinite(saf).all()):
             raise ValueError(f"{path}: session {sid}: non-finite values")
-        sessions.append(Session(sid, trainee, score, times, dyn, saf))
+        goals = finals[sid]
+        completed = course is None or goals is None or (course >= 1.0 and goals >= course)
+        sessions.append(Session(sid, trainee, score, times, dyn, saf, completed))
     return sessions, digest.hexdigest()
 
 

@@ -161,6 +161,7 @@ def export(
         "format": MANIFEST_FORMAT,
         "sample_rate_hz": settings.sample_rate_hz,
         "window": w,
+        "expert_rule": data.EXPERT_RULE,
         "dynamics": {
             "features": data.DYNAMIC_FEATURES,
             "min": lo.tolist(),

@@ -1,0 +1,51 @@
+//! `GET /api/config`: what the pages need to know of this server, from the
+//! one place each fact lives — the expert rule (the rubric), the expert
+//! ranges (the scorer's manifest, else the paper's), the engine's rated
+//! power and the frame rates (the simulator configuration). No secrets, so
+//! no token.
+
+use axum::extract::State;
+use axum::Json;
+use serde::Serialize;
+
+use super::AppState;
+use crate::rubric::ExpertRule;
+use crate::score::ranges::{expert_ranges, ExpertRange};
+
+/// The pages' configuration.
+#[derive(Debug, Clone, Serialize)]
+pub struct PageConfig {
+    /// Who is an expert: a completed course above the threshold.
+    pub expert_rule: ExpertRule,
+    /// Expert ranges of the engine averages.
+    pub expert_ranges: Vec<ExpertRange>,
+    /// The engine's rated power, W (the HUD's load gauge is a share of it).
+    pub rated_power_w: f64,
+    /// Physics step, s.
+    pub dt: f64,
+    /// `state` frames per second.
+    pub state_hz: f64,
+    /// `score` frames per second.
+    pub score_hz: f64,
+    /// Whether trainees who are not enrolled may open sessions.
+    pub open_enrolment: bool,
+}
+
+/// The configuration of the server behind `state`.
+pub fn page_config(state: &AppState) -> PageConfig {
+    let live = state.hub.config();
+    let dt = live.sim.dt;
+    PageConfig {
+        expert_rule: crate::Rubric::arc_swipe().expert_rule(),
+        expert_ranges: expert_ranges(state.scorer.as_ref()),
+        rated_power_w: live.sim.engine.rated_power,
+        dt,
+        state_hz: 1.0 / (dt * live.state_every as f64),
+        score_hz: 1.0 / (dt * live.score_every as f64),
+        open_enrolment: state.admission.open_enrolment(),
+    }
+}
+
+pub(super) async fn config(State(state): State<AppState>) -> Json<PageConfig> {
+    Json(page_config(&state))
+}
