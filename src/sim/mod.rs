@@ -43,9 +43,6 @@ use infractions::Episode;
 use metrics::{IdleTracker, RunningMean};
 use world::World;
 
-/// Simulator configuration. In a configuration file any field of any
-/// section may be omitted (it keeps its default) and an unknown field is an
-/// error; [`SimConfig::validate`] checks every field's domain.
 /// Physics steps between two recorded samples (10 Hz at the default 60 Hz
 /// step): the rate live sessions store and send `score` frames at, and the
 /// rate headless sessions and populations record at — one rate, so stored
@@ -54,6 +51,9 @@ pub const RECORD_EVERY: u64 = 6;
 /// Physics steps between two `state` frames of a live session (30 Hz).
 pub const STATE_EVERY: u64 = 2;
 
+/// Simulator configuration. In a configuration file any field of any
+/// section may be omitted (it keeps its default) and an unknown field is an
+/// error; [`SimConfig::validate`] checks every field's domain.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
