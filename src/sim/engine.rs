@@ -2,7 +2,7 @@
 //! Willans-line fuel rate. Pure code, no physics.
 //!
 //! Constants are those of a 20-t excavator engine (≈ 110 kW at 2,000 rpm,
-//! ≈ 650 N·m peak). Calibration, documented in `docs/ENGINE.md`:
+//! ≈ 650 N·m peak). Calibration, documented in `docs/SIMULATOR.md` (Engine):
 //! - speed: an all-speed governor with droop, `n = n_hi − k_droop · T`, reached
 //!   through a first-order lag of 0.3 s (rotating inertia and governor);
 //! - torque (`Engine Torque`) is the gross indicated torque:

@@ -1,6 +1,6 @@
 //! Vortex session files: the wide layout (one row per time step, one column
 //! per metric) and the long layout (one row per metric change), as
-//! `docs/VORTEX.md` describes them; reading both, writing the wide one.
+//! `docs/DEMONSTRATIONS.md` (Vortex files) describes them; reading both, writing the wide one.
 //!
 //! A [`VortexSession`] holds a session's metrics as a table: `times[i]`
 //! (s) and `rows[i][j]`, the value of `columns[j]` then. Inside excaval,
