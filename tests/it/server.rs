@@ -85,10 +85,22 @@ async fn a_scripted_session_runs_to_its_end_and_its_report_is_stored_and_survive
         n >= steps / 6 && n <= steps / 6 + 2,
         "{n} samples for {steps} steps at 10 Hz"
     );
-    assert_eq!(
-        report["engine"]["Engine Average Power"]["verdict"],
-        "within"
+    // Judged against the one set of expert ranges (the scorer's).
+    let power = &report["engine"]["Engine Average Power"];
+    let (v, lo, hi) = (
+        power["value"].as_f64().expect("value"),
+        power["expert_range"][0].as_f64().expect("low"),
+        power["expert_range"][1].as_f64().expect("high"),
     );
+    let verdict = if v < lo {
+        "below"
+    } else if v > hi {
+        "above"
+    } else {
+        "within"
+    };
+    assert_eq!(power["verdict"], verdict);
+    assert_eq!(power["source"], "training experts");
 
     let (status, csv) = get(&t.url(&format!("/api/sessions/{id}/csv")), Some(TOKEN)).await;
     assert_eq!(status, 200);
