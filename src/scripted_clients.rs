@@ -192,7 +192,7 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                 let _ = tx.close().await;
                 return Ok(DrivenSession {
                     session_id,
-                    status,
+                    status: status.to_string(),
                     score,
                     steps,
                     states,

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::sim::course::Course;
 use crate::sim::machine::PartBox;
 use crate::sim::{BodyPose, JointState, Metrics, SimEvent};
+use crate::storage::SessionStatus;
 
 /// Protocol version.
 pub const VERSION: u32 = 1;
@@ -158,6 +159,21 @@ impl From<&crate::score::StepScore> for LearnedScore {
     }
 }
 
+impl From<crate::score::StepScore> for LearnedScore {
+    /// By value: the live path moves the advice out instead of cloning it.
+    fn from(s: crate::score::StepScore) -> Self {
+        Self {
+            time: s.time,
+            dynamic: s.dynamic,
+            safety: s.safety,
+            r_dynamic: s.r_dynamic,
+            r_safety: s.r_safety,
+            dynamic_advice: s.dynamic_advice,
+            safety_advice: s.safety_advice,
+        }
+    }
+}
+
 /// A session's learned scores at its end.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LearnedSession {
@@ -256,8 +272,8 @@ pub enum ServerMsg {
         v: u32,
         /// Session id.
         session_id: String,
-        /// `completed`, `time_up` or `ended`.
-        status: String,
+        /// `completed`, `time_up`, `ended` or `interrupted`.
+        status: SessionStatus,
         /// Physics steps.
         steps: u64,
         /// Final rubric total.

@@ -12,8 +12,21 @@
 //! and `score`, `event` and `summary` through a bounded queue that is never
 //! dropped from: when a client falls so far behind that it fills, the session
 //! ends as `interrupted` and its connection is closed (everything is stored).
+//!
+//! Split the way a game server is: `session` is the world update, a pure
+//! state machine (input and controls in, [`Sim::step`](crate::Sim::step),
+//! outputs out) that knows no channel, thread, clock or database;
+//! `schedule` says when each session steps (phase slots, lateness, stall
+//! recovery); `worker` is a tick thread's fixed-tick loop; `outbox` is the
+//! one place outputs become protocol messages and storage writes; `builder`
+//! builds sessions off the tick threads; `threads` starts them all.
 
+mod builder;
+mod outbox;
 pub mod priority;
+mod schedule;
+mod session;
+mod threads;
 mod worker;
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -271,11 +284,11 @@ impl Hub {
                         stats.clone(),
                         builder.clone(),
                     );
-                    worker::spawn(k, config, writer, stats, builder)
+                    threads::spawn_tick(k, config, writer, stats, builder)
                 })
                 .collect(),
         );
-        worker::spawn_builder(
+        threads::spawn_builder(
             built,
             config.clone(),
             writer,

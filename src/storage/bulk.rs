@@ -4,7 +4,7 @@
 use rusqlite::OptionalExtension;
 
 use super::writer::{apply, WriteOp};
-use super::{now_ms, Storage, StorageError};
+use super::{now_ms, SessionStatus, Storage, StorageError, UnknownStatus};
 use crate::operators::population::SyntheticSession;
 
 impl Storage {
@@ -100,7 +100,7 @@ impl Storage {
             });
             ops.push(WriteOp::SessionEnded {
                 id,
-                status: sum.status.clone(),
+                status: status(&sum.status)?,
                 ended_ms: now + (sum.summary.exercise_time * 1000.0) as i64,
                 score: sum.score,
                 expert: sum.expert,
@@ -142,6 +142,16 @@ pub(super) fn push_sample(
         });
         *last = total;
     }
+}
+
+/// A headless run's status (`completed` or `time_up`) as storage knows
+/// it; a name it does not know is refused rather than stored as another.
+fn status(name: &str) -> Result<SessionStatus, StorageError> {
+    name.parse()
+        .map_err(|e: UnknownStatus| StorageError::Corrupt {
+            table: "sessions",
+            why: e.to_string(),
+        })
 }
 
 fn json<T: serde::Serialize>(v: &T) -> Result<String, StorageError> {

@@ -121,7 +121,7 @@ impl Storage {
             });
             ops.push(WriteOp::SessionEnded {
                 id: s.id.clone(),
-                status: "ended".into(),
+                status: super::SessionStatus::Ended,
                 ended_ms: now,
                 score,
                 expert,

@@ -6,6 +6,7 @@
 mod bulk;
 mod exchange;
 mod read;
+mod status;
 mod trainees;
 mod writer;
 
@@ -15,6 +16,7 @@ use rusqlite::Connection;
 
 pub use exchange::ImportedSession;
 pub use read::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
+pub use status::{SessionStatus, UnknownStatus};
 pub use trainees::{Enrolment, TraineeAccess};
 pub use writer::{WriteOp, Writer};
 

@@ -95,7 +95,7 @@ pub enum WriteOp {
         /// Session id.
         id: String,
         /// Final status.
-        status: String,
+        status: super::SessionStatus,
         /// End, ms since epoch.
         ended_ms: i64,
         /// Final rubric total.
@@ -220,7 +220,7 @@ pub(super) fn apply(conn: &Connection, op: &WriteOp) -> rusqlite::Result<()> {
             .execute(
                 "UPDATE sessions SET status = ?2, ended_ms = ?3, score = ?4, expert = ?5, steps = ?6, summary = ?7
                  WHERE id = ?1",
-                params![id, status, ended_ms, score, *expert as i64, *steps as i64, summary_json],
+                params![id, status.as_str(), ended_ms, score, *expert as i64, *steps as i64, summary_json],
             )
             .map(|_| ()),
         WriteOp::Flush(_) => Ok(()),
