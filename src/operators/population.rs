@@ -278,7 +278,7 @@ pub fn store(
         });
         ops.push(WriteOp::SessionEnded {
             id,
-            status: sum.status.clone(),
+            status: status(&sum.status)?,
             ended_ms: now + (sum.summary.exercise_time * 1000.0) as i64,
             score: sum.score,
             expert: sum.expert,
@@ -288,6 +288,16 @@ pub fn store(
     }
     storage.write_all(&ops)?;
     Ok(sessions.len())
+}
+
+/// A headless run's status (`completed` or `time_up`) as storage knows
+/// it; a name it does not know is refused rather than stored as another.
+fn status(name: &str) -> Result<crate::storage::SessionStatus, StorageError> {
+    name.parse()
+        .map_err(|e: crate::storage::UnknownStatus| StorageError::Corrupt {
+            table: "sessions",
+            why: e.to_string(),
+        })
 }
 
 fn to_json<T: serde::Serialize>(v: &T) -> Result<String, StorageError> {

@@ -5,6 +5,7 @@
 
 mod bulk;
 mod read;
+mod status;
 mod trainees;
 mod writer;
 
@@ -14,6 +15,7 @@ use rusqlite::Connection;
 
 pub use bulk::push_sample;
 pub use read::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
+pub use status::{SessionStatus, UnknownStatus};
 pub use trainees::{Enrolment, TraineeAccess};
 pub use writer::{WriteOp, Writer};
 

@@ -117,7 +117,7 @@ pub fn store_imported(
         });
         ops.push(WriteOp::SessionEnded {
             id: s.id.clone(),
-            status: "ended".into(),
+            status: crate::storage::SessionStatus::Ended,
             ended_ms: now,
             score,
             expert,
