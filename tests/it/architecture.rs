@@ -142,6 +142,10 @@ fn modules_use_only_the_layers_below_them() {
         let Some(module) = module_of(&path) else {
             continue;
         };
+        // Unit tests in files of their own may use anything.
+        if path.to_string_lossy().ends_with("_tests.rs") {
+            continue;
+        }
         let Some(ok) = allowed.get(module.as_str()) else {
             violations.push(format!(
                 "{}: module `{module}` is not in the layering table",
