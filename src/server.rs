@@ -117,6 +117,7 @@ pub struct Server {
     pub addr: SocketAddr,
     /// The instructor token in force.
     pub instructor_token: String,
+    writer: Writer,
     stop: Option<oneshot::Sender<()>>,
     task: JoinHandle<Result<(), ServeError>>,
 }
@@ -154,6 +155,7 @@ impl Server {
             connections: Arc::new(ConnectionStats::default()),
         };
         let connection_stats = state.connections.clone();
+        let flusher = writer.clone();
         let listener = TcpListener::bind(config.addr)
             .await
             .map_err(io(format!("binding {}", config.addr)))?;
@@ -203,6 +205,7 @@ impl Server {
         Ok(Self {
             addr,
             instructor_token: token,
+            writer: flusher,
             stop: Some(stop_tx),
             task,
         })
@@ -222,6 +225,19 @@ impl Server {
             Ok(r) => r,
             Err(e) => Err(ServeError::Io {
                 what: "server task".into(),
+                source: std::io::Error::other(e.to_string()),
+            }),
+        }
+    }
+
+    /// Wait until everything queued for the database so far is committed
+    /// (a session's writes are queued before its client hears of them).
+    pub async fn flush(&self) -> Result<(), ServeError> {
+        let writer = self.writer.clone();
+        match tokio::task::spawn_blocking(move || writer.flush()).await {
+            Ok(done) => Ok(done?),
+            Err(e) => Err(ServeError::Io {
+                what: "flushing the database writer".into(),
                 source: std::io::Error::other(e.to_string()),
             }),
         }

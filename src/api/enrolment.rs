@@ -4,37 +4,39 @@
 //! working).
 
 use axum::extract::{Path, State};
-use axum::http::{HeaderMap, StatusCode};
-use axum::response::IntoResponse;
-use axum::routing::post;
-use axum::{Json, Router};
-use serde::Deserialize;
+use axum::http::StatusCode;
+use axum::Json;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
-use super::{ApiError, AppState};
-use crate::storage::{now_ms, StorageError};
+use super::error::{ErrorBody, Refusals};
+use super::types::EnrolRequest;
+use super::{ApiError, AppState, Instructor};
+use crate::storage::{now_ms, Enrolment, StorageError};
 
-pub(super) fn routes() -> Router<AppState> {
-    Router::new()
-        .route("/api/trainees", post(enrol))
-        .route("/api/trainees/{id}/credential", post(reissue))
+pub(super) fn routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(enrol))
+        .routes(routes!(reissue))
 }
 
-/// The body of `POST /api/trainees`.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct EnrolRequest {
-    /// Trainee id (the id rule of [`crate::identity::check_id`]).
-    id: String,
-    /// Display name, 1–128 characters.
-    name: String,
-}
-
+/// Enrol a trainee.
+///
+/// Their credential is in the answer, shown once; their `hello` must carry
+/// it. The body is read as JSON whatever its content type says.
+#[utoipa::path(post, path = "/api/trainees", tag = "trainees",
+    security(("bearer" = [])),
+    request_body = EnrolRequest,
+    responses(
+        (status = 201, description = "Enrolled", body = Enrolment),
+        (status = 400, description = "The id breaks the id rule, the name is not 1–128 printable characters, or the body is not {id, name}", body = ErrorBody),
+        (status = 409, description = "Already enrolled (issue a new credential instead)", body = ErrorBody),
+        Refusals))]
 async fn enrol(
+    _: Instructor,
     State(st): State<AppState>,
-    headers: HeaderMap,
     body: String,
-) -> Result<impl IntoResponse, ApiError> {
-    st.instructor(&headers)?;
+) -> Result<(StatusCode, Json<Enrolment>), ApiError> {
     // JSON whatever the content type says (curl users forget it).
     let req: EnrolRequest = serde_json::from_str(&body)
         .map_err(|e| ApiError::BadRequest(format!("expected {{\"id\", \"name\"}}: {e}")))?;
@@ -57,12 +59,20 @@ async fn enrol(
     }
 }
 
+/// A new credential for a trainee; the previous one stops working.
+#[utoipa::path(post, path = "/api/trainees/{id}/credential", tag = "trainees",
+    security(("bearer" = [])),
+    params(("id" = String, Path, description = "Trainee id")),
+    responses(
+        (status = 200, description = "The new credential (shown once)", body = Enrolment),
+        (status = 404, description = "No such trainee", body = ErrorBody),
+        Refusals))]
 async fn reissue(
-    State(st): State<AppState>,
-    headers: HeaderMap,
+    // The path is read before the token, as it always was.
     Path(id): Path<String>,
-) -> Result<impl IntoResponse, ApiError> {
-    st.instructor(&headers)?;
+    _: Instructor,
+    State(st): State<AppState>,
+) -> Result<Json<Enrolment>, ApiError> {
     let storage = st.storage.clone();
     let done =
         tokio::task::spawn_blocking(move || storage.reissue_credential(&id, now_ms())).await??;

@@ -1,13 +1,20 @@
 //! The HTTP server: `app(state) -> Router` with the WebSocket endpoint, the
 //! instructor REST API, health and metrics, and the HUD's static files.
+//!
+//! Every REST handler starts with an extractor that is its access check
+//! ([`Instructor`], [`SessionAccess`]) and answers a type of [`types`];
+//! the OpenAPI document ([`openapi()`]) is derived from both.
 
 pub mod admission;
+mod auth;
 pub mod connections;
 mod enrolment;
+mod error;
 mod openapi;
 pub mod pages;
 pub mod protocol;
 mod reports;
+pub mod types;
 pub mod ws;
 
 use std::sync::Arc;
@@ -17,15 +24,21 @@ use axum::extract::{State, WebSocketUpgrade};
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
-use axum::{Json, Router};
+use axum::Router;
 use tower::limit::ConcurrencyLimitLayer;
 use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::services::ServeDir;
 use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
+use utoipa::OpenApi;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+pub use auth::{Caller, Instructor, SessionAccess};
+pub use error::{ApiError, ErrorBody, ErrorCode};
 
 use crate::live::{Hub, LATENESS_BOUNDS_MS};
-use crate::storage::{Storage, StorageError, Writer};
+use crate::storage::{Storage, Writer};
 
 /// Shared state of every handler.
 #[derive(Clone)]
@@ -53,107 +66,6 @@ pub struct AppState {
     pub connections: Arc<connections::ConnectionStats>,
 }
 
-/// Errors of the REST API, each with its status; no internal detail leaks.
-#[derive(Debug, thiserror::Error)]
-pub enum ApiError {
-    /// No or malformed bearer token.
-    #[error("missing or invalid bearer token")]
-    Unauthorized,
-    /// A valid token that does not grant this.
-    #[error("this token does not grant access to this resource")]
-    Forbidden,
-    /// No such thing.
-    #[error("not found")]
-    NotFound,
-    /// The request is wrong.
-    #[error("bad request: {0}")]
-    BadRequest(String),
-    /// The request conflicts with what is stored.
-    #[error("conflict: {0}")]
-    Conflict(String),
-    /// The server runs without the learned scorer.
-    #[error("the learned scorer is not loaded (the server runs rubric-only)")]
-    NoScorer,
-    /// The learned scorer failed; logged, not shown.
-    #[error("internal error")]
-    Score(#[from] crate::score::ScoreError),
-    /// Storage failed; logged, not shown.
-    #[error("internal error")]
-    Storage(#[from] StorageError),
-    /// A blocking task failed; logged, not shown.
-    #[error("internal error")]
-    Join(#[from] tokio::task::JoinError),
-}
-
-impl IntoResponse for ApiError {
-    fn into_response(self) -> Response {
-        let (status, code) = match &self {
-            ApiError::Unauthorized => (StatusCode::UNAUTHORIZED, "unauthorized"),
-            ApiError::Forbidden => (StatusCode::FORBIDDEN, "forbidden"),
-            ApiError::NotFound => (StatusCode::NOT_FOUND, "not_found"),
-            ApiError::BadRequest(_) => (StatusCode::BAD_REQUEST, "bad_request"),
-            ApiError::Conflict(_) => (StatusCode::CONFLICT, "conflict"),
-            ApiError::NoScorer => (StatusCode::SERVICE_UNAVAILABLE, "no_scorer"),
-            ApiError::Score(e) => {
-                tracing::error!(error = %e, "scorer error");
-                (StatusCode::INTERNAL_SERVER_ERROR, "internal")
-            }
-            ApiError::Storage(e) => {
-                tracing::error!(error = %e, "storage error");
-                (StatusCode::INTERNAL_SERVER_ERROR, "internal")
-            }
-            ApiError::Join(e) => {
-                tracing::error!(error = %e, "task error");
-                (StatusCode::INTERNAL_SERVER_ERROR, "internal")
-            }
-        };
-        let mut resp = (
-            status,
-            Json(serde_json::json!({ "error": code, "message": self.to_string() })),
-        )
-            .into_response();
-        if status == StatusCode::UNAUTHORIZED {
-            resp.headers_mut().insert(
-                header::WWW_AUTHENTICATE,
-                header::HeaderValue::from_static("Bearer"),
-            );
-        }
-        resp
-    }
-}
-
-/// Who a request is.
-#[derive(Debug, Clone, PartialEq)]
-pub(crate) enum Caller {
-    /// An instructor: everything.
-    Instructor,
-    /// A trainee's HUD holding a session token.
-    Session(String),
-}
-
-use crate::identity::same_secret as same;
-
-/// The token of an `Authorization: Bearer <token>` header; the scheme is
-/// case-insensitive (RFC 7235 §2.1).
-pub(crate) fn bearer(headers: &HeaderMap) -> Result<&str, ApiError> {
-    let value = headers
-        .get(header::AUTHORIZATION)
-        .ok_or(ApiError::Unauthorized)?;
-    let text = value.to_str().map_err(|_| ApiError::Unauthorized)?;
-    let (scheme, token) = text
-        .trim_start()
-        .split_once(' ')
-        .ok_or(ApiError::Unauthorized)?;
-    if !scheme.eq_ignore_ascii_case("bearer") {
-        return Err(ApiError::Unauthorized);
-    }
-    let token = token.trim();
-    if token.is_empty() {
-        return Err(ApiError::Unauthorized);
-    }
-    Ok(token)
-}
-
 /// Whether a WebSocket request from `origin` (its `Origin` header) may
 /// open: no header (not a browser), the server's own origin (same host as
 /// the `Host` header), or one of `allowed` (`*` allows any).
@@ -171,41 +83,16 @@ pub fn origin_allowed(origin: Option<&str>, host: Option<&str>, allowed: &[Strin
     matches!((own, host), (Some(o), Some(h)) if o.eq_ignore_ascii_case(h))
 }
 
-impl AppState {
-    /// The caller if it is an instructor, else 401/403.
-    pub(crate) fn instructor(&self, headers: &HeaderMap) -> Result<(), ApiError> {
-        let token = bearer(headers)?;
-        if same(token, &self.instructor_token) {
-            Ok(())
-        } else {
-            Err(ApiError::Forbidden)
-        }
-    }
-
-    /// An instructor, or the holder of `session_id`'s token; else 401/403.
-    pub(crate) async fn instructor_or_session(
-        &self,
-        headers: &HeaderMap,
-        session_id: &str,
-    ) -> Result<Caller, ApiError> {
-        let token = bearer(headers)?.to_string();
-        if same(&token, &self.instructor_token) {
-            return Ok(Caller::Instructor);
-        }
-        let storage = self.storage.clone();
-        let id = session_id.to_string();
-        let stored = tokio::task::spawn_blocking(move || storage.session_token(&id)).await??;
-        match stored {
-            Some(t) if same(&t, &token) => Ok(Caller::Session(session_id.to_string())),
-            _ => Err(ApiError::Forbidden),
-        }
-    }
-}
-
+/// Liveness.
+#[utoipa::path(get, path = "/healthz", tag = "service",
+    responses((status = 200, description = "`ok`", body = String, content_type = "text/plain")))]
 async fn healthz() -> &'static str {
     "ok"
 }
 
+/// Prometheus metrics.
+#[utoipa::path(get, path = "/metrics", tag = "service",
+    responses((status = 200, description = "The text exposition format", body = String, content_type = "text/plain; version=0.0.4")))]
 async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     use std::fmt::Write;
     use std::sync::atomic::Ordering::Relaxed;
@@ -332,6 +219,11 @@ async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], out)
 }
 
+/// The live session WebSocket (docs/protocol.md).
+#[utoipa::path(get, path = "/ws", tag = "service",
+    responses(
+        (status = 101, description = "Switching protocols"),
+        (status = 403, description = "A browser page of a foreign origin", body = String, content_type = "text/plain")))]
 async fn websocket(
     State(state): State<AppState>,
     headers: HeaderMap,
@@ -377,24 +269,40 @@ async fn websocket(
 /// [`connections::FD_RESERVE`].
 pub const MAX_CONCURRENT_REQUESTS: usize = 64;
 
-/// The whole application.
-pub fn app(state: AppState) -> Router {
-    let api = reports::routes()
+/// Every documented route, each registered with its operation (so the
+/// document cannot miss one): the REST API under its limits, then health,
+/// metrics and the WebSocket.
+fn routes() -> OpenApiRouter<AppState> {
+    let api = OpenApiRouter::new()
+        .merge(reports::routes())
         .merge(enrolment::routes())
-        .route("/api/openapi.json", get(openapi::document))
+        .routes(routes!(openapi::document))
         .layer(TimeoutLayer::with_status_code(
             StatusCode::REQUEST_TIMEOUT,
             Duration::from_secs(30),
         ))
         .layer(RequestBodyLimitLayer::new(8 * 1024 * 1024))
         .layer(ConcurrencyLimitLayer::new(MAX_CONCURRENT_REQUESTS));
+    OpenApiRouter::with_openapi(openapi::ApiDoc::openapi())
+        .routes(routes!(websocket))
+        .routes(routes!(healthz))
+        .routes(routes!(metrics))
+        .merge(api)
+}
+
+/// The OpenAPI document of every route [`app`] serves but the HUD's files
+/// (`/vendor/`, the static folder), as `GET /api/openapi.json` serves it.
+pub fn openapi() -> utoipa::openapi::OpenApi {
+    routes().into_openapi()
+}
+
+/// The whole application.
+pub fn app(state: AppState) -> Router {
+    let (documented, _) = routes().split_for_parts();
     let hud = ServeDir::new(&state.static_dir);
     Router::new()
         .route("/vendor/{*path}", get(pages::vendor))
-        .route("/ws", get(websocket))
-        .route("/healthz", get(healthz))
-        .route("/metrics", get(metrics))
-        .merge(api)
+        .merge(documented)
         .fallback_service(hud)
         .layer(axum::middleware::from_fn(pages::security_headers))
         .layer(TraceLayer::new_for_http())

@@ -1,15 +1,23 @@
-//! Instructor REST: trainees, sessions, reports, CSV, progress.
+//! Instructor REST: trainees, sessions, reports, CSV, progress, scoring.
+
+use std::collections::BTreeMap;
 
 use axum::extract::{Path, Query, State};
-use axum::http::{header, HeaderMap};
+use axum::http::header;
 use axum::response::IntoResponse;
-use axum::routing::get;
-use axum::{Json, Router};
-use serde_json::{json, Value};
+use axum::Json;
+use serde_json::Value;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
-use super::{ApiError, AppState};
+use super::error::{ErrorBody, Refusals};
+use super::types::{
+    EngineVerdict, LearnedReport, Progress, ProgressItem, RubricReport, ScoredSession, Series,
+    SessionReport, Verdict,
+};
+use super::{ApiError, AppState, Instructor, SessionAccess};
 use crate::sim::Metrics;
-use crate::storage::SessionFilter;
+use crate::storage::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
 
 /// The paper's expert ranges of the dynamic features, %.
 pub const EXPERT_RANGES: [(&str, [f64; 2]); 3] = [
@@ -20,14 +28,14 @@ pub const EXPERT_RANGES: [(&str, [f64; 2]); 3] = [
 
 use crate::sim::metrics::INFRACTION_COUNTERS as INFRACTIONS;
 
-pub(super) fn routes() -> Router<AppState> {
-    Router::new()
-        .route("/api/trainees", get(trainees))
-        .route("/api/trainees/{id}/progress", get(progress))
-        .route("/api/sessions", get(sessions))
-        .route("/api/sessions/{id}", get(report))
-        .route("/api/sessions/{id}/csv", get(csv))
-        .route("/api/score", axum::routing::post(score_file))
+pub(super) fn routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(trainees))
+        .routes(routes!(progress))
+        .routes(routes!(sessions))
+        .routes(routes!(report))
+        .routes(routes!(csv))
+        .routes(routes!(score_file))
 }
 
 async fn blocking<T: Send + 'static>(
@@ -36,21 +44,33 @@ async fn blocking<T: Send + 'static>(
     Ok(tokio::task::spawn_blocking(f).await??)
 }
 
+/// List trainees: id, name, sessions stored, enrolled.
+#[utoipa::path(get, path = "/api/trainees", tag = "trainees",
+    security(("bearer" = [])),
+    responses((status = 200, description = "Every trainee, by id", body = Vec<TraineeRow>), Refusals))]
 async fn trainees(
+    _: Instructor,
     State(st): State<AppState>,
-    headers: HeaderMap,
-) -> Result<impl IntoResponse, ApiError> {
-    st.instructor(&headers)?;
+) -> Result<Json<Vec<TraineeRow>>, ApiError> {
     let s = st.storage.clone();
     Ok(Json(blocking(move || s.trainees()).await?))
 }
 
+/// List sessions, newest first.
+#[utoipa::path(get, path = "/api/sessions", tag = "sessions",
+    security(("bearer" = [])),
+    params(SessionFilter),
+    responses(
+        (status = 200, description = "The sessions matching the filter, newest first", body = Vec<SessionRow>),
+        (status = 400, description = "A query parameter does not parse", body = String, content_type = "text/plain"),
+        Refusals))]
 async fn sessions(
-    State(st): State<AppState>,
-    headers: HeaderMap,
+    // The query is read before the token, as it always was: a bad query is
+    // 400 whoever asks.
     Query(filter): Query<SessionFilter>,
-) -> Result<impl IntoResponse, ApiError> {
-    st.instructor(&headers)?;
+    _: Instructor,
+    State(st): State<AppState>,
+) -> Result<Json<Vec<SessionRow>>, ApiError> {
     let s = st.storage.clone();
     Ok(Json(blocking(move || s.sessions(&filter)).await?))
 }
@@ -62,112 +82,142 @@ fn final_metrics(samples: &[(i64, f64, Value)]) -> Metrics {
         .unwrap_or_default()
 }
 
-async fn report(
-    State(st): State<AppState>,
-    headers: HeaderMap,
-    Path(id): Path<String>,
-) -> Result<impl IntoResponse, ApiError> {
-    st.instructor_or_session(&headers, &id).await?;
-    let s = st.storage.clone();
-    let (row, summary, samples, events, scores) = blocking(move || {
-        let Some(row) = s.session(&id)? else {
-            return Ok(None);
-        };
-        Ok(Some((
-            row,
-            s.session_summary(&id)?,
-            s.samples(&id)?,
-            s.events(&id)?,
-            s.scores(&id)?,
-        )))
-    })
-    .await?
-    .ok_or(ApiError::NotFound)?;
+/// A stored session as read for its report.
+struct Stored {
+    row: SessionRow,
+    summary: Option<Value>,
+    samples: Vec<(i64, f64, Value)>,
+    events: Vec<EventRow>,
+    scores: Vec<ScoreRow>,
+}
+
+/// The report of `stored`, with its learned scores when there are any.
+fn build_report(stored: Stored, learned: Option<LearnedReport>) -> SessionReport {
+    let Stored {
+        row,
+        summary,
+        samples,
+        events,
+        scores,
+    } = stored;
     let m = final_metrics(&samples);
     // As stored at the end: completed above the threshold (false while live).
     let expert = row.expert.unwrap_or(false);
     let rubric = crate::rubric::Rubric::arc_swipe().assess(|k| m.get(k));
-    let engine: Value = EXPERT_RANGES
+    let engine = EXPERT_RANGES
         .iter()
         .map(|(name, range)| {
-            let v = m.get(name).unwrap_or(0.0);
-            let verdict = if v < range[0] {
-                "below"
-            } else if v > range[1] {
-                "above"
-            } else {
-                "within"
+            let value = m.get(name).unwrap_or(0.0);
+            let verdict = EngineVerdict {
+                expert_range: *range,
+                value,
+                verdict: Verdict::of(value, *range),
             };
-            (
-                (*name).to_string(),
-                json!({ "value": v, "expert_range": range, "verdict": verdict }),
-            )
+            ((*name).to_string(), verdict)
         })
-        .collect::<serde_json::Map<_, _>>()
-        .into();
-    let infractions: serde_json::Map<String, Value> = INFRACTIONS
-        .iter()
-        .map(|n| ((*n).to_string(), json!(m.get(n).unwrap_or(0.0))))
         .collect();
-    let mut series = serde_json::Map::new();
-    series.insert(
-        "step".into(),
-        samples.iter().map(|(s, _, _)| json!(s)).collect(),
-    );
-    series.insert(
-        "time".into(),
-        samples.iter().map(|(_, t, _)| json!(t)).collect(),
-    );
-    for name in Metrics::NAMES {
-        let col: Vec<Value> = samples
-            .iter()
-            .map(|(_, _, m)| m.get(*name).cloned().unwrap_or(Value::Null))
-            .collect();
-        series.insert((*name).to_string(), col.into());
+    let infractions = INFRACTIONS
+        .iter()
+        .map(|n| ((*n).to_string(), m.get(n).unwrap_or(0.0)))
+        .collect();
+    let metrics: BTreeMap<String, Vec<Value>> = Metrics::NAMES
+        .iter()
+        .map(|name| {
+            let col = samples
+                .iter()
+                .map(|(_, _, m)| m.get(*name).cloned().unwrap_or(Value::Null))
+                .collect();
+            ((*name).to_string(), col)
+        })
+        .collect();
+    let series = Series {
+        metrics,
+        step: samples.iter().map(|(s, _, _)| *s).collect(),
+        time: samples.iter().map(|(_, t, _)| *t).collect(),
+    };
+    SessionReport {
+        engine,
+        events,
+        goals: m.goals_met,
+        infractions,
+        learned,
+        rubric: RubricReport {
+            breakdown: rubric.breakdown.into_iter().map(Into::into).collect(),
+            expert,
+            total: rubric.total,
+        },
+        scores,
+        series,
+        session: row,
+        summary,
+        time: m.exercise_time,
     }
+}
+
+/// One session's report.
+///
+/// For the instructor, or the holder of that session's token.
+#[utoipa::path(get, path = "/api/sessions/{id}", tag = "sessions",
+    security(("bearer" = [])),
+    params(("id" = String, Path, description = "Session id")),
+    responses(
+        (status = 200, description = "The report", body = SessionReport),
+        (status = 404, description = "No such session", body = ErrorBody),
+        Refusals))]
+async fn report(
+    access: SessionAccess,
+    State(st): State<AppState>,
+) -> Result<Json<SessionReport>, ApiError> {
+    let s = st.storage.clone();
+    let id = access.session_id;
+    let stored = blocking(move || {
+        let Some(row) = s.session(&id)? else {
+            return Ok(None);
+        };
+        Ok(Some(Stored {
+            row,
+            summary: s.session_summary(&id)?,
+            samples: s.samples(&id)?,
+            events: s.events(&id)?,
+            scores: s.scores(&id)?,
+        }))
+    })
+    .await?
+    .ok_or(ApiError::NotFound)?;
     // The learned scores per step and for the session, from the stored
     // samples (live, synthetic and imported sessions alike).
     let learned = match &st.scorer {
-        None => Value::Null,
+        None => None,
         Some(scorer) => {
             let scorer = scorer.clone();
-            let timed: Vec<(f64, Metrics)> = samples
+            let timed: Vec<(f64, Metrics)> = stored
+                .samples
                 .iter()
                 .map(|(_, t, m)| (*t, serde_json::from_value(m.clone()).unwrap_or_default()))
                 .collect();
             let scored = blocking(move || Ok(scorer.score_session(&timed))).await??;
-            json!({
-                "dynamic": scored.dynamic,
-                "safety": scored.safety,
-                "learned": scored.learned,
-                "dynamic_percentiles": scored.dynamic_percentiles,
-                "safety_percentiles": scored.safety_percentiles,
-                "steps": scored.steps,
-            })
+            Some(LearnedReport::from(scored))
         }
     };
-    Ok(Json(json!({
-        "session": row,
-        "summary": summary,
-        "learned": learned,
-        "rubric": { "total": rubric.total, "breakdown": rubric.breakdown, "expert": expert },
-        "infractions": infractions,
-        "time": m.exercise_time,
-        "goals": m.goals_met,
-        "engine": engine,
-        "series": series,
-        "scores": scores,
-        "events": events,
-    })))
+    Ok(Json(build_report(stored, learned)))
 }
 
+/// One session in the Vortex wide CSV layout.
+///
+/// For the instructor, or the holder of that session's token.
+#[utoipa::path(get, path = "/api/sessions/{id}/csv", tag = "sessions",
+    security(("bearer" = [])),
+    params(("id" = String, Path, description = "Session id")),
+    responses(
+        (status = 200, description = "The session, one row per sample", body = String, content_type = "text/csv"),
+        (status = 404, description = "No such session", body = ErrorBody),
+        Refusals))]
 async fn csv(
+    access: SessionAccess,
     State(st): State<AppState>,
-    headers: HeaderMap,
-    Path(id): Path<String>,
 ) -> Result<impl IntoResponse, ApiError> {
-    st.instructor_or_session(&headers, &id).await?;
     let s = st.storage.clone();
+    let id = access.session_id;
     let session = blocking(move || s.export_session(&id))
         .await?
         .ok_or(ApiError::NotFound)?;
@@ -178,14 +228,22 @@ async fn csv(
     ))
 }
 
-/// Score an uploaded file in the Vortex wide layout (the request body):
-/// one object per session, as `excaval score --json` prints.
+/// Score an uploaded file in the Vortex wide layout with the learned scorer.
+///
+/// One object per session, as `excaval score --json` prints.
+#[utoipa::path(post, path = "/api/score", tag = "scoring",
+    security(("bearer" = [])),
+    request_body(content = String, content_type = "text/csv", description = "A file in the Vortex wide layout"),
+    responses(
+        (status = 200, description = "One object per session of the file", body = Vec<ScoredSession>),
+        (status = 400, description = "The file cannot be read (the message names line and column)", body = ErrorBody),
+        (status = 503, description = "The server runs rubric-only", body = ErrorBody),
+        Refusals))]
 async fn score_file(
+    _: Instructor,
     State(st): State<AppState>,
-    headers: HeaderMap,
     body: String,
-) -> Result<impl IntoResponse, ApiError> {
-    st.instructor(&headers)?;
+) -> Result<Json<Vec<ScoredSession>>, ApiError> {
     let scorer = st.scorer.clone().ok_or(ApiError::NoScorer)?;
     let out = blocking(move || {
         let read = crate::vortex::read(&body, "upload", Some(crate::vortex::Layout::Wide))
@@ -193,15 +251,23 @@ async fn score_file(
         Ok(read.map(|r| scorer.score_vortex(&r.sessions)))
     })
     .await???;
-    Ok(Json(out))
+    Ok(Json(out.into_iter().map(ScoredSession::from).collect()))
 }
 
+/// A trainee's progress across sessions, oldest first.
+#[utoipa::path(get, path = "/api/trainees/{id}/progress", tag = "trainees",
+    security(("bearer" = [])),
+    params(("id" = String, Path, description = "Trainee id")),
+    responses(
+        (status = 200, description = "The trainee's sessions, oldest first", body = Progress),
+        (status = 404, description = "No session of this trainee", body = ErrorBody),
+        Refusals))]
 async fn progress(
-    State(st): State<AppState>,
-    headers: HeaderMap,
+    // The path is read before the token, as it always was.
     Path(id): Path<String>,
-) -> Result<impl IntoResponse, ApiError> {
-    st.instructor(&headers)?;
+    _: Instructor,
+    State(st): State<AppState>,
+) -> Result<Json<Progress>, ApiError> {
     let s = st.storage.clone();
     let key = id.clone();
     let rows = blocking(move || {
@@ -222,24 +288,32 @@ async fn progress(
         return Err(ApiError::NotFound);
     }
     // Oldest first: progress reads left to right.
-    let items: Vec<Value> = rows
+    let sessions = rows
         .into_iter()
         .rev()
-        .map(|(row, summary)| {
-            let metric = |n: &str| summary.as_ref().and_then(|s| s["metrics"][n].as_f64());
-            let infractions: f64 = INFRACTIONS[..5].iter().filter_map(|n| metric(n)).sum();
-            json!({
-                "session": row.id,
-                "started_ms": row.started_ms,
-                "status": row.status,
-                "score": row.score,
-                "expert": row.expert,
-                "time": metric("Exercise Time"),
-                "goals": metric("Exercise Number of goals met"),
-                "infractions": infractions,
-                "engine": EXPERT_RANGES.iter().map(|(n, _)| ((*n).to_string(), json!(metric(n)))).collect::<serde_json::Map<_, _>>(),
-            })
-        })
+        .map(|(row, summary)| progress_item(row, summary.as_ref()))
         .collect();
-    Ok(Json(json!({ "trainee": id, "sessions": items })))
+    Ok(Json(Progress {
+        sessions,
+        trainee: id,
+    }))
+}
+
+/// One session's entry in a progress list, its metrics from `summary`.
+fn progress_item(row: SessionRow, summary: Option<&Value>) -> ProgressItem {
+    let metric = |n: &str| summary.and_then(|s| s["metrics"][n].as_f64());
+    ProgressItem {
+        engine: EXPERT_RANGES
+            .iter()
+            .map(|(n, _)| ((*n).to_string(), metric(n)))
+            .collect(),
+        expert: row.expert,
+        goals: metric("Exercise Number of goals met"),
+        infractions: INFRACTIONS[..5].iter().filter_map(|n| metric(n)).sum(),
+        score: row.score,
+        session: row.id,
+        started_ms: row.started_ms,
+        status: row.status,
+        time: metric("Exercise Time"),
+    }
 }

@@ -6,7 +6,7 @@ use serde::Serialize;
 use super::{Storage, StorageError};
 
 /// A trainee.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct TraineeRow {
     /// Trainee id.
     pub id: String,
@@ -19,7 +19,7 @@ pub struct TraineeRow {
 }
 
 /// A session's header.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct SessionRow {
     /// Session id.
     pub id: String,
@@ -46,7 +46,7 @@ pub struct SessionRow {
 }
 
 /// One stored event.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct EventRow {
     /// Physics step.
     pub step: i64,
@@ -55,11 +55,12 @@ pub struct EventRow {
     /// Event kind.
     pub kind: String,
     /// The event.
+    #[schema(value_type = Object)]
     pub detail: serde_json::Value,
 }
 
 /// One stored score frame.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct ScoreRow {
     /// Physics step.
     pub step: i64,
@@ -75,8 +76,9 @@ pub struct ScoreRow {
     pub safety: Option<f64>,
 }
 
-/// Filters for listing sessions.
-#[derive(Debug, Clone, Default, serde::Deserialize)]
+/// Filters for listing sessions (the query of `GET /api/sessions`).
+#[derive(Debug, Clone, Default, serde::Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct SessionFilter {
     /// Only this trainee.
     pub trainee: Option<String>,

@@ -9,7 +9,7 @@ use crate::identity::{check_id, credential_hash, new_credential};
 
 /// A trainee just enrolled, or given a new credential: the only time the
 /// credential is seen in clear.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Enrolment {
     /// Trainee id.
     pub id: String,
