@@ -1,4 +1,5 @@
-//! Shared helpers: configurations and setpoint scripts.
+//! Shared helpers: configurations, setpoint scripts, a test server on a
+//! socket ([`TestServer`]) and the app without one ([`TestApp`]).
 
 use excaval::sim::course::CourseParams;
 use excaval::sim::hydraulics::HydraulicSpec;
@@ -151,10 +152,10 @@ pub async fn start_server() -> TestServer {
 }
 
 impl TestServer {
-    /// Wait until the server has committed what it has queued: the writer
-    /// commits at least every 200 ms.
+    /// Wait until the server has committed what it has queued (its
+    /// writer's `flush`).
     pub async fn server_flush(&self) {
-        tokio::time::sleep(std::time::Duration::from_millis(600)).await;
+        self.server.flush().await.expect("the writer flushes");
     }
 
     /// `http://addr` + `path`.
@@ -164,6 +165,120 @@ impl TestServer {
     /// The WebSocket URL.
     pub fn ws(&self) -> String {
         format!("ws://{}/ws", self.server.addr)
+    }
+}
+
+/// The app without a socket: [`excaval::api::app`] on a fresh database,
+/// called with `tower::ServiceExt::oneshot`.
+pub struct TestApp {
+    /// The state every request gets.
+    pub state: excaval::api::AppState,
+    /// Its data folder, kept alive for the test.
+    _dir: tempfile::TempDir,
+}
+
+impl TestApp {
+    /// A rubric-only app with open enrolment.
+    pub fn new() -> Self {
+        Self::with_scorer(None)
+    }
+
+    /// An app with the committed learned scorer.
+    pub fn scoring() -> Self {
+        Self::with_scorer(Some(scorer()))
+    }
+
+    fn with_scorer(scorer: Option<excaval::score::Scorer>) -> Self {
+        use std::sync::Arc;
+        let dir = tempfile::tempdir().expect("tmp");
+        let config = serve_config(dir.path());
+        let storage = excaval::storage::Storage::open(&config.db).expect("db");
+        let writer = excaval::storage::Writer::start(&storage).expect("writer");
+        let live = excaval::live::LiveConfig {
+            workers: 1,
+            ..Default::default()
+        };
+        let state = excaval::api::AppState {
+            storage: storage.clone(),
+            writer: writer.clone(),
+            hub: excaval::live::Hub::start(live, writer),
+            instructor_token: Arc::new(TOKEN.to_string()),
+            static_dir: config.static_dir,
+            vendor_dir: config.vendor_dir,
+            scorer,
+            admission: excaval::api::admission::Admission::new(storage, true),
+            allowed_origins: Arc::new(Vec::new()),
+            connections: Arc::default(),
+        };
+        Self { state, _dir: dir }
+    }
+
+    /// Answer `request`: status, headers and body.
+    pub async fn call(
+        &self,
+        request: axum::http::Request<axum::body::Body>,
+    ) -> (u16, axum::http::HeaderMap, String) {
+        use tower::ServiceExt;
+        let resp = excaval::api::app(self.state.clone())
+            .oneshot(request)
+            .await
+            .expect("the router is infallible");
+        let status = resp.status().as_u16();
+        let headers = resp.headers().clone();
+        let body = axum::body::to_bytes(resp.into_body(), usize::MAX)
+            .await
+            .expect("body");
+        (
+            status,
+            headers,
+            String::from_utf8(body.to_vec()).expect("utf-8"),
+        )
+    }
+
+    /// `method path` with an optional bearer token and a body: status and body.
+    pub async fn send(
+        &self,
+        method: &str,
+        path: &str,
+        token: Option<&str>,
+        body: String,
+    ) -> (u16, String) {
+        let mut req = axum::http::Request::builder().method(method).uri(path);
+        if let Some(t) = token {
+            req = req.header("authorization", format!("Bearer {t}"));
+        }
+        let req = req.body(axum::body::Body::from(body)).expect("request");
+        let (status, _, body) = self.call(req).await;
+        (status, body)
+    }
+
+    /// GET `path` with an optional bearer token: status and body.
+    pub async fn get(&self, path: &str, token: Option<&str>) -> (u16, String) {
+        self.send("GET", path, token, String::new()).await
+    }
+
+    /// GET `path` as the instructor, expecting 200: the body as JSON.
+    pub async fn get_json(&self, path: &str) -> serde_json::Value {
+        let (status, body) = self.get(path, Some(TOKEN)).await;
+        assert_eq!(status, 200, "{path}: {body}");
+        serde_json::from_str(&body).expect("json")
+    }
+
+    /// POST `body` to `path` with an optional bearer token: status and body.
+    pub async fn post(&self, path: &str, token: Option<&str>, body: String) -> (u16, String) {
+        self.send("POST", path, token, body).await
+    }
+
+    /// Queue `ops` and wait until they are committed.
+    pub async fn write(&self, ops: Vec<excaval::storage::WriteOp>) {
+        for op in ops {
+            self.state.writer.send(op).expect("queued");
+        }
+        let writer = self.state.writer.clone();
+        tokio::task::spawn_blocking(move || writer.flush())
+            .await
+            .expect("no panic")
+            .expect("flushed");
     }
 }
 

@@ -1,6 +1,7 @@
 //! The learned scores where users see them: live `score` frames and the
-//! summary, stored scores, reports, the scoring endpoint, and the server's
-//! refusal to start without its models.
+//! summary, stored scores, reports, a rubric-only server, and the server's
+//! refusal to start without its models (the scoring endpoint is
+//! tests/it/rest.rs's, without a socket).
 
 use std::time::Duration;
 
@@ -50,38 +51,6 @@ async fn a_live_session_streams_learned_scores_and_its_report_has_them() {
     assert!(report["summary"]["learned"]["learned"].is_number());
     let stored = report["scores"].as_array().expect("scores");
     assert!(stored.iter().filter(|s| s["dynamic"].is_number()).count() > 400);
-}
-
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_scoring_endpoint_scores_an_uploaded_file() {
-    let t = start_server().await;
-    let url = t.url("/api/score");
-    let (status, body) = post(&url, Some(TOKEN), WIDE.to_string()).await;
-    assert_eq!(status, 200, "{body}");
-    let v: Value = serde_json::from_str(&body).expect("json");
-    let arr = v.as_array().expect("array");
-    assert_eq!(arr.len(), 2);
-    assert_eq!(arr[0]["session"], "fx-a");
-    assert_eq!(arr[1]["rubric"], -10.0);
-    for s in arr {
-        for k in ["dynamic", "safety", "learned"] {
-            assert!(
-                s[k].as_f64().is_some_and(|x| (0.0..=100.0).contains(&x)),
-                "{s}"
-            );
-        }
-    }
-    // Bad input: the reader's message, with line and column.
-    let (status, body) = post(
-        &url,
-        Some(TOKEN),
-        WIDE.replacen("fx-a,1,-2,", "fx-a,1,x,", 1),
-    )
-    .await;
-    assert_eq!(status, 400);
-    assert!(body.contains("upload:3:3"), "{body}");
-    assert_eq!(post(&url, None, WIDE.to_string()).await.0, 401);
-    assert_eq!(post(&url, Some("wrong"), WIDE.to_string()).await.0, 403);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

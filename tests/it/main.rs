@@ -13,6 +13,7 @@ mod onnx;
 mod operators;
 mod population;
 mod process;
+mod rest;
 mod scorer;
 mod security;
 mod server;

@@ -1,5 +1,7 @@
 //! What the server promises an attacker: enrolled identities, origins,
 //! capacity, security headers, id rules on every way in, close codes.
+//! (Tokens on every REST endpoint, the bearer scheme's spelling and the
+//! enrolment body are tests/it/rest.rs's, without a socket.)
 
 use std::time::Duration;
 
@@ -92,23 +94,10 @@ async fn only_enrolled_trainees_with_their_credential_open_sessions() {
     assert_eq!(answer["code"], "unauthorized", "{answer}");
     assert_eq!(close, Some(excaval::api::ws::close::POLICY));
 
-    // Enrolment needs the instructor; the body is checked.
-    let (status, _) = post(
-        &t.url("/api/trainees"),
-        None,
-        json!({"id":"ann","name":"Ann"}).to_string(),
-    )
-    .await;
-    assert_eq!(status, 401);
-    let (status, _) = enrol(&t, "<img src=x onerror=alert(1)>", "x").await;
-    assert_eq!(status, 400, "the id rule holds at enrolment");
-    let (status, body) = post(&t.url("/api/trainees"), Some(TOKEN), "{\"id\":1}".into()).await;
-    assert_eq!(status, 400, "{body}");
+    // Enrolment (its refusals are tests/it/rest.rs's, without a socket).
     let (status, e) = enrol(&t, "ann", "Ann").await;
     assert_eq!(status, 201, "{e}");
     let credential = e["credential"].as_str().expect("a credential").to_string();
-    let (status, _) = enrol(&t, "ann", "Again").await;
-    assert_eq!(status, 409, "enrolled twice");
 
     let mut ws = connect(&t.ws(), None).await.expect("connects");
     let (answer, _) = hello(&mut ws, "ann", "Ann", Some("WRONG-CODE0")).await;
@@ -142,13 +131,6 @@ async fn only_enrolled_trainees_with_their_credential_open_sessions() {
     let mut ws = connect(&t.ws(), None).await.expect("connects");
     let (answer, _) = hello(&mut ws, "ann", "Ann", fresh["credential"].as_str()).await;
     assert_eq!(answer["type"], "welcome");
-    let (status, _) = post(
-        &t.url("/api/trainees/nobody/credential"),
-        Some(TOKEN),
-        String::new(),
-    )
-    .await;
-    assert_eq!(status, 404);
 
     // The hello's name never renamed the trainee.
     let (_, list) = get(&t.url("/api/trainees"), Some(TOKEN)).await;
@@ -265,34 +247,6 @@ async fn pages_carry_security_headers_and_vendor_serves_only_what_pages_load() {
     }
     let api = reqwest::get(t.url("/api/sessions")).await.expect("get");
     assert_eq!(api.headers()["x-content-type-options"], "nosniff");
-}
-
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_bearer_scheme_is_case_insensitive() {
-    let t = start_with(|_| {}).await;
-    let client = reqwest::Client::new();
-    for scheme in ["Bearer", "bearer", "BEARER", "bEaReR"] {
-        let resp = client
-            .get(t.url("/api/trainees"))
-            .header("authorization", format!("{scheme} {TOKEN}"))
-            .send()
-            .await
-            .expect("request");
-        assert_eq!(resp.status(), 200, "{scheme}");
-    }
-    for bad in [
-        format!("Basic {TOKEN}"),
-        format!("Bearer{TOKEN}"),
-        "Bearer ".to_string(),
-    ] {
-        let resp = client
-            .get(t.url("/api/trainees"))
-            .header("authorization", bad.clone())
-            .send()
-            .await
-            .expect("request");
-        assert_eq!(resp.status(), 401, "{bad}");
-    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -231,8 +231,11 @@ async fn a_quiet_client_keeps_its_setpoints_half_a_second_then_zero() {
     );
 }
 
+/// Tokens and endpoints one by one are tests/it/rest.rs's (no socket); this
+/// is the round trip: the token a live `welcome` hands out reads that
+/// session's report over HTTP, and only that one.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn instructor_endpoints_need_the_token_and_session_tokens_reach_only_their_session() {
+async fn a_welcome_token_reads_its_own_session_over_http_and_no_other() {
     let t = start_server().await;
     let mut a = connect(&t.ws()).await;
     say(&mut a, hello("alice", 1)).await;
@@ -248,57 +251,24 @@ async fn instructor_endpoints_need_the_token_and_session_tokens_reach_only_their
     t.server_flush().await;
 
     for path in [
-        "/api/trainees",
-        "/api/sessions",
-        "/api/trainees/alice/progress",
+        format!("/api/sessions/{ida}"),
+        format!("/api/sessions/{ida}/csv"),
     ] {
-        assert_eq!(get(&t.url(path), None).await.0, 401, "{path}");
-        assert_eq!(get(&t.url(path), Some("wrong")).await.0, 403, "{path}");
-        assert_eq!(
-            get(&t.url(path), Some(toka)).await.0,
-            403,
-            "a session token is no instructor: {path}"
-        );
-        assert_eq!(get(&t.url(path), Some(TOKEN)).await.0, 200, "{path}");
+        assert_eq!(get(&t.url(&path), Some(toka)).await.0, 200, "{path}");
     }
-    assert_eq!(
-        get(&t.url(&format!("/api/sessions/{ida}")), Some(toka))
-            .await
-            .0,
-        200
-    );
-    assert_eq!(
-        get(&t.url(&format!("/api/sessions/{ida}/csv")), Some(toka))
-            .await
-            .0,
-        200
-    );
     assert_eq!(
         get(&t.url(&format!("/api/sessions/{idb}")), Some(toka))
             .await
             .0,
         403
     );
-    assert_eq!(
-        get(&t.url(&format!("/api/sessions/{ida}")), None).await.0,
-        401
-    );
-    assert_eq!(get(&t.url("/api/sessions/nope"), Some(TOKEN)).await.0, 404);
-    let (status, body) = get(&t.url("/api/trainees"), Some(TOKEN)).await;
-    assert_eq!(status, 200);
-    let trainees: Value = serde_json::from_str(&body).expect("json");
-    assert_eq!(trainees.as_array().expect("list").len(), 2);
+    assert_eq!(get(&t.url("/api/trainees"), Some(toka)).await.0, 403);
     let (status, body) = get(&t.url("/api/sessions?trainee=bob"), Some(TOKEN)).await;
     assert_eq!(status, 200);
-    assert_eq!(
-        serde_json::from_str::<Value>(&body)
-            .expect("json")
-            .as_array()
-            .expect("list")
-            .len(),
-        1
-    );
-    // Public: health, metrics, the OpenAPI document.
+    let bob: Value = serde_json::from_str(&body).expect("json");
+    assert_eq!(bob[0]["id"].as_str(), Some(idb));
+    assert_eq!(bob[0]["status"], "live");
+    // Public: health, metrics (with both sessions live), the document.
     assert_eq!(get(&t.url("/healthz"), None).await, (200, "ok".to_string()));
     let (status, metrics) = get(&t.url("/metrics"), None).await;
     assert_eq!(status, 200);

@@ -1,6 +1,7 @@
 //! The WebSocket logic over in-memory channels: no network, same code.
 
 use std::convert::Infallible;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use axum::extract::ws::Message;
@@ -185,29 +186,50 @@ async fn a_stalled_client_ends_its_own_session_and_never_slows_another() {
     let (s_tx, _stalled_out) = mpsc::channel::<Message>(0);
     stalled_in.send(hello("stalled")).await.expect("send");
     tokio::spawn(ws::serve(s_tx, s_rx, hub.clone(), Admission::everyone()));
-    // The healthy client, on the same worker thread.
+    // The healthy client, on the same worker thread, read as fast as it
+    // comes: its queue to the test is deep, so only a test task starved
+    // for many seconds could make it fall behind.
     let (mut healthy_in, h_rx) = mpsc::channel::<Result<Message, Infallible>>(4);
-    let (h_tx, mut healthy_out) = mpsc::channel::<Message>(64);
+    let (h_tx, mut healthy_out) = mpsc::channel::<Message>(1024);
     healthy_in.send(hello("healthy")).await.expect("send");
     tokio::spawn(ws::serve(h_tx, h_rx, hub.clone(), Admission::everyone()));
-    // Two simulated seconds (a quarter of a wall second at 8×) of states.
-    let start = tokio::time::Instant::now();
-    let mut last_time = 0.0;
-    while last_time < 4.0 {
-        let Some(Message::Text(t)) = healthy_out.next().await else {
-            continue;
-        };
-        let v: Value = serde_json::from_str(&t).expect("json");
-        if v["type"] == "state" {
-            last_time = v["time"].as_f64().expect("time");
+    // No wall-clock bound: on a loaded machine any tick may be late for
+    // reasons of its own. What a stalled client could do to another session
+    // is hold up the tick thread they share (`workers: 1`) by waiting on its
+    // full queue; the healthy session would then stop stepping. So: the
+    // stalled session is ended (its queue filled) while the healthy one
+    // runs, and the healthy one goes on stepping, its states coming, for two
+    // more simulated seconds after that.
+    let overflowed = || hub.stats.overflowed.load(Ordering::Relaxed);
+    let mut healthy_time = 0.0;
+    let mut stalled_ended_at = None;
+    // A guard against a hang, not a measurement: far beyond any run.
+    let watched = tokio::time::timeout(Duration::from_secs(120), async {
+        while let Some(m) = healthy_out.next().await {
+            let Message::Text(t) = m else { continue };
+            let v: Value = serde_json::from_str(&t).expect("json");
+            assert!(
+                v["type"] != "summary" && v["type"] != "error",
+                "the healthy session goes on: {v}"
+            );
+            if v["type"] == "state" {
+                healthy_time = v["time"].as_f64().expect("time");
+            }
+            if stalled_ended_at.is_none() && overflowed() >= 1 {
+                stalled_ended_at = Some(healthy_time);
+            }
+            if stalled_ended_at.is_some_and(|t0| healthy_time > t0 + 2.0) {
+                return;
+            }
         }
-    }
-    // 4 simulated seconds at 8× real time is 0.5 s of wall time; allow slack.
+        panic!("the healthy session's stream ended");
+    })
+    .await;
     assert!(
-        start.elapsed() < Duration::from_secs(3),
-        "the healthy session kept its pace: {:?}",
-        start.elapsed()
+        watched.is_ok(),
+        "the healthy session stopped stepping (at {healthy_time} s; stalled one ended at {stalled_ended_at:?})"
     );
+    assert_eq!(overflowed(), 1, "only the stalled session was ended");
     writer.flush().expect("flush");
     let stalled = storage
         .sessions(&excaval::storage::SessionFilter {
@@ -219,12 +241,6 @@ async fn a_stalled_client_ends_its_own_session_and_never_slows_another() {
     assert_eq!(
         stalled[0].status, "interrupted",
         "its queue filled and it ended"
-    );
-    assert!(
-        hub.stats
-            .overflowed
-            .load(std::sync::atomic::Ordering::Relaxed)
-            >= 1
     );
 }
 
