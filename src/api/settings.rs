@@ -46,6 +46,9 @@ pub fn page_config(state: &AppState) -> PageConfig {
     }
 }
 
+/// The pages' configuration (`GET /api/config`).
+#[utoipa::path(get, path = "/api/config", tag = "service",
+    responses((status = 200, description = "The expert rule and ranges, the rated power, the frame rates, whether enrolment is open", content_type = "application/json")))]
 pub(super) async fn config(State(state): State<AppState>) -> Json<PageConfig> {
     Json(page_config(&state))
 }
