@@ -367,13 +367,21 @@ async fn a_report_has_every_part_the_instructor_page_reads() {
     let engine = report["engine"].as_object().expect("engine");
     assert_eq!(engine.len(), 3);
     for (name, v) in engine {
-        assert_eq!(keys(v), ["expert_range", "value", "verdict"], "{name}");
+        assert_eq!(
+            keys(v),
+            ["expert_range", "source", "value", "verdict"],
+            "{name}"
+        );
         assert!(["below", "within", "above"].contains(&v["verdict"].as_str().expect("verdict")));
     }
-    assert_eq!(
-        report["engine"]["Engine Average Power"]["expert_range"],
-        json!([10.0, 20.0])
-    );
+    // The one set of expert ranges: the scorer's when it has one, else the
+    // paper's.
+    let power = &report["engine"]["Engine Average Power"];
+    if power["source"] == "paper" {
+        assert_eq!(power["expert_range"], json!([10.0, 20.0]));
+    } else {
+        assert_eq!(power["source"], "training experts");
+    }
     assert_eq!(report["infractions"].as_object().map(|m| m.len()), Some(6));
     let series = report["series"].as_object().expect("series");
     assert_eq!(series.len(), Metrics::NAMES.len() + 2);
@@ -508,6 +516,7 @@ async fn the_openapi_document_parses_and_lists_every_route() {
         ("POST", "/api/score"),
         ("GET", "/api/openapi.json"),
         ("GET", "/healthz"),
+        ("GET", "/api/config"),
         ("GET", "/metrics"),
         ("GET", "/ws"),
     ]
