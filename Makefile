@@ -65,7 +65,7 @@ $(MODELS_VENV)/.installed: $(PIPELINE)/requirements.txt $(PIPELINE)/requirements
 models: setup $(MODELS_VENV)/.installed
 	$(CARGO) build --release
 	rm -rf models/build && mkdir -p models/build
-	./target/release/excaval simulate --operators 40 --sessions 1 --seed 7 --db models/build/population.db
+	./target/release/excaval simulate --operators 40 --sessions 3 --seed 7 --db models/build/population.db
 	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
 	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ..
 

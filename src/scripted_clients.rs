@@ -117,6 +117,8 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
     let mut sent: HashMap<u64, Instant> = HashMap::new();
     let mut latencies = Vec::new();
     let mut learned_frames = 0u64;
+    // The engine speed of the latest score frame (state frames carry none).
+    let mut engine_rpm = 0.0;
     while let Some(msg) = rx.next().await {
         let msg = msg.map_err(|e| e.to_string())?;
         let Message::Text(t) = msg else { continue };
@@ -153,6 +155,7 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                     joints: &joints,
                     tip,
                     next_gate,
+                    engine_rpm,
                 };
                 let dt = (time - last_time).max(1e-3);
                 last_time = time;
@@ -165,6 +168,7 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                     boom: sp.boom,
                     stick: sp.stick,
                     bucket: sp.bucket,
+                    engine_speed: sp.engine_speed,
                 };
                 sent.insert(seq, Instant::now());
                 tx.send(Message::Text(text(&m)?.into()))
@@ -180,8 +184,11 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                 _ => {}
             },
             ServerMsg::Score {
-                learned: Some(_), ..
-            } => learned_frames += 1,
+                learned, metrics, ..
+            } => {
+                engine_rpm = metrics.engine_rpm;
+                learned_frames += u64::from(learned.is_some());
+            }
             ServerMsg::Summary {
                 status,
                 score,

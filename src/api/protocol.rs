@@ -59,6 +59,12 @@ pub enum ClientMsg {
         stick: f64,
         /// Bucket, + open.
         bucket: f64,
+        /// The engine-speed dial, rpm (snapped to the nearest detent of
+        /// `welcome.engine_dial`); absent leaves the dial where it is. Added
+        /// in v1 without a version bump: old clients that omit it still
+        /// decode, and their sessions run at the default setting.
+        #[serde(default)]
+        engine_speed: Option<f64>,
     },
     /// Freeze the simulation.
     Pause {
@@ -115,6 +121,29 @@ impl MachineDescription {
         }
     }
 }
+
+/// The engine-speed dial a client can turn (`setpoints.engine_speed`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EngineDial {
+    /// Detents, rpm, ascending.
+    pub settings_rpm: Vec<f64>,
+    /// The setting a session starts at, rpm.
+    pub default_rpm: f64,
+}
+
+impl EngineDial {
+    /// The dial of an engine.
+    pub fn of(spec: &crate::sim::engine::EngineSpec) -> Self {
+        Self {
+            settings_rpm: spec.speed_settings.clone(),
+            default_rpm: spec.default_setting,
+        }
+    }
+}
+
+/// The highest engine speed a client may ask for, rpm: a larger value is a
+/// client bug, refused rather than snapped.
+pub const MAX_ENGINE_SPEED_RPM: f64 = 10_000.0;
 
 /// The rubric part of a score frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -222,6 +251,8 @@ pub enum ServerMsg {
         course: Course,
         /// The machine to draw.
         machine: MachineDescription,
+        /// The engine-speed dial (added in v1; older clients ignore it).
+        engine_dial: EngineDial,
     },
     /// Kinematic state, 30 Hz; may be dropped for a slow client.
     State {
@@ -436,6 +467,17 @@ pub fn decode(text: &str) -> Result<ClientMsg, DecodeError> {
             )));
         }
     }
+    if let ClientMsg::Setpoints {
+        engine_speed: Some(rpm),
+        ..
+    } = &msg
+    {
+        if !(0.0..=MAX_ENGINE_SPEED_RPM).contains(rpm) {
+            return Err(DecodeError::Invalid(format!(
+                "engine_speed {rpm} rpm is outside 0 … {MAX_ENGINE_SPEED_RPM}"
+            )));
+        }
+    }
     Ok(msg)
 }
 
@@ -449,6 +491,32 @@ mod tests {
             r#"{"v":1,"type":"setpoints","seq":3,"swing":0.5,"boom":-1,"stick":0,"bucket":0.25}"#,
         );
         assert!(matches!(m, Ok(ClientMsg::Setpoints { seq: 3, .. })));
+    }
+
+    #[test]
+    fn setpoints_carry_the_engine_dial_and_old_clients_still_decode() {
+        let with = decode(
+            r#"{"v":1,"type":"setpoints","seq":4,"swing":0,"boom":0,"stick":0,"bucket":0,"engine_speed":1356}"#,
+        );
+        assert!(matches!(
+            with,
+            Ok(ClientMsg::Setpoints { engine_speed: Some(s), .. }) if s == 1356.0
+        ));
+        let without =
+            decode(r#"{"v":1,"type":"setpoints","seq":5,"swing":0,"boom":0,"stick":0,"bucket":0}"#);
+        assert!(matches!(
+            without,
+            Ok(ClientMsg::Setpoints {
+                engine_speed: None,
+                ..
+            })
+        ));
+        for bad in ["-5", "1e9"] {
+            let m = decode(&format!(
+                r#"{{"v":1,"type":"setpoints","seq":6,"swing":0,"boom":0,"stick":0,"bucket":0,"engine_speed":{bad}}}"#
+            ));
+            assert_eq!(m.map_err(|e| e.code()), Err(ErrorCode::Invalid), "{bad}");
+        }
     }
 
     #[test]

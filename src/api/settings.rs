@@ -9,6 +9,7 @@ use axum::Json;
 use serde::Serialize;
 
 use super::AppState;
+use crate::api::protocol::EngineDial;
 use crate::rubric::ExpertRule;
 use crate::score::ranges::{expert_ranges, ExpertRange};
 
@@ -19,8 +20,11 @@ pub struct PageConfig {
     pub expert_rule: ExpertRule,
     /// Expert ranges of the engine averages.
     pub expert_ranges: Vec<ExpertRange>,
-    /// The engine's rated power, W (the HUD's load gauge is a share of it).
+    /// The power that reads as 100 % load, W (the HUD's load gauge is a
+    /// share of it).
     pub rated_power_w: f64,
+    /// The engine-speed dial: its detents and the session's starting one.
+    pub engine_dial: EngineDial,
     /// Physics step, s.
     pub dt: f64,
     /// `state` frames per second.
@@ -38,7 +42,8 @@ pub fn page_config(state: &AppState) -> PageConfig {
     PageConfig {
         expert_rule: crate::Rubric::arc_swipe().expert_rule(),
         expert_ranges: expert_ranges(state.scorer.as_ref()),
-        rated_power_w: live.sim.engine.rated_power,
+        rated_power_w: live.sim.engine.power_reference,
+        engine_dial: EngineDial::of(&live.sim.engine),
         dt,
         state_hz: 1.0 / (dt * live.state_every as f64),
         score_hz: 1.0 / (dt * live.score_every as f64),

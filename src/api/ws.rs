@@ -210,8 +210,8 @@ where
                 }
                 match message {
                     Message::Text(text) => match decode(&text) {
-                        Ok(ClientMsg::Setpoints { seq, swing, boom, stick, bucket, .. }) => {
-                            session.set(Setpoints { swing, boom, stick, bucket }, seq);
+                        Ok(ClientMsg::Setpoints { seq, swing, boom, stick, bucket, engine_speed, .. }) => {
+                            session.set(Setpoints { swing, boom, stick, bucket, engine_speed }, seq);
                         }
                         Ok(ClientMsg::Pause { .. }) => session.control(Control::Pause),
                         Ok(ClientMsg::Resume { .. }) => session.control(Control::Resume),

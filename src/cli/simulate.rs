@@ -15,7 +15,7 @@ pub struct SimulateArgs {
     #[arg(long, env = "EXCAVAL_OPERATORS")]
     pub operators: Option<usize>,
     /// Sessions per operator of the population.
-    #[arg(long, env = "EXCAVAL_SESSIONS", default_value_t = 1)]
+    #[arg(long, env = "EXCAVAL_SESSIONS", default_value_t = excaval::operators::population::DEFAULT_SESSIONS)]
     pub sessions: usize,
     /// Course seed (one operator), or seed of the whole population.
     #[arg(long, env = "EXCAVAL_SEED")]

@@ -187,7 +187,7 @@ impl SessionHandle {
     /// Latest setpoints win.
     pub fn set(&self, setpoints: Setpoints, seq: u64) {
         if let Ok(mut i) = self.input.lock() {
-            i.setpoints = setpoints;
+            i.setpoints = setpoints.superseding(&i.setpoints);
             i.seq = seq;
             i.fresh = true;
         }

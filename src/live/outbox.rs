@@ -14,7 +14,7 @@ use tokio::sync::mpsc::error::TrySendError;
 use super::session::{Ending, Output, ScoreFrame, Session, StateFrame};
 use super::{LiveStats, NewSession};
 use crate::api::protocol::{
-    ErrorCode, LearnedScore, LearnedSession, MachineDescription, RubricScore, ServerMsg, VERSION,
+    EngineDial, ErrorCode, LearnedScore, LearnedSession, MachineDescription, RubricScore, ServerMsg, VERSION,
 };
 use crate::storage::{now_ms, WriteOp, Writer};
 
@@ -63,6 +63,7 @@ fn welcome(session: &Session, link: &Link) -> ServerMsg {
         score_hz: 1.0 / (dt * cadence.score_every as f64),
         course: session.sim().course().clone(),
         machine: MachineDescription::current(),
+        engine_dial: EngineDial::of(&session.sim().config().engine),
     }
 }
 

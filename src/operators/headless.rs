@@ -101,8 +101,13 @@ fn drive(
 ) -> (SessionSummary, Recording) {
     let mut rec = Recording::default();
     let mut reason = EndReason::Completed;
+    let mut gave_up = false;
     loop {
         let sp = op.act_in(&sim);
+        if op.gave_up() {
+            gave_up = true;
+            break;
+        }
         let out = sim.step(&sp);
         if record {
             for e in &out.events {
@@ -131,12 +136,19 @@ fn drive(
         }
     }
     let a = sim.assessment();
-    let completed = reason == EndReason::Completed;
+    let completed = !gave_up && reason == EndReason::Completed;
     let summary = SessionSummary {
         operator: name.to_string(),
         seed: sim.course().seed,
         steps: sim.output().step,
-        status: if completed { "completed" } else { "time_up" }.to_string(),
+        status: if completed {
+            "completed"
+        } else if gave_up {
+            "ended"
+        } else {
+            "time_up"
+        }
+        .to_string(),
         summary: sim.output().metrics.clone(),
         score: a.total,
         // Expert: the course completed with a total above the threshold.

@@ -46,6 +46,9 @@ pub struct Observation<'a> {
     pub tip: [f64; 3],
     /// Next gate to pass.
     pub next_gate: usize,
+    /// Engine speed, rpm (`Engine RPM (%)`): an operator waits for the
+    /// engine to run up after the key-on before touching the sticks.
+    pub engine_rpm: f64,
 }
 
 impl<'a> Observation<'a> {
@@ -58,9 +61,18 @@ impl<'a> Observation<'a> {
             joints: &out.joints,
             tip: out.tip,
             next_gate: sim.next_gate(),
+            engine_rpm: out.metrics.engine_rpm,
         }
     }
 }
+
+/// A trainee who passes no gate for this long gives up and ends the
+/// session, s (real incomplete Vortex sessions end after two minutes or so,
+/// not at the time limit).
+pub const PATIENCE: f64 = 150.0;
+
+/// Share of its setting the engine must reach before an operator starts.
+pub const ENGINE_READY: f64 = 0.9;
 
 /// A point on the plan in cylindrical coordinates: polar angle (rad),
 /// radius (m), teeth height (m).
@@ -142,6 +154,12 @@ pub struct ScriptedOperator {
     /// Hand noise state per function, stroke.
     noise: [f64; 4],
     lapse: Option<Lapse>,
+    /// Whether the engine has run up and the operator has taken the sticks.
+    started: bool,
+    /// The next gate at the last progress, and when that was, s.
+    progress: (usize, f64),
+    /// Whether the operator has given up.
+    gave_up: bool,
 }
 
 /// An attention lapse in progress.
@@ -177,11 +195,20 @@ impl ScriptedOperator {
             carrot: None,
             last_target: None,
             filtered: [0.0; 4],
+            started: false,
+            progress: (0, 0.0),
+            gave_up: false,
             rng: ChaCha8Rng::seed_from_u64(seed),
             seen: VecDeque::new(),
             noise: [0.0; 4],
             lapse: None,
         }
+    }
+
+    /// Whether the operator has given up: no gate passed for [`PATIENCE`]
+    /// s. Headless sessions end then (status `ended`).
+    pub fn gave_up(&self) -> bool {
+        self.gave_up
     }
 
     /// Its profile.
@@ -343,7 +370,20 @@ impl ScriptedOperator {
 
     /// Setpoints for this step, from an observation, `dt` s after the last.
     pub fn act(&mut self, obs: &Observation<'_>, dt: f64) -> Setpoints {
+        if obs.next_gate != self.progress.0 {
+            self.progress = (obs.next_gate, obs.time);
+        } else if obs.time - self.progress.1 > PATIENCE {
+            self.gave_up = true;
+        }
         let (q, tip) = self.perceive(obs);
+        let dial = self.profile.engine_speed;
+        if !self.started {
+            // Hands off the sticks until the engine has run up.
+            if obs.engine_rpm < ENGINE_READY * dial {
+                return Setpoints::new([0.0; 4]).with_engine_speed(dial);
+            }
+            self.started = true;
+        }
         let mut u = self.intended(q, tip, dt);
         if let Some(held) = self.lapse(obs.time, dt) {
             u = held;
@@ -367,6 +407,6 @@ impl ScriptedOperator {
                 *v += *n;
             }
         }
-        Setpoints::new(u.map(|v| v.clamp(-1.0, 1.0)))
+        Setpoints::new(u.map(|v| v.clamp(-1.0, 1.0))).with_engine_speed(dial)
     }
 }

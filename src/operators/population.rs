@@ -13,6 +13,15 @@ use crate::storage::{now_ms, push_sample, Storage, StorageError, WriteOp};
 
 pub use crate::stats::spearman;
 
+/// Sessions per operator by default: enough for the learned scorer to hold
+/// some of an operator's sessions out.
+pub const DEFAULT_SESSIONS: usize = 3;
+
+/// When operators turn the key, s after the session starts: uniform over
+/// this range, drawn per session. Real Vortex sessions record the engine
+/// off for their first 2–11 samples (1 Hz).
+pub const KEY_ON_RANGE: [f64; 2] = [1.5, 11.0];
+
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct PopulationConfig {
@@ -32,7 +41,7 @@ impl Default for PopulationConfig {
     fn default() -> Self {
         Self {
             operators: 40,
-            sessions: 1,
+            sessions: DEFAULT_SESSIONS,
             seed: 7,
             sim: SimConfig::default(),
             threads: 0,
@@ -168,8 +177,13 @@ fn one(
     let course_seed = derive_seed(config.seed, 2 * stream) >> 1;
     let operator_seed = derive_seed(config.seed, 2 * stream + 1);
     let operator = format!("op-{o:02}");
+    let mut sim = config.sim.clone();
+    // Its own stream, so the key-on time leaves the course and the hand
+    // noise as they are.
+    let u = (derive_seed(operator_seed, 1) >> 11) as f64 / (1u64 << 53) as f64;
+    sim.engine.start_delay = KEY_ON_RANGE[0] + u * (KEY_ON_RANGE[1] - KEY_ON_RANGE[0]);
     let (summary, recording) = run_profile(
-        config.sim.clone(),
+        sim,
         &operator,
         profile,
         course_seed,

@@ -56,6 +56,10 @@ pub struct SkillProfile {
     pub stroke_limit: f64,
     /// How the sticks are moved.
     pub control: ControlLaw,
+    /// The engine-speed dial setting this operator drives at, rpm: a habit
+    /// of its own, not a skill (real experts run at 1,133 rpm and at
+    /// 1,800).
+    pub engine_speed: f64,
 }
 
 /// The named profiles.
@@ -86,6 +90,7 @@ impl Style {
                 stroke_limit: 1.0,
                 smoothing: 0.0,
                 control: ControlLaw::BangBang,
+                engine_speed: TOP_SETTING,
                 ..SkillProfile::expert()
             },
             Style::Novice => SkillProfile::novice(),
@@ -106,9 +111,11 @@ impl SkillProfile {
             safety_margin: 1.0,
             lapse_rate: 0.0,
             lapse_duration: 0.0,
-            speed: 0.9,
+            speed: 0.3,
             stroke_limit: 0.7,
             control: ControlLaw::Proportional,
+            // The economy setting (the paper's expert ran at 1,133 rpm).
+            engine_speed: 1_133.0,
         }
     }
 
@@ -116,23 +123,25 @@ impl SkillProfile {
     pub fn novice() -> Self {
         Self {
             reaction_delay: 0.45,
-            noise_amplitude: 0.35,
+            noise_amplitude: 0.08,
             noise_bandwidth: 2.0,
-            gain: 2.2,
+            gain: 0.6,
             smoothing: 0.0,
             coordination: 0.2,
             safety_margin: -0.3,
-            lapse_rate: 0.06,
+            lapse_rate: 0.05,
             lapse_duration: 1.2,
-            speed: 0.45,
-            stroke_limit: 1.0,
+            speed: 0.1,
+            stroke_limit: 0.6,
             control: ControlLaw::Proportional,
+            // The dial as the machine starts: a first-week trainee leaves it.
+            engine_speed: TOP_SETTING,
         }
     }
 
     /// Check every field is finite and in its range.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(&str, f64, f64, f64); 11] = [
+        let checks: [(&str, f64, f64, f64); 12] = [
             ("reaction_delay", self.reaction_delay, 0.0, 2.0),
             ("noise_amplitude", self.noise_amplitude, 0.0, 1.0),
             ("noise_bandwidth", self.noise_bandwidth, 0.01, 30.0),
@@ -144,6 +153,7 @@ impl SkillProfile {
             ("lapse_duration", self.lapse_duration, 0.0, 10.0),
             ("speed", self.speed, 0.05, 5.0),
             ("stroke_limit", self.stroke_limit, 0.05, 1.0),
+            ("engine_speed", self.engine_speed, 300.0, 1e4),
         ];
         for (name, v, lo, hi) in checks {
             if !(lo..=hi).contains(&v) {
@@ -192,18 +202,46 @@ impl SkillProfile {
             safety_margin: jitter(lerp(n.safety_margin, e.safety_margin), 0.1).clamp(-0.5, 3.0),
             lapse_rate: jitter(lerp(n.lapse_rate, BEST_LAPSE_RATE), 0.005).max(0.0),
             lapse_duration: jitter(lerp(n.lapse_duration, 0.4), 0.2).max(0.0),
-            speed: jitter(lerp(n.speed, e.speed), 0.08).max(0.2),
+            speed: jitter(lerp(n.speed, e.speed), 0.04).max(0.05),
             stroke_limit: jitter(lerp(n.stroke_limit, e.stroke_limit), 0.05).clamp(0.3, 1.0),
             control: ControlLaw::Proportional,
+            engine_speed: dial_habit(rng.random::<f64>()),
         }
     }
+}
+
+/// The top of the default engine-speed dial, rpm (where a session starts).
+pub const TOP_SETTING: f64 = 1_800.0;
+
+/// The dial habits of a population: (setting in rpm, share of operators).
+/// Half leave the dial where the machine starts it; the others turn it to
+/// any lower detent alike. A habit, drawn apart from skill: principle, not a
+/// fit (the eight shared real sessions run five at 1,800, two at 1,356, one
+/// at 1,133).
+pub const DIAL_HABITS: [(f64, f64); 4] = [
+    (1_133.0, 1.0 / 6.0),
+    (1_356.0, 1.0 / 6.0),
+    (1_578.0, 1.0 / 6.0),
+    (TOP_SETTING, 0.5),
+];
+
+/// The dial setting of the habit at quantile `u` in [0, 1).
+pub fn dial_habit(u: f64) -> f64 {
+    let mut acc = 0.0;
+    for (rpm, share) in DIAL_HABITS {
+        acc += share;
+        if u < acc {
+            return rpm;
+        }
+    }
+    TOP_SETTING
 }
 
 /// Lapse rate of the best operator a population draws, 1/s. Even experts
 /// have an off moment now and then (the real Vortex experts scored −17 and
 /// −25, not 0), and the safety model can only learn what an expert's
 /// infractions look like if some experts have a few.
-pub const BEST_LAPSE_RATE: f64 = 0.012;
+pub const BEST_LAPSE_RATE: f64 = 0.025;
 
 /// Scale of each parameter's own jitter around the value its latent skill
 /// gives (1: the spreads written in [`SkillProfile::at_skill`]).
@@ -211,7 +249,7 @@ pub const JITTER: f64 = 0.5;
 
 /// Exponent on the stratified latent skill of a population (> 1: more
 /// novices than experts).
-pub const SKILL_SKEW: f64 = 1.2;
+pub const SKILL_SKEW: f64 = 2.0;
 
 /// A seeded population of `n` operator profiles. The latent skills are
 /// stratified over [0, 1] (one per `1/n` band, jittered inside it, then

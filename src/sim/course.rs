@@ -71,7 +71,7 @@ pub struct CourseParams {
 impl Default for CourseParams {
     fn default() -> Self {
         Self {
-            gates: 8,
+            gates: 11,
             arcs: 2,
             inner_radius: 6.5,
             arc_spacing: 1.5,
@@ -275,14 +275,14 @@ mod tests {
     type Case = (fn(&mut CourseParams), &'static str);
 
     #[test]
-    fn default_course_has_two_arcs_of_four() {
+    fn default_course_has_the_real_exercises_eleven_goals_on_two_arcs() {
         let c = Course::generate(&CourseParams::default(), 1).expect("valid");
-        assert_eq!(c.gates.len(), 8);
-        assert_eq!(c.arc_gates(0), 0..4);
-        assert_eq!(c.arc_gates(1), 4..8);
+        assert_eq!(c.gates.len(), 11);
+        assert_eq!(c.arc_gates(0), 0..6);
+        assert_eq!(c.arc_gates(1), 6..11);
         // The first arc runs toward increasing angle, the second back.
-        assert!(c.gates[0].angle < c.gates[3].angle);
-        assert!(c.gates[4].angle > c.gates[7].angle);
+        assert!(c.gates[0].angle < c.gates[5].angle);
+        assert!(c.gates[6].angle > c.gates[10].angle);
     }
 
     #[test]

@@ -7,8 +7,10 @@
 //! - the demanded joint speed is `spool · ω_max,i`, needing oil flow
 //!   `Q_i = D_i · |ω|`, where `D_i = τ_max,i / p_relief` is the function's
 //!   displacement (m³/rad);
-//! - the pump delivers at most `Q_max · n/n_rated` and at most
-//!   `P_pump,max / p_pump` (its torque limiter); when the summed demand
+//! - the pump delivers at most `Q_max · n/n_rated` (a lower engine-speed
+//!   setting makes every function slower) and at most `P / p_pump`, where
+//!   `P` is the lesser of its own torque limiter and the engine's torque
+//!   headroom at today's speed; when the summed demand
 //!   exceeds that, every function slows by the same factor, so moving four
 //!   functions at once is slower than one: coordination matters;
 //! - a load-sensing pump runs at the highest resisting load pressure plus a
@@ -40,7 +42,7 @@ pub struct HydraulicSpec {
     pub standby_pressure: f64,
     /// Stand-by (leakage and pilot) flow, m³/s.
     pub standby_flow: f64,
-    /// Pump maximum flow at rated engine speed, m³/s.
+    /// Pump maximum flow at rated engine speed (the dial's top detent), m³/s.
     pub max_flow: f64,
     /// Pump input power limit (torque limiter), W.
     pub max_pump_power: f64,
@@ -106,6 +108,15 @@ pub struct Valves {
     pub pump_pressure: f64,
 }
 
+/// What the engine offers the pump this step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PumpDrive {
+    /// Engine speed over rated speed (0 while the engine is off).
+    pub flow_ratio: f64,
+    /// Shaft power the engine can give the pump at today's speed, W.
+    pub power_limit: f64,
+}
+
 /// Result of one hydraulic step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FlowCommand {
@@ -130,14 +141,13 @@ pub struct PumpLoad {
 
 impl Valves {
     /// Advance the spools by `dt` toward `setpoints` (already sanitised to
-    /// [−1, 1]) and share the pump flow. `speed_ratio` is engine speed over
-    /// rated speed.
+    /// [−1, 1]) and share the flow the pump can give with `drive`.
     pub fn command(
         &mut self,
         spec: &HydraulicSpec,
         setpoints: &[f64; 4],
         dt: f64,
-        speed_ratio: f64,
+        drive: PumpDrive,
     ) -> FlowCommand {
         let alpha = 1.0 - (-dt / spec.spool_tau).exp();
         let mut demand = [0.0; 4];
@@ -153,9 +163,10 @@ impl Valves {
             demand[i] = self.spool[i] * spec.max_speed[i];
             total += spec.displacement(i) * demand[i].abs();
         }
-        let geometric = spec.max_flow * speed_ratio.clamp(0.0, 1.2);
+        let geometric = spec.max_flow * drive.flow_ratio.clamp(0.0, 1.2);
         let pressure = self.pump_pressure.max(spec.standby_pressure);
-        let power_limited = spec.max_pump_power * spec.pump_efficiency / pressure;
+        let power = spec.max_pump_power.min(drive.power_limit.max(0.0));
+        let power_limited = power * spec.pump_efficiency / pressure;
         let available = geometric.min(power_limited);
         let share = if total > available {
             available / total
@@ -213,8 +224,46 @@ mod tests {
     /// An edit of the defaults and the field its error must name.
     type Case = (fn(&mut HydraulicSpec), &'static str);
 
+    /// An engine at rated speed with more headroom than the pump's limiter.
+    const FULL: PumpDrive = PumpDrive {
+        flow_ratio: 1.0,
+        power_limit: 1e9,
+    };
+
     fn field_of(spec: &HydraulicSpec) -> String {
         spec.validate().expect_err("refused").field().to_string()
+    }
+
+    #[test]
+    fn a_slower_engine_gives_slower_functions() {
+        let spec = HydraulicSpec::default();
+        let speed = |flow_ratio: f64| {
+            let mut v = Valves::default();
+            let drive = PumpDrive { flow_ratio, power_limit: 1e9 };
+            let mut c = FlowCommand::default();
+            for _ in 0..120 {
+                c = v.command(&spec, &[1.0, 1.0, 1.0, 1.0], 1.0 / 60.0, drive);
+            }
+            c.speed
+        };
+        let (fast, slow) = (speed(1.0), speed(1133.0 / 1800.0));
+        for i in 0..4 {
+            assert!(slow[i] < fast[i], "function {i}: {slow:?} vs {fast:?}");
+        }
+        assert_eq!(speed(0.0), [0.0; 4], "an engine that is off moves nothing");
+    }
+
+    #[test]
+    fn the_engine_headroom_limits_the_pump() {
+        let spec = HydraulicSpec::default();
+        let mut v = Valves {
+            pump_pressure: 20e6,
+            ..Valves::default()
+        };
+        let weak = PumpDrive { flow_ratio: 1.0, power_limit: 10_000.0 };
+        let c = v.command(&spec, &[1.0; 4], 1.0, weak);
+        let flow: f64 = (0..4).map(|i| spec.displacement(i) * c.speed[i].abs()).sum();
+        assert!(flow * 20e6 / spec.pump_efficiency <= 10_000.0 * 1.0001, "{flow}");
     }
 
     #[test]
@@ -289,7 +338,7 @@ mod tests {
         let mut v = Valves::default();
         let mut t = 0.0;
         while t < spec.spool_tau - 1e-9 {
-            v.command(&spec, &[1.0, 0.0, 0.0, 0.0], 1.0 / 600.0, 1.0);
+            v.command(&spec, &[1.0, 0.0, 0.0, 0.0], 1.0 / 600.0, FULL);
             t += 1.0 / 600.0;
         }
         // After one time constant a first-order lag reaches 1 − 1/e.
@@ -305,7 +354,7 @@ mod tests {
         let spec = HydraulicSpec::default();
         let mut v = Valves::default();
         for _ in 0..100 {
-            let c = v.command(&spec, &[0.04, -0.04, 0.03, 0.0], 1.0 / 60.0, 1.0);
+            let c = v.command(&spec, &[0.04, -0.04, 0.03, 0.0], 1.0 / 60.0, FULL);
             assert_eq!(c.speed, [0.0; 4]);
         }
     }
@@ -316,7 +365,7 @@ mod tests {
         let mut v = Valves::default();
         let mut c = FlowCommand::default();
         for _ in 0..120 {
-            c = v.command(&spec, &[1.0; 4], 1.0 / 60.0, 1.0);
+            c = v.command(&spec, &[1.0; 4], 1.0 / 60.0, FULL);
         }
         assert!(c.flow_share < 1.0);
         for i in 0..4 {
@@ -326,7 +375,7 @@ mod tests {
         // A single function alone gets its full speed.
         let mut v = Valves::default();
         for _ in 0..120 {
-            c = v.command(&spec, &[0.0, 0.0, 0.0, 1.0], 1.0 / 60.0, 1.0);
+            c = v.command(&spec, &[0.0, 0.0, 0.0, 1.0], 1.0 / 60.0, FULL);
         }
         assert!((c.speed[3] - spec.max_speed[3]).abs() < 1e-3);
     }

@@ -1,5 +1,5 @@
 //! Per-step metrics, named exactly as Vortex names them
-//! (`metric_names.csv` of the Vortex exports), plus two of excaval's own.
+//! (`metric_names.csv` of the Vortex exports), plus three of excaval's own.
 //!
 //! Units: counters are counts; times in s; `Current Engine Power` in W,
 //! `Engine Torque` in N·m, `Engine RPM (%)` in rpm (despite the name, as in
@@ -81,6 +81,7 @@ metrics! {
     score => "Current trainee score at that time",
     score_delta => "Score delta",
     setpoints_rejected => "Setpoints rejected",
+    engine_speed_setting => "Engine speed setting",
 }
 
 /// The infraction counters and the arc-restart counter, by Vortex name, in

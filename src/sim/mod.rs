@@ -84,7 +84,7 @@ impl Default for SimConfig {
             course: CourseParams::default(),
             hydraulics: HydraulicSpec::default(),
             engine: EngineSpec::default(),
-            max_exercise_time: 600.0,
+            max_exercise_time: 1_800.0,
             // Swing 0, boom raised, stick in, bucket curled: a travel pose.
             initial_joints: [0.0, 0.55, -1.75, -1.2],
             servo_gains: [(2500.0, 100.0); 4],
@@ -123,16 +123,40 @@ pub struct Setpoints {
     pub stick: f64,
     /// Bucket, + dump (joint angle increases).
     pub bucket: f64,
+    /// The engine-speed dial, rpm, snapped to its nearest detent
+    /// ([`EngineSpec::speed_settings`]); `None` leaves the dial where it is
+    /// (the dial is a latched control, the sticks are not).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub engine_speed: Option<f64>,
 }
 
 impl Setpoints {
-    /// All four at once, in function order.
+    /// All four sticks at once, in function order; the dial untouched.
     pub fn new(v: [f64; 4]) -> Self {
         Self {
             swing: v[0],
             boom: v[1],
             stick: v[2],
             bucket: v[3],
+            engine_speed: None,
+        }
+    }
+
+    /// These sticks with the dial turned to `rpm`.
+    pub fn with_engine_speed(self, rpm: f64) -> Self {
+        Self {
+            engine_speed: Some(rpm),
+            ..self
+        }
+    }
+
+    /// `self`, newer, replacing `older` before a step read it: the sticks
+    /// are the newest, the dial the newest that was turned (so a dial turn
+    /// is never lost to a later message that leaves the dial alone).
+    pub fn superseding(self, older: &Setpoints) -> Self {
+        Self {
+            engine_speed: self.engine_speed.or(older.engine_speed),
+            ..self
         }
     }
 

@@ -1,5 +1,6 @@
 //! [`Sim::step`]: one fixed physics step and everything derived from it.
 
+use super::hydraulics::PumpDrive;
 use super::infractions::{Infraction, BALL_KNOCK_DISTANCE, ENV_IMPULSE_THRESHOLD, POLE_FALL_TILT};
 use super::loads::actuator_torques;
 use super::machine::JOINT_LIMITS;
@@ -14,7 +15,10 @@ impl Sim {
             return &self.out;
         }
         let dt = self.config.dt;
-        let (u, rejected) = setpoints.sanitized();
+        let (u, mut rejected) = setpoints.sanitized();
+        if let Some(rpm) = setpoints.engine_speed {
+            rejected |= !self.engine.set_setting(&self.config.engine, rpm);
+        }
         if rejected {
             self.acc.rejected += 1;
         }
@@ -22,9 +26,11 @@ impl Sim {
         // Valves and pump.
         let hyd = self.config.hydraulics.clone();
         let hyd = &hyd;
-        let cmd = self
-            .valves
-            .command(hyd, &u, dt, self.engine.speed_ratio(&self.config.engine));
+        let drive = PumpDrive {
+            flow_ratio: self.engine.flow_ratio(&self.config.engine),
+            power_limit: self.engine.power_limit(&self.config.engine),
+        };
+        let cmd = self.valves.command(hyd, &u, dt, drive);
         let before = self.world.joint_state();
         for i in 0..4 {
             let lead = self.config.servo_lead;
@@ -73,14 +79,19 @@ impl Sim {
 
         // Metrics.
         let spec = &self.config.engine;
-        let active = u.iter().any(|x| x.abs() >= hyd.dead_band);
-        self.acc.idle.update(active, dt);
-        self.acc.fuel_litres += eng.fuel_rate * dt / spec.fuel_density;
+        self.acc.fuel_litres += eng.fuel_rate * dt;
         let m = &mut self.out.metrics;
-        m.engine_average_power = self.acc.power.push(eng.power_pct(spec));
-        m.engine_torque_average = self.acc.torque.push(eng.torque_pct(spec));
-        m.fuel_rate_average = self.acc.fuel.push(eng.fuel_pct(spec));
-        m.engine_rpm_average = self.acc.rpm.push(eng.rpm_pct(spec));
+        // The averages are means over the running time (zero before the
+        // key-on time), and a machine whose engine is off is not idling: as
+        // Vortex records them.
+        if eng.running {
+            let active = u.iter().any(|x| x.abs() >= hyd.dead_band);
+            self.acc.idle.update(active, dt);
+            m.engine_average_power = self.acc.power.push(eng.power_pct(spec));
+            m.engine_torque_average = self.acc.torque.push(eng.torque_pct(spec));
+            m.fuel_rate_average = self.acc.fuel.push(eng.fuel_pct(spec));
+            m.engine_rpm_average = self.acc.rpm.push(eng.rpm_pct(spec));
+        }
         m.current_engine_power = eng.power;
         m.engine_torque = eng.torque;
         m.engine_rpm = eng.rpm;
@@ -201,5 +212,6 @@ impl Sim {
             0.0
         };
         m.setpoints_rejected = self.acc.rejected as f64;
+        m.engine_speed_setting = self.engine.setting;
     }
 }
