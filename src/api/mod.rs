@@ -95,31 +95,44 @@ async fn healthz() -> &'static str {
 #[utoipa::path(get, path = "/metrics", tag = "service",
     responses((status = 200, description = "The text exposition format", body = String, content_type = "text/plain; version=0.0.4")))]
 async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
-    use std::fmt::Write;
+    use std::fmt::{Display, Write};
     use std::sync::atomic::Ordering::Relaxed;
+    use Kind::{Counter, Gauge};
     let s = &state.hub.stats;
     let w = &state.writer.stats;
+    let c = &state.connections;
     let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "# HELP excaval_live_sessions Sessions running now.\n# TYPE excaval_live_sessions gauge"
-    );
-    let _ = writeln!(
-        out,
-        "excaval_live_sessions {}",
-        s.live_sessions.load(Relaxed)
-    );
-    let _ = writeln!(
-        out,
-        "# HELP excaval_ticks_total Session ticks (one session, one step).\n# TYPE excaval_ticks_total counter"
-    );
-    let _ = writeln!(out, "excaval_ticks_total {}", s.ticks.load(Relaxed));
-    let _ = writeln!(out, "# HELP excaval_late_ticks_total Session ticks whose step started over 5 ms after its deadline.\n# TYPE excaval_late_ticks_total counter");
-    let _ = writeln!(
-        out,
-        "excaval_late_ticks_total {}",
-        s.late_ticks.load(Relaxed)
-    );
+    // One line per metric: the table reads better than rustfmt's five.
+    #[rustfmt::skip]
+    let plain: [(Kind, &str, &str, &dyn Display); 16] = [
+        (Gauge, "excaval_live_sessions", "Sessions running now.", &s.live_sessions.load(Relaxed)),
+        (Counter, "excaval_ticks_total", "Session ticks (one session, one step).", &s.ticks.load(Relaxed)),
+        (Counter, "excaval_late_ticks_total", "Session ticks whose step started over 5 ms after its deadline.", &s.late_ticks.load(Relaxed)),
+        (Counter, "excaval_overflowed_sessions_total", "Sessions ended because the client fell behind.", &s.overflowed.load(Relaxed)),
+        (Gauge, "excaval_open_sessions", "Sessions held by connections now (what --max-sessions bounds).", &s.open_sessions.load(Relaxed)),
+        (Gauge, "excaval_session_capacity", "Most sessions open at once (--max-sessions).", &state.hub.config().max_sessions),
+        (Gauge, "excaval_open_connections", "HTTP and WebSocket connections open now.", &c.open.load(Relaxed)),
+        (Gauge, "excaval_connection_capacity", "Most connections open at once (fitted under the open-file limit).", &c.max.load(Relaxed)),
+        (Counter, "excaval_refused_sessions_total", "Hellos refused for capacity.", &s.refused_capacity.load(Relaxed)),
+        (Counter, "excaval_evicted_connections_total", "Idle connections closed to make room at the cap.", &c.evicted.load(Relaxed)),
+        (Counter, "excaval_idle_closed_connections_total", "Connections closed by the idle timeout.", &c.idle_closed.load(Relaxed)),
+        (Counter, "excaval_refused_connections_total", "Connections refused at the cap with none idle.", &c.refused.load(Relaxed)),
+        (Counter, "excaval_db_commits_total", "Database transactions.", &w.commits.load(Relaxed)),
+        (Counter, "excaval_db_commit_seconds_total", "Summed commit latency.", &(w.commit_micros.load(Relaxed) as f64 / 1e6)),
+        (Gauge, "excaval_db_pending_writes", "Writes queued, not yet committed.", &state.writer.pending()),
+        (Counter, "excaval_db_failed_writes_total", "Writes that failed.", &w.failures.load(Relaxed)),
+    ];
+    for (kind, name, help, value) in plain {
+        let kind = match kind {
+            Gauge => "gauge",
+            Counter => "counter",
+        };
+        let _ = writeln!(
+            out,
+            "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}"
+        );
+    }
+    // The histogram's buckets are cumulative, one line each.
     let _ = writeln!(out, "# HELP excaval_tick_lateness_ms Lateness of each session tick's step start.\n# TYPE excaval_tick_lateness_ms histogram");
     let mut cumulative = 0;
     for (i, b) in s.lateness_buckets.iter().enumerate() {
@@ -133,91 +146,16 @@ async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
         );
     }
     let _ = writeln!(out, "excaval_tick_lateness_ms_count {cumulative}");
-    let _ = writeln!(out, "# HELP excaval_overflowed_sessions_total Sessions ended because the client fell behind.\n# TYPE excaval_overflowed_sessions_total counter");
-    let _ = writeln!(
-        out,
-        "excaval_overflowed_sessions_total {}",
-        s.overflowed.load(Relaxed)
-    );
-    let gauge = |out: &mut String, name: &str, help: &str, value: u64| {
-        let _ = writeln!(
-            out,
-            "# HELP {name} {help}\n# TYPE {name} gauge\n{name} {value}"
-        );
-    };
-    let c = &state.connections;
-    gauge(
-        &mut out,
-        "excaval_open_sessions",
-        "Sessions held by connections now (what --max-sessions bounds).",
-        s.open_sessions.load(Relaxed) as u64,
-    );
-    gauge(
-        &mut out,
-        "excaval_session_capacity",
-        "Most sessions open at once (--max-sessions).",
-        state.hub.config().max_sessions as u64,
-    );
-    gauge(
-        &mut out,
-        "excaval_open_connections",
-        "HTTP and WebSocket connections open now.",
-        c.open.load(Relaxed) as u64,
-    );
-    gauge(
-        &mut out,
-        "excaval_connection_capacity",
-        "Most connections open at once (fitted under the open-file limit).",
-        c.max.load(Relaxed) as u64,
-    );
-    let counter = |out: &mut String, name: &str, help: &str, value: u64| {
-        let _ = writeln!(
-            out,
-            "# HELP {name} {help}\n# TYPE {name} counter\n{name} {value}"
-        );
-    };
-    counter(
-        &mut out,
-        "excaval_refused_sessions_total",
-        "Hellos refused for capacity.",
-        s.refused_capacity.load(Relaxed),
-    );
-    counter(
-        &mut out,
-        "excaval_evicted_connections_total",
-        "Idle connections closed to make room at the cap.",
-        c.evicted.load(Relaxed),
-    );
-    counter(
-        &mut out,
-        "excaval_idle_closed_connections_total",
-        "Connections closed by the idle timeout.",
-        c.idle_closed.load(Relaxed),
-    );
-    counter(
-        &mut out,
-        "excaval_refused_connections_total",
-        "Connections refused at the cap with none idle.",
-        c.refused.load(Relaxed),
-    );
-    let commits = w.commits.load(Relaxed);
-    let _ = writeln!(out, "# HELP excaval_db_commits_total Database transactions.\n# TYPE excaval_db_commits_total counter");
-    let _ = writeln!(out, "excaval_db_commits_total {commits}");
-    let _ = writeln!(out, "# HELP excaval_db_commit_seconds_total Summed commit latency.\n# TYPE excaval_db_commit_seconds_total counter");
-    let _ = writeln!(
-        out,
-        "excaval_db_commit_seconds_total {}",
-        w.commit_micros.load(Relaxed) as f64 / 1e6
-    );
-    let _ = writeln!(out, "# HELP excaval_db_pending_writes Writes queued, not yet committed.\n# TYPE excaval_db_pending_writes gauge");
-    let _ = writeln!(out, "excaval_db_pending_writes {}", state.writer.pending());
-    let _ = writeln!(out, "# HELP excaval_db_failed_writes_total Writes that failed.\n# TYPE excaval_db_failed_writes_total counter");
-    let _ = writeln!(
-        out,
-        "excaval_db_failed_writes_total {}",
-        w.failures.load(Relaxed)
-    );
     ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], out)
+}
+
+/// A Prometheus metric type.
+#[derive(Clone, Copy)]
+enum Kind {
+    /// Goes up and down.
+    Gauge,
+    /// Only goes up.
+    Counter,
 }
 
 /// The live session WebSocket (docs/protocol.md).

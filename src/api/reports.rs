@@ -17,7 +17,7 @@ use super::types::{
 };
 use super::{ApiError, AppState, Instructor, SessionAccess};
 use crate::sim::Metrics;
-use crate::storage::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
+use crate::storage::{EventRow, ScoreRow, SessionFilter, SessionRow, StoredSummary, TraineeRow};
 
 use crate::sim::metrics::INFRACTION_COUNTERS as INFRACTIONS;
 
@@ -78,7 +78,7 @@ fn final_metrics(samples: &[(i64, f64, Value)]) -> Metrics {
 /// A stored session as read for its report.
 struct Stored {
     row: SessionRow,
-    summary: Option<Value>,
+    summary: Option<StoredSummary>,
     samples: Vec<(i64, f64, Value)>,
     events: Vec<EventRow>,
     scores: Vec<ScoreRow>,
@@ -302,8 +302,8 @@ async fn progress(
 }
 
 /// One session's entry in a progress list, its metrics from `summary`.
-fn progress_item(row: SessionRow, summary: Option<&Value>) -> ProgressItem {
-    let metric = |n: &str| summary.and_then(|s| s["metrics"][n].as_f64());
+fn progress_item(row: SessionRow, summary: Option<&StoredSummary>) -> ProgressItem {
+    let metric = |n: &str| summary.and_then(|s| s.metric(n));
     ProgressItem {
         engine: crate::score::ranges::PAPER_EXPERT_RANGES
             .iter()

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use utoipa::ToSchema;
 
-use crate::storage::{EventRow, ScoreRow, SessionRow};
+use crate::storage::{EventRow, ScoreRow, SessionRow, StoredSummary};
 
 /// The body of `POST /api/trainees`.
 #[derive(Debug, Clone, PartialEq, Deserialize, ToSchema)]
@@ -26,9 +26,12 @@ pub struct EnrolRequest {
 pub struct SessionReport {
     /// The session's header.
     pub session: SessionRow,
-    /// The final summary stored at the end (`null` while live).
+    /// The final summary stored at the end (`null` while live): `status`,
+    /// `steps`, `score` (points), `expert`, `breakdown`, `metrics` (final
+    /// values by Vortex name), `learned` (`null` when none), and for an
+    /// imported session `file_score` (points) and `not_judged`.
     #[schema(value_type = Option<Object>)]
-    pub summary: Option<Value>,
+    pub summary: Option<StoredSummary>,
     /// The learned scores from the stored samples; `null` on a rubric-only
     /// server.
     pub learned: Option<LearnedReport>,

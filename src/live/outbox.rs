@@ -16,7 +16,7 @@ use super::{LiveStats, NewSession};
 use crate::api::protocol::{
     ErrorCode, LearnedScore, LearnedSession, MachineDescription, RubricScore, ServerMsg, VERSION,
 };
-use crate::storage::{now_ms, WriteOp, Writer};
+use crate::storage::{now_ms, StoredLearned, StoredSummary, WriteOp, Writer};
 
 /// A session's way out: its client's channels, who it belongs to, and its
 /// bearer token. A restart hands `new` to the builder for the successor.
@@ -123,40 +123,8 @@ pub(crate) fn deliver(
 /// the never-dropped queue.
 fn message(id: &str, output: Output) -> ServerMsg {
     match output {
-        Output::State(StateFrame {
-            step,
-            time,
-            seq,
-            joints,
-            tip,
-            bodies,
-        }) => ServerMsg::State {
-            v: VERSION,
-            step,
-            time,
-            seq,
-            joints,
-            tip,
-            bodies,
-        },
-        Output::Score(ScoreFrame {
-            step,
-            time,
-            rubric,
-            delta,
-            learned,
-            metrics,
-        }) => ServerMsg::Score {
-            v: VERSION,
-            step,
-            time,
-            rubric: RubricScore {
-                total: rubric,
-                delta,
-            },
-            learned: learned.map(LearnedScore::from),
-            metrics,
-        },
+        Output::State(frame) => frame.into(),
+        Output::Score(frame) => frame.into(),
         Output::Event { step, time, event } => ServerMsg::Event {
             v: VERSION,
             step,
@@ -174,6 +142,36 @@ fn message(id: &str, output: Output) -> ServerMsg {
             metrics: e.metrics,
             restarting: e.restart,
         },
+    }
+}
+
+impl From<StateFrame> for ServerMsg {
+    fn from(f: StateFrame) -> Self {
+        ServerMsg::State {
+            v: VERSION,
+            step: f.step,
+            time: f.time,
+            seq: f.seq,
+            joints: f.joints,
+            tip: f.tip,
+            bodies: f.bodies,
+        }
+    }
+}
+
+impl From<ScoreFrame> for ServerMsg {
+    fn from(f: ScoreFrame) -> Self {
+        ServerMsg::Score {
+            v: VERSION,
+            step: f.step,
+            time: f.time,
+            rubric: RubricScore {
+                total: f.rubric,
+                delta: f.delta,
+            },
+            learned: f.learned.map(LearnedScore::from),
+            metrics: f.metrics,
+        }
     }
 }
 
@@ -209,12 +207,8 @@ fn store(id: &str, output: &Output, writer: &Writer) {
             store_sample(id, e.steps, e.time, &e.metrics, writer);
             let _ = writer.send(WriteOp::SessionEnded {
                 id: id.to_string(),
-                status: e.status,
                 ended_ms: now_ms(),
-                score: e.score,
-                expert: e.expert,
-                steps: e.steps,
-                summary_json: summary_json(e),
+                summary: stored_summary(e),
             });
         }
     }
@@ -231,19 +225,24 @@ fn store_sample(id: &str, step: u64, time: f64, metrics: &crate::sim::Metrics, w
     }
 }
 
-/// The stored summary of a session (`sessions.summary`), as JSON. The only
-/// place it is built.
-fn summary_json(e: &Ending) -> String {
-    serde_json::json!({
-        "status": e.status,
-        "steps": e.steps,
-        "score": e.score,
-        "expert": e.expert,
-        "breakdown": e.breakdown,
-        "metrics": e.metrics,
-        "learned": e.learned.as_ref().map(LearnedSession::from),
-    })
-    .to_string()
+/// The stored summary of a live session's ending.
+fn stored_summary(e: &Ending) -> StoredSummary {
+    StoredSummary {
+        status: e.status,
+        steps: e.steps,
+        score: e.score,
+        expert: e.expert,
+        breakdown: e.breakdown.clone(),
+        metrics: e.metrics.by_name(),
+        learned: e.learned.as_ref().map(|l| StoredLearned {
+            dynamic: l.dynamic,
+            safety: l.safety,
+            learned: l.learned,
+            points: l.points,
+        }),
+        file_score: None,
+        not_judged: Vec::new(),
+    }
 }
 
 #[cfg(test)]
@@ -285,8 +284,8 @@ mod tests {
 
     #[test]
     fn the_stored_summary_says_the_status_as_the_column_does() {
-        let json = summary_json(&ending(SessionStatus::TimeUp, false));
-        let v: serde_json::Value = serde_json::from_str(&json).expect("json");
+        let v = serde_json::to_value(stored_summary(&ending(SessionStatus::TimeUp, false)))
+            .expect("json");
         assert_eq!(v["status"], "time_up");
         assert_eq!(v["steps"], 120);
         assert_eq!(v["score"], -5.0);
@@ -392,7 +391,7 @@ mod tests {
             .session_summary("s1")
             .expect("query")
             .expect("a summary");
-        assert_eq!(summary["status"], "interrupted");
+        assert_eq!(summary.status, SessionStatus::Interrupted);
     }
 
     #[test]

@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::operators::headless::{run_profile, Recording, SessionSummary};
 use crate::operators::{draw_profiles, SkillProfile};
 use crate::sim::{Metrics, SimConfig, SimError};
-use crate::storage::{now_ms, push_sample, Storage, StorageError, WriteOp};
+use crate::storage::{now_ms, push_sample, Storage, StorageError, StoredSummary, WriteOp};
 
 pub use crate::stats::spearman;
 
@@ -268,22 +268,20 @@ pub fn store(
             });
         }
         let sum = &s.summary;
-        let summary_json = serde_json::json!({
-            "status": sum.status,
-            "steps": sum.steps,
-            "score": sum.score,
-            "expert": sum.expert,
-            "breakdown": sum.breakdown,
-            "metrics": sum.summary,
-        });
         ops.push(WriteOp::SessionEnded {
             id,
-            status: status(&sum.status)?,
             ended_ms: now + (sum.summary.exercise_time * 1000.0) as i64,
-            score: sum.score,
-            expert: sum.expert,
-            steps: sum.steps,
-            summary_json: summary_json.to_string(),
+            summary: StoredSummary {
+                status: status(&sum.status)?,
+                steps: sum.steps,
+                score: sum.score,
+                expert: sum.expert,
+                breakdown: sum.breakdown.clone(),
+                metrics: sum.summary.by_name(),
+                learned: None,
+                file_score: None,
+                not_judged: Vec::new(),
+            },
         });
     }
     storage.write_all(&ops)?;

@@ -94,6 +94,18 @@ pub const INFRACTION_COUNTERS: [&str; 6] = [
     "Number of times user had to restart an arc",
 ];
 
+impl Metrics {
+    /// Every metric by Vortex name, each in its own unit (what a stored
+    /// summary holds).
+    pub fn by_name(&self) -> std::collections::BTreeMap<String, f64> {
+        Self::NAMES
+            .iter()
+            .zip(self.values())
+            .map(|(k, v)| ((*k).to_string(), v))
+            .collect()
+    }
+}
+
 impl Serialize for Metrics {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeMap;

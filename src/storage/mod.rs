@@ -6,6 +6,7 @@
 mod bulk;
 mod read;
 mod status;
+mod summary;
 mod trainees;
 mod writer;
 
@@ -16,6 +17,7 @@ use rusqlite::Connection;
 pub use bulk::push_sample;
 pub use read::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
 pub use status::{SessionStatus, UnknownStatus};
+pub use summary::{StoredLearned, StoredSummary};
 pub use trainees::{Enrolment, TraineeAccess};
 pub use writer::{WriteOp, Writer};
 
@@ -151,6 +153,11 @@ impl Storage {
     /// step, `score` its last rubric total, `expert` false (an interrupted
     /// session is not a completed one), and a summary with the last
     /// metrics. Returns how many.
+    ///
+    /// Why JSON built in SQL here and not a [`StoredSummary`]: the whole
+    /// recovery is one statement over every stale session. It writes the
+    /// summary's required fields in their stored shape (this module's
+    /// test reads it back typed).
     pub fn interrupt_live(&self, now_ms: i64) -> Result<usize, StorageError> {
         let conn = self.connect()?;
         conn.execute(
@@ -187,4 +194,58 @@ pub fn now_ms() -> i64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_millis() as i64)
         .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Guards the one summary written by hand (in SQL): a session a crash
+    /// left live reads back as a typed summary with its last metrics.
+    #[test]
+    fn a_crashed_sessions_recovered_summary_reads_typed() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let storage = Storage::open(&dir.path().join("c.db")).expect("db");
+        let mut ops = vec![
+            WriteOp::Trainee {
+                id: "ann".into(),
+                name: "Ann".into(),
+                now_ms: 1,
+            },
+            WriteOp::SessionStarted {
+                id: "s1".into(),
+                trainee_id: "ann".into(),
+                exercise: "arc_swipe".into(),
+                seed: 1,
+                started_ms: 1_000,
+                source: "live".into(),
+                token: None,
+                origin: None,
+            },
+        ];
+        let mut last = 0.0;
+        let metrics = r#"{"Exercise Time":2.5,"Number of poles touched":1.0}"#;
+        push_sample(
+            &mut ops,
+            "s1",
+            150,
+            2.5,
+            metrics.into(),
+            Some(-5.0),
+            &mut last,
+        );
+        storage.write_all(&ops).expect("stored");
+        assert_eq!(storage.interrupt_live(9_000).expect("recovered"), 1);
+        let summary = storage
+            .session_summary("s1")
+            .expect("reads")
+            .expect("a summary");
+        assert_eq!(summary.status, SessionStatus::Interrupted);
+        assert_eq!(
+            (summary.steps, summary.score, summary.expert),
+            (150, -5.0, false)
+        );
+        assert_eq!(summary.metric("Number of poles touched"), Some(1.0));
+        assert!(summary.breakdown.is_empty() && summary.learned.is_none());
+    }
 }

@@ -3,7 +3,7 @@
 use rusqlite::{params, Connection, OptionalExtension, Row};
 use serde::Serialize;
 
-use super::{Storage, StorageError};
+use super::{Storage, StorageError, StoredSummary};
 
 /// A trainee.
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
@@ -192,7 +192,7 @@ impl Storage {
     }
 
     /// A session's stored final summary, if it has ended.
-    pub fn session_summary(&self, id: &str) -> Result<Option<serde_json::Value>, StorageError> {
+    pub fn session_summary(&self, id: &str) -> Result<Option<StoredSummary>, StorageError> {
         let text: Option<String> = self
             .q(|c| {
                 c.query_row("SELECT summary FROM sessions WHERE id = ?1", [id], |r| {
@@ -201,7 +201,13 @@ impl Storage {
                 .optional()
             })?
             .flatten();
-        text.map(|t| json("sessions", &t)).transpose()
+        text.map(|t| {
+            serde_json::from_str(&t).map_err(|e| StorageError::Corrupt {
+                table: "sessions",
+                why: format!("summary of {id}: {e}"),
+            })
+        })
+        .transpose()
     }
 
     /// A session's samples: `(step, time, metrics object)` in step order.

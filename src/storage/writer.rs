@@ -90,22 +90,15 @@ pub enum WriteOp {
         /// Learned safety display score, when there is one.
         safety: Option<f64>,
     },
-    /// A session ended.
+    /// A session ended: its status, score, expert flag and steps columns
+    /// are its summary's.
     SessionEnded {
         /// Session id.
         id: String,
-        /// Final status.
-        status: super::SessionStatus,
         /// End, ms since epoch.
         ended_ms: i64,
-        /// Final rubric total.
-        score: f64,
-        /// Expert session.
-        expert: bool,
-        /// Physics steps.
-        steps: u64,
-        /// Final summary as JSON.
-        summary_json: String,
+        /// The final summary (`sessions.summary`).
+        summary: super::StoredSummary,
     },
     /// Commit everything before this and answer.
     Flush(Sender<()>),
@@ -217,13 +210,24 @@ pub(super) fn apply(conn: &Connection, op: &WriteOp) -> rusqlite::Result<()> {
                 params![session_id, *step as i64, time, rubric, delta, dynamic, safety],
             )
             .map(|_| ()),
-        WriteOp::SessionEnded { id, status, ended_ms, score, expert, steps, summary_json } => conn
-            .execute(
+        WriteOp::SessionEnded { id, ended_ms, summary } => {
+            let summary_json = serde_json::to_string(summary)
+                .map_err(|e| rusqlite::Error::ToSqlConversionFailure(Box::new(e)))?;
+            conn.execute(
                 "UPDATE sessions SET status = ?2, ended_ms = ?3, score = ?4, expert = ?5, steps = ?6, summary = ?7
                  WHERE id = ?1",
-                params![id, status.as_str(), ended_ms, score, *expert as i64, *steps as i64, summary_json],
+                params![
+                    id,
+                    summary.status.as_str(),
+                    ended_ms,
+                    summary.score,
+                    summary.expert as i64,
+                    summary.steps as i64,
+                    summary_json
+                ],
             )
-            .map(|_| ()),
+            .map(|_| ())
+        }
         WriteOp::Flush(_) => Ok(()),
     }
 }

@@ -4,7 +4,9 @@
 
 use serde::Serialize;
 
-use crate::storage::{now_ms, push_sample, Storage, StorageError, TraineeAccess, WriteOp};
+use crate::storage::{
+    now_ms, push_sample, Storage, StorageError, StoredSummary, TraineeAccess, WriteOp,
+};
 use crate::vortex::{VortexSession, SCORE};
 
 /// What an import stored of one session, and how its rubric compares.
@@ -101,28 +103,25 @@ pub fn store_imported(
                 &mut last,
             );
         }
-        let metrics = serde_json::Value::Object(
-            s.rows
-                .last()
-                .map(|r| row_map(&s.columns, r))
-                .unwrap_or_default(),
-        );
-        let summary = serde_json::json!({
-            "status": "ended",
-            "steps": s.rows.len(),
-            "score": score,
-            "expert": expert,
-            "breakdown": a.breakdown,
-            "metrics": metrics,
-        });
+        let metrics = s
+            .rows
+            .last()
+            .map(|r| s.columns.iter().cloned().zip(r.iter().copied()).collect())
+            .unwrap_or_default();
         ops.push(WriteOp::SessionEnded {
             id: s.id.clone(),
-            status: crate::storage::SessionStatus::Ended,
             ended_ms: now,
-            score,
-            expert,
-            steps: s.rows.len() as u64,
-            summary_json: summary.to_string(),
+            summary: StoredSummary {
+                status: crate::storage::SessionStatus::Ended,
+                steps: s.rows.len() as u64,
+                score,
+                expert,
+                breakdown: a.breakdown.clone(),
+                metrics,
+                learned: None,
+                file_score: None,
+                not_judged: Vec::new(),
+            },
         });
         report.push(ImportedSession {
             id: s.id.clone(),

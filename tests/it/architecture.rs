@@ -87,7 +87,8 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
         ("rubric", &[][..]),
         ("sim", &["rubric", "choices"][..]),
         ("score", &["sim", "rubric", "stats", "choices"][..]),
-        ("storage", &["identity"][..]),
+        // The stored summary records the rubric's deductions as they are.
+        ("storage", &["identity", "rubric"][..]),
         (
             "operators",
             &[

@@ -312,3 +312,52 @@ pub fn succeeded(out: &std::process::Output) {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// An `excaval serve` child process that has logged its address.
+pub struct SpawnedServer {
+    /// The process.
+    pub child: std::process::Child,
+    /// The address it listens on, `host:port`.
+    pub addr: String,
+    /// Its log lines up to and including the one with the address.
+    pub startup: Vec<String>,
+    /// The rest of its log, read on a thread so the child never blocks on
+    /// a full pipe; complete once the child has exited.
+    pub rest: std::thread::JoinHandle<Vec<String>>,
+}
+
+/// Spawn `command` (an `excaval serve` on an ephemeral port, as the caller
+/// builds it) with its log on a pipe, and wait for the line naming its
+/// address (`addr=`).
+pub fn spawn_serve(mut command: std::process::Command) -> SpawnedServer {
+    use std::io::{BufRead, BufReader};
+    let mut child = command
+        .env("RUST_LOG", "info")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawns");
+    let stderr = child.stderr.take().expect("stderr");
+    let mut lines = BufReader::new(stderr).lines();
+    let mut startup = Vec::new();
+    let addr = loop {
+        let line = lines
+            .next()
+            .expect("server logs its address")
+            .expect("utf-8");
+        let addr = line
+            .split("addr=")
+            .nth(1)
+            .map(|rest| rest.split_whitespace().next().expect("address").to_string());
+        startup.push(line);
+        if let Some(addr) = addr {
+            break addr;
+        }
+    };
+    let rest = std::thread::spawn(move || lines.map_while(Result::ok).collect());
+    SpawnedServer {
+        child,
+        addr,
+        startup,
+        rest,
+    }
+}

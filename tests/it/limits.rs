@@ -1,14 +1,13 @@
 //! Connection limits under attack, bounded: a slowloris and idle
 //! connections past the open-file limit leave `/healthz` answering.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
-use crate::common::{serve_config, TestServer};
+use crate::common::{serve_config, spawn_serve, SpawnedServer, TestServer};
 
 /// `GET /healthz` on a fresh connection, with a hang guard (not a timing
 /// assertion: a server that never answers fails here instead of hanging).
@@ -93,7 +92,8 @@ async fn idle_connections_past_the_fd_limit_leave_healthz_answering() {
     let dir = tempfile::tempdir().expect("tmp");
     let db = dir.path().join("x.db");
     // The server under a hard limit of 200 descriptors.
-    let mut child = Command::new("sh")
+    let mut command = Command::new("sh");
+    command
         .arg("-c")
         .arg("ulimit -n 200 && exec \"$0\" \"$@\"")
         .arg(env!("CARGO_BIN_EXE_excaval"))
@@ -106,26 +106,18 @@ async fn idle_connections_past_the_fd_limit_leave_healthz_answering() {
             "t",
         ])
         .arg("--db")
-        .arg(&db)
-        .env("RUST_LOG", "info")
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawns");
-    let stderr = child.stderr.take().expect("stderr");
-    let mut lines = BufReader::new(stderr).lines();
-    let mut addr = String::new();
-    let mut cap = String::new();
-    for line in lines.by_ref() {
-        let line = line.expect("utf-8");
-        if let Some(rest) = line.split("max_connections=").nth(1) {
-            cap = rest.split_whitespace().next().unwrap_or("").to_string();
-        }
-        if let Some(rest) = line.split("addr=").nth(1) {
-            addr = rest.split_whitespace().next().expect("address").to_string();
-            break;
-        }
-    }
-    let log = std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<_>>());
+        .arg(&db);
+    let SpawnedServer {
+        mut child,
+        addr,
+        startup,
+        rest: log,
+    } = spawn_serve(command);
+    let cap = startup
+        .iter()
+        .find_map(|l| l.split("max_connections=").nth(1))
+        .and_then(|rest| rest.split_whitespace().next())
+        .unwrap_or("");
     assert_eq!(cap, "100", "the cap fits under the lowered limit");
     // Twice the limit in idle connections, more than the server could hold.
     let mut idle = Vec::new();

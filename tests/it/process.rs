@@ -1,14 +1,15 @@
 //! The server as a process: SIGKILL loses at most a second, SIGTERM ends
 //! sessions cleanly and exits 0.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use excaval::storage::Storage;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::Value;
 use tokio_tungstenite::tungstenite::Message;
+
+use crate::common::spawn_serve;
 
 /// Start `excaval serve` on an ephemeral port; returns the child and its address.
 fn spawn_server(dir: &std::path::Path) -> (Child, String) {
@@ -17,31 +18,16 @@ fn spawn_server(dir: &std::path::Path) -> (Child, String) {
 
 /// [`spawn_server`] with extra `serve` arguments.
 fn spawn_server_with(dir: &std::path::Path, extra: &[&str]) -> (Child, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_excaval"))
+    let mut command = Command::new(env!("CARGO_BIN_EXE_excaval"));
+    command
         .args(["serve", "--addr", "127.0.0.1:0", "--instructor-token", "t"])
         // Durability, not identity: any trainee id opens a session.
         .arg("--open-enrolment")
         .args(extra)
         .arg("--db")
-        .arg(dir.join("excaval.db"))
-        .env("RUST_LOG", "info")
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawns");
-    let stderr = child.stderr.take().expect("stderr");
-    let mut lines = BufReader::new(stderr).lines();
-    let addr = loop {
-        let line = lines
-            .next()
-            .expect("server logs its address")
-            .expect("utf-8");
-        if let Some(rest) = line.split("addr=").nth(1) {
-            break rest.split_whitespace().next().expect("address").to_string();
-        }
-    };
-    // Keep draining the log so the child never blocks on a full pipe.
-    std::thread::spawn(move || for _ in lines {});
-    (child, addr)
+        .arg(dir.join("excaval.db"));
+    let server = spawn_serve(command);
+    (server.child, server.addr)
 }
 
 /// Drive a session with a constant swing for `seconds`; returns the session
@@ -116,8 +102,10 @@ async fn sigkill_loses_at_most_the_last_second_of_a_session() {
         "ended at its last stored instant"
     );
     let summary = storage.session_summary(&id).expect("q").expect("a summary");
-    assert_eq!(summary["status"], "interrupted");
-    assert_eq!(summary["metrics"], last.2, "the last stored metrics");
+    assert_eq!(summary.status, excaval::storage::SessionStatus::Interrupted);
+    let last_metrics: std::collections::BTreeMap<String, f64> =
+        serde_json::from_value(last.2.clone()).expect("numbers");
+    assert_eq!(summary.metrics, last_metrics, "the last stored metrics");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
