@@ -52,6 +52,22 @@ async function listSessions() {
   $('list-section').classList.remove('hidden');
 }
 
+// An imported session's own score (its file's) beside ours, and what the
+// file cannot judge; hidden for every other session.
+function showFileScore(f, ours) {
+  $('r-file').classList.toggle('hidden', !f);
+  if (!f) return fill($('r-file'), []);
+  const apart = f.difference === 0
+    ? ' — it agrees with ours.'
+    : ` — ${Math.abs(f.difference).toFixed(0)} points ${f.difference < 0 ? 'below' : 'above'} ours (${ours.toFixed(0)}).`;
+  fill($('r-file'), [
+    "Imported: the file's own score ", el('b', 'file-score', f.score.toFixed(0)), apart,
+    ...(f.not_judged.length
+      ? [' Rules we cannot judge from this file (their metrics are not in it): ', el('span', 'not-judged', f.not_judged.join('; ')), '.']
+      : []),
+  ]);
+}
+
 async function showReport(id) {
   const r = await api(`/api/sessions/${encodeURIComponent(id)}`);
   $('report-section').classList.remove('hidden');
@@ -61,6 +77,7 @@ async function showReport(id) {
   $('r-score').textContent = r.rubric.total.toFixed(0);
   $('r-time').textContent = r.time.toFixed(1);
   $('r-goals').textContent = r.goals.toFixed(0);
+  showFileScore(r.file_score, r.rubric.total);
   fill($('r-breakdown'), r.rubric.breakdown.length
     ? r.rubric.breakdown.map(d => row([d.metric, d.points]))
     : [row(['no deductions'])]);

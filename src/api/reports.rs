@@ -12,8 +12,8 @@ use utoipa_axum::routes;
 
 use super::error::{ErrorBody, Refusals};
 use super::types::{
-    EngineVerdict, LearnedReport, Progress, ProgressItem, RubricReport, ScoredSession, Series,
-    SessionReport, Verdict,
+    EngineVerdict, FileScoreReport, LearnedReport, Progress, ProgressItem, RubricReport,
+    ScoredSession, Series, SessionReport, Verdict,
 };
 use super::{ApiError, AppState, Instructor, SessionAccess};
 use crate::sim::Metrics;
@@ -136,9 +136,18 @@ fn build_report(
         step: samples.iter().map(|(s, _, _)| *s).collect(),
         time: samples.iter().map(|(_, t, _)| *t).collect(),
     };
+    // An imported session's own score, beside the total shown as ours.
+    let file_score = summary.as_ref().and_then(|s| {
+        s.file_score.map(|score| FileScoreReport {
+            score,
+            difference: score - rubric.total,
+            not_judged: s.not_judged.clone(),
+        })
+    });
     SessionReport {
         engine,
         events,
+        file_score,
         goals: m.goals_met,
         infractions,
         learned,

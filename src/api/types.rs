@@ -37,6 +37,10 @@ pub struct SessionReport {
     pub learned: Option<LearnedReport>,
     /// The rubric's assessment of the last sample.
     pub rubric: RubricReport,
+    /// An imported session's own score from its file, beside ours
+    /// (`rubric.total`); `null` for every other session and for files
+    /// without a score.
+    pub file_score: Option<FileScoreReport>,
     /// Infraction and arc-restart counters at the last sample, by Vortex name.
     pub infractions: BTreeMap<String, f64>,
     /// Exercise time at the last sample, s.
@@ -102,6 +106,20 @@ pub struct RubricReport {
     /// Expert as stored at the end: completed above the threshold (false
     /// while live).
     pub expert: bool,
+}
+
+/// An imported session's own score from its file against ours.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct FileScoreReport {
+    /// The file's final score, points (0 best … −100): the sum of its
+    /// `Current trainee score at that time` deltas.
+    pub score: f64,
+    /// The file's score minus ours (`rubric.total`), points: 0 when they
+    /// agree, negative when the file deducted more.
+    pub difference: f64,
+    /// The rubric's metrics the file does not record, by Vortex name: their
+    /// rules could not be judged, one cause of a difference.
+    pub not_judged: Vec<String>,
 }
 
 /// One rubric rule's deduction ([`crate::rubric::Deduction`]).

@@ -40,8 +40,8 @@ pub fn import(args: ImportArgs) -> anyhow::Result<()> {
         let file = s.file_score.map_or("—".to_string(), |f| format!("{f:.0}"));
         let verdict = if s.disagrees() { "DISAGREES" } else { "agrees" };
         println!(
-            "{}  rows {}  file score {file}  recomputed {:.0}  {verdict}",
-            s.id, s.rows, s.recomputed
+            "{}  rows {}  events {}  file score {file}  recomputed {:.0}  {verdict}",
+            s.id, s.rows, s.events, s.recomputed
         );
         if s.existing_trainee {
             println!(

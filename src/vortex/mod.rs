@@ -8,6 +8,7 @@
 //! wide files carry it as a per-row delta (first row 0), so the readers sum
 //! it and the writer takes differences.
 
+pub mod events;
 mod long;
 mod names;
 pub mod scoring;
@@ -16,7 +17,7 @@ mod wide;
 
 pub use long::read_long;
 pub use names::{human_name, VORTEX_METRICS};
-pub use stored::{export_session, store_imported, ImportedSession};
+pub use stored::{export_session, store_imported, ImportError, ImportedSession};
 pub use wide::{read_wide, write_wide};
 
 use crate::sim::metrics::INFRACTION_COUNTERS;

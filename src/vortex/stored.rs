@@ -1,5 +1,6 @@
 //! Vortex sessions into storage and back: imports (one transaction, the
-//! rubric recomputed) and the wide export of stored sessions. The adapter
+//! rubric recomputed, the events the counters imply, the file's own score
+//! kept beside ours) and the wide export of stored sessions. The adapter
 //! lives here, with the file format; storage knows only its records.
 
 use serde::Serialize;
@@ -7,7 +8,28 @@ use serde::Serialize;
 use crate::storage::{
     now_ms, push_sample, Storage, StorageError, StoredSummary, TraineeAccess, WriteOp,
 };
+use crate::vortex::events::{derive_events, TooManyEvents};
 use crate::vortex::{VortexSession, SCORE};
+
+/// Why an import stored nothing.
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    /// The database refused (a session already stored, an id outside the
+    /// id rule, SQLite).
+    #[error(transparent)]
+    Storage(#[from] StorageError),
+    /// A session's counters imply implausibly many events.
+    #[error("{file}: session {session}: {source}")]
+    TooManyEvents {
+        /// File.
+        file: String,
+        /// Session id.
+        session: String,
+        /// Where and what.
+        #[source]
+        source: TooManyEvents,
+    },
+}
 
 /// What an import stored of one session, and how its rubric compares.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -21,6 +43,9 @@ pub struct ImportedSession {
     pub existing_trainee: bool,
     /// Rows (samples) stored.
     pub rows: usize,
+    /// Events stored: one per rise of a counter
+    /// ([`crate::vortex::events::derive_events`]).
+    pub events: usize,
     /// The file's own score, when it has one.
     pub file_score: Option<f64>,
     /// The rubric recomputed from the counters, time and path score.
@@ -45,13 +70,16 @@ impl ImportedSession {
 /// (Vortex files do not name the operator); both must pass the id rule
 /// ([`crate::identity::check_id`]). A trainee already stored keeps its
 /// name (reported as `existing_trainee`). The expert flag follows the
-/// file's score when present, else the recomputed rubric.
+/// file's score when present, else the recomputed rubric. The events the
+/// counters imply are stored as live events are, at their rows' steps;
+/// the summary keeps the file's own score and the rules the file cannot
+/// judge, for reports to show beside ours.
 pub fn store_imported(
     storage: &Storage,
     sessions: &[VortexSession],
     file: &str,
     rubric: &crate::Rubric,
-) -> Result<Vec<ImportedSession>, StorageError> {
+) -> Result<Vec<ImportedSession>, ImportError> {
     let now = now_ms();
     let mut ops = Vec::new();
     let mut report = Vec::new();
@@ -62,8 +90,18 @@ pub fn store_imported(
             .trainee
             .clone()
             .unwrap_or_else(|| format!("vortex-{}", s.id));
-        crate::identity::check_id("session id", &s.id)?;
-        crate::identity::check_id("trainee id", &trainee)?;
+        crate::identity::check_id("session id", &s.id).map_err(StorageError::from)?;
+        crate::identity::check_id("trainee id", &trainee).map_err(StorageError::from)?;
+        let events = derive_events(s).map_err(|source| ImportError::TooManyEvents {
+            file: file.to_string(),
+            session: s.id.clone(),
+            source,
+        })?;
+        let not_judged: Vec<String> = rubric
+            .metrics()
+            .filter(|m| s.column(m).is_none())
+            .map(str::to_string)
+            .collect();
         let existing_trainee = !matches!(storage.trainee_access(&trainee)?, TraineeAccess::Unknown);
         let score = s.file_score.unwrap_or(a.total);
         let expert = rubric.is_expert_session(completed, score);
@@ -103,6 +141,15 @@ pub fn store_imported(
                 &mut last,
             );
         }
+        for e in &events {
+            ops.push(WriteOp::Event {
+                session_id: s.id.clone(),
+                step: e.row as u64,
+                time: e.time,
+                kind: e.event.kind().into(),
+                detail_json: e.event.detail().to_string(),
+            });
+        }
         let metrics = s
             .rows
             .last()
@@ -119,8 +166,8 @@ pub fn store_imported(
                 breakdown: a.breakdown.clone(),
                 metrics,
                 learned: None,
-                file_score: None,
-                not_judged: Vec::new(),
+                file_score: s.file_score,
+                not_judged: not_judged.clone(),
             },
         });
         report.push(ImportedSession {
@@ -128,14 +175,11 @@ pub fn store_imported(
             trainee,
             existing_trainee,
             rows: s.rows.len(),
+            events: events.len(),
             file_score: s.file_score,
             recomputed: a.total,
             breakdown: a.breakdown,
-            not_judged: rubric
-                .metrics()
-                .filter(|m| s.column(m).is_none())
-                .map(str::to_string)
-                .collect(),
+            not_judged,
         });
     }
     storage.write_all(&ops)?;

@@ -3,7 +3,7 @@
 // (closed enrolment, as deployed). Screenshots go to artifacts/ (ignored).
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { spawn } from 'node:child_process';
+import { spawn, execFileSync } from 'node:child_process';
 import { mkdtempSync, mkdirSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
@@ -143,6 +143,21 @@ test('server data is shown as text: markup in a session list never runs', async 
   assert.equal(await page.evaluate(() => window.__xss), undefined, 'no injected script ran');
   assert.equal(await page.evaluate(() => document.querySelectorAll('#sessions img').length), 0, 'no element was made');
   assert.ok((await page.textContent('#sessions tbody')).includes(evil), 'the text is shown as it is');
+  assert.deepEqual(errors, []);
+});
+
+test("an imported session's report shows the file's own score beside ours and the events its counters imply", async () => {
+  const { page, errors } = await watchedPage();
+  // Stored beside the running server (WAL): the fixture of tests/data/vortex/README.md.
+  execFileSync(bin, ['import', join(root, 'tests/data/vortex/rises.csv'), '--db', join(dir, 'x.db')]);
+  await page.goto(`${base}/instructor.html#session=fx-rises&token=${TOKEN}`);
+  await page.waitForSelector('#r-file:not(.hidden)');
+  assert.equal(await page.textContent('#r-score'), '-21', 'ours');
+  assert.equal(await page.textContent('#r-file .file-score'), '-31', "the file's own");
+  assert.match(await page.textContent('#r-file'), /10 points below ours/);
+  assert.match(await page.textContent('#r-file .not-judged'), /Average score per path/);
+  assert.equal((await page.$$('#r-events tr')).length, 9, 'one event per counter rise');
+  await page.screenshot({ path: join(shots, 'report-imported.png'), fullPage: true });
   assert.deepEqual(errors, []);
 });
 

@@ -346,6 +346,7 @@ async fn a_report_has_every_part_the_instructor_page_reads() {
         [
             "engine",
             "events",
+            "file_score",
             "goals",
             "infractions",
             "learned",
