@@ -12,12 +12,12 @@ use utoipa_axum::routes;
 
 use super::error::{ErrorBody, Refusals};
 use super::types::{
-    EngineVerdict, LearnedReport, Progress, ProgressItem, RubricReport, ScoredSession, Series,
-    SessionReport, Verdict,
+    EngineVerdict, FileScoreReport, LearnedReport, Progress, ProgressItem, RubricReport,
+    ScoredSession, Series, SessionReport, Verdict,
 };
 use super::{ApiError, AppState, Instructor, SessionAccess};
 use crate::sim::Metrics;
-use crate::storage::{EventRow, ScoreRow, SessionFilter, SessionRow, TraineeRow};
+use crate::storage::{EventRow, ScoreRow, SessionFilter, SessionRow, StoredSummary, TraineeRow};
 
 use crate::sim::metrics::INFRACTION_COUNTERS as INFRACTIONS;
 
@@ -78,7 +78,7 @@ fn final_metrics(samples: &[(i64, f64, Value)]) -> Metrics {
 /// A stored session as read for its report.
 struct Stored {
     row: SessionRow,
-    summary: Option<Value>,
+    summary: Option<StoredSummary>,
     samples: Vec<(i64, f64, Value)>,
     events: Vec<EventRow>,
     scores: Vec<ScoreRow>,
@@ -136,9 +136,18 @@ fn build_report(
         step: samples.iter().map(|(s, _, _)| *s).collect(),
         time: samples.iter().map(|(_, t, _)| *t).collect(),
     };
+    // An imported session's own score, beside the total shown as ours.
+    let file_score = summary.as_ref().and_then(|s| {
+        s.file_score.map(|score| FileScoreReport {
+            score,
+            difference: score - rubric.total,
+            not_judged: s.not_judged.clone(),
+        })
+    });
     SessionReport {
         engine,
         events,
+        file_score,
         goals: m.goals_met,
         infractions,
         learned,
@@ -302,8 +311,8 @@ async fn progress(
 }
 
 /// One session's entry in a progress list, its metrics from `summary`.
-fn progress_item(row: SessionRow, summary: Option<&Value>) -> ProgressItem {
-    let metric = |n: &str| summary.and_then(|s| s["metrics"][n].as_f64());
+fn progress_item(row: SessionRow, summary: Option<&StoredSummary>) -> ProgressItem {
+    let metric = |n: &str| summary.and_then(|s| s.metric(n));
     ProgressItem {
         engine: crate::score::ranges::PAPER_EXPERT_RANGES
             .iter()

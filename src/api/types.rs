@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use utoipa::ToSchema;
 
-use crate::storage::{EventRow, ScoreRow, SessionRow};
+use crate::storage::{EventRow, ScoreRow, SessionRow, StoredSummary};
 
 /// The body of `POST /api/trainees`.
 #[derive(Debug, Clone, PartialEq, Deserialize, ToSchema)]
@@ -26,14 +26,21 @@ pub struct EnrolRequest {
 pub struct SessionReport {
     /// The session's header.
     pub session: SessionRow,
-    /// The final summary stored at the end (`null` while live).
+    /// The final summary stored at the end (`null` while live): `status`,
+    /// `steps`, `score` (points), `expert`, `breakdown`, `metrics` (final
+    /// values by Vortex name), `learned` (`null` when none), and for an
+    /// imported session `file_score` (points) and `not_judged`.
     #[schema(value_type = Option<Object>)]
-    pub summary: Option<Value>,
+    pub summary: Option<StoredSummary>,
     /// The learned scores from the stored samples; `null` on a rubric-only
     /// server.
     pub learned: Option<LearnedReport>,
     /// The rubric's assessment of the last sample.
     pub rubric: RubricReport,
+    /// An imported session's own score from its file, beside ours
+    /// (`rubric.total`); `null` for every other session and for files
+    /// without a score.
+    pub file_score: Option<FileScoreReport>,
     /// Infraction and arc-restart counters at the last sample, by Vortex name.
     pub infractions: BTreeMap<String, f64>,
     /// Exercise time at the last sample, s.
@@ -99,6 +106,20 @@ pub struct RubricReport {
     /// Expert as stored at the end: completed above the threshold (false
     /// while live).
     pub expert: bool,
+}
+
+/// An imported session's own score from its file against ours.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct FileScoreReport {
+    /// The file's final score, points (0 best … −100): the sum of its
+    /// `Current trainee score at that time` deltas.
+    pub score: f64,
+    /// The file's score minus ours (`rubric.total`), points: 0 when they
+    /// agree, negative when the file deducted more.
+    pub difference: f64,
+    /// The rubric's metrics the file does not record, by Vortex name: their
+    /// rules could not be judged, one cause of a difference.
+    pub not_judged: Vec<String>,
 }
 
 /// One rubric rule's deduction ([`crate::rubric::Deduction`]).
