@@ -8,6 +8,9 @@ const $ = id => document.getElementById(id);
 const view = new View($('view'));
 const input = new Input();
 let ws = null, seq = 0, paused = false, sendTimer = null, history = [], learnedHistory = [];
+// The engine-speed dial of the session (welcome.engine_dial): its detents and
+// the one the trainee chose, kept across restarts and reconnects.
+let dial = null, dialIndex = null;
 // The server's facts (GET /api/config): the expert rule and ranges, the
 // engine's rated power. Until they arrive, nothing is claimed about experts.
 let config = null;
@@ -45,6 +48,7 @@ function onScore(m) {
   $('score').textContent = m.rubric.total.toFixed(0);
   $('time').textContent = x['Exercise Time'].toFixed(1);
   for (const [id, name] of Object.entries(counters)) $(id).textContent = x[name].toFixed(0);
+  $('rpm').textContent = x['Engine RPM (%)'].toFixed(0);
   const load = config ? 100 * x['Current Engine Power'] / config.rated_power_w : 0;
   $('load').textContent = load.toFixed(0);
   $('load-bar').style.width = `${Math.min(100, load)}%`;
@@ -144,6 +148,7 @@ function connect(want) {
         else $('conn-message').textContent = '';
         retries = 0;
         view.build(m);
+        onWelcomeDial(m.engine_dial);
         $('status').textContent = `session ${m.session_id.slice(0, 8)} · seed ${m.seed}`;
         $('status').dataset.session = m.session_id;
         $('report-link').href = `/instructor.html#session=${m.session_id}&token=${m.session_token}`;
@@ -167,9 +172,30 @@ function connect(want) {
   clearInterval(sendTimer);
   sendTimer = setInterval(() => {
     const [swing, boom, stick, bucket] = input.read();
-    send({ type: 'setpoints', seq: ++seq, swing, boom, stick, bucket });
+    turnDial(input.dialSteps());
+    const msg = { type: 'setpoints', seq: ++seq, swing, boom, stick, bucket };
+    if (dial) msg.engine_speed = dial.settings_rpm[dialIndex];
+    send(msg);
   }, 1000 / 30);
 }
+
+// Turn the dial `steps` detents (clamped to its ends) and show the setting.
+function turnDial(steps) {
+  if (!dial) return;
+  dialIndex = Math.max(0, Math.min(dial.settings_rpm.length - 1, dialIndex + steps));
+  $('dial').textContent = dial.settings_rpm[dialIndex].toFixed(0);
+}
+
+function onWelcomeDial(d) {
+  if (!d || !Array.isArray(d.settings_rpm) || !d.settings_rpm.length) return;
+  const keep = dial && dialIndex !== null ? dial.settings_rpm[dialIndex] : d.default_rpm;
+  dial = d;
+  const i = d.settings_rpm.indexOf(keep);
+  dialIndex = i >= 0 ? i : Math.max(0, d.settings_rpm.indexOf(d.default_rpm));
+  turnDial(0);
+}
+$('dial-down').onclick = () => turnDial(-1);
+$('dial-up').onclick = () => turnDial(1);
 
 $('connect').addEventListener('submit', e => {
   e.preventDefault();

@@ -7,15 +7,40 @@
 //   A / D  swing left / right    W / S  stick out / in
 //   J / L  bucket curl / dump    I / K  boom down / up
 //   hold Shift for half speed
+// The engine-speed dial: [ / ] (or - / +) one detent down / up; on a
+// gamepad the shoulder buttons LB / RB (or the d-pad down / up).
+const DIAL_KEYS = { '[': -1, '-': -1, ']': 1, '+': 1, '=': 1 };
+const DIAL_BUTTONS = [[4, -1], [5, 1], [13, -1], [12, 1]];
 const KEYS = { a: [0, 1], d: [0, -1], i: [1, -1], k: [1, 1], w: [2, 1], s: [2, -1], j: [3, -1], l: [3, 1] };
 
 export class Input {
   constructor(target = window) {
     this.down = new Set();
     this.slow = false;
-    target.addEventListener('keydown', e => { if (e.target.tagName === 'INPUT') return; this.down.add(e.key.toLowerCase()); this.slow = e.shiftKey; });
+    this.dial = 0;
+    this.buttons = new Set();
+    target.addEventListener('keydown', e => {
+      if (e.target.tagName === 'INPUT') return;
+      if (DIAL_KEYS[e.key] && !e.repeat) this.dial += DIAL_KEYS[e.key];
+      this.down.add(e.key.toLowerCase());
+      this.slow = e.shiftKey;
+    });
     target.addEventListener('keyup', e => { this.down.delete(e.key.toLowerCase()); this.slow = e.shiftKey; });
     window.addEventListener('blur', () => this.down.clear());
+  }
+
+  /** Dial detents asked for since the last call (+ up, − down). */
+  dialSteps() {
+    const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
+    for (const [b, step] of DIAL_BUTTONS) {
+      const pressed = Boolean(pads[0]?.buttons[b]?.pressed);
+      // A press counts once, on its way down.
+      if (pressed && !this.buttons.has(b)) this.dial += step;
+      if (pressed) this.buttons.add(b); else this.buttons.delete(b);
+    }
+    const steps = this.dial;
+    this.dial = 0;
+    return steps;
   }
 
   /** [swing, boom, stick, bucket] */

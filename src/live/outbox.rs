@@ -14,7 +14,8 @@ use tokio::sync::mpsc::error::TrySendError;
 use super::session::{Ending, Output, ScoreFrame, Session, StateFrame};
 use super::{LiveStats, NewSession};
 use crate::api::protocol::{
-    EngineDial, ErrorCode, LearnedScore, LearnedSession, MachineDescription, RubricScore, ServerMsg, VERSION,
+    EngineDial, ErrorCode, LearnedScore, LearnedSession, MachineDescription, RubricScore,
+    ServerMsg, VERSION,
 };
 use crate::storage::{now_ms, StoredLearned, StoredSummary, WriteOp, Writer};
 

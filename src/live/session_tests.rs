@@ -21,8 +21,16 @@ fn session_with(config: SimConfig, cadence: Cadence) -> Session {
     )
 }
 
+/// The default machine with its engine started before the session: these
+/// tests are about the session's input and output, not the key-on.
+fn running_engine() -> SimConfig {
+    let mut c = SimConfig::default();
+    c.engine.start_delay = 0.0;
+    c
+}
+
 fn session() -> Session {
-    session_with(SimConfig::default(), CADENCE)
+    session_with(running_engine(), CADENCE)
 }
 
 /// The input slot as a client that sent `setpoints` long ago left it.
@@ -66,6 +74,7 @@ const PUSH: Setpoints = Setpoints {
     boom: 1.0,
     stick: -1.0,
     bucket: 0.5,
+    engine_speed: None,
 };
 
 #[test]
@@ -78,7 +87,7 @@ fn frames_come_every_state_every_and_scores_every_score_every_step() {
             quiet_steps: 30,
         },
     ] {
-        let mut s = session_with(SimConfig::default(), cadence);
+        let mut s = session_with(running_engine(), cadence);
         let (mut states, mut scores) = (Vec::new(), Vec::new());
         for _ in 0..12 {
             for o in tick(&mut s, held(Setpoints::default())) {
@@ -133,7 +142,7 @@ fn pause_freezes_the_session_and_resume_continues_it() {
 /// Step a fresh simulator of the default course with `first` for `n`
 /// steps, then with zero setpoints up to `total`: its joints.
 fn reference(first: Setpoints, n: u64, total: u64) -> [crate::sim::JointState; 4] {
-    let mut sim = Sim::new(SimConfig::default(), 3).expect("sim");
+    let mut sim = Sim::new(running_engine(), 3).expect("sim");
     for k in 0..total {
         sim.step(&if k < n { first } else { Setpoints::default() });
     }
@@ -146,7 +155,7 @@ fn a_quiet_client_keeps_its_setpoints_for_quiet_steps_then_gets_zero() {
         quiet_steps: 10,
         ..CADENCE
     };
-    let mut s = session_with(SimConfig::default(), cadence);
+    let mut s = session_with(running_engine(), cadence);
     let out = tick(
         &mut s,
         TickInput::Read {
@@ -185,7 +194,7 @@ fn a_busy_input_slot_keeps_the_setpoints_and_is_no_sign_of_a_quiet_client() {
         quiet_steps: 5,
         ..CADENCE
     };
-    let mut s = session_with(SimConfig::default(), cadence);
+    let mut s = session_with(running_engine(), cadence);
     tick(
         &mut s,
         TickInput::Read {
@@ -301,7 +310,7 @@ fn a_burst_of_restarts_is_one_restart() {
 fn time_up_ends_as_time_up_with_a_last_score_and_no_expert() {
     let config = SimConfig {
         max_exercise_time: 0.55,
-        ..SimConfig::default()
+        ..running_engine()
     };
     let mut s = session_with(config, CADENCE);
     let mut last = Vec::new();
@@ -334,7 +343,7 @@ fn time_up_ends_as_time_up_with_a_last_score_and_no_expert() {
 
 #[test]
 fn a_completed_course_ends_as_completed_and_an_expert_run_is_expert() {
-    let d = SimConfig::default();
+    let d = running_engine();
     // One gate straight ahead, the machine swung away from it: a short
     // run that still has to swing through the gate.
     let config = SimConfig {

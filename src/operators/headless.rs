@@ -1,5 +1,5 @@
 //! Running one headless session to its end with a scripted operator, and
-//! recording it the way the live server records a trainee's session.
+//! recording it at Vortex's rate (1 Hz), as real demonstrations are.
 
 use serde::Serialize;
 
@@ -7,9 +7,12 @@ use crate::operators::{ScriptedOperator, SkillProfile, Style};
 use crate::sim::{EndReason, Metrics, SimEvent};
 use crate::sim::{Sim, SimConfig, SimError};
 
-/// Physics steps per stored sample and score: 10 Hz at the default 60 Hz,
-/// the live server's scoring rate.
-pub const SAMPLE_EVERY: u64 = crate::sim::RECORD_EVERY;
+/// Simulated time between two recorded samples, s: 1 Hz, the rate of real
+/// Vortex exports. Synthetic sessions last minutes, and 120 of them at the
+/// live server's 10 Hz would be 0.4 million stored samples for the same
+/// information the scorer reads at 1 Hz (it resamples every source to 1 Hz).
+/// The last step is always recorded.
+pub const SAMPLE_PERIOD: f64 = 1.0;
 
 /// Result of a headless session: the `excaval simulate --json` object.
 #[derive(Debug, Clone, Serialize)]
@@ -102,6 +105,7 @@ fn drive(
     let mut rec = Recording::default();
     let mut reason = EndReason::Completed;
     let mut gave_up = false;
+    let every = ((SAMPLE_PERIOD / sim.config().dt).round() as u64).max(1);
     loop {
         let sp = op.act_in(&sim);
         if op.gave_up() {
@@ -117,7 +121,7 @@ fn drive(
                     event: *e,
                 });
             }
-            if out.step % SAMPLE_EVERY == 0 || out.done {
+            if out.step % every == 0 || out.done {
                 rec.samples.push(RecordedSample {
                     step: out.step,
                     time: out.time,

@@ -182,13 +182,7 @@ fn one(
     // noise as they are.
     let u = (derive_seed(operator_seed, 1) >> 11) as f64 / (1u64 << 53) as f64;
     sim.engine.start_delay = KEY_ON_RANGE[0] + u * (KEY_ON_RANGE[1] - KEY_ON_RANGE[0]);
-    let (summary, recording) = run_profile(
-        sim,
-        &operator,
-        profile,
-        course_seed,
-        operator_seed,
-    )?;
+    let (summary, recording) = run_profile(sim, &operator, profile, course_seed, operator_seed)?;
     Ok(SyntheticSession {
         operator,
         operator_index: o,

@@ -131,7 +131,7 @@ impl SkillProfile {
             safety_margin: -0.3,
             lapse_rate: 0.05,
             lapse_duration: 1.2,
-            speed: 0.1,
+            speed: 0.12,
             stroke_limit: 0.6,
             control: ControlLaw::Proportional,
             // The dial as the machine starts: a first-week trainee leaves it.
@@ -249,7 +249,7 @@ pub const JITTER: f64 = 0.5;
 
 /// Exponent on the stratified latent skill of a population (> 1: more
 /// novices than experts).
-pub const SKILL_SKEW: f64 = 2.0;
+pub const SKILL_SKEW: f64 = 3.0;
 
 /// A seeded population of `n` operator profiles. The latent skills are
 /// stratified over [0, 1] (one per `1/n` band, jittered inside it, then

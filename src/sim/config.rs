@@ -21,7 +21,7 @@ pub const DT_RANGE: [f64; 2] = [1e-4, 0.05];
 /// (a session ends at `max_exercise_time` at the latest). One million is
 /// 4.6 h of simulated time at the default 60 Hz, and bounds how long any
 /// headless session can run.
-pub const MAX_STEPS: u64 = 1_000_000;
+pub const MAX_STEPS: u64 = 2_000_000;
 
 /// Allowed initial swing angle, inclusive, rad (one turn either way; the
 /// swing itself is unlimited).
@@ -270,14 +270,14 @@ mod tests {
 
     #[test]
     fn a_config_implying_too_many_steps_is_refused() {
-        // 600 s at the smallest dt is 6 million steps.
+        // 1,800 s at the smallest dt is 18 million steps.
         let c = SimConfig {
             dt: 1e-4,
             ..SimConfig::default()
         };
         let e = c.validate().expect_err("refused");
         assert_eq!(e.field(), "max_exercise_time");
-        assert!(e.to_string().contains("6000000 steps"), "{e}");
+        assert!(e.to_string().contains("18000000 steps"), "{e}");
         let c = SimConfig {
             dt: 1e-4,
             max_exercise_time: 100.0,
@@ -348,8 +348,8 @@ mod tests {
         c.hydraulics.max_torque[1] = -330_000.0;
         assert_eq!(field_of(&c), "hydraulics.max_torque[1]");
         let mut c = SimConfig::default();
-        c.engine.speed_tau = -0.3;
-        assert_eq!(field_of(&c), "engine.speed_tau");
+        c.engine.governor_tau = -0.3;
+        assert_eq!(field_of(&c), "engine.governor_tau");
         let mut c = SimConfig::default();
         c.course.jitter[0] = -0.05;
         assert_eq!(field_of(&c), "course.jitter[0]");

@@ -338,7 +338,7 @@ mod tests {
         let d = CourseParams::default();
         let cases: [Case; 11] = [
             (|p| p.gates = 65, "course.gates"),
-            (|p| p.arcs = 9, "course.arcs"),
+            (|p| p.arcs = 12, "course.arcs"),
             (|p| p.inner_radius = 3.0, "course.inner_radius"),
             (|p| p.arc_spacing = 3.0, "course.arc_spacing"),
             (|p| p.arc_spacing = -3.0, "course.arc_spacing"),

@@ -131,7 +131,8 @@ impl EngineSpec {
         let fuel = Domain::closed(0.0, 1.0, "L/s per 1,000 rpm (or its square)");
         fuel.check("engine.idle_fuel_linear", self.idle_fuel_linear)?;
         fuel.check("engine.idle_fuel_quadratic", self.idle_fuel_quadratic)?;
-        Domain::closed(0.0, 1e-3, "L/s per W").check("engine.fuel_per_power", self.fuel_per_power)?;
+        Domain::closed(0.0, 1e-3, "L/s per W")
+            .check("engine.fuel_per_power", self.fuel_per_power)?;
         Domain::closed(1e-6, 10.0, "L/s")
             .check("engine.fuel_rate_reference", self.fuel_rate_reference)?;
         Ok(())
@@ -139,7 +140,10 @@ impl EngineSpec {
 
     /// The rated speed: the dial's top detent, rpm.
     pub fn rated_rpm(&self) -> f64 {
-        self.speed_settings.last().copied().unwrap_or(self.default_setting)
+        self.speed_settings
+            .last()
+            .copied()
+            .unwrap_or(self.default_setting)
     }
 
     /// The detent nearest to `rpm`; `None` for a non-finite value.
@@ -246,14 +250,25 @@ impl Engine {
         // draw would otherwise read as an unbounded torque.
         let load = (pump_power / omega.max(20.0)).min(self.pump_torque_limit(spec));
         let resisting = spec.no_load_torque + load;
-        let error = self.setting * RPM_TO_RAD_S - omega;
-        let torque = (resisting + spec.inertia * error / spec.governor_tau).clamp(0.0, spec.peak_torque);
-        let omega = (omega + (torque - resisting) / spec.inertia * dt).max(0.0);
+        let target = self.setting * RPM_TO_RAD_S;
+        let error = target - omega;
+        let torque =
+            (resisting + spec.inertia * error / spec.governor_tau).clamp(0.0, spec.peak_torque);
+        let next = omega + (torque - resisting) / spec.inertia * dt;
+        // The governor cuts or adds fuel at the setting: a step never
+        // carries the speed past it (a light rotor or a governor faster than
+        // the step would otherwise overshoot and ring).
+        let omega = if (omega - target) * (next - target) < 0.0 {
+            target
+        } else {
+            next.max(0.0)
+        };
         self.rpm = omega / RPM_TO_RAD_S;
         let power = torque * omega;
         let n = self.rpm / 1_000.0;
-        let fuel_rate =
-            spec.idle_fuel_linear * n + spec.idle_fuel_quadratic * n * n + spec.fuel_per_power * power;
+        let fuel_rate = spec.idle_fuel_linear * n
+            + spec.idle_fuel_quadratic * n * n
+            + spec.fuel_per_power * power;
         EngineOutput {
             running: true,
             setting: self.setting,
@@ -306,7 +321,10 @@ mod tests {
         let d = EngineSpec::default();
         let cases: [Case; 16] = [
             (|s| s.speed_settings.clear(), "engine.speed_settings"),
-            (|s| s.speed_settings = vec![1800.0; 17], "engine.speed_settings"),
+            (
+                |s| s.speed_settings = vec![1800.0; 17],
+                "engine.speed_settings",
+            ),
             (|s| s.speed_settings[1] = 5000.0, "engine.speed_settings[1]"),
             (|s| s.speed_settings[2] = 1000.0, "engine.speed_settings"),
             (|s| s.default_setting = 1700.0, "engine.default_setting"),
@@ -318,9 +336,15 @@ mod tests {
             (|s| s.governor_tau = -0.25, "engine.governor_tau"),
             (|s| s.start_delay = -1.0, "engine.start_delay"),
             (|s| s.idle_fuel_linear = -1e-4, "engine.idle_fuel_linear"),
-            (|s| s.idle_fuel_quadratic = f64::INFINITY, "engine.idle_fuel_quadratic"),
+            (
+                |s| s.idle_fuel_quadratic = f64::INFINITY,
+                "engine.idle_fuel_quadratic",
+            ),
             (|s| s.fuel_per_power = 1.0, "engine.fuel_per_power"),
-            (|s| s.fuel_rate_reference = 0.0, "engine.fuel_rate_reference"),
+            (
+                |s| s.fuel_rate_reference = 0.0,
+                "engine.fuel_rate_reference",
+            ),
         ];
         for (edit, field) in cases {
             let mut s = d.clone();
@@ -362,8 +386,12 @@ mod tests {
         let spec = EngineSpec::default();
         let out = run(&spec, 1800.0, STANDBY, 4.0);
         let off = (spec.start_delay / DT).round() as usize - 1;
-        assert!(out[..off].iter().all(|o| !o.running && o.rpm == 0.0 && o.power == 0.0));
-        assert!(out[..off].iter().all(|o| o.fuel_rate == 0.0 && o.torque == 0.0));
+        assert!(out[..off]
+            .iter()
+            .all(|o| !o.running && o.rpm == 0.0 && o.power == 0.0));
+        assert!(out[..off]
+            .iter()
+            .all(|o| o.fuel_rate == 0.0 && o.torque == 0.0));
         assert!(out[off].running, "runs from the key-on time");
     }
 
@@ -372,7 +400,10 @@ mod tests {
         let spec = EngineSpec::default();
         for o in run(&spec, 1356.0, 30_000.0, 8.0) {
             let omega = o.rpm * std::f64::consts::TAU / 60.0;
-            assert!((o.power - o.torque * omega).abs() <= 1e-9 * o.power.max(1.0), "{o:?}");
+            assert!(
+                (o.power - o.torque * omega).abs() <= 1e-9 * o.power.max(1.0),
+                "{o:?}"
+            );
         }
     }
 
@@ -439,7 +470,11 @@ mod tests {
     fn pump_flow_and_power_limit_scale_with_engine_speed() {
         let spec = EngineSpec::default();
         let mut e = Engine::new(&spec);
-        assert_eq!(e.flow_ratio(&spec), 0.0, "an engine that is off pumps nothing");
+        assert_eq!(
+            e.flow_ratio(&spec),
+            0.0,
+            "an engine that is off pumps nothing"
+        );
         e.rpm = 900.0;
         assert!((e.flow_ratio(&spec) - 0.5).abs() < 1e-12);
         e.rpm = 1800.0;
@@ -447,7 +482,10 @@ mod tests {
         let headroom = spec.peak_torque - spec.no_load_torque;
         assert!((full - headroom * 1800.0 * RPM_TO_RAD_S).abs() < 1e-6);
         e.rpm = 900.0;
-        assert!(e.power_limit(&spec) < full / 2.0, "the anti-stall control backs off");
+        assert!(
+            e.power_limit(&spec) < full / 2.0,
+            "the anti-stall control backs off"
+        );
     }
 
     #[test]

@@ -279,8 +279,8 @@ mod tests {
                 _ => None,
             })
             .collect();
-        assert_eq!(passed, vec![0, 1, 2, 3]);
-        assert_eq!(p.next_gate, 4);
+        assert_eq!(passed, vec![0, 1, 2, 3, 4, 5]);
+        assert_eq!(p.next_gate, 6);
         assert_eq!(p.path_scores.len(), 1);
         assert!(p.path_scores[0] > 99.0);
     }

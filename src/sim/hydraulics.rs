@@ -160,7 +160,9 @@ impl Valves {
                 (u - spec.dead_band * u.signum()) / (1.0 - spec.dead_band)
             };
             self.spool[i] += (u - self.spool[i]) * alpha;
-            demand[i] = self.spool[i] * spec.max_speed[i];
+            // A full spool gets at most the flow the pump makes at today's
+            // engine speed: every function is slower at a lower setting.
+            demand[i] = self.spool[i] * spec.max_speed[i] * drive.flow_ratio.clamp(0.0, 1.0);
             total += spec.displacement(i) * demand[i].abs();
         }
         let geometric = spec.max_flow * drive.flow_ratio.clamp(0.0, 1.2);
@@ -239,7 +241,10 @@ mod tests {
         let spec = HydraulicSpec::default();
         let speed = |flow_ratio: f64| {
             let mut v = Valves::default();
-            let drive = PumpDrive { flow_ratio, power_limit: 1e9 };
+            let drive = PumpDrive {
+                flow_ratio,
+                power_limit: 1e9,
+            };
             let mut c = FlowCommand::default();
             for _ in 0..120 {
                 c = v.command(&spec, &[1.0, 1.0, 1.0, 1.0], 1.0 / 60.0, drive);
@@ -260,10 +265,18 @@ mod tests {
             pump_pressure: 20e6,
             ..Valves::default()
         };
-        let weak = PumpDrive { flow_ratio: 1.0, power_limit: 10_000.0 };
+        let weak = PumpDrive {
+            flow_ratio: 1.0,
+            power_limit: 10_000.0,
+        };
         let c = v.command(&spec, &[1.0; 4], 1.0, weak);
-        let flow: f64 = (0..4).map(|i| spec.displacement(i) * c.speed[i].abs()).sum();
-        assert!(flow * 20e6 / spec.pump_efficiency <= 10_000.0 * 1.0001, "{flow}");
+        let flow: f64 = (0..4)
+            .map(|i| spec.displacement(i) * c.speed[i].abs())
+            .sum();
+        assert!(
+            flow * 20e6 / spec.pump_efficiency <= 10_000.0 * 1.0001,
+            "{flow}"
+        );
     }
 
     #[test]

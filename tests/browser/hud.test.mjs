@@ -90,6 +90,14 @@ test('an enrolled trainee drives with the keyboard, hits a pole, ends, and reads
   const before = await page.textContent('#joints');
   const swing0 = Number(before.trim().split(/\s+/)[0]);
 
+  // The engine-speed dial: two detents down from the default 1,800 rpm; the
+  // engine (started a couple of seconds into the session) settles there.
+  await page.waitForFunction(() => document.querySelector('#dial').textContent === '1800');
+  await page.keyboard.press('[');
+  await page.keyboard.press('[');
+  await page.waitForFunction(() => document.querySelector('#dial').textContent === '1356');
+  await page.waitForFunction(() => Math.abs(Number(document.querySelector('#rpm').textContent) - 1356) < 30, null, { timeout: 15000 });
+
   // Hold D: swing right. With seed 4 the bucket meets the first pole within a second.
   await page.keyboard.down('d');
   await page.waitForFunction(() => Number(document.querySelector('#poles-touched').textContent) >= 1, null, { timeout: 15000 });

@@ -91,10 +91,7 @@ fn the_issue_cases_are_errors_naming_their_field() {
             json!({"servo_gains": [[2500, 100], [-2500, 100], [2500, 100], [2500, 100]]}),
             "servo_gains[1][0]",
         ),
-        (
-            with("engine.droop_rpm_per_nm", json!(-0.45)),
-            "engine.droop_rpm_per_nm",
-        ),
+        (with("engine.inertia", json!(-6.0)), "engine.inertia"),
     ];
     for (v, field) in cases {
         assert_eq!(refused_field(v.clone()), field, "{v}");
@@ -118,13 +115,13 @@ fn unknown_fields_are_refused_in_every_section() {
 fn partial_hydraulics_and_engine_sections_keep_the_other_defaults() {
     let v = json!({
         "hydraulics": {"max_flow": 6.0e-3},
-        "engine": {"rated_power": 100000.0},
+        "engine": {"power_reference": 100000.0},
         "course": {"gates": 4}
     });
     let config: SimConfig = serde_json::from_value(v).expect("a partial config parses");
     let mut expected = SimConfig::default();
     expected.hydraulics.max_flow = 6.0e-3;
-    expected.engine.rated_power = 100_000.0;
+    expected.engine.power_reference = 100_000.0;
     expected.course.gates = 4;
     assert_eq!(config, expected);
     assert!(Sim::new(config, 1).is_ok());
@@ -198,21 +195,18 @@ fn every_field_at_either_end_of_its_domain_builds_and_steps() {
         ("hydraulics.max_flow", 1e-6, 1.0),
         ("hydraulics.max_pump_power", 100.0, 1e7),
         ("hydraulics.pump_efficiency", 0.01, 1.0),
-        ("engine.rated_power", 1e3, 1e7),
-        ("engine.peak_torque", 10.0, 4000.0),
-        ("engine.high_idle_rpm", 300.0, 1e4),
-        ("engine.rated_rpm", 100.0, 1e4),
-        ("engine.max_rpm", 100.0, 1e4),
-        ("engine.droop_rpm_per_nm", 0.0, 2.9),
-        ("engine.speed_tau", 1e-3, 100.0),
-        ("engine.friction_base", 0.0, 1e5),
-        ("engine.friction_per_rpm", 0.0, 100.0),
-        ("engine.accessory_power", 0.0, 1e6),
-        ("engine.idle_fuel", 0.0, 1.0),
-        ("engine.marginal_efficiency", 0.01, 1.0),
-        ("engine.fuel_lhv", 1e6, 1e9),
-        ("engine.fuel_density", 0.1, 10.0),
-        ("engine.fuel_rate_reference", 1e-4, 10.0),
+        ("engine.speed_settings[0]", 300.0, 1300.0),
+        ("engine.peak_torque", 212.0, 1e5),
+        ("engine.power_reference", 1e3, 1e7),
+        ("engine.max_rpm", 1800.0, 1e4),
+        ("engine.no_load_torque", 0.0, 805.0),
+        ("engine.inertia", 0.01, 1e3),
+        ("engine.governor_tau", 1e-3, 100.0),
+        ("engine.start_delay", 0.0, 3600.0),
+        ("engine.idle_fuel_linear", 0.0, 1.0),
+        ("engine.idle_fuel_quadratic", 0.0, 1.0),
+        ("engine.fuel_per_power", 0.0, 1e-3),
+        ("engine.fuel_rate_reference", 1e-6, 10.0),
     ];
     let counts = ["solver_iterations", "course.gates", "course.arcs"];
     let mut gains_ends = Vec::new();
@@ -282,7 +276,7 @@ fn a_bad_config_file_exits_with_one_line_naming_the_field() {
 fn a_partial_config_file_runs() {
     let dir = tempfile::tempdir().expect("tmp");
     let p = dir.path().join("short.json");
-    let text = r#"{"max_exercise_time": 1.0, "hydraulics": {"max_flow": 0.006}, "engine": {"rated_power": 100000}}"#;
+    let text = r#"{"max_exercise_time": 1.0, "hydraulics": {"max_flow": 0.006}, "engine": {"power_reference": 100000}}"#;
     std::fs::write(&p, text).expect("write");
     let out = excaval(&[
         "simulate",

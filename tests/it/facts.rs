@@ -16,7 +16,7 @@ async fn pages_reports_and_the_scorer_share_one_rule_and_one_set_of_ranges() {
     assert_eq!(config["expert_rule"]["expert_above"], -25.0);
     assert_eq!(
         config["rated_power_w"],
-        excaval::SimConfig::default().engine.rated_power
+        excaval::SimConfig::default().engine.power_reference
     );
     assert_eq!(config["score_hz"], 10.0);
     // The ranges are the committed scorer's manifest's.

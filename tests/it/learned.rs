@@ -140,7 +140,7 @@ fn the_committed_models_were_trained_on_the_population_the_simulator_makes_today
         "--operators",
         "40",
         "--sessions",
-        "1",
+        "3",
         "--seed",
         "7",
     ];

@@ -17,7 +17,7 @@ fn smooth_completes_the_default_course_with_no_infraction_in_the_expert_ranges()
     for seed in [1, 2, 3] {
         let s = headless::run(SimConfig::default(), Style::Smooth, seed).expect("session");
         let m = &s.summary;
-        assert_eq!(m.goals_met, 8.0, "seed {seed}");
+        assert_eq!(m.goals_met, 11.0, "seed {seed}");
         for name in COUNTERS {
             assert_eq!(m.get(name), Some(0.0), "seed {seed}: {name}");
         }

@@ -17,6 +17,7 @@ fn bits(s: &SyntheticSession) -> Vec<u64> {
 fn a_population_is_bit_identical_whatever_the_threads() {
     let config = PopulationConfig {
         operators: 6,
+        sessions: 1,
         seed: 3,
         ..Default::default()
     };
@@ -59,10 +60,13 @@ fn a_population_is_bit_identical_whatever_the_threads() {
 #[test]
 fn the_default_population_spans_the_scale_and_follows_skill() {
     let pop = run(&PopulationConfig::default(), &|_, _| {}).expect("runs");
-    assert_eq!(pop.len(), 40);
+    assert_eq!(pop.len(), 40 * 3);
     let experts = pop.iter().filter(|s| s.summary.expert).count();
     let share = experts as f64 / pop.len() as f64;
-    assert!((0.15..=0.25).contains(&share), "{experts} experts of 40");
+    assert!(
+        (0.15..=0.25).contains(&share),
+        "{experts} expert sessions of 120"
+    );
     let worst = pop.iter().map(|s| s.summary.score).fold(0.0, f64::min);
     assert!(worst <= -80.0, "worst {worst}");
     for name in excaval::sim::metrics::INFRACTION_COUNTERS {

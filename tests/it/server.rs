@@ -71,7 +71,7 @@ async fn a_scripted_session_runs_to_its_end_and_its_report_is_stored_and_survive
     assert_eq!(report["session"]["status"], "completed");
     assert_eq!(report["rubric"]["total"], 0.0);
     assert_eq!(report["rubric"]["expert"], true);
-    assert_eq!(report["goals"], 8.0);
+    assert_eq!(report["goals"], 11.0);
     let passed = report["events"]
         .as_array()
         .expect("events")
@@ -221,6 +221,14 @@ async fn a_quiet_client_keeps_its_setpoints_half_a_second_then_zero() {
     let mut ws = connect(&t.ws()).await;
     say(&mut ws, hello("quiet", 1)).await;
     next_of(&mut ws, "welcome").await.expect("welcome");
+    // The engine starts 2 s into the session and runs up.
+    let started = excaval::SimConfig::default().engine.start_delay + 2.0;
+    loop {
+        let s = next_of(&mut ws, "state").await.expect("state");
+        if s["time"].as_f64().expect("time") > started {
+            break;
+        }
+    }
     say(&mut ws, serde_json::json!({"v":1,"type":"setpoints","seq":1,"swing":0,"boom":0.8,"stick":0,"bucket":0})).await;
     // Moving while the setpoint holds…
     let mut moving = false;
@@ -232,7 +240,7 @@ async fn a_quiet_client_keeps_its_setpoints_half_a_second_then_zero() {
     // …and still, well after 0.5 s (simulated) of silence.
     let last = loop {
         let s = next_of(&mut ws, "state").await.expect("state");
-        if s["time"].as_f64().expect("time") > 2.0 {
+        if s["time"].as_f64().expect("time") > started + 2.0 {
             break s;
         }
     };

@@ -300,6 +300,7 @@ fn export_then_import_gives_identical_samples() {
     // metric excaval does not simulate.
     let config = excaval::operators::population::PopulationConfig {
         operators: 3,
+        sessions: 1,
         seed: 11,
         ..Default::default()
     };
