@@ -14,6 +14,9 @@
 //! - [`operators`]: scripted operators with skill profiles, a headless
 //!   session run to its end, and synthetic populations run in parallel.
 //! - [`vortex`]: Vortex session files (wide and long layouts).
+//! - [`fidelity`]: the fidelity report: per-session features of real and
+//!   synthetic sessions side by side, relations as fitted lines, Markdown
+//!   and SVG plots.
 //! - [`score`]: the learned scorer (ONNX VAEs run with `ort`): the runtime
 //!   loader, resampling, features, streaming and batch scoring, evaluation.
 //! - [`storage`]: SQLite: session records, the batching writer, reads.
@@ -27,6 +30,7 @@
 
 pub mod api;
 mod choices;
+pub mod fidelity;
 pub mod identity;
 pub mod live;
 pub mod operators;

@@ -1,5 +1,7 @@
-//! Small statistics shared by the population, the scorer's evaluation and
-//! reports: ranks, Spearman's ρ, AUROC, percentiles.
+//! Small statistics shared by the population, the scorer's evaluation,
+//! reports and the fidelity report: ranks, Spearman's ρ, AUROC,
+//! percentiles, the two-sample Kolmogorov–Smirnov statistic, straight-line
+//! least squares.
 
 /// Spearman rank correlation of two equally long series (average ranks
 /// for ties); `None` when shorter than 2 or either is constant.
@@ -85,6 +87,73 @@ pub fn percentiles<const N: usize>(v: &[f64], q: [f64; N]) -> [f64; N] {
     })
 }
 
+/// Two-sample Kolmogorov–Smirnov statistic: the largest distance between
+/// the empirical distribution functions of `a` and `b`, in 0–1 (0: the
+/// same distribution of values, 1: no overlap). `None` when either is
+/// empty; non-finite values are not samples and are left out.
+pub fn ks_statistic(a: &[f64], b: &[f64]) -> Option<f64> {
+    let sorted = |v: &[f64]| {
+        let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+        s.sort_by(f64::total_cmp);
+        s
+    };
+    let (a, b) = (sorted(a), sorted(b));
+    if a.is_empty() || b.is_empty() {
+        return None;
+    }
+    let (na, nb) = (a.len() as f64, b.len() as f64);
+    let (mut i, mut j, mut d) = (0, 0, 0.0_f64);
+    // Walk the merged values; at each distinct value both ECDFs have taken
+    // every sample equal to it, so ties between the samples count as equal.
+    while i < a.len() && j < b.len() {
+        let x = a[i].min(b[j]);
+        while i < a.len() && a[i] <= x {
+            i += 1;
+        }
+        while j < b.len() && b[j] <= x {
+            j += 1;
+        }
+        d = d.max((i as f64 / na - j as f64 / nb).abs());
+    }
+    Some(d)
+}
+
+/// A straight line `y = intercept + slope · x` fitted by least squares.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LineFit {
+    /// Slope, units of y per unit of x.
+    pub slope: f64,
+    /// Intercept, units of y.
+    pub intercept: f64,
+}
+
+/// Least-squares straight line through the points (`x[i]`, `y[i]`);
+/// `None` with fewer than 2 points, unequal lengths or a constant `x` (no
+/// slope is defined).
+pub fn line_fit(x: &[f64], y: &[f64]) -> Option<LineFit> {
+    if x.len() != y.len() || x.len() < 2 {
+        return None;
+    }
+    let n = x.len() as f64;
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx).powi(2);
+    }
+    // Relative to the spread of x, so that a constant series with rounding
+    // noise is still constant.
+    if !(sxx > 1e-12 * (1.0 + mx * mx) * n) {
+        return None;
+    }
+    let slope = sxy / sxx;
+    Some(LineFit {
+        slope,
+        intercept: my - slope * mx,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -108,5 +177,40 @@ mod tests {
             percentiles(&[3.0, 1.0, 2.0], [0.0, 0.5, 1.0]),
             [1.0, 2.0, 3.0]
         );
+    }
+
+    #[test]
+    fn percentiles_pick_the_nearest_rank() {
+        let v: Vec<f64> = (1..=21).map(f64::from).collect();
+        // (21 − 1)·0.05 = 1 → the 2nd value; (21 − 1)·0.95 = 19 → the 20th.
+        assert_eq!(percentiles(&v, [0.05, 0.5, 0.95]), [2.0, 11.0, 20.0]);
+        assert_eq!(percentiles(&[], [0.5]), [0.0]);
+        assert_eq!(percentiles(&[4.0], [0.05, 0.95]), [4.0, 4.0]);
+    }
+
+    #[test]
+    fn ks_statistic_of_known_samples() {
+        let a = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(ks_statistic(&a, &a), Some(0.0));
+        assert_eq!(ks_statistic(&a, &[10.0, 11.0]), Some(1.0));
+        // ECDFs at 2: a 2/4, b 0/2; at 3: 3/4 vs 1/2; at 5: 1 vs 1 → 0.5.
+        assert_eq!(ks_statistic(&a, &[2.5, 5.0]), Some(0.5));
+        // Ties across the samples are equal values, not a step apart.
+        assert_eq!(ks_statistic(&[1.0, 2.0], &[2.0, 1.0]), Some(0.0));
+        assert_eq!(ks_statistic(&[0.0, 0.0, 0.0], &[0.0, 1.0]), Some(0.5));
+        assert_eq!(ks_statistic(&a, &[]), None);
+    }
+
+    #[test]
+    fn line_fit_recovers_a_line_and_refuses_a_constant_x() {
+        let x = [0.0, 1.0, 2.0, 3.0];
+        let y: Vec<f64> = x.iter().map(|x| -0.97 + 0.27 * x).collect();
+        let f = line_fit(&x, &y).expect("a slope");
+        assert!((f.slope - 0.27).abs() < 1e-12 && (f.intercept + 0.97).abs() < 1e-12);
+        // Least squares through (0,0), (1,1), (2,1): slope 1/2, intercept 1/6.
+        let f = line_fit(&[0.0, 1.0, 2.0], &[0.0, 1.0, 1.0]).expect("a slope");
+        assert!((f.slope - 0.5).abs() < 1e-12 && (f.intercept - 1.0 / 6.0).abs() < 1e-12);
+        assert_eq!(line_fit(&[1800.0; 3], &[1.0, 2.0, 3.0]), None);
+        assert_eq!(line_fit(&[1.0], &[1.0]), None);
     }
 }

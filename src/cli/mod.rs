@@ -5,6 +5,7 @@
 mod drive;
 mod evaluate;
 mod export;
+mod fidelity;
 mod import;
 mod progress;
 mod score;
@@ -44,6 +45,10 @@ enum Command {
     /// Validate the learned scorer on held-out operators (AUROC expert vs
     /// novice, Spearman ρ with the rubric).
     Evaluate(evaluate::EvaluateArgs),
+    /// Compare a synthetic population with the real sessions of a Vortex
+    /// file: per-session features and relations side by side, optionally as
+    /// a Markdown report with plots.
+    Fidelity(fidelity::FidelityArgs),
 }
 
 /// The database flag every storing command shares.
@@ -109,5 +114,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Export(a) => export::export(a),
         Command::Score(a) => score::score(a),
         Command::Evaluate(a) => evaluate::evaluate(a),
+        Command::Fidelity(a) => fidelity::fidelity(a),
     }
 }

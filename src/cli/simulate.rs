@@ -40,7 +40,7 @@ pub struct SimulateArgs {
 
 /// The configuration in `path` (default without one), parsed and validated;
 /// an error is one line naming the file and the field.
-fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<SimConfig> {
+pub(super) fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<SimConfig> {
     let Some(p) = path else {
         return Ok(SimConfig::default());
     };

@@ -98,6 +98,11 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
             "vortex",
             &["sim", "rubric", "choices", "identity", "score", "storage"][..],
         ),
+        // The fidelity report runs a population and reads Vortex files.
+        (
+            "fidelity",
+            &["sim", "score", "stats", "operators", "vortex"][..],
+        ),
         // The tick threads build protocol frames once and share them (Arc).
         (
             "live",

@@ -1,0 +1,239 @@
+//! Per-session features: the one function ([`features`]) that turns a
+//! session's per-step Vortex metrics into the numbers the fidelity report
+//! compares, the same code for real and synthetic sessions.
+//!
+//! Rate independence: real Vortex files are ≈ 1 Hz, synthetic sessions are
+//! recorded at `sim::RECORD_EVERY` (10 Hz). Every feature is computed on
+//! the session resampled to 1 Hz with the scorer's rule
+//! ([`crate::score::resample`], sample-and-hold from the first sample), and
+//! every time is in seconds, so a 10 Hz session and a 1 Hz one of the same
+//! behaviour give the same features (to the 1 s grid).
+
+use crate::sim::metrics::INFRACTION_COUNTERS;
+use crate::sim::Metrics;
+
+use super::FidelityError;
+
+/// An engine counts as running above this speed, rpm. Why 100: real files
+/// hold 0 (or rounding noise) before the engine starts, and every running
+/// sample is above 1,000 rpm.
+pub const RUNNING_RPM: f64 = 100.0;
+
+/// Two infraction rises at most this far apart, s, are in one burst.
+pub const BURST_WINDOW_S: f64 = 2.0;
+
+/// The time of the "60-s" values of the running averages, s of session
+/// time: their start transient has settled by then in the real data.
+pub const SETTLE_TIME_S: f64 = 60.0;
+
+/// P/(T·ω) is taken only where T·ω is above this, W: near zero the ratio is
+/// rounding noise.
+const MIN_POWER_FOR_RATIO_W: f64 = 1000.0;
+
+/// The metrics [`features`] reads that a Vortex wide file need not have
+/// (the reader requires the others): a file without them cannot be
+/// compared.
+pub const ENGINE_COLUMNS: [&str; 4] = [
+    "Engine RPM (%)",
+    "Engine Torque",
+    "Current Engine Power",
+    "Total time machine was left idling",
+];
+
+/// One feature: its name (as the report and `--json` name it), unit and
+/// definition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Feature {
+    /// Name, `snake_case`.
+    pub name: &'static str,
+    /// Unit, as the report prints it.
+    pub unit: &'static str,
+    /// Definition, one sentence.
+    pub about: &'static str,
+}
+
+const fn f(name: &'static str, unit: &'static str, about: &'static str) -> Feature {
+    Feature { name, unit, about }
+}
+
+/// Every feature, in the order [`features`] returns them.
+pub const FEATURES: [Feature; 21] = [
+    f("duration", "s", "final `Exercise Time`"),
+    f("goals", "", "final `Exercise Number of goals met`"),
+    f("goals_per_min", "1/min", "goals ÷ duration"),
+    f("poles_touched", "", "final `Number of poles touched`"),
+    f("poles_fell", "", "final `Number of poles that fell over`"),
+    f("balls_knocked", "", "final `Number of tennis balls knocked over by operator`"),
+    f("equipment_collisions", "", "final `Number of equipment collisions`"),
+    f("environment_collisions", "", "final `Collisions with environment`"),
+    f("arc_restarts", "", "final `Number of times user had to restart an arc`"),
+    f(
+        "burstiness",
+        "",
+        "fraction of the unit rises of the six counters above that have another rise within 2 s (0 with fewer than 2 rises)",
+    ),
+    f("idle_time", "s", "final `Total time machine was left idling`"),
+    f("engine_speed", "rpm", "median `Engine RPM (%)` while running (> 100 rpm)"),
+    f("power_avg_final", "%", "final `Engine Average Power`"),
+    f("torque_avg_final", "%", "final `Engine Torque Average`"),
+    f("fuel_avg_final", "%", "final `Fuel Consumption Rate Average`"),
+    f("power_avg_60s", "%", "`Engine Average Power` at 60 s (final when shorter)"),
+    f("torque_avg_60s", "%", "`Engine Torque Average` at 60 s (final when shorter)"),
+    f("fuel_avg_60s", "%", "`Fuel Consumption Rate Average` at 60 s (final when shorter)"),
+    f("no_load_torque", "N·m", "5th percentile of `Engine Torque` while running"),
+    f(
+        "power_ratio",
+        "",
+        "median `Current Engine Power` ÷ (`Engine Torque` · ω), ω = rpm · 2π/60, where T·ω > 1 kW",
+    ),
+    f("engine_off_start", "s", "time from the first sample to the first with rpm > 100"),
+];
+
+/// Index of the feature called `name` in [`FEATURES`].
+pub fn index(name: &str) -> Option<usize> {
+    FEATURES.iter().position(|f| f.name == name)
+}
+
+/// One session's features, in the order of [`FEATURES`]; `None` where a
+/// feature is undefined for it (an engine that never runs has no speed
+/// setting).
+pub type SessionFeatures = Vec<Option<f64>>;
+
+/// The features of one session from its samples `(time s, metrics)` in
+/// time order. Errors: no samples, or times that are not increasing.
+pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityError> {
+    if samples.is_empty() {
+        return Err(FidelityError::NoSamples);
+    }
+    let times: Vec<f64> = samples.iter().map(|(t, _)| *t).collect();
+    let rows: Vec<Vec<f64>> = samples.iter().map(|(_, m)| m.values()).collect();
+    let (t, rows) = crate::score::resample::resample(&times, &rows, 1.0)?;
+    let col = |name: &str| -> Vec<f64> {
+        let j = Metrics::NAMES.iter().position(|n| *n == name);
+        rows.iter()
+            .map(|r| j.and_then(|j| r.get(j).copied()).unwrap_or(0.0))
+            .collect()
+    };
+    let last = |name: &str| col(name).last().copied();
+    // The grid point held at SETTLE_TIME_S: the last one at or before it.
+    let settled = t
+        .iter()
+        .rposition(|&x| x <= SETTLE_TIME_S + 1e-9)
+        .unwrap_or(0);
+    let at_settled = |name: &str| col(name).get(settled).copied();
+
+    let duration = last("Exercise Time");
+    let goals = last("Exercise Number of goals met");
+    let goals_per_min = match (goals, duration) {
+        (Some(g), Some(d)) if d > 0.0 => Some(g / (d / 60.0)),
+        _ => None,
+    };
+
+    let rpm = col("Engine RPM (%)");
+    let torque = col("Engine Torque");
+    let power = col("Current Engine Power");
+    let running: Vec<usize> = (0..rpm.len()).filter(|&i| rpm[i] > RUNNING_RPM).collect();
+    let median = |v: Vec<f64>| (!v.is_empty()).then(|| crate::stats::percentiles(&v, [0.5])[0]);
+    let engine_speed = median(running.iter().map(|&i| rpm[i]).collect());
+    let no_load_torque = (!running.is_empty()).then(|| {
+        let v: Vec<f64> = running.iter().map(|&i| torque[i]).collect();
+        crate::stats::percentiles(&v, [0.05])[0]
+    });
+    let power_ratio = median(
+        running
+            .iter()
+            .filter_map(|&i| {
+                let omega = rpm[i] * std::f64::consts::TAU / 60.0;
+                let tw = torque[i] * omega;
+                (tw > MIN_POWER_FOR_RATIO_W).then(|| power[i] / tw)
+            })
+            .collect(),
+    );
+    let engine_off_start = running.first().map(|&i| t[i] - t[0]);
+
+    let mut out: SessionFeatures = vec![duration, goals, goals_per_min];
+    out.extend(INFRACTION_COUNTERS.iter().map(|c| last(c)));
+    out.push(Some(burstiness(&t, &INFRACTION_COUNTERS.map(|c| col(c)))));
+    out.push(last("Total time machine was left idling"));
+    out.push(engine_speed);
+    for name in AVERAGES {
+        out.push(last(name));
+    }
+    for name in AVERAGES {
+        out.push(at_settled(name));
+    }
+    out.extend([no_load_torque, power_ratio, engine_off_start]);
+    debug_assert_eq!(out.len(), FEATURES.len());
+    Ok(out)
+}
+
+/// The three running averages, in the order of the features.
+const AVERAGES: [&str; 3] = [
+    "Engine Average Power",
+    "Engine Torque Average",
+    "Fuel Consumption Rate Average",
+];
+
+/// Burstiness of the counters `counters[c][k]` sampled at `t[k]`: every
+/// unit rise of any counter between two grid points is one rise at the
+/// later point's time (a counter up by 2 in one second is two rises then);
+/// the result is the fraction of rises with another rise (of any counter,
+/// at the same time or another) at most [`BURST_WINDOW_S`] away. 0 with
+/// fewer than two rises: nothing to burst with. Why this definition: the
+/// real files show several counters rising in the same second (a pole
+/// touched and felled, a restart), which a per-counter measure would miss.
+pub fn burstiness(t: &[f64], counters: &[Vec<f64>]) -> f64 {
+    let mut rises: Vec<f64> = Vec::new();
+    for c in counters {
+        for k in 1..c.len().min(t.len()) {
+            let up = (c[k] - c[k - 1]).round();
+            if up >= 1.0 {
+                // Counters are small whole numbers; cap what one step can
+                // add so a corrupt cell cannot allocate without bound.
+                for _ in 0..(up.min(1000.0) as usize) {
+                    rises.push(t[k]);
+                }
+            }
+        }
+    }
+    if rises.len() < 2 {
+        return 0.0;
+    }
+    rises.sort_by(f64::total_cmp);
+    let near = |i: usize| {
+        let close = |j: usize| (rises[j] - rises[i]).abs() <= BURST_WINDOW_S + 1e-9;
+        (i > 0 && close(i - 1)) || (i + 1 < rises.len() && close(i + 1))
+    };
+    let in_burst = (0..rises.len()).filter(|&i| near(i)).count();
+    in_burst as f64 / rises.len() as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn feature_names_are_unique_and_match_the_output() {
+        let mut seen = std::collections::HashSet::new();
+        assert!(FEATURES.iter().all(|f| seen.insert(f.name)));
+        let s = vec![(0.0, Metrics::default()), (1.0, Metrics::default())];
+        assert_eq!(features(&s).expect("features").len(), FEATURES.len());
+    }
+
+    #[test]
+    fn burstiness_counts_rises_with_a_neighbour_within_two_seconds() {
+        let t: Vec<f64> = (0..10).map(f64::from).collect();
+        // Counter a rises at 1 and 8; counter b at 2 (by two); nothing else.
+        let a = vec![0., 1., 1., 1., 1., 1., 1., 1., 2., 2.];
+        let b = vec![0., 0., 2., 2., 2., 2., 2., 2., 2., 2.];
+        // Rises at 1, 2, 2, 8: the first three burst, the one at 8 not.
+        assert_eq!(burstiness(&t, &[a.clone(), b]), 0.75);
+        assert_eq!(burstiness(&t, &[a]), 0.0);
+        assert_eq!(burstiness(&t, &[vec![0.0; 10]]), 0.0);
+    }
+
+    #[test]
+    fn no_samples_is_an_error() {
+        assert!(matches!(features(&[]), Err(FidelityError::NoSamples)));
+    }
+}

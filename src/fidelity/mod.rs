@@ -1,0 +1,495 @@
+//! The fidelity report (issue #13 §4): how far a synthetic population is
+//! from real Vortex sessions, feature by feature and relation by relation.
+//!
+//! Both sides go through the one feature function ([`features::features`]).
+//! For each feature the report gives the real values, the synthetic 5th and
+//! 95th percentiles, the fraction of real sessions inside them and the
+//! two-sample Kolmogorov–Smirnov statistic; for each relation (a straight
+//! line fitted by least squares over sessions) the real and the synthetic
+//! slope, whether their signs agree and their relative difference. The
+//! Markdown report with its SVG plots is in [`report`].
+
+pub mod features;
+pub mod report;
+mod svg;
+
+use serde::Serialize;
+
+use crate::operators::population::SyntheticSession;
+use crate::stats::{ks_statistic, line_fit, percentiles};
+use crate::vortex::VortexSession;
+
+pub use features::{features, Feature, SessionFeatures, FEATURES};
+
+/// The goal of issue #13 §4: each real session inside the synthetic
+/// 5–95 % range on at least this fraction of the features.
+pub const GOAL_INSIDE: f64 = 0.9;
+/// The goal of issue #13 §4: each relation's synthetic coefficient within
+/// this relative difference of the real one (and of the same sign).
+pub const GOAL_RELATIVE_DIFFERENCE: f64 = 0.25;
+
+/// Why a comparison cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum FidelityError {
+    /// A session without samples.
+    #[error("a session has no samples")]
+    NoSamples,
+    /// A session's samples cannot be brought to 1 Hz.
+    #[error("resampling to 1 Hz: {0}")]
+    Resample(#[from] crate::score::resample::ResampleError),
+    /// A real session lacks a metric the features need.
+    #[error("{file}: session {session} has no column \"{column}\", which the fidelity features need (every one of: {})", features::ENGINE_COLUMNS.join(", "))]
+    MissingColumn {
+        /// File.
+        file: String,
+        /// Session id.
+        session: String,
+        /// The metric.
+        column: String,
+    },
+    /// One side has no sessions.
+    #[error("no {0} sessions to compare")]
+    Empty(&'static str),
+    /// A session's features could not be computed.
+    #[error("session {session}: {source}")]
+    Session {
+        /// Session id.
+        session: String,
+        /// Why.
+        #[source]
+        source: Box<FidelityError>,
+    },
+}
+
+/// One session's id and features.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measured {
+    /// Session id.
+    pub id: String,
+    /// Its features, in the order of [`FEATURES`].
+    pub features: SessionFeatures,
+}
+
+fn measured(id: String, samples: &[(f64, crate::sim::Metrics)]) -> Result<Measured, FidelityError> {
+    match features(samples) {
+        Ok(features) => Ok(Measured { id, features }),
+        Err(e) => Err(FidelityError::Session {
+            session: id,
+            source: Box::new(e),
+        }),
+    }
+}
+
+/// The features of every session of a Vortex file (`file` names it in
+/// errors). A session without one of [`features::ENGINE_COLUMNS`] is an
+/// error: its engine features would read as zeros, not as missing.
+pub fn real_sessions(sessions: &[VortexSession], file: &str) -> Result<Vec<Measured>, FidelityError> {
+    sessions
+        .iter()
+        .map(|s| {
+            if let Some(c) = features::ENGINE_COLUMNS
+                .iter()
+                .find(|c| s.column(c).is_none())
+            {
+                return Err(FidelityError::MissingColumn {
+                    file: file.into(),
+                    session: s.id.clone(),
+                    column: (*c).into(),
+                });
+            }
+            measured(s.id.clone(), &s.samples())
+        })
+        .collect()
+}
+
+/// The features of every session of a synthetic population of
+/// `population_seed`, under the ids it is stored with.
+pub fn synthetic_sessions(
+    sessions: &[SyntheticSession],
+    population_seed: u64,
+) -> Result<Vec<Measured>, FidelityError> {
+    sessions
+        .iter()
+        .map(|s| {
+            let samples: Vec<(f64, crate::sim::Metrics)> = s
+                .recording
+                .samples
+                .iter()
+                .map(|x| (x.time, x.metrics.clone()))
+                .collect();
+            measured(s.session_id(population_seed), &samples)
+        })
+        .collect()
+}
+
+/// One feature compared.
+#[derive(Debug, Clone, Serialize)]
+pub struct FeatureComparison {
+    /// Feature name ([`FEATURES`]).
+    pub name: &'static str,
+    /// Its unit.
+    pub unit: &'static str,
+    /// The real sessions' values, in file order (`null`: undefined).
+    pub real: Vec<Option<f64>>,
+    /// The synthetic sessions' values (for the plots; not in `--json`).
+    #[serde(skip)]
+    pub synthetic: Vec<f64>,
+    /// 5th percentile of the synthetic values (nearest rank).
+    pub synthetic_p5: f64,
+    /// Median of the synthetic values.
+    pub synthetic_median: f64,
+    /// 95th percentile of the synthetic values (nearest rank).
+    pub synthetic_p95: f64,
+    /// Fraction of real sessions whose value lies in
+    /// [`synthetic_p5`, `synthetic_p95`] (an undefined value is outside).
+    pub real_inside: f64,
+    /// Two-sample Kolmogorov–Smirnov statistic, real vs synthetic, 0–1.
+    pub ks: Option<f64>,
+}
+
+impl FeatureComparison {
+    /// Whether `v` lies inside the synthetic 5–95 % range.
+    pub fn contains(&self, v: Option<f64>) -> bool {
+        v.is_some_and(|v| v >= self.synthetic_p5 && v <= self.synthetic_p95)
+    }
+}
+
+/// A relation: `y` against `x`, both features.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Relation {
+    /// Name, `snake_case`.
+    pub name: &'static str,
+    /// The feature on the x axis.
+    pub x: &'static str,
+    /// The feature on the y axis.
+    pub y: &'static str,
+}
+
+/// The relations issue #13 names: torque average rises with pace, power and
+/// fuel follow the engine-speed setting, final fuel lies on a line in
+/// final power.
+pub const RELATIONS: [Relation; 4] = [
+    Relation {
+        name: "torque_avg_vs_pace",
+        x: "goals_per_min",
+        y: "torque_avg_final",
+    },
+    Relation {
+        name: "power_avg_vs_engine_speed",
+        x: "engine_speed",
+        y: "power_avg_final",
+    },
+    Relation {
+        name: "fuel_avg_vs_engine_speed",
+        x: "engine_speed",
+        y: "fuel_avg_final",
+    },
+    Relation {
+        name: "fuel_avg_vs_power_avg",
+        x: "power_avg_final",
+        y: "fuel_avg_final",
+    },
+];
+
+/// One relation compared: the slopes (and intercepts) of the lines fitted
+/// to the real and to the synthetic sessions.
+#[derive(Debug, Clone, Serialize)]
+pub struct RelationComparison {
+    /// Relation name ([`RELATIONS`]).
+    pub name: &'static str,
+    /// Feature on the x axis.
+    pub x: &'static str,
+    /// Feature on the y axis.
+    pub y: &'static str,
+    /// Real slope, y units per x unit (`null`: x constant or < 2 sessions).
+    pub real: Option<f64>,
+    /// Synthetic slope, y units per x unit.
+    pub synthetic: Option<f64>,
+    /// Real intercept, y units.
+    pub real_intercept: Option<f64>,
+    /// Synthetic intercept, y units.
+    pub synthetic_intercept: Option<f64>,
+    /// Whether the slopes have the same sign (`null`: either undefined).
+    pub sign_agrees: Option<bool>,
+    /// |synthetic − real| ÷ |real| of the slopes.
+    pub relative_difference: Option<f64>,
+    /// The real points (x, y) (for the plots; not in `--json`).
+    #[serde(skip)]
+    pub real_points: Vec<(f64, f64)>,
+    /// The synthetic points (x, y) (for the plots; not in `--json`).
+    #[serde(skip)]
+    pub synthetic_points: Vec<(f64, f64)>,
+}
+
+impl RelationComparison {
+    /// Whether it meets the goal: same sign, within
+    /// [`GOAL_RELATIVE_DIFFERENCE`].
+    pub fn meets_goal(&self) -> bool {
+        self.sign_agrees == Some(true)
+            && self
+                .relative_difference
+                .is_some_and(|d| d <= GOAL_RELATIVE_DIFFERENCE)
+    }
+}
+
+/// One real session's share of features inside the synthetic range.
+#[derive(Debug, Clone, Serialize)]
+pub struct SessionInside {
+    /// Session id.
+    pub id: String,
+    /// Fraction of the features inside, 0–1.
+    pub inside: f64,
+}
+
+/// The whole comparison (`excaval fidelity --json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    /// Real sessions compared.
+    pub real_sessions: usize,
+    /// Synthetic sessions compared.
+    pub synthetic_sessions: usize,
+    /// Every feature, in the order of [`FEATURES`].
+    pub features: Vec<FeatureComparison>,
+    /// Every relation, in the order of [`RELATIONS`].
+    pub relations: Vec<RelationComparison>,
+    /// Per real session, the fraction of its features inside.
+    pub sessions: Vec<SessionInside>,
+    /// Fraction of (feature, real session) pairs inside, 0–1.
+    pub inside: f64,
+    /// Real sessions inside on at least [`GOAL_INSIDE`] of the features.
+    pub sessions_meeting_goal: usize,
+    /// Relations meeting their goal ([`RelationComparison::meets_goal`]).
+    pub relations_meeting_goal: usize,
+}
+
+/// The values of feature `k` of `sessions` that are defined.
+fn column(sessions: &[Measured], k: usize) -> Vec<f64> {
+    sessions
+        .iter()
+        .filter_map(|s| s.features.get(k).copied().flatten())
+        .filter(|v| v.is_finite())
+        .collect()
+}
+
+/// The (x, y) points of a relation where both features are defined.
+fn points(sessions: &[Measured], x: usize, y: usize) -> Vec<(f64, f64)> {
+    sessions
+        .iter()
+        .filter_map(|s| {
+            let a = s.features.get(x).copied().flatten()?;
+            let b = s.features.get(y).copied().flatten()?;
+            (a.is_finite() && b.is_finite()).then_some((a, b))
+        })
+        .collect()
+}
+
+fn fit(p: &[(f64, f64)]) -> Option<crate::stats::LineFit> {
+    let (x, y): (Vec<f64>, Vec<f64>) = p.iter().copied().unzip();
+    line_fit(&x, &y)
+}
+
+/// Compare `real` sessions with `synthetic` ones. Errors when either side
+/// is empty.
+pub fn compare(real: &[Measured], synthetic: &[Measured]) -> Result<Comparison, FidelityError> {
+    if real.is_empty() {
+        return Err(FidelityError::Empty("real"));
+    }
+    if synthetic.is_empty() {
+        return Err(FidelityError::Empty("synthetic"));
+    }
+    let features: Vec<FeatureComparison> = FEATURES
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let syn = column(synthetic, k);
+            let [p5, median, p95] = if syn.is_empty() {
+                [f64::NAN; 3]
+            } else {
+                percentiles(&syn, [0.05, 0.5, 0.95])
+            };
+            let real_values: Vec<Option<f64>> = real
+                .iter()
+                .map(|s| s.features.get(k).copied().flatten())
+                .collect();
+            let mut c = FeatureComparison {
+                name: f.name,
+                unit: f.unit,
+                ks: ks_statistic(&column(real, k), &syn),
+                real: real_values,
+                synthetic: syn,
+                synthetic_p5: p5,
+                synthetic_median: median,
+                synthetic_p95: p95,
+                real_inside: 0.0,
+            };
+            let inside = c.real.iter().filter(|v| c.contains(**v)).count();
+            c.real_inside = inside as f64 / real.len() as f64;
+            c
+        })
+        .collect();
+    let relations = RELATIONS
+        .iter()
+        .map(|r| {
+            let (x, y) = (
+                features::index(r.x).unwrap_or(0),
+                features::index(r.y).unwrap_or(0),
+            );
+            let (rp, sp) = (points(real, x, y), points(synthetic, x, y));
+            let (rf, sf) = (fit(&rp), fit(&sp));
+            let (rs, ss) = (rf.map(|f| f.slope), sf.map(|f| f.slope));
+            RelationComparison {
+                name: r.name,
+                x: r.x,
+                y: r.y,
+                real: rs,
+                synthetic: ss,
+                real_intercept: rf.map(|f| f.intercept),
+                synthetic_intercept: sf.map(|f| f.intercept),
+                sign_agrees: rs.zip(ss).map(|(a, b)| a.signum() == b.signum()),
+                relative_difference: rs
+                    .zip(ss)
+                    .and_then(|(a, b)| (a != 0.0).then(|| (b - a).abs() / a.abs())),
+                real_points: rp,
+                synthetic_points: sp,
+            }
+        })
+        .collect::<Vec<_>>();
+    let sessions: Vec<SessionInside> = real
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let n = features.iter().filter(|f| f.contains(f.real[i])).count();
+            SessionInside {
+                id: s.id.clone(),
+                inside: n as f64 / features.len() as f64,
+            }
+        })
+        .collect();
+    let inside = sessions.iter().map(|s| s.inside).sum::<f64>() / sessions.len() as f64;
+    Ok(Comparison {
+        real_sessions: real.len(),
+        synthetic_sessions: synthetic.len(),
+        sessions_meeting_goal: sessions.iter().filter(|s| s.inside >= GOAL_INSIDE).count(),
+        relations_meeting_goal: relations.iter().filter(|r| r.meets_goal()).count(),
+        features,
+        relations,
+        sessions,
+        inside,
+    })
+}
+
+/// A number for tables: `—` when undefined, otherwise 4 significant
+/// digits at most.
+pub fn fmt_num(v: Option<f64>) -> String {
+    match v {
+        None => "—".into(),
+        Some(v) if !v.is_finite() => "—".into(),
+        Some(v) if v == 0.0 => "0".into(),
+        Some(v) => {
+            let digits = (3 - v.abs().log10().floor() as i32).clamp(0, 4) as usize;
+            format!("{v:.digits$}")
+        }
+    }
+}
+
+impl Comparison {
+    /// The human table the command prints.
+    pub fn table(&self) -> String {
+        use std::fmt::Write as _;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "{:<24} {:>9} {:>9} {:>9} {:>7} {:>6}  real values",
+            "feature", "unit", "syn p5", "syn p95", "inside", "KS"
+        );
+        for f in &self.features {
+            let real: Vec<String> = f.real.iter().map(|v| fmt_num(*v)).collect();
+            let _ = writeln!(
+                out,
+                "{:<24} {:>9} {:>9} {:>9} {:>6.0}% {:>6}  {}",
+                f.name,
+                f.unit,
+                fmt_num(Some(f.synthetic_p5)),
+                fmt_num(Some(f.synthetic_p95)),
+                100.0 * f.real_inside,
+                fmt_num(f.ks),
+                real.join(" ")
+            );
+        }
+        let _ = writeln!(
+            out,
+            "\n{:<28} {:>10} {:>10} {:>5} {:>9}",
+            "relation (slope)", "real", "synthetic", "sign", "rel diff"
+        );
+        for r in &self.relations {
+            let sign = match r.sign_agrees {
+                Some(true) => "ok",
+                Some(false) => "WRONG",
+                None => "—",
+            };
+            let _ = writeln!(
+                out,
+                "{:<28} {:>10} {:>10} {:>5} {:>9}",
+                r.name,
+                fmt_num(r.real),
+                fmt_num(r.synthetic),
+                sign,
+                r.relative_difference
+                    .map_or("—".into(), |d| format!("{:.0}%", 100.0 * d))
+            );
+        }
+        let _ = writeln!(
+            out,
+            "\ninside {:.1}% of (feature, session) pairs; {} of {} real sessions inside on ≥ {:.0}% of the features; {} of {} relations with the right sign and within {:.0}%",
+            100.0 * self.inside,
+            self.sessions_meeting_goal,
+            self.real_sessions,
+            100.0 * GOAL_INSIDE,
+            self.relations_meeting_goal,
+            self.relations.len(),
+            100.0 * GOAL_RELATIVE_DIFFERENCE
+        );
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn m(id: &str, v: f64) -> Measured {
+        Measured {
+            id: id.into(),
+            features: (0..FEATURES.len()).map(|k| Some(v + k as f64)).collect(),
+        }
+    }
+
+    #[test]
+    fn identical_sides_are_fully_inside_with_zero_ks() {
+        let real = vec![m("a", 1.0), m("b", 2.0), m("c", 3.0)];
+        let c = compare(&real, &real).expect("compares");
+        assert_eq!(c.inside, 1.0);
+        assert!(c.features.iter().all(|f| f.ks == Some(0.0)));
+        // Every feature rises with v: every relation has slope 1 on both.
+        assert!(c.relations.iter().all(|r| r.meets_goal()), "{c:?}");
+    }
+
+    #[test]
+    fn a_real_session_off_the_range_counts_outside() {
+        let syn: Vec<Measured> = (0..20).map(|k| m("s", f64::from(k))).collect();
+        let real = vec![m("in", 10.0), m("out", 100.0)];
+        let c = compare(&real, &syn).expect("compares");
+        assert_eq!(c.inside, 0.5);
+        assert_eq!(c.sessions[0].inside, 1.0);
+        assert_eq!(c.sessions_meeting_goal, 1);
+        assert!(matches!(compare(&[], &syn), Err(FidelityError::Empty(_))));
+    }
+
+    #[test]
+    fn numbers_keep_four_significant_digits() {
+        assert_eq!(fmt_num(Some(1800.04)), "1800");
+        assert_eq!(fmt_num(Some(0.57812)), "0.5781");
+        assert_eq!(fmt_num(Some(29.3449)), "29.34");
+        assert_eq!(fmt_num(None), "—");
+    }
+}
