@@ -11,7 +11,7 @@ ORT_LIB     := $(ORT_DIR)/lib/libonnxruntime.so
 PYTHON      ?= python3
 CARGO       ?= cargo
 
-.PHONY: all setup serve simulate models bench-scorer test test-models test-rust test-browser lint fmt bench load clean
+.PHONY: all setup serve simulate models fidelity bench-scorer test test-models test-rust test-browser lint fmt bench load clean
 
 all: test
 
@@ -68,6 +68,17 @@ models: setup $(MODELS_VENV)/.installed
 	./target/release/excaval simulate --operators 40 --sessions 1 --seed 7 --db models/build/population.db
 	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
 	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ..
+
+# The fidelity report (issue #13 §4): the default synthetic population (40
+# operators, seed 7) side by side with the real Vortex sessions, into
+# docs/FIDELITY.md and its plots in docs/fidelity/. The real file is the
+# workplace's reference data, read where it is, never copied here.
+REAL_VORTEX ?= ../shared/vortex/sessions_wide.csv
+fidelity:
+	@if [ -f "$(REAL_VORTEX)" ]; then \
+		$(CARGO) build --release && \
+		./target/release/excaval fidelity --real $(REAL_VORTEX) --report docs/FIDELITY.md; \
+	else echo "$(REAL_VORTEX) not present: no fidelity report (set REAL_VORTEX=FILE.csv)"; fi
 
 # The pipeline's own checks (installs the venv, PyTorch included, when
 # missing): lint, formatting, types (mypy --strict), then its tests on a tiny

@@ -83,7 +83,10 @@ fn measured(id: String, samples: &[(f64, crate::sim::Metrics)]) -> Result<Measur
 /// The features of every session of a Vortex file (`file` names it in
 /// errors). A session without one of [`features::ENGINE_COLUMNS`] is an
 /// error: its engine features would read as zeros, not as missing.
-pub fn real_sessions(sessions: &[VortexSession], file: &str) -> Result<Vec<Measured>, FidelityError> {
+pub fn real_sessions(
+    sessions: &[VortexSession],
+    file: &str,
+) -> Result<Vec<Measured>, FidelityError> {
     sessions
         .iter()
         .map(|s| {
@@ -378,13 +381,14 @@ pub fn compare(real: &[Measured], synthetic: &[Measured]) -> Result<Comparison, 
     })
 }
 
-/// A number for tables: `—` when undefined, otherwise 4 significant
-/// digits at most.
+/// A number for tables: `—` when undefined, a whole number as one,
+/// otherwise 4 significant digits at most.
 pub fn fmt_num(v: Option<f64>) -> String {
     match v {
         None => "—".into(),
         Some(v) if !v.is_finite() => "—".into(),
-        Some(v) if v == 0.0 => "0".into(),
+        // Counts and whole settings print as whole numbers.
+        Some(v) if v.fract() == 0.0 && v.abs() < 1e9 => format!("{v:.0}"),
         Some(v) => {
             let digits = (3 - v.abs().log10().floor() as i32).clamp(0, 4) as usize;
             format!("{v:.digits$}")
@@ -490,6 +494,7 @@ mod tests {
         assert_eq!(fmt_num(Some(1800.04)), "1800");
         assert_eq!(fmt_num(Some(0.57812)), "0.5781");
         assert_eq!(fmt_num(Some(29.3449)), "29.34");
+        assert_eq!(fmt_num(Some(11.0)), "11");
         assert_eq!(fmt_num(None), "—");
     }
 }

@@ -7,6 +7,7 @@ mod config;
 mod determinism;
 mod engine;
 mod facts;
+mod fidelity;
 mod infractions;
 mod kinematics;
 mod learned;

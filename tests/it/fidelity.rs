@@ -1,0 +1,175 @@
+//! The fidelity report (issue #13 §4): the feature function on a fixture
+//! whose features are known by hand (tests/data/vortex/README.md), the
+//! command's JSON and report, and its errors on bad input.
+
+use excaval::fidelity::{self, features::index, FidelityError};
+
+use crate::common::excaval;
+
+const FIXTURE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/data/vortex/fidelity.csv"
+);
+/// A wide fixture with every column the reader requires but no engine
+/// columns.
+const NO_ENGINE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/vortex/wide.csv");
+
+fn read(path: &str) -> excaval::vortex::ReadFile {
+    let text = std::fs::read_to_string(path).expect("fixture");
+    excaval::vortex::read(&text, path, None).expect("a valid Vortex file")
+}
+
+fn feature(f: &[Option<f64>], name: &str) -> f64 {
+    let k = index(name).unwrap_or_else(|| panic!("no feature {name}"));
+    f[k].unwrap_or_else(|| panic!("{name} undefined"))
+}
+
+#[test]
+fn features_of_the_fixture_are_the_ones_computed_by_hand() {
+    let measured = fidelity::real_sessions(&read(FIXTURE).sessions, FIXTURE).expect("measured");
+    assert_eq!(measured.len(), 2);
+    let a = &measured[0].features;
+    let expect = [
+        ("duration", 12.0),
+        ("goals", 3.0),
+        ("goals_per_min", 15.0),
+        ("poles_touched", 1.0),
+        ("poles_fell", 1.0),
+        ("balls_knocked", 1.0),
+        ("equipment_collisions", 0.0),
+        ("arc_restarts", 0.0),
+        ("burstiness", 2.0 / 3.0),
+        ("idle_time", 0.0),
+        ("engine_speed", 1200.0),
+        ("power_avg_final", 20.0),
+        ("torque_avg_final", 30.0),
+        ("fuel_avg_final", 4.5),
+        // Shorter than 60 s: the 60-s values are the final ones.
+        ("power_avg_60s", 20.0),
+        ("fuel_avg_60s", 4.5),
+        ("no_load_torque", 180.0),
+        ("power_ratio", 1.0),
+        ("engine_off_start", 3.0),
+    ];
+    for (name, want) in expect {
+        let got = feature(a, name);
+        assert!((got - want).abs() < 1e-9, "fid-a {name}: {got} ≠ {want}");
+    }
+    let b = &measured[1].features;
+    for (name, want) in [
+        ("goals_per_min", 12.0),
+        ("burstiness", 0.0),
+        ("idle_time", 2.0),
+        ("engine_speed", 1800.0),
+        ("no_load_torque", 190.0),
+        ("engine_off_start", 1.0),
+    ] {
+        let got = feature(b, name);
+        assert!((got - want).abs() < 1e-9, "fid-b {name}: {got} ≠ {want}");
+    }
+}
+
+#[test]
+fn features_do_not_depend_on_the_sample_rate() {
+    // The same session at 10 Hz (each 1 Hz row held for ten samples) has
+    // the same features: the function resamples to 1 Hz first.
+    let file = read(FIXTURE);
+    let s = &file.sessions[0];
+    let slow = s.samples();
+    let fast: Vec<(f64, excaval::sim::Metrics)> = slow
+        .iter()
+        .flat_map(|(t, m)| (0..10).map(move |k| (t + 0.1 * f64::from(k), m.clone())))
+        .collect();
+    let (a, b) = (
+        fidelity::features(&slow).expect("1 Hz"),
+        fidelity::features(&fast).expect("10 Hz"),
+    );
+    for (k, f) in fidelity::FEATURES.iter().enumerate() {
+        let (x, y) = (a[k].unwrap_or(f64::NAN), b[k].unwrap_or(f64::NAN));
+        // Only the held tail (0.9 s past the last 1 Hz row) differs, and
+        // no feature reads it but the grid's end: a 1 Hz grid from 0 to
+        // 12.9 s has the same points.
+        assert!((x - y).abs() < 1e-9, "{}: {x} vs {y}", f.name);
+    }
+}
+
+#[test]
+fn a_file_without_engine_columns_is_refused_with_the_column_named() {
+    let e = fidelity::real_sessions(&read(NO_ENGINE).sessions, NO_ENGINE)
+        .expect_err("no engine columns");
+    assert!(matches!(e, FidelityError::MissingColumn { .. }), "{e}");
+    assert!(e.to_string().contains("Engine RPM (%)"), "{e}");
+}
+
+#[test]
+fn fidelity_json_has_the_documented_shape_and_writes_the_report() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let report = dir.path().join("FIDELITY.md");
+    let report_arg = report.to_str().expect("utf-8 path");
+    let out = excaval(&[
+        "fidelity",
+        "--real",
+        FIXTURE,
+        "--operators",
+        "4",
+        "--sessions",
+        "1",
+        "--seed",
+        "7",
+        "--json",
+        "--report",
+        report_arg,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let inside = v["inside"].as_f64().expect("inside");
+    assert!((0.0..=1.0).contains(&inside), "inside {inside}");
+    assert_eq!(v["real_sessions"], 2);
+    assert_eq!(v["synthetic_sessions"], 4);
+    let features = v["features"].as_array().expect("features");
+    assert_eq!(features.len(), fidelity::FEATURES.len());
+    for f in features {
+        assert!(f["name"].is_string(), "{f}");
+        assert_eq!(f["real"].as_array().map(Vec::len), Some(2), "{f}");
+        assert!(
+            f["synthetic_p5"].as_f64() <= f["synthetic_p95"].as_f64(),
+            "{f}"
+        );
+        let r = f["real_inside"].as_f64().expect("real_inside");
+        assert!((0.0..=1.0).contains(&r), "{f}");
+        let ks = f["ks"].as_f64().expect("ks");
+        assert!((0.0..=1.0).contains(&ks), "{f}");
+    }
+    let relations = v["relations"].as_array().expect("relations");
+    assert_eq!(relations.len(), fidelity::RELATIONS.len());
+    for r in relations {
+        assert!(r["name"].is_string() && r.get("real").is_some() && r.get("synthetic").is_some());
+    }
+    let md = std::fs::read_to_string(&report).expect("the report");
+    assert!(md.contains("## Features") && md.contains("fidelity/features.svg"));
+    let plots = dir.path().join("fidelity");
+    for name in ["features.svg", "fuel_avg_vs_power_avg.svg"] {
+        let svg = std::fs::read_to_string(plots.join(name)).expect("a plot");
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    }
+}
+
+#[test]
+fn fidelity_on_bad_input_exits_1_with_a_clear_message() {
+    let missing = excaval(&["fidelity", "--real", "/nonexistent/sessions.csv"]);
+    assert_eq!(missing.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(err.contains("/nonexistent/sessions.csv"), "{err}");
+
+    let no_engine = excaval(&["fidelity", "--real", NO_ENGINE, "--operators", "1"]);
+    assert_eq!(no_engine.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&no_engine.stderr);
+    assert!(
+        err.contains("wide.csv") && err.contains("Engine RPM (%)"),
+        "{err}"
+    );
+}
