@@ -144,7 +144,7 @@ pub fn line_fit(x: &[f64], y: &[f64]) -> Option<LineFit> {
     }
     // Relative to the spread of x, so that a constant series with rounding
     // noise is still constant.
-    if !(sxx > 1e-12 * (1.0 + mx * mx) * n) {
+    if sxx.is_nan() || sxx <= 1e-12 * (1.0 + mx * mx) * n {
         return None;
     }
     let slope = sxy / sxx;

@@ -153,7 +153,7 @@ pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityE
 
     let mut out: SessionFeatures = vec![duration, goals, goals_per_min];
     out.extend(INFRACTION_COUNTERS.iter().map(|c| last(c)));
-    out.push(Some(burstiness(&t, &INFRACTION_COUNTERS.map(|c| col(c)))));
+    out.push(Some(burstiness(&t, &INFRACTION_COUNTERS.map(col))));
     out.push(last("Total time machine was left idling"));
     out.push(engine_speed);
     for name in AVERAGES {
