@@ -114,7 +114,11 @@ pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityE
             .map(|r| j.and_then(|j| r.get(j).copied()).unwrap_or(0.0))
             .collect()
     };
-    let last = |name: &str| col(name).last().copied();
+    // Final values from the last recorded sample, not the 1 Hz grid: a
+    // session that ends between two grid points (the simulator's last goal
+    // falls on any step) would otherwise lose its final second.
+    let final_metrics = &samples[samples.len() - 1].1;
+    let last = |name: &str| final_metrics.get(name);
     // The grid point held at SETTLE_TIME_S: the last one at or before it.
     let settled = t
         .iter()

@@ -123,7 +123,7 @@ impl SkillProfile {
     pub fn novice() -> Self {
         Self {
             reaction_delay: 0.45,
-            noise_amplitude: 0.08,
+            noise_amplitude: 0.03,
             noise_bandwidth: 2.0,
             gain: 0.6,
             smoothing: 0.0,
@@ -131,8 +131,8 @@ impl SkillProfile {
             safety_margin: -0.3,
             lapse_rate: 0.05,
             lapse_duration: 1.2,
-            speed: 0.12,
-            stroke_limit: 0.6,
+            speed: 0.1,
+            stroke_limit: 0.45,
             control: ControlLaw::Proportional,
             // The dial as the machine starts: a first-week trainee leaves it.
             engine_speed: TOP_SETTING,

@@ -76,7 +76,7 @@ impl Default for EngineSpec {
             power_reference: 161_000.0,
             max_rpm: 2_000.0,
             no_load_torque: 190.0,
-            inertia: 6.0,
+            inertia: 4.0,
             governor_tau: 0.25,
             start_delay: 2.0,
             idle_fuel_linear: 0.2015e-3,

@@ -58,12 +58,12 @@ impl Default for HydraulicSpec {
             max_speed: [1.15, 0.45, 0.60, 1.00],
             max_torque: [75_000.0, 330_000.0, 120_000.0, 45_000.0],
             relief_pressure: 34.3e6,
-            ls_margin: 2.0e6,
+            ls_margin: 3.0e6,
             standby_pressure: 3.0e6,
             standby_flow: 0.25e-3,
             max_flow: 7.3e-3,
             max_pump_power: 95_000.0,
-            pump_efficiency: 0.85,
+            pump_efficiency: 0.8,
         }
     }
 }
