@@ -7,6 +7,7 @@ mod evaluate;
 mod export;
 mod import;
 mod progress;
+mod rubric_check;
 mod score;
 mod serve;
 mod simulate;
@@ -37,6 +38,9 @@ enum Command {
     /// Import Vortex session files (wide or long layout) into the database
     /// and compare their scores with the recomputed rubric.
     Import(import::ImportArgs),
+    /// Replay a Vortex file's rows through the rubric and compare its
+    /// per-step score deltas with the file's, step by step.
+    RubricCheck(rubric_check::RubricCheckArgs),
     /// Export stored sessions in the Vortex wide layout.
     Export(export::ExportArgs),
     /// Score the sessions of a Vortex wide CSV with the learned scorer.
@@ -107,6 +111,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Simulate(a) => simulate::simulate(a),
         Command::Import(a) => import::import(a),
         Command::Export(a) => export::export(a),
+        Command::RubricCheck(a) => rubric_check::rubric_check(a),
         Command::Score(a) => score::score(a),
         Command::Evaluate(a) => evaluate::evaluate(a),
     }

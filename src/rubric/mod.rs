@@ -4,6 +4,17 @@
 //! The score starts at 0; each rule deducts points; the total is floored at
 //! `floor` (−100). Rules read metrics by their Vortex names, so the same
 //! rubric scores simulator sessions and imported Vortex sessions.
+//!
+//! Scoring is a stream: [`RubricState::step`] takes one sample (its time
+//! and metrics) and returns that step's delta and the rules that fired
+//! ([`StepDelta`]). The simulator steps it every physics step, the
+//! importer and `excaval rubric-check` replay a file's rows through it
+//! ([`Rubric::replay`]); there is no other scoring path. `docs/RUBRIC.md`
+//! has the rules and the evidence for their reading.
+
+mod state;
+
+pub use state::{RubricState, StepDelta};
 
 use serde::{Deserialize, Serialize};
 
@@ -18,7 +29,7 @@ pub enum RubricError {
         /// The parser's message.
         message: String,
     },
-    /// A rule is meaningless (negative points, unsorted thresholds, …).
+    /// A rule is meaningless (negative points, a period of 0, …).
     #[error("rubric {source_name}: rule for `{metric}`: {why}")]
     Invalid {
         /// File name or `embedded`.
@@ -30,8 +41,10 @@ pub enum RubricError {
     },
 }
 
-/// Each occurrence of a counter costs `points`, up to `max_occurrences`.
+/// Each occurrence of a counter costs `points`, up to `max_occurrences`;
+/// judged in the step the count rises.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CounterRule {
     /// Vortex metric name.
     pub metric: String,
@@ -55,30 +68,62 @@ pub enum Judged {
     WhenPositive,
 }
 
-/// Each threshold crossed costs `points`.
+/// Each threshold the metric crosses costs `points`, once: a deduction is
+/// never refunded when the metric comes back (the real sessions have no
+/// positive score delta).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ThresholdRule {
     /// Vortex metric name.
     pub metric: String,
     /// Vortex internal key.
     pub key: String,
-    /// Thresholds.
+    /// Thresholds, in the metric's unit.
     pub thresholds: Vec<f64>,
     /// Points per threshold crossed.
     pub points: f64,
     /// When it is judged.
     #[serde(default)]
     pub judged: Judged,
+    /// The rule judges the value the metric had this long before the step,
+    /// s (0: the step's own value). See `docs/RUBRIC.md`.
+    #[serde(default)]
+    pub lag: f64,
+}
+
+/// A deduction that repeats: `points` once the metric is past `start`, and
+/// again each time it passes another `every`, at most `max_occurrences`
+/// times (occurrence k, from 0, is due when the metric exceeds
+/// `start + k · every`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RepeatingRule {
+    /// Vortex metric name.
+    pub metric: String,
+    /// Vortex internal key.
+    pub key: String,
+    /// Value past which the first occurrence is due, in the metric's unit.
+    pub start: f64,
+    /// Distance between occurrences, in the metric's unit (> 0).
+    pub every: f64,
+    /// Occurrences that count (≥ 1).
+    pub max_occurrences: u32,
+    /// Points per occurrence.
+    pub points: f64,
+    /// As [`ThresholdRule::lag`], s.
+    #[serde(default)]
+    pub lag: f64,
 }
 
 /// A whole rubric.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Rubric {
     /// Exercise name.
     pub name: String,
-    /// Lowest possible total.
+    /// Lowest possible total, points (≤ 0).
     pub floor: f64,
-    /// Totals above this are expert sessions.
+    /// Totals above this are expert sessions, points.
     pub expert_above: f64,
     /// Counter rules.
     #[serde(default)]
@@ -89,6 +134,9 @@ pub struct Rubric {
     /// Rules that deduct when a metric rises above thresholds.
     #[serde(default)]
     pub above: Vec<ThresholdRule>,
+    /// Rules that deduct repeatedly as a metric grows (the time rule).
+    #[serde(default)]
+    pub repeating: Vec<RepeatingRule>,
 }
 
 /// One rule's deduction.
@@ -100,12 +148,13 @@ pub struct Deduction {
     pub points: f64,
 }
 
-/// A scored set of metrics.
+/// A scored session (or snapshot): its total and what each rule cost.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Assessment {
     /// Floored total, `floor` … 0.
     pub total: f64,
-    /// Deductions by rule (only those that cost points), in rule order.
+    /// Deductions by rule (only those that cost points), in rule order,
+    /// before the floor.
     pub breakdown: Vec<Deduction>,
 }
 
@@ -136,19 +185,39 @@ impl Rubric {
             metric: metric.to_string(),
             why: why.to_string(),
         };
+        let points_ok = |p: f64| p.is_finite() && p >= 0.0;
+        let lag_ok = |l: f64| l.is_finite() && l >= 0.0;
         for c in &r.counter {
-            if !(c.points.is_finite() && c.points >= 0.0) {
+            if !points_ok(c.points) {
                 return Err(invalid(&c.metric, "points must be finite and ≥ 0"));
             }
         }
         for t in r.below.iter().chain(&r.above) {
-            if !(t.points.is_finite() && t.points >= 0.0)
-                || t.thresholds.iter().any(|x| !x.is_finite())
-            {
+            if !points_ok(t.points) || t.thresholds.iter().any(|x| !x.is_finite()) {
                 return Err(invalid(
                     &t.metric,
                     "points and thresholds must be finite, points ≥ 0",
                 ));
+            }
+            if !lag_ok(t.lag) {
+                return Err(invalid(&t.metric, "lag must be finite and ≥ 0 s"));
+            }
+        }
+        for p in &r.repeating {
+            if !points_ok(p.points) || !p.start.is_finite() {
+                return Err(invalid(
+                    &p.metric,
+                    "points and start must be finite, points ≥ 0",
+                ));
+            }
+            if !(p.every.is_finite() && p.every > 0.0) {
+                return Err(invalid(&p.metric, "every must be finite and > 0"));
+            }
+            if p.max_occurrences == 0 {
+                return Err(invalid(&p.metric, "max_occurrences must be ≥ 1"));
+            }
+            if !lag_ok(p.lag) {
+                return Err(invalid(&p.metric, "lag must be finite and ≥ 0 s"));
             }
         }
         if !(r.floor.is_finite() && r.floor <= 0.0) {
@@ -157,57 +226,45 @@ impl Rubric {
         Ok(r)
     }
 
-    /// Score metrics given by `lookup(name)`; `None` (or a non-finite value)
-    /// means the metric is not recorded and its rules are skipped.
-    pub fn assess(&self, lookup: impl Fn(&str) -> Option<f64>) -> Assessment {
-        let mut breakdown = Vec::new();
-        let mut push = |metric: &str, points: f64| {
-            if points > 0.0 {
-                breakdown.push(Deduction {
-                    metric: metric.to_string(),
-                    points: -points,
-                });
-            }
-        };
-        for c in &self.counter {
-            if let Some(v) = lookup(&c.metric).filter(|v| v.is_finite()) {
-                let n = v.max(0.0).floor().min(f64::from(c.max_occurrences));
-                push(&c.metric, n * c.points);
-            }
-        }
-        for t in &self.below {
-            if let Some(v) = lookup(&t.metric).filter(|v| v.is_finite()) {
-                let judged = match t.judged {
-                    Judged::Always => true,
-                    Judged::WhenPositive => v > 0.0,
-                };
-                if judged {
-                    let n = t.thresholds.iter().filter(|th| v < **th).count() as f64;
-                    push(&t.metric, n * t.points);
-                }
-            }
-        }
-        for t in &self.above {
-            if let Some(v) = lookup(&t.metric).filter(|v| v.is_finite()) {
-                let n = t.thresholds.iter().filter(|th| v > **th).count() as f64;
-                push(&t.metric, n * t.points);
-            }
-        }
-        let raw: f64 = breakdown.iter().map(|d| d.points).sum();
-        // `+ 0.0` turns a negative zero into 0.
-        Assessment {
-            total: raw.max(self.floor) + 0.0,
-            breakdown,
-        }
+    /// A fresh scoring stream (total 0, nothing charged).
+    pub fn start(&self) -> RubricState {
+        RubricState::new(self)
     }
 
-    /// Every metric a rule reads, in rule order.
+    /// Score a whole sequence of samples `(time s, lookup)` through one
+    /// [`RubricState`]: each sample's delta and the rules that fired.
+    pub fn replay<L>(&self, samples: impl IntoIterator<Item = (f64, L)>) -> Vec<StepDelta>
+    where
+        L: Fn(&str) -> Option<f64>,
+    {
+        let mut state = self.start();
+        samples
+            .into_iter()
+            .map(|(time, lookup)| state.step(self, time, lookup))
+            .collect()
+    }
+
+    /// Score one snapshot of metrics given by `lookup(name)`, as if it had
+    /// been held since time 0 for longer than any rule's lag: one step, then
+    /// the lagged rules judge what they saw. `None` (or a non-finite value)
+    /// means the metric is not recorded and its rules are skipped. A whole
+    /// session is scored by replaying it ([`Rubric::replay`]), which also
+    /// sees a threshold crossed and recovered.
+    pub fn assess(&self, lookup: impl Fn(&str) -> Option<f64>) -> Assessment {
+        let mut state = self.start();
+        state.step(self, 0.0, lookup);
+        state.step(self, f64::INFINITY, |_| None);
+        state.assessment(self)
+    }
+
+    /// Every metric a rule reads, in rule order (one entry per rule).
     pub fn metrics(&self) -> impl Iterator<Item = &str> {
         self.counter
             .iter()
             .map(|c| c.metric.as_str())
             .chain(self.below.iter().map(|t| t.metric.as_str()))
             .chain(self.above.iter().map(|t| t.metric.as_str()))
+            .chain(self.repeating.iter().map(|p| p.metric.as_str()))
     }
 
     /// The expert rule, the one definition every part of excaval uses
@@ -247,83 +304,4 @@ impl ExpertRule {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use std::collections::HashMap;
-
-    fn score(pairs: &[(&str, f64)]) -> Assessment {
-        let m: HashMap<&str, f64> = pairs.iter().copied().collect();
-        Rubric::arc_swipe().assess(|k| m.get(k).copied())
-    }
-
-    #[test]
-    fn embedded_rubric_loads() {
-        let r = Rubric::arc_swipe();
-        assert_eq!(r.floor, -100.0);
-        assert_eq!(r.counter.len(), 12);
-    }
-
-    #[test]
-    fn clean_session_scores_zero() {
-        let a = score(&[
-            ("Number of poles touched", 0.0),
-            ("Average score per path", 95.0),
-            ("Exercise Time", 200.0),
-        ]);
-        assert_eq!(a.total, 0.0);
-        assert!(a.breakdown.is_empty());
-    }
-
-    #[test]
-    fn counters_cap_at_four_occurrences() {
-        let a = score(&[("Number of poles touched", 3.0)]);
-        assert_eq!(a.total, -6.0);
-        let a = score(&[("Number of poles touched", 9.0)]);
-        assert_eq!(a.total, -8.0);
-        let a = score(&[
-            ("Number of poles that fell over", 2.0),
-            ("Collisions with environment", 1.0),
-        ]);
-        assert_eq!(a.total, -15.0);
-    }
-
-    #[test]
-    fn path_score_thresholds_and_the_time_rules() {
-        let a = score(&[("Average score per path", 75.0)]);
-        assert_eq!(a.total, -20.0);
-        // Not judged before any path is complete (average 0), as in Vortex.
-        let a = score(&[("Average score per path", 0.0)]);
-        assert_eq!(a.total, 0.0);
-        let a = score(&[("Average score per path", 45.0)]);
-        assert_eq!(a.total, -50.0);
-        assert_eq!(score(&[("Exercise Time", 300.0)]).total, 0.0);
-        assert_eq!(score(&[("Exercise Time", 301.0)]).total, -10.0);
-        assert_eq!(score(&[("Exercise Time", 331.0)]).total, -20.0);
-    }
-
-    #[test]
-    fn total_is_floored_at_minus_100() {
-        let a = score(&[
-            ("Safety violation human contact", 1.0),
-            ("Number of poles that fell over", 4.0),
-        ]);
-        assert_eq!(a.total, -100.0);
-        assert_eq!(a.breakdown.len(), 2);
-    }
-
-    #[test]
-    fn missing_and_nan_metrics_are_skipped() {
-        let a = score(&[("Number of poles touched", f64::NAN)]);
-        assert_eq!(a.total, 0.0);
-    }
-
-    #[test]
-    fn bad_rubric_files_are_errors() {
-        assert!(Rubric::from_toml("name = 1", "t").is_err());
-        let bad = "name='x'\nfloor=-100.0\nexpert_above=-25.0\n[[counter]]\nmetric='m'\nkey='k'\npoints=-1.0\nmax_occurrences=1\n";
-        assert!(matches!(
-            Rubric::from_toml(bad, "t"),
-            Err(RubricError::Invalid { .. })
-        ));
-    }
-}
+mod tests;

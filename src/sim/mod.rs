@@ -263,7 +263,6 @@ struct Accumulators {
     fuel_litres: f64,
     idle: IdleTracker,
     rejected: u64,
-    score: f64,
 }
 
 /// The simulator of one session.
@@ -281,6 +280,9 @@ pub struct Sim {
     progress: Progress,
     infractions: Infractions,
     acc: Accumulators,
+    /// The rubric's stream, stepped once per physics step: the session's
+    /// score and each step's delta come from it alone.
+    scoring: crate::rubric::RubricState,
     ball_rest: Vec<nalgebra::Point3<f64>>,
     out: StepOutput,
 }
@@ -309,6 +311,7 @@ impl Sim {
         let n = course.pole_count();
         let ball_rest = world.ball_positions().collect();
         let mut sim = Self {
+            scoring: rubric.start(),
             rubric,
             valves: Valves::default(),
             engine: Engine::new(&config.engine),
@@ -370,10 +373,10 @@ impl Sim {
         &self.out
     }
 
-    /// Rubric assessment of the current metrics.
+    /// The rubric's assessment of the session so far (the stream every
+    /// step fed; its total is the `score` metric).
     pub fn assessment(&self) -> crate::rubric::Assessment {
-        let m = &self.out.metrics;
-        self.rubric.assess(|k| m.get(k))
+        self.scoring.assessment(&self.rubric)
     }
 
     /// Bodies rapier simulates this step (asleep props are not counted).

@@ -95,11 +95,14 @@ impl Sim {
         let completed = self.progress.complete(&self.course);
         let done = completed || time_up;
         self.refresh_output();
-        let assessment = self.assessment();
+        // The one scoring path: this step's delta is the rubric stream's.
+        let metrics = &self.out.metrics;
+        let scored = self
+            .scoring
+            .step(&self.rubric, self.out.time, |k| metrics.get(k));
         let m = &mut self.out.metrics;
-        m.score_delta = assessment.total - self.acc.score;
-        m.score = assessment.total;
-        self.acc.score = assessment.total;
+        m.score_delta = scored.delta;
+        m.score = scored.total;
         if done {
             let reason = if completed {
                 EndReason::Completed

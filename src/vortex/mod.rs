@@ -10,6 +10,7 @@
 
 mod long;
 mod names;
+pub mod rubric_check;
 pub mod scoring;
 mod stored;
 mod wide;
@@ -109,10 +110,48 @@ impl VortexSession {
         self.rows.last().map(|r| r[j])
     }
 
-    /// The rubric recomputed from the last row's counters, time and path
-    /// score.
+    /// The rubric recomputed by replaying every row ([`Self::replay`]).
     pub fn assess(&self, rubric: &crate::Rubric) -> crate::rubric::Assessment {
-        rubric.assess(|name| self.last(name))
+        let mut state = rubric.start();
+        for (i, t) in self.times.iter().enumerate() {
+            state.step(rubric, *t, |name| self.value(i, name));
+        }
+        state.assessment(rubric)
+    }
+
+    /// Every row through the rubric, at its time step: each row's delta
+    /// and the rules that fired. Metrics the session lacks are not judged.
+    pub fn replay(&self, rubric: &crate::Rubric) -> Vec<crate::rubric::StepDelta> {
+        rubric.replay(
+            self.times
+                .iter()
+                .enumerate()
+                .map(|(i, t)| (*t, move |name: &str| self.value(i, name))),
+        )
+    }
+
+    /// The value of the metric `name` in row `i`, if the session has both.
+    pub fn value(&self, i: usize, name: &str) -> Option<f64> {
+        let j = self.column(name)?;
+        self.rows.get(i).and_then(|r| r.get(j)).copied()
+    }
+
+    /// The file's own per-row score deltas (the first row's is its total),
+    /// when the session has a score column.
+    pub fn file_deltas(&self) -> Option<Vec<f64>> {
+        let j = self.column(SCORE)?;
+        let mut prev = 0.0;
+        Some(
+            self.rows
+                .iter()
+                .map(|r| {
+                    let total = r.get(j).copied().unwrap_or(prev);
+                    let d = total - prev;
+                    prev = total;
+                    d
+                })
+                .collect(),
+        )
     }
 
     /// Every row as `(time, metrics)`, what the scorer reads.
