@@ -15,6 +15,7 @@ mod onnx;
 mod operators;
 mod population;
 mod process;
+mod rubric;
 mod rest;
 mod scorer;
 mod security;
