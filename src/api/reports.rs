@@ -102,14 +102,13 @@ fn build_report(
     let expert = row.expert.unwrap_or(false);
     // The rubric replayed over the stored samples, the stream the live
     // session scored (its time and path-score rules need the history).
-    let rubric = {
-        let r = crate::rubric::Rubric::arc_swipe();
-        let mut state = r.start();
-        for (_, t, v) in &samples {
-            state.step(&r, *t, |k| v.get(k).and_then(Value::as_f64));
-        }
-        state.assessment(&r)
-    };
+    let rubric = crate::rubric::Rubric::arc_swipe()
+        .replay_assessed(
+            samples
+                .iter()
+                .map(|(_, t, v)| (*t, move |k: &str| v.get(k).and_then(Value::as_f64))),
+        )
+        .1;
     // The one set of expert ranges (the scorer's, else the paper's): what
     // the HUD's gauges and the advice use too.
     let engine = ranges

@@ -231,30 +231,44 @@ impl Rubric {
         RubricState::new(self)
     }
 
-    /// Score a whole sequence of samples `(time s, lookup)` through one
-    /// [`RubricState`]: each sample's delta and the rules that fired.
+    /// Score a whole session of samples `(time s, lookup)` through one
+    /// [`RubricState`]: each sample's delta and the rules that fired; the
+    /// last sample's includes the session's end ([`RubricState::finish`]).
     pub fn replay<L>(&self, samples: impl IntoIterator<Item = (f64, L)>) -> Vec<StepDelta>
     where
         L: Fn(&str) -> Option<f64>,
     {
-        let mut state = self.start();
-        samples
-            .into_iter()
-            .map(|(time, lookup)| state.step(self, time, lookup))
-            .collect()
+        self.replay_assessed(samples).0
     }
 
-    /// Score one snapshot of metrics given by `lookup(name)`, as if it had
-    /// been held since time 0 for longer than any rule's lag: one step, then
-    /// the lagged rules judge what they saw. `None` (or a non-finite value)
-    /// means the metric is not recorded and its rules are skipped. A whole
-    /// session is scored by replaying it ([`Rubric::replay`]), which also
-    /// sees a threshold crossed and recovered.
-    pub fn assess(&self, lookup: impl Fn(&str) -> Option<f64>) -> Assessment {
+    /// As [`Rubric::replay`], with the session's assessment.
+    pub fn replay_assessed<L>(
+        &self,
+        samples: impl IntoIterator<Item = (f64, L)>,
+    ) -> (Vec<StepDelta>, Assessment)
+    where
+        L: Fn(&str) -> Option<f64>,
+    {
         let mut state = self.start();
-        state.step(self, 0.0, lookup);
-        state.step(self, f64::INFINITY, |_| None);
-        state.assessment(self)
+        let mut steps: Vec<StepDelta> = samples
+            .into_iter()
+            .map(|(time, lookup)| state.step(self, time, lookup))
+            .collect();
+        if let Some(last) = steps.pop() {
+            let end = state.finish(self, last.time);
+            steps.push(last.merge(end));
+        }
+        (steps, state.assessment(self))
+    }
+
+    /// Score one snapshot of metrics given by `lookup(name)` as a session
+    /// of one sample (so the lagged rules judge it at its end). `None` (or
+    /// a non-finite value) means the metric is not recorded and its rules
+    /// are skipped. A whole session is scored by replaying it
+    /// ([`Rubric::replay`]), which also sees a threshold crossed and
+    /// recovered.
+    pub fn assess(&self, lookup: impl Fn(&str) -> Option<f64>) -> Assessment {
+        self.replay_assessed(std::iter::once((0.0, lookup))).1
     }
 
     /// Every metric a rule reads, in rule order (one entry per rule).

@@ -25,6 +25,18 @@ pub struct StepDelta {
     pub fired: Vec<Deduction>,
 }
 
+impl StepDelta {
+    /// This step followed by `later` at the same sample (a step and the
+    /// session's [`RubricState::finish`]): deltas add, the total is the
+    /// later one's, the fired rules are both's.
+    pub fn merge(mut self, later: StepDelta) -> StepDelta {
+        self.delta = self.delta + later.delta + 0.0;
+        self.total = later.total;
+        self.fired.extend(later.fired);
+        self
+    }
+}
+
 /// A metric as a lagged rule sees it: the value it had `lag` s ago.
 #[derive(Debug, Clone, Default, PartialEq)]
 struct Delayed {
@@ -37,8 +49,8 @@ struct Delayed {
 
 impl Delayed {
     /// Record `value` at `time` (if recorded) and return the value the rule
-    /// judges now.
-    fn observe(&mut self, time: f64, value: Option<f64>, lag: f64) -> Option<f64> {
+    /// judges at `drain_time` (`time`, or +∞ once the session ended).
+    fn observe(&mut self, time: f64, drain_time: f64, value: Option<f64>, lag: f64) -> Option<f64> {
         if let Some(v) = value {
             let last = self.pending.back().map(|p| p.1).or(self.seen);
             if last != Some(v) {
@@ -46,7 +58,7 @@ impl Delayed {
             }
         }
         while let Some(&(t, v)) = self.pending.front() {
-            if t > time - lag + TIME_EPS {
+            if t > drain_time - lag + TIME_EPS {
                 break;
             }
             self.seen = Some(v);
@@ -115,6 +127,27 @@ impl RubricState {
         time: f64,
         lookup: impl Fn(&str) -> Option<f64>,
     ) -> StepDelta {
+        self.judge(rubric, time, time, lookup)
+    }
+
+    /// The session ended at `time` (s): the lagged rules judge the last
+    /// values they were given now, as they would have `lag` s later had the
+    /// session run on (a Vortex session runs on after its last goal; the
+    /// simulator's ends on it, and its last path must still count). Feeds
+    /// no new value; a second call changes nothing.
+    pub fn finish(&mut self, rubric: &Rubric, time: f64) -> StepDelta {
+        self.judge(rubric, time, f64::INFINITY, |_| None)
+    }
+
+    /// One step at `time`; lagged values are those at least `lag` before
+    /// `drain_time` (`time`, or +∞ at the end).
+    fn judge(
+        &mut self,
+        rubric: &Rubric,
+        time: f64,
+        drain_time: f64,
+        lookup: impl Fn(&str) -> Option<f64>,
+    ) -> StepDelta {
         self.fit(rubric);
         let value = |metric: &str| lookup(metric).filter(|v| v.is_finite());
         let mut fired = Vec::new();
@@ -138,7 +171,9 @@ impl RubricState {
                 &mut self.above
             };
             for (t, st) in rules.iter().zip(states.iter_mut()) {
-                let seen = st.delayed.observe(time, value(&t.metric), t.lag);
+                let seen = st
+                    .delayed
+                    .observe(time, drain_time, value(&t.metric), t.lag);
                 let judged = |v: &f64| match t.judged {
                     Judged::Always => true,
                     Judged::WhenPositive => *v > 0.0,
@@ -158,7 +193,10 @@ impl RubricState {
             }
         }
         for (p, st) in rubric.repeating.iter().zip(&mut self.repeating) {
-            if let Some(v) = st.delayed.observe(time, value(&p.metric), p.lag) {
+            if let Some(v) = st
+                .delayed
+                .observe(time, drain_time, value(&p.metric), p.lag)
+            {
                 // Occurrence k is due when v > start + k·every: the number
                 // due is ⌈(v − start) / every⌉ for v past start.
                 let due = if v > p.start {

@@ -222,3 +222,24 @@ fn bad_rubric_files_are_errors() {
         Err(RubricError::Parse { .. })
     ));
 }
+
+#[test]
+fn a_path_completed_on_the_last_step_still_costs_at_the_sessions_end() {
+    let rubric = Rubric::arc_swipe();
+    let rows = [(0.0, 0.0), (5.0, 85.0)];
+    let steps = rubric.replay(rows.iter().map(|(t, avg)| {
+        (*t, move |k: &str| {
+            (k == "Average score per path").then_some(*avg)
+        })
+    }));
+    assert_eq!(steps[1].delta, -10.0);
+    // Finishing twice changes nothing.
+    let mut s = rubric.start();
+    for (t, avg) in rows {
+        s.step(&rubric, t, |k| {
+            (k == "Average score per path").then_some(avg)
+        });
+    }
+    assert_eq!(s.finish(&rubric, 5.0).delta, -10.0);
+    assert_eq!(s.finish(&rubric, 5.0).delta, 0.0);
+}

@@ -97,9 +97,13 @@ impl Sim {
         self.refresh_output();
         // The one scoring path: this step's delta is the rubric stream's.
         let metrics = &self.out.metrics;
-        let scored = self
+        let mut scored = self
             .scoring
             .step(&self.rubric, self.out.time, |k| metrics.get(k));
+        if done {
+            // The session ends on this step: its last path and time count.
+            scored = scored.merge(self.scoring.finish(&self.rubric, self.out.time));
+        }
         let m = &mut self.out.metrics;
         m.score_delta = scored.delta;
         m.score = scored.total;

@@ -112,22 +112,22 @@ impl VortexSession {
 
     /// The rubric recomputed by replaying every row ([`Self::replay`]).
     pub fn assess(&self, rubric: &crate::Rubric) -> crate::rubric::Assessment {
-        let mut state = rubric.start();
-        for (i, t) in self.times.iter().enumerate() {
-            state.step(rubric, *t, |name| self.value(i, name));
-        }
-        state.assessment(rubric)
+        rubric.replay_assessed(self.rows_for_rubric()).1
     }
 
     /// Every row through the rubric, at its time step: each row's delta
-    /// and the rules that fired. Metrics the session lacks are not judged.
+    /// and the rules that fired (the last row's includes the session's
+    /// end). Metrics the session lacks are not judged.
     pub fn replay(&self, rubric: &crate::Rubric) -> Vec<crate::rubric::StepDelta> {
-        rubric.replay(
-            self.times
-                .iter()
-                .enumerate()
-                .map(|(i, t)| (*t, move |name: &str| self.value(i, name))),
-        )
+        rubric.replay(self.rows_for_rubric())
+    }
+
+    /// The rows as the rubric's samples: `(time step, lookup)`.
+    fn rows_for_rubric(&self) -> impl Iterator<Item = (f64, impl Fn(&str) -> Option<f64> + '_)> {
+        self.times
+            .iter()
+            .enumerate()
+            .map(move |(i, t)| (*t, move |name: &str| self.value(i, name)))
     }
 
     /// The value of the metric `name` in row `i`, if the session has both.

@@ -147,7 +147,10 @@ pub fn check_session(s: &VortexSession, rubric: &Rubric) -> Option<SessionCheck>
     let mut file_total = 0.0;
     for (row, (t, want)) in s.times.iter().zip(&file).enumerate() {
         file_total += want;
-        let got = state.step(rubric, *t, |name| s.value(row, name));
+        let mut got = state.step(rubric, *t, |name| s.value(row, name));
+        if row + 1 == file.len() {
+            got = got.merge(state.finish(rubric, *t));
+        }
         if (got.delta - want).abs() < POINTS_EPS {
             check.agreeing += 1;
             continue;

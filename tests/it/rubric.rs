@@ -4,7 +4,7 @@
 //! workplace has it) every step of the real Vortex sessions.
 
 use excaval::rubric::{Rubric, RubricState};
-use excaval::sim::{SimConfig, Setpoints};
+use excaval::sim::{Setpoints, SimConfig};
 use excaval::vortex::{self, rubric_check, Layout};
 
 use super::common::{excaval, succeeded};
@@ -86,7 +86,10 @@ fn the_simulators_score_delta_is_the_rubric_streams_at_every_step() {
     loop {
         let o = sim.step(&Setpoints::default());
         let m = o.metrics.clone();
-        let d = stream.step(&rubric, o.time, |k| m.get(k));
+        let mut d = stream.step(&rubric, o.time, |k| m.get(k));
+        if o.done {
+            d = d.merge(stream.finish(&rubric, o.time));
+        }
         assert_eq!(m.score_delta, d.delta, "step {}", o.step);
         assert_eq!(m.score, d.total, "step {}", o.step);
         if d.delta != 0.0 {
@@ -113,7 +116,10 @@ fn the_simulators_score_delta_is_the_rubric_streams_at_every_step() {
 /// sample after a path completed. Skipped where the file is absent.
 #[test]
 fn every_step_of_the_shared_vortex_sessions_agrees_but_the_path_rule_it_cannot_judge() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/vortex/sessions_wide.csv");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/vortex/sessions_wide.csv"
+    );
     let Ok(text) = std::fs::read_to_string(path) else {
         eprintln!("note: {path} is absent; the real-session comparison is skipped");
         return;
@@ -126,7 +132,11 @@ fn every_step_of_the_shared_vortex_sessions_agrees_but_the_path_rule_it_cannot_j
         assert!(c.not_judged.iter().any(|m| m == PATH_RULE));
         assert_eq!(c.agreeing + c.unexplained.len(), c.steps, "{}", c.session);
         for u in &c.unexplained {
-            assert!(u.rules.iter().any(|r| r == PATH_RULE), "{}: {u:?}", c.session);
+            assert!(
+                u.rules.iter().any(|r| r == PATH_RULE),
+                "{}: {u:?}",
+                c.session
+            );
         }
         if !c.unexplained.is_empty() {
             unexplained.push((&c.session[..8], c.unexplained.len(), c.unexplained_points()));
