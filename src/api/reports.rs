@@ -100,7 +100,15 @@ fn build_report(
     let m = final_metrics(&samples);
     // As stored at the end: completed above the threshold (false while live).
     let expert = row.expert.unwrap_or(false);
-    let rubric = crate::rubric::Rubric::arc_swipe().assess(|k| m.get(k));
+    // The rubric replayed over the stored samples, the stream the live
+    // session scored (its time and path-score rules need the history).
+    let rubric = crate::rubric::Rubric::arc_swipe()
+        .replay_assessed(
+            samples
+                .iter()
+                .map(|(_, t, v)| (*t, move |k: &str| v.get(k).and_then(Value::as_f64))),
+        )
+        .1;
     // The one set of expert ranges (the scorer's, else the paper's): what
     // the HUD's gauges and the advice use too.
     let engine = ranges

@@ -18,6 +18,7 @@ mod operators;
 mod population;
 mod process;
 mod rest;
+mod rubric;
 mod scorer;
 mod security;
 mod server;
