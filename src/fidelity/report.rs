@@ -136,10 +136,10 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
     );
     let _ = writeln!(
         s,
-        "The engine and the population are being re-calibrated against the real \
-         data (issue #13 §1 and §3). A report generated before that work lands is \
-         the **before** baseline; regenerated after it, the same command measures \
-         the change.\n"
+        "Before the engine and the population were re-calibrated against real \
+         data (issue #13 §1 and §3) the same command measured 60 % of the \
+         (feature, session) pairs inside the synthetic range; the README has the \
+         before and after of every figure.\n"
     );
     let _ = writeln!(s, "## Summary\n");
     let _ = writeln!(

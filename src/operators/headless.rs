@@ -110,6 +110,15 @@ fn drive(
         let sp = op.act_in(&sim);
         if op.gave_up() {
             gave_up = true;
+            // The session ends where it stands: its last step is recorded.
+            let out = sim.output();
+            if record && rec.samples.last().is_none_or(|s| s.step != out.step) {
+                rec.samples.push(RecordedSample {
+                    step: out.step,
+                    time: out.time,
+                    metrics: out.metrics.clone(),
+                });
+            }
             break;
         }
         let out = sim.step(&sp);

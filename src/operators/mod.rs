@@ -69,7 +69,7 @@ impl<'a> Observation<'a> {
 /// A trainee who passes no gate for this long gives up and ends the
 /// session, s (real incomplete Vortex sessions end after two minutes or so,
 /// not at the time limit).
-pub const PATIENCE: f64 = 180.0;
+pub const PATIENCE: f64 = 300.0;
 
 /// Share of its setting the engine must reach before an operator starts.
 pub const ENGINE_READY: f64 = 0.9;

@@ -111,8 +111,8 @@ impl SkillProfile {
             safety_margin: 1.0,
             lapse_rate: 0.0,
             lapse_duration: 0.0,
-            speed: 0.3,
-            stroke_limit: 0.7,
+            speed: 0.36,
+            stroke_limit: 0.85,
             control: ControlLaw::Proportional,
             // The economy setting (the paper's expert ran at 1,133 rpm).
             engine_speed: 1_133.0,
@@ -192,6 +192,11 @@ impl SkillProfile {
         let mut jitter =
             |v: f64, spread: f64| v + JITTER * spread * (rng.random::<f64>() * 2.0 - 1.0);
         let lerp = |a: f64, b: f64| a + (b - a) * s;
+        // Care is learnt last: lapses and the margin over the poles reach
+        // the expert's only near the top of the scale (quadratically), so an
+        // operator halfway there drives well but still slips now and then —
+        // the rubric falls gradually with skill instead of at a cliff.
+        let care = |a: f64, b: f64| a + (b - a) * s * s;
         Self {
             reaction_delay: jitter(lerp(n.reaction_delay, e.reaction_delay), 0.05).max(0.0),
             noise_amplitude: jitter(lerp(n.noise_amplitude, e.noise_amplitude), 0.04).max(0.0),
@@ -199,8 +204,8 @@ impl SkillProfile {
             gain: jitter(lerp(n.gain, e.gain), 0.1).max(0.3),
             smoothing: jitter(lerp(n.smoothing, e.smoothing), 0.03).max(0.0),
             coordination: jitter(lerp(n.coordination, e.coordination), 0.08).clamp(0.0, 1.0),
-            safety_margin: jitter(lerp(n.safety_margin, e.safety_margin), 0.1).clamp(-0.5, 3.0),
-            lapse_rate: jitter(lerp(n.lapse_rate, BEST_LAPSE_RATE), 0.005).max(0.0),
+            safety_margin: jitter(care(n.safety_margin, e.safety_margin), 0.1).clamp(-0.5, 3.0),
+            lapse_rate: jitter(care(n.lapse_rate, BEST_LAPSE_RATE), 0.005).max(0.0),
             lapse_duration: jitter(lerp(n.lapse_duration, 0.4), 0.2).max(0.0),
             speed: jitter(lerp(n.speed, e.speed), 0.04).max(0.05),
             stroke_limit: jitter(lerp(n.stroke_limit, e.stroke_limit), 0.05).clamp(0.3, 1.0),
@@ -284,6 +289,28 @@ mod tests {
     }
 
     #[test]
+    fn dial_habits_cover_every_detent_and_leave_half_at_the_top() {
+        let total: f64 = DIAL_HABITS.iter().map(|h| h.1).sum();
+        assert!((total - 1.0).abs() < 1e-12);
+        let detents = crate::sim::engine::EngineSpec::default().speed_settings;
+        for (rpm, _) in DIAL_HABITS {
+            assert!(detents.contains(&rpm), "{rpm} is a detent");
+        }
+        assert_eq!(dial_habit(0.0), 1_133.0);
+        assert_eq!(dial_habit(0.49), 1_578.0);
+        assert_eq!(dial_habit(0.51), TOP_SETTING);
+        assert_eq!(dial_habit(0.999_999), TOP_SETTING);
+        // A population draws habits apart from skill: every detent occurs.
+        let drawn: Vec<f64> = draw_profiles(40, 7)
+            .iter()
+            .map(|p| p.engine_speed)
+            .collect();
+        for rpm in detents {
+            assert!(drawn.contains(&rpm), "{rpm} drawn");
+        }
+    }
+
+    #[test]
     fn population_is_seeded_and_spans_the_skill_range() {
         let a = draw_profiles(40, 7);
         assert_eq!(a, draw_profiles(40, 7));
@@ -294,6 +321,8 @@ mod tests {
         let idx: Vec<f64> = a.iter().map(SkillProfile::skill_index).collect();
         let lo = idx.iter().cloned().fold(1.0, f64::min);
         let hi = idx.iter().cloned().fold(0.0, f64::max);
-        assert!(lo < 0.15 && hi > 0.85, "{lo} … {hi}");
+        // The best operators still lapse now and then (`BEST_LAPSE_RATE`),
+        // so the top of a population is a little below the flawless 1.
+        assert!(lo < 0.15 && hi > 0.8, "{lo} … {hi}");
     }
 }

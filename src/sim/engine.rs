@@ -75,7 +75,7 @@ impl Default for EngineSpec {
             peak_torque: 895.0,
             power_reference: 161_000.0,
             max_rpm: 2_000.0,
-            no_load_torque: 190.0,
+            no_load_torque: 189.5,
             inertia: 4.0,
             governor_tau: 0.25,
             start_delay: 2.0,

@@ -66,3 +66,24 @@ fn per_step_score_deltas_sum_to_the_final_score() {
     }
     assert_eq!(sum, sim.output().metrics.score);
 }
+
+#[test]
+fn an_operator_turns_the_dial_and_waits_for_the_engine_before_touching_the_sticks() {
+    let mut sim = excaval::Sim::new(SimConfig::default(), 1).expect("sim");
+    let mut op = excaval::operators::ScriptedOperator::new(Style::Smooth, sim.course());
+    let dial = Style::Smooth.profile().engine_speed;
+    let mut waited = 0;
+    for _ in 0..(10 * 60) {
+        let ready = sim.output().metrics.engine_rpm >= excaval::operators::ENGINE_READY * dial;
+        let sp = op.act_in(&sim);
+        assert_eq!(sp.engine_speed, Some(dial), "the dial at the operator's habit");
+        if !ready {
+            assert_eq!(sp.as_array(), [0.0; 4], "hands off until the engine has run up");
+            waited += 1;
+        }
+        sim.step(&sp);
+    }
+    let key_on = (SimConfig::default().engine.start_delay * 60.0) as usize;
+    assert!(waited > key_on, "waited {waited} steps");
+    assert_eq!(sim.output().metrics.engine_speed_setting, dial);
+}
