@@ -76,9 +76,17 @@ fn an_operator_turns_the_dial_and_waits_for_the_engine_before_touching_the_stick
     for _ in 0..(10 * 60) {
         let ready = sim.output().metrics.engine_rpm >= excaval::operators::ENGINE_READY * dial;
         let sp = op.act_in(&sim);
-        assert_eq!(sp.engine_speed, Some(dial), "the dial at the operator's habit");
+        assert_eq!(
+            sp.engine_speed,
+            Some(dial),
+            "the dial at the operator's habit"
+        );
         if !ready {
-            assert_eq!(sp.as_array(), [0.0; 4], "hands off until the engine has run up");
+            assert_eq!(
+                sp.as_array(),
+                [0.0; 4],
+                "hands off until the engine has run up"
+            );
             waited += 1;
         }
         sim.step(&sp);
