@@ -119,6 +119,7 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
     let mut learned_frames = 0u64;
     // The engine speed of the latest score frame (state frames carry none).
     let mut engine_rpm = 0.0;
+    let mut restarts = 0.0;
     while let Some(msg) = rx.next().await {
         let msg = msg.map_err(|e| e.to_string())?;
         let Message::Text(t) = msg else { continue };
@@ -156,6 +157,7 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                     tip,
                     next_gate,
                     engine_rpm,
+                    restarts,
                 };
                 let dt = (time - last_time).max(1e-3);
                 last_time = time;
@@ -180,7 +182,10 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                 ..
             } => match event {
                 ExerciseEvent::GatePassed { gate } => next_gate = gate + 1,
-                ExerciseEvent::ArcRestarted { expected_gate, .. } => next_gate = expected_gate,
+                ExerciseEvent::ArcRestarted { expected_gate, .. } => {
+                    next_gate = expected_gate;
+                    restarts += 1.0;
+                }
                 _ => {}
             },
             ServerMsg::Score {

@@ -46,6 +46,9 @@ pub struct Observation<'a> {
     pub tip: [f64; 3],
     /// Next gate to pass.
     pub next_gate: usize,
+    /// Arc restarts so far (the HUD shows them): an operator told the arc
+    /// restarts goes back to its start.
+    pub restarts: f64,
     /// Engine speed, rpm (`Engine RPM (%)`): an operator waits for the
     /// engine to run up after the key-on before touching the sticks.
     pub engine_rpm: f64,
@@ -62,6 +65,7 @@ impl<'a> Observation<'a> {
             tip: out.tip,
             next_gate: sim.next_gate(),
             engine_rpm: out.metrics.engine_rpm,
+            restarts: out.metrics.arc_restarts,
         }
     }
 }
@@ -69,7 +73,7 @@ impl<'a> Observation<'a> {
 /// A trainee who passes no gate for this long gives up and ends the
 /// session, s (real incomplete Vortex sessions end after two minutes or so,
 /// not at the time limit).
-pub const PATIENCE: f64 = 300.0;
+pub const PATIENCE: f64 = 450.0;
 
 /// Share of its setting the engine must reach before an operator starts.
 pub const ENGINE_READY: f64 = 0.9;
@@ -92,7 +96,8 @@ const MIN_CLEARANCE: f64 = 0.5;
 /// Angle before the first and after the last gate of an arc, rad.
 const LEAD_ANGLE: f64 = 0.18;
 
-fn plan(course: &Course, safety_margin: f64) -> Vec<Waypoint> {
+/// The plan from the approach of arc `from_arc` to the end of the course.
+fn plan(course: &Course, safety_margin: f64, from_arc: usize) -> Vec<Waypoint> {
     let top = course
         .gates
         .iter()
@@ -100,7 +105,7 @@ fn plan(course: &Course, safety_margin: f64) -> Vec<Waypoint> {
         .fold(0.0, f64::max);
     let z_safe = top + MIN_CLEARANCE + safety_margin;
     let mut out = Vec::new();
-    for (arc, dir) in course.arc_direction.iter().enumerate() {
+    for (arc, dir) in course.arc_direction.iter().enumerate().skip(from_arc) {
         let gates = &course.gates[course.arc_gates(arc)];
         let (Some(first), Some(last)) = (gates.first(), gates.last()) else {
             continue;
@@ -160,6 +165,8 @@ pub struct ScriptedOperator {
     progress: (usize, f64),
     /// Whether the operator has given up.
     gave_up: bool,
+    /// Arc restarts already acted on.
+    restarts_seen: f64,
 }
 
 /// An attention lapse in progress.
@@ -189,7 +196,7 @@ impl ScriptedOperator {
     /// and lapses.
     pub fn with_profile(profile: SkillProfile, course: &Course, seed: u64) -> Self {
         Self {
-            plan: plan(course, profile.safety_margin),
+            plan: plan(course, profile.safety_margin, 0),
             profile,
             segment: 0,
             carrot: None,
@@ -198,6 +205,7 @@ impl ScriptedOperator {
             started: false,
             progress: (0, 0.0),
             gave_up: false,
+            restarts_seen: 0.0,
             rng: ChaCha8Rng::seed_from_u64(seed),
             seen: VecDeque::new(),
             noise: [0.0; 4],
@@ -370,6 +378,18 @@ impl ScriptedOperator {
 
     /// Setpoints for this step, from an observation, `dt` s after the last.
     pub fn act(&mut self, obs: &Observation<'_>, dt: f64) -> Setpoints {
+        if obs.restarts > self.restarts_seen {
+            self.restarts_seen = obs.restarts;
+            // The arc restarted (a missed or skipped gate): as a trainee
+            // told so does, lift clear where the bucket is and go back to
+            // the arc's approach, instead of sweeping on through gates that
+            // no longer count.
+            let arc = obs.course.gates.get(obs.next_gate).map_or(0, |g| g.arc);
+            self.plan = plan(obs.course, self.profile.safety_margin, arc);
+            self.segment = 0;
+            self.carrot = None;
+            self.last_target = None;
+        }
         if obs.next_gate != self.progress.0 {
             self.progress = (obs.next_gate, obs.time);
         } else if obs.time - self.progress.1 > PATIENCE {
@@ -408,5 +428,40 @@ impl ScriptedOperator {
             }
         }
         Setpoints::new(u.map(|v| v.clamp(-1.0, 1.0))).with_engine_speed(dial)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::SimConfig;
+
+    #[test]
+    fn an_arc_restart_sends_the_operator_back_to_the_arcs_approach() {
+        let sim = Sim::new(SimConfig::default(), 7).expect("sim");
+        let course = sim.course();
+        let mut op = ScriptedOperator::new(Style::Smooth, course);
+        let full = plan(course, op.profile.safety_margin, 0);
+        assert_eq!(op.plan, full);
+        // Midway through the second arc, as the operator sees it.
+        let second = course.arc_gates(1).start;
+        op.segment = full.len() - 3;
+        op.carrot = Some(full[full.len() - 3]);
+        op.progress = (second + 2, 0.0);
+        let mut obs = Observation::of(&sim);
+        obs.next_gate = second + 2;
+        let _ = op.act(&obs, 0.01);
+        assert_eq!(op.segment, full.len() - 3, "no restart, no re-plan");
+        // The arc restarts: the next gate is its first again.
+        obs.next_gate = second;
+        obs.restarts = 1.0;
+        let _ = op.act(&obs, 0.01);
+        let again = plan(course, op.profile.safety_margin, 1);
+        assert_eq!(op.plan, again);
+        assert_eq!(op.plan[0].phi, full[full.len() - again.len()].phi);
+        assert_eq!((op.segment, op.carrot), (0, None));
+        // A restart is acted on once.
+        let _ = op.act(&obs, 0.01);
+        assert_eq!(op.plan, again);
     }
 }

@@ -111,7 +111,7 @@ impl SkillProfile {
             safety_margin: 1.0,
             lapse_rate: 0.0,
             lapse_duration: 0.0,
-            speed: 0.36,
+            speed: 0.3,
             stroke_limit: 0.85,
             control: ControlLaw::Proportional,
             // The economy setting (the paper's expert ran at 1,133 rpm).
@@ -131,7 +131,7 @@ impl SkillProfile {
             safety_margin: -0.3,
             lapse_rate: 0.05,
             lapse_duration: 1.2,
-            speed: 0.1,
+            speed: 0.06,
             stroke_limit: 0.45,
             control: ControlLaw::Proportional,
             // The dial as the machine starts: a first-week trainee leaves it.
@@ -207,7 +207,7 @@ impl SkillProfile {
             safety_margin: jitter(care(n.safety_margin, e.safety_margin), 0.1).clamp(-0.5, 3.0),
             lapse_rate: jitter(care(n.lapse_rate, BEST_LAPSE_RATE), 0.005).max(0.0),
             lapse_duration: jitter(lerp(n.lapse_duration, 0.4), 0.2).max(0.0),
-            speed: jitter(lerp(n.speed, e.speed), 0.04).max(0.05),
+            speed: (n.speed * (e.speed / n.speed).powf(s) * jitter(1.0, 0.2)).max(0.05),
             stroke_limit: jitter(lerp(n.stroke_limit, e.stroke_limit), 0.05).clamp(0.3, 1.0),
             control: ControlLaw::Proportional,
             engine_speed: dial_habit(rng.random::<f64>()),
@@ -246,7 +246,7 @@ pub fn dial_habit(u: f64) -> f64 {
 /// have an off moment now and then (the real Vortex experts scored −17 and
 /// −25, not 0), and the safety model can only learn what an expert's
 /// infractions look like if some experts have a few.
-pub const BEST_LAPSE_RATE: f64 = 0.025;
+pub const BEST_LAPSE_RATE: f64 = 0.035;
 
 /// Scale of each parameter's own jitter around the value its latent skill
 /// gives (1: the spreads written in [`SkillProfile::at_skill`]).
@@ -254,7 +254,7 @@ pub const JITTER: f64 = 0.5;
 
 /// Exponent on the stratified latent skill of a population (> 1: more
 /// novices than experts).
-pub const SKILL_SKEW: f64 = 3.0;
+pub const SKILL_SKEW: f64 = 1.35;
 
 /// A seeded population of `n` operator profiles. The latent skills are
 /// stratified over [0, 1] (one per `1/n` band, jittered inside it, then

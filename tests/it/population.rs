@@ -64,10 +64,8 @@ fn the_default_population_spans_the_scale_and_follows_skill() {
     let experts = pop.iter().filter(|s| s.summary.expert).count();
     let share = experts as f64 / pop.len() as f64;
     assert!(
-        // Issue #13 §3 asks for 15–25 % and ρ ≥ 0.8; the re-derived
-        // population measures 33 % and ρ 0.744 with seed 7 (README): these
-        // bounds guard what it does today, not the goal.
-        (0.15..=0.35).contains(&share),
+        // Issue #13 §3: 15–25 % expert sessions (seed 7 measures 23 %).
+        (0.15..=0.25).contains(&share),
         "{experts} expert sessions of 120"
     );
     let worst = pop.iter().map(|s| s.summary.score).fold(0.0, f64::min);
@@ -82,7 +80,8 @@ fn the_default_population_spans_the_scale_and_follows_skill() {
     let skill: Vec<f64> = pop.iter().map(|s| s.skill).collect();
     let score: Vec<f64> = pop.iter().map(|s| s.summary.score).collect();
     let rho = spearman(&skill, &score).expect("defined");
-    assert!(rho >= 0.72, "Spearman {rho}");
+    // Issue #13 §3: ρ ≥ 0.8 (seed 7 measures 0.845; seeds 1–4 0.79–0.84).
+    assert!(rho >= 0.8, "Spearman {rho}");
     // Every session is recorded at the scoring rate up to its end.
     for s in &pop {
         let last = s.recording.samples.last().expect("samples");

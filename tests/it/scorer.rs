@@ -99,7 +99,9 @@ fn a_session(style: excaval::operators::Style, seed: u64) -> Vec<(f64, excaval::
 #[test]
 fn streaming_and_batch_scores_agree_exactly() {
     let s = scorer();
-    let samples = a_session(excaval::operators::Style::Aggressive, 2);
+    // A novice: long, with infractions in bursts (the aggressive operator now
+    // finishes in well under a minute).
+    let samples = a_session(excaval::operators::Style::Novice, 2);
     let batch = s.score_session(&samples).expect("scores");
     let mut stream = s.stream().expect("stream");
     let mut streamed = Vec::new();
