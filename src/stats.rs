@@ -1,7 +1,10 @@
 //! Small statistics shared by the population, the scorer's evaluation,
 //! reports and the fidelity report: ranks, Spearman's ρ, AUROC,
 //! percentiles, the two-sample Kolmogorov–Smirnov statistic, straight-line
-//! least squares.
+//! least squares, bootstrap intervals over groups.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 /// Spearman rank correlation of two equally long series (average ranks
 /// for ties); `None` when shorter than 2 or either is constant.
@@ -87,6 +90,38 @@ pub fn percentiles<const N: usize>(v: &[f64], q: [f64; N]) -> [f64; N] {
     })
 }
 
+/// A 95 % percentile bootstrap interval of `statistic` over `groups` (each
+/// a list of item indices, e.g. one operator's sessions): every draw takes
+/// as many groups as there are, with replacement, with all their items
+/// (items of one group are not independent), seeded by `seed`. Draws where
+/// the statistic is undefined (`None`: a class missing) are left out;
+/// `None` when every draw is.
+pub fn bootstrap_interval(
+    groups: &[Vec<usize>],
+    draws: usize,
+    seed: u64,
+    statistic: impl Fn(&[usize]) -> Option<f64>,
+) -> Option<[f64; 2]> {
+    if groups.is_empty() {
+        return None;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut values = Vec::with_capacity(draws);
+    let mut pick = Vec::new();
+    for _ in 0..draws {
+        pick.clear();
+        for _ in 0..groups.len() {
+            pick.extend_from_slice(&groups[rng.random_range(0..groups.len())]);
+        }
+        values.extend(statistic(&pick).filter(|v| v.is_finite()));
+    }
+    if values.is_empty() {
+        return None;
+    }
+    let [lo, hi] = percentiles(&values, [0.025, 0.975]);
+    Some([lo, hi])
+}
+
 /// Two-sample Kolmogorov–Smirnov statistic: the largest distance between
 /// the empirical distribution functions of `a` and `b`, in 0–1 (0: the
 /// same distribution of values, 1: no overlap). `None` when either is
@@ -157,6 +192,34 @@ pub fn line_fit(x: &[f64], y: &[f64]) -> Option<LineFit> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bootstrap_intervals_are_reproducible_from_their_seed_and_resample_whole_groups() {
+        // Ten groups of three items; the statistic is the mean of values.
+        let values: Vec<f64> = (0..30)
+            .map(|i| (i / 3) as f64 + 0.1 * (i % 3) as f64)
+            .collect();
+        let groups: Vec<Vec<usize>> = (0..10).map(|g| (3 * g..3 * g + 3).collect()).collect();
+        let mean = |pick: &[usize]| {
+            // Whole groups: every draw holds a multiple of three items.
+            assert_eq!(pick.len(), 30);
+            Some(pick.iter().map(|&i| values[i]).sum::<f64>() / pick.len() as f64)
+        };
+        let a = bootstrap_interval(&groups, 500, 7, mean).expect("defined");
+        assert_eq!(
+            a,
+            bootstrap_interval(&groups, 500, 7, mean).expect("defined")
+        );
+        assert_ne!(
+            a,
+            bootstrap_interval(&groups, 500, 8, mean).expect("defined")
+        );
+        let point = mean(&(0..30).collect::<Vec<_>>()).expect("defined");
+        assert!(a[0] < point && point < a[1], "{a:?} around {point}");
+        // Undefined draws are left out; all undefined is no interval.
+        assert_eq!(bootstrap_interval(&groups, 50, 7, |_| None), None);
+        assert_eq!(bootstrap_interval(&[], 50, 7, mean), None);
+    }
 
     #[test]
     fn spearman_of_monotone_series_is_one_and_ties_average() {

@@ -8,7 +8,7 @@ use super::score::{read_wide_file, MODEL_POPULATION};
 pub struct EvaluateArgs {
     /// Sessions to evaluate (Vortex wide CSV); default: the synthetic
     /// population the models were trained on (40 operators, seed 7),
-    /// regenerated, of which only held-out operators count.
+    /// regenerated, of which only the test split's operators count.
     #[arg(long)]
     pub data: Option<std::path::PathBuf>,
     #[command(flatten)]
@@ -19,6 +19,9 @@ pub struct EvaluateArgs {
     /// Print the figures as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Seed of the bootstrap intervals (95 %, over operators).
+    #[arg(long, env = "EXCAVAL_BOOTSTRAP_SEED", default_value_t = 7)]
+    pub bootstrap_seed: u64,
 }
 
 pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
@@ -62,7 +65,12 @@ pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
             )
         }
     };
-    let eval = excaval::score::evaluate::evaluate(&scorer, &sessions).context("evaluating")?;
+    let config = excaval::score::evaluate::EvaluateConfig {
+        seed: args.bootstrap_seed,
+        ..Default::default()
+    };
+    let eval =
+        excaval::score::evaluate::evaluate(&scorer, &sessions, config).context("evaluating")?;
     if let Some(prefix) = &args.report {
         let json_path = prefix.with_extension("json");
         let md_path = prefix.with_extension("md");

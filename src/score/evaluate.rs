@@ -1,12 +1,16 @@
-//! Validation of the learned scorer on held-out operators: does the learned
-//! session score separate experts from novices (AUROC), and does it rank
-//! sessions like the rubric (Spearman ρ)?
+//! Validation of the learned scorer on operators it never saw: does the
+//! learned session score separate experts from novices (AUROC), and does it
+//! rank sessions like the rubric (Spearman ρ)? Every figure with a 95 %
+//! bootstrap interval over operators.
 
 use serde::Serialize;
 
 use super::{ScoreError, Scorer};
 use crate::sim::Metrics;
-use crate::stats::{auroc, percentiles, spearman};
+use crate::stats::{auroc, bootstrap_interval, percentiles, spearman};
+
+/// Bootstrap draws behind every interval of an [`Evaluation`].
+pub const BOOTSTRAP_DRAWS: usize = 2000;
 
 /// A session to evaluate.
 #[derive(Debug, Clone)]
@@ -42,23 +46,59 @@ pub struct EvaluatedSession {
     pub learned: f64,
 }
 
-/// The figures.
+/// The figures. `*_ci`: 95 % percentile bootstrap interval over operators
+/// ([`BOOTSTRAP_DRAWS`] draws from [`EvaluateConfig::seed`]), `None` where
+/// undefined.
 #[derive(Debug, Clone, Serialize)]
 pub struct Evaluation {
-    /// Held-out sessions evaluated.
-    pub sessions: usize,
+    /// Sessions evaluated (the test split's, on the training population).
+    pub n_sessions: usize,
     /// Of which expert sessions.
-    pub experts: usize,
-    /// Sessions skipped because their operator was trained on.
+    pub n_experts: usize,
+    /// Operators evaluated (the bootstrap's groups).
+    pub n_operators: usize,
+    /// Seed of the bootstrap intervals.
+    pub bootstrap_seed: u64,
+    /// Bootstrap draws.
+    pub bootstrap_draws: usize,
+    /// What limits the figures, when something does (fewer than 2 expert
+    /// or 2 other sessions: AUROC says little or nothing).
+    pub note: Option<String>,
+    /// Sessions skipped because their operator is in the train or tune
+    /// split.
     pub trained_on: usize,
     /// AUROC of the learned session score, expert vs novice.
     pub auroc: Option<f64>,
+    /// Its interval.
+    pub auroc_ci: Option<[f64; 2]>,
     /// AUROC of the dynamic score alone.
     pub auroc_dynamic: Option<f64>,
+    /// Its interval.
+    pub auroc_dynamic_ci: Option<[f64; 2]>,
     /// AUROC of the safety score alone.
     pub auroc_safety: Option<f64>,
+    /// Its interval.
+    pub auroc_safety_ci: Option<[f64; 2]>,
     /// Spearman ρ between the learned and the rubric score.
     pub spearman: Option<f64>,
+    /// Its interval.
+    pub spearman_ci: Option<[f64; 2]>,
+    /// Spearman ρ of the dynamic score alone.
+    pub spearman_dynamic: Option<f64>,
+    /// Its interval.
+    pub spearman_dynamic_ci: Option<[f64; 2]>,
+    /// Spearman ρ of the safety score alone.
+    pub spearman_safety: Option<f64>,
+    /// Its interval.
+    pub spearman_safety_ci: Option<[f64; 2]>,
+    /// Mean session learned score of expert sessions.
+    pub expert_mean_learned: Option<f64>,
+    /// Its interval.
+    pub expert_mean_learned_ci: Option<[f64; 2]>,
+    /// Mean session learned score of the other sessions.
+    pub novice_mean_learned: Option<f64>,
+    /// Its interval.
+    pub novice_mean_learned_ci: Option<[f64; 2]>,
     /// Mean session dynamic score of expert sessions.
     pub expert_mean_dynamic: f64,
     /// Mean session safety score of expert sessions.
@@ -80,14 +120,38 @@ pub struct Evaluation {
 
 const Q: [f64; 5] = [0.1, 0.25, 0.5, 0.75, 0.9];
 
-/// Evaluate `sessions` whose operator the models were not trained on.
-pub fn evaluate(scorer: &Scorer, sessions: &[LabelledSession]) -> Result<Evaluation, ScoreError> {
-    let trained: &[String] = &scorer.manifest().training.train_operators;
+/// How to evaluate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EvaluateConfig {
+    /// Seed of the bootstrap intervals.
+    pub seed: u64,
+    /// Bootstrap draws.
+    pub draws: usize,
+}
+
+impl Default for EvaluateConfig {
+    fn default() -> Self {
+        Self {
+            seed: 7,
+            draws: BOOTSTRAP_DRAWS,
+        }
+    }
+}
+
+/// Evaluate `sessions` whose operator the models and their calibration
+/// never saw (sessions of the manifest's train and tune splits are skipped
+/// and counted in `trained_on`).
+pub fn evaluate(
+    scorer: &Scorer,
+    sessions: &[LabelledSession],
+    config: EvaluateConfig,
+) -> Result<Evaluation, ScoreError> {
+    let splits = &scorer.manifest().training.splits;
     let mut per_session = Vec::new();
     let (mut steps_e, mut steps_n) = ((Vec::new(), Vec::new()), (Vec::new(), Vec::new()));
     let mut trained_on = 0;
     for s in sessions {
-        if trained.contains(&s.operator) {
+        if splits.seen(&s.operator) {
             trained_on += 1;
             continue;
         }
@@ -106,8 +170,24 @@ pub fn evaluate(scorer: &Scorer, sessions: &[LabelledSession]) -> Result<Evaluat
             learned: score.learned,
         });
     }
-    let labels: Vec<bool> = per_session.iter().map(|s| s.expert).collect();
-    let col = |f: fn(&EvaluatedSession) -> f64| per_session.iter().map(f).collect::<Vec<f64>>();
+    let mut operators: Vec<&str> = per_session.iter().map(|s| s.operator.as_str()).collect();
+    operators.sort_unstable();
+    operators.dedup();
+    let groups: Vec<Vec<usize>> = operators
+        .iter()
+        .map(|op| {
+            (0..per_session.len())
+                .filter(|&i| per_session[i].operator == *op)
+                .collect()
+        })
+        .collect();
+    let ci = |f: fn(&[EvaluatedSession], &[usize]) -> Option<f64>| {
+        bootstrap_interval(&groups, config.draws, config.seed, |pick| {
+            f(&per_session, pick)
+        })
+    };
+    let all: Vec<usize> = (0..per_session.len()).collect();
+    let point = |f: fn(&[EvaluatedSession], &[usize]) -> Option<f64>| f(&per_session, &all);
     let mean = |v: Vec<f64>| {
         if v.is_empty() {
             0.0
@@ -121,14 +201,36 @@ pub fn evaluate(scorer: &Scorer, sessions: &[LabelledSession]) -> Result<Evaluat
         .filter(|s| !s.expert)
         .map(|s| s.learned)
         .collect();
+    let note = match (experts.len(), novices.len()) {
+        (e, n) if e < 2 || n < 2 => Some(format!(
+            "{e} expert and {n} other session(s): AUROC needs at least 2 of each to say much"
+        )),
+        _ => None,
+    };
     Ok(Evaluation {
-        sessions: per_session.len(),
-        experts: experts.len(),
+        n_sessions: per_session.len(),
+        n_experts: experts.len(),
+        n_operators: operators.len(),
+        bootstrap_seed: config.seed,
+        bootstrap_draws: config.draws,
+        note,
         trained_on,
-        auroc: auroc(&col(|s| s.learned), &labels),
-        auroc_dynamic: auroc(&col(|s| s.dynamic), &labels),
-        auroc_safety: auroc(&col(|s| s.safety), &labels),
-        spearman: spearman(&col(|s| s.learned), &col(|s| s.rubric)),
+        auroc: point(figures::auroc_learned),
+        auroc_ci: ci(figures::auroc_learned),
+        auroc_dynamic: point(figures::auroc_dynamic),
+        auroc_dynamic_ci: ci(figures::auroc_dynamic),
+        auroc_safety: point(figures::auroc_safety),
+        auroc_safety_ci: ci(figures::auroc_safety),
+        spearman: point(figures::spearman_learned),
+        spearman_ci: ci(figures::spearman_learned),
+        spearman_dynamic: point(figures::spearman_dynamic),
+        spearman_dynamic_ci: ci(figures::spearman_dynamic),
+        spearman_safety: point(figures::spearman_safety),
+        spearman_safety_ci: ci(figures::spearman_safety),
+        expert_mean_learned: point(figures::expert_mean_learned),
+        expert_mean_learned_ci: ci(figures::expert_mean_learned),
+        novice_mean_learned: point(figures::novice_mean_learned),
+        novice_mean_learned_ci: ci(figures::novice_mean_learned),
         expert_mean_dynamic: mean(experts.iter().map(|s| s.dynamic).collect()),
         expert_mean_safety: mean(experts.iter().map(|s| s.safety).collect()),
         novice_median_learned: percentiles(&novices, [0.5])[0],
@@ -140,10 +242,67 @@ pub fn evaluate(scorer: &Scorer, sessions: &[LabelledSession]) -> Result<Evaluat
     })
 }
 
+/// The bootstrapped figures of a selection `pick` (indices, repeats
+/// allowed) of evaluated sessions `s`.
+mod figures {
+    use super::{auroc, spearman, EvaluatedSession};
+
+    fn column(s: &[EvaluatedSession], pick: &[usize], f: fn(&EvaluatedSession) -> f64) -> Vec<f64> {
+        pick.iter().map(|&i| f(&s[i])).collect()
+    }
+    fn labels(s: &[EvaluatedSession], pick: &[usize]) -> Vec<bool> {
+        pick.iter().map(|&i| s[i].expert).collect()
+    }
+    pub fn auroc_learned(s: &[EvaluatedSession], pick: &[usize]) -> Option<f64> {
+        auroc(&column(s, pick, |x| x.learned), &labels(s, pick))
+    }
+    pub fn auroc_dynamic(s: &[EvaluatedSession], pick: &[usize]) -> Option<f64> {
+        auroc(&column(s, pick, |x| x.dynamic), &labels(s, pick))
+    }
+    pub fn auroc_safety(s: &[EvaluatedSession], pick: &[usize]) -> Option<f64> {
+        auroc(&column(s, pick, |x| x.safety), &labels(s, pick))
+    }
+    fn spearman_of(
+        s: &[EvaluatedSession],
+        pick: &[usize],
+        f: fn(&EvaluatedSession) -> f64,
+    ) -> Option<f64> {
+        spearman(&column(s, pick, f), &column(s, pick, |x| x.rubric))
+    }
+    pub fn spearman_learned(s: &[EvaluatedSession], pick: &[usize]) -> Option<f64> {
+        spearman_of(s, pick, |x| x.learned)
+    }
+    pub fn spearman_dynamic(s: &[EvaluatedSession], pick: &[usize]) -> Option<f64> {
+        spearman_of(s, pick, |x| x.dynamic)
+    }
+    pub fn spearman_safety(s: &[EvaluatedSession], pick: &[usize]) -> Option<f64> {
+        spearman_of(s, pick, |x| x.safety)
+    }
+    fn mean_learned(s: &[EvaluatedSession], pick: &[usize], expert: bool) -> Option<f64> {
+        let v: Vec<f64> = pick
+            .iter()
+            .map(|&i| &s[i])
+            .filter(|x| x.expert == expert)
+            .map(|x| x.learned)
+            .collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    }
+    pub fn expert_mean_learned(s: &[EvaluatedSession], pick: &[usize]) -> Option<f64> {
+        mean_learned(s, pick, true)
+    }
+    pub fn novice_mean_learned(s: &[EvaluatedSession], pick: &[usize]) -> Option<f64> {
+        mean_learned(s, pick, false)
+    }
+}
+
 impl Evaluation {
     /// The report as Markdown.
     pub fn markdown(&self, title: &str) -> String {
         let f = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.3}"));
+        let fc = |v: Option<f64>, ci: Option<[f64; 2]>| match ci {
+            Some([lo, hi]) => format!("{} ({lo:.3} … {hi:.3})", f(v)),
+            None => f(v),
+        };
         let q = |v: &[f64; 5]| {
             v.iter()
                 .map(|x| format!("{x:.0}"))
@@ -151,16 +310,26 @@ impl Evaluation {
                 .join(" / ")
         };
         let mut out = format!(
-            "# {title}\n\nWritten by `excaval evaluate`. Held-out operators only.\n\n\
+            "# {title}\n\nWritten by `excaval evaluate`. Operators the models and their \
+             calibration never saw only (on the training population: the test split). \
+             In brackets: 95 % bootstrap interval over operators ({} draws, seed {}).{}\n\n\
              | figure | value |\n|---|---|\n\
-             | sessions (experts) | {} ({}) |\n| AUROC learned | {} |\n| AUROC dynamic | {} |\n\
+             | sessions (experts; operators) | {} ({}; {}) |\n| AUROC learned | {} |\n| AUROC dynamic | {} |\n\
              | AUROC safety | {} |\n| Spearman ρ learned vs rubric | {} |\n\
+             | Spearman ρ dynamic / safety vs rubric | {} / {} |\n\
+             | expert / other mean learned | {} / {} |\n\
              | expert mean dynamic / safety | {:.1} / {:.1} |\n| novice median learned | {:.1} |\n\n\
              Per-step display scores, 10th / 25th / 50th / 75th / 90th percentile:\n\n\
              | | dynamic | safety |\n|---|---|---|\n| experts | {} | {} |\n| novices | {} | {} |\n\n\
              | session | operator | expert | rubric | dynamic | safety | learned |\n|---|---|---|---|---|---|---|\n",
-            self.sessions, self.experts, f(self.auroc), f(self.auroc_dynamic), f(self.auroc_safety),
-            f(self.spearman), self.expert_mean_dynamic, self.expert_mean_safety, self.novice_median_learned,
+            self.bootstrap_draws, self.bootstrap_seed,
+            self.note.as_ref().map_or(String::new(), |n| format!(" Note: {n}.")),
+            self.n_sessions, self.n_experts, self.n_operators, fc(self.auroc, self.auroc_ci),
+            fc(self.auroc_dynamic, self.auroc_dynamic_ci), fc(self.auroc_safety, self.auroc_safety_ci),
+            fc(self.spearman, self.spearman_ci), fc(self.spearman_dynamic, self.spearman_dynamic_ci),
+            fc(self.spearman_safety, self.spearman_safety_ci),
+            fc(self.expert_mean_learned, self.expert_mean_learned_ci),
+            fc(self.novice_mean_learned, self.novice_mean_learned_ci), self.expert_mean_dynamic, self.expert_mean_safety, self.novice_median_learned,
             q(&self.expert_steps_dynamic), q(&self.expert_steps_safety),
             q(&self.novice_steps_dynamic), q(&self.novice_steps_safety),
         );

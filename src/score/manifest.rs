@@ -78,6 +78,28 @@ pub struct SafetySpec {
     pub calibration: Calibration,
 }
 
+/// The pipeline's seeded operator (trainee id) splits: no operator is in
+/// two. Evaluation on the training population reports the test split only.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Splits {
+    /// Seed of the split.
+    pub seed: u64,
+    /// Fitted on (their expert sessions), p_E and the normalisation.
+    pub train: Vec<String>,
+    /// Early stopping and the display calibration.
+    pub tune: Vec<String>,
+    /// Every reported figure.
+    pub test: Vec<String>,
+}
+
+impl Splits {
+    /// Whether the models or their calibration saw this operator's
+    /// sessions (train or tune split).
+    pub fn seen(&self, operator: &str) -> bool {
+        self.train.iter().chain(&self.tune).any(|o| o == operator)
+    }
+}
+
 /// What the models were trained on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Training {
@@ -87,10 +109,8 @@ pub struct Training {
     pub fingerprint: String,
     /// Sessions in it.
     pub sessions: usize,
-    /// Operators (trainee ids) trained on; every other operator is held out.
-    pub train_operators: Vec<String>,
-    /// Expert operators held out (early stopping, calibration).
-    pub held_out_experts: Vec<String>,
+    /// The three disjoint operator splits.
+    pub splits: Splits,
     /// Settings used, as the pipeline recorded them.
     pub settings: serde_json::Value,
     /// Anything else the pipeline recorded.

@@ -395,6 +395,9 @@ fn short(name: &str) -> &str {
         "Engine Average Power" => "average power",
         "Engine Torque Average" => "average torque",
         "Fuel Consumption Rate Average" => "average fuel rate",
+        "Current Engine Power" => "engine power",
+        "Engine Torque" => "engine torque",
+        "Engine RPM (%)" => "engine speed",
         "Number of poles touched" => "poles touched",
         "Number of poles that fell over" => "poles knocked over",
         "Number of tennis balls knocked over by operator" => "balls knocked off",
@@ -428,13 +431,26 @@ fn dynamic_advice(m: &Manifest, latest: &[f64]) -> Option<String> {
     } else {
         "work more steadily"
     };
+    let name = &m.dynamics.features[j];
     Some(format!(
-        "{} {:.0} %; experts {:.0}–{:.0} %: {dir}",
-        short(&m.dynamics.features[j]),
-        latest[j],
-        lo,
-        hi
+        "{} {}; experts {}–{}: {dir}",
+        short(name),
+        shown(name, latest[j]),
+        shown(name, lo),
+        shown(name, hi)
     ))
+}
+
+/// A dynamics feature's value as a trainee reads it, with its unit: the
+/// Vortex averages in percent, power in kW (the metric is in W), torque in
+/// N·m, engine speed in rpm.
+fn shown(name: &str, v: f64) -> String {
+    match name {
+        "Current Engine Power" => format!("{:.0} kW", v / 1000.0),
+        "Engine Torque" => format!("{v:.0} N·m"),
+        "Engine RPM (%)" => format!("{v:.0} rpm"),
+        _ => format!("{v:.0} %"),
+    }
 }
 
 /// The infraction with the most occurrences in the window.

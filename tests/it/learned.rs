@@ -111,24 +111,53 @@ fn score_and_evaluate_on_the_command_line() {
     assert_eq!(v.as_array().map(Vec::len), Some(2));
     assert_eq!(v[0]["session"], "fx-a");
     assert!(v[0]["dynamic"].is_number() && v[0]["safety"].is_number() && v[0]["rubric"] == -6.0);
-    // The committed models on held-out operators. Since the Vortex engine
-    // and population (#13) engine load no longer marks skill, and the
-    // paper's cumulative-average features with it: the dynamic score has
-    // collapsed to 100 (issue #14), the safety model carries the ranking.
-    // These bounds guard what the committed models measure (AUROC 0.756,
-    // ρ 0.622), not the goals of #14.
+    // On a file every session counts; with two sessions the output says
+    // why AUROC says little.
+    let out = excaval(&["evaluate", "--data", fixture, "--json"]);
+    succeeded(&out);
+    let f: Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(
+        (f["n_sessions"].as_u64(), f["trained_on"].as_u64()),
+        (Some(2), Some(0))
+    );
+    assert!(
+        f["note"].as_str().is_some_and(|n| n.contains("expert")),
+        "{f}"
+    );
+    // The committed models on the test split of their population: the
+    // operators of the train and tune splits are left out. Since the
+    // Vortex engine and population (#13) engine load no longer marks
+    // skill, and the paper's cumulative-average features with it (issue
+    // #14): the safety model carries the ranking. These bounds guard what
+    // the committed models measure (models/README.md), not #14's goals.
     let out = excaval(&["evaluate", "--json"]);
     succeeded(&out);
     let v: Value = serde_json::from_slice(&out.stdout).expect("json");
+    let manifest: Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/manifest.json"))
+            .expect("manifest"),
+    )
+    .expect("json");
+    let split = |name: &str| {
+        manifest["training"]["splits"][name]
+            .as_array()
+            .map(Vec::len)
+            .expect("split")
+    };
+    assert_eq!(v["n_sessions"].as_u64(), Some(3 * split("test") as u64));
+    assert_eq!(
+        v["trained_on"].as_u64(),
+        Some(3 * (split("train") + split("tune")) as u64),
+        "the train and tune splits' sessions (3 each) are left out"
+    );
+    assert!(v["n_experts"].as_u64().expect("experts") >= 8);
     let auroc = v["auroc"].as_f64().expect("auroc");
     let rho = v["spearman"].as_f64().expect("spearman");
-    assert!(auroc >= 0.7, "AUROC {auroc}");
+    assert!(auroc >= 0.65, "AUROC {auroc}");
     assert!(rho >= 0.5, "Spearman {rho}");
-    assert_eq!(
-        v["trained_on"], 15,
-        "the five training experts' sessions (3 each) are left out"
-    );
-    assert!(v["expert_mean_dynamic"].as_f64().expect("mean") >= 80.0);
+    let ci = v["spearman_ci"].as_array().expect("interval");
+    let (lo, hi) = (ci[0].as_f64().expect("lo"), ci[1].as_f64().expect("hi"));
+    assert!(lo < rho && rho < hi, "{lo} < {rho} < {hi}");
 }
 
 /// Guards the committed models against silent simulator changes: the

@@ -1,6 +1,6 @@
-"""The calibrate job: the expert reference p_E from the training experts'
-posteriors, and the display calibration from the held-out operators'
-per-step KLs to it."""
+"""The calibrate job: the expert reference p_E from the train split's
+expert posteriors, and the display calibration from the tune split's
+per-step KLs to it (never from the test split, which only checks it)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ class Calibration:
     reference: ExpertReference
     dynamic: DisplayCalibration
     safety: DisplayCalibration
-    step_kls: dict[str, StepKLs]  # of every held-out session, by session id
+    step_kls: dict[str, StepKLs]  # of every tune and test session, by session id
 
 
 def calibrate(training: TrainingData, models: TrainedModels, settings: TrainSettings) -> Calibration:
@@ -38,11 +38,12 @@ def calibrate(training: TrainingData, models: TrainedModels, settings: TrainSett
         dynamic=expert_reference(mu_d.double().numpy(), lv_d.double().numpy()),
         safety=expert_reference(mu_s.double().numpy(), lv_s.double().numpy()),
     )
-    kls = {s.id: step_kls(s, models.dynamics, models.safety, reference, lo, hi, w) for s in training.held_out_sessions}
-    experts = training.held_out_expert_sessions
-    # Without held-out novices (a population of experts only), the held-out
-    # experts' own worst steps set zero marks.
-    novices = [s for s in training.held_out_sessions if not s.expert] or experts
+    scored = [*training.tune_sessions, *training.test_sessions]
+    kls = {s.id: step_kls(s, models.dynamics, models.safety, reference, lo, hi, w) for s in scored}
+    experts = [s for s in training.tune_sessions if s.expert]
+    # Without tune novices (a population of experts only), the tune experts'
+    # own worst steps set zero marks.
+    novices = [s for s in training.tune_sessions if not s.expert] or experts
     dynamic = display_calibration(
         np.concatenate([kls[s.id].dynamic for s in experts]), np.concatenate([kls[s.id].dynamic for s in novices])
     )

@@ -27,11 +27,16 @@ TIME_STEP = "Time Step"
 TRAINEE_ID = "Trainee id"
 SCORE = "Current trainee score at that time"
 
-DYNAMIC_FEATURES = [
-    "Engine Average Power",
-    "Engine Torque Average",
-    "Fuel Consumption Rate Average",
-]
+# The dynamics features of each configuration (``TrainSettings.features``):
+# ``paper`` — the paper's three session-cumulative averages (they settle
+# within a minute, so after it the window hardly moves); ``instant`` — the
+# instantaneous engine quantities over the window (power W, torque N·m,
+# speed rpm), what the engine does in those 32 s.
+FEATURE_SETS = {
+    "paper": ["Engine Average Power", "Engine Torque Average", "Fuel Consumption Rate Average"],
+    "instant": ["Current Engine Power", "Engine Torque", "Engine RPM (%)"],
+}
+DYNAMIC_FEATURES = FEATURE_SETS["paper"]
 SAFETY_FEATURES = [
     "Number of poles touched",
     "Number of poles that fell over",
@@ -56,7 +61,7 @@ class Session:
     trainee: str
     score: float  # the file's total (sum of the score deltas); NaN without a score column
     times: FloatArray  # (n,)
-    dynamic: FloatArray  # (n, 3) raw, in %
+    dynamic: FloatArray  # (n, 3) raw, in the features' units
     safety: FloatArray  # (n, 5) cumulative counters
     completed: bool  # reached the course's goal count (see `read_wide`)
 
@@ -80,22 +85,22 @@ class ResampledSession:
 @dataclass(frozen=True)
 class TrainingData:
     """The data job's output: the sessions split by operator and the
-    training experts' statistics."""
+    training experts' statistics (from the train split alone)."""
 
     source: str  # the data file's name, as the manifest records it
     fingerprint: str  # SHA-256 of the data file
+    dynamic_features: list[str]  # the configuration's (`FEATURE_SETS`)
     sessions: list[ResampledSession]  # all of them, in file order
-    train_operators: list[str]
-    held_out_operators: list[str]  # the held-out expert operators
-    train_sessions: list[ResampledSession]
-    held_out_expert_sessions: list[ResampledSession]  # for early stopping and calibration
-    held_out_sessions: list[ResampledSession]  # every session not trained on: validation
+    splits: Splits
+    train_sessions: list[ResampledSession]  # the train operators' expert sessions: fit, p_E, normalisation
+    tune_sessions: list[ResampledSession]  # every tune session: early stopping (experts), calibration
+    test_sessions: list[ResampledSession]  # every test session: every reported figure
     feature_min: FloatArray  # min–max normalisation of the dynamics features,
     feature_max: FloatArray  # from the training experts' points
     expert_range: list[list[float]]  # per dynamics feature: training experts' 5th–95th percentile
 
 
-def read_wide(path: str) -> tuple[list[Session], str]:
+def read_wide(path: str, dynamic_features: Sequence[str] = DYNAMIC_FEATURES) -> tuple[list[Session], str]:
     """Sessions of a wide CSV and the SHA-256 of the file (the training
     data's fingerprint). Each session's trainee is its ``Trainee id`` when
     the file has one (excaval's export), else the session itself. A file has
@@ -112,7 +117,7 @@ def read_wide(path: str) -> tuple[list[Session], str]:
         reader = csv.DictReader(f)
         missing = [
             c
-            for c in [SESSION_ID, TIME_STEP, *DYNAMIC_FEATURES, *SAFETY_FEATURES]
+            for c in [SESSION_ID, TIME_STEP, *dynamic_features, *SAFETY_FEATURES]
             if c not in (reader.fieldnames or [])
         ]
         if missing:
@@ -132,7 +137,7 @@ def read_wide(path: str) -> tuple[list[Session], str]:
             raise ValueError(f"{path}: session {sid}: time steps do not increase")
         score = sum(float(r[SCORE]) for r in rs) if SCORE in rs[0] else float("nan")
         trainee = (rs[0].get(TRAINEE_ID) or "").strip() or f"vortex-{sid}"
-        dyn = np.array([[float(r[c]) for c in DYNAMIC_FEATURES] for r in rs])
+        dyn = np.array([[float(r[c]) for c in dynamic_features] for r in rs])
         saf = np.array([[float(r[c]) for c in SAFETY_FEATURES] for r in rs])
         if not (np.isfinite(dyn).all() and np.isfinite(saf).all()):
             raise ValueError(f"{path}: session {sid}: non-finite values")
@@ -196,33 +201,93 @@ def normalise(x: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
     return scaled
 
 
-def split_by_operator(sessions: Sequence[Session], n_train: int, seed: int) -> tuple[list[str], list[str]]:
-    """Expert operators: ``n_train`` of them (a seeded draw) for training,
-    the others held out. An operator is an expert when all its sessions
-    are. Returns (train operators, held-out expert operators)."""
+@dataclass(frozen=True)
+class Splits:
+    """Three disjoint sets of operators (trainees): ``train`` (the models
+    are fitted on their expert sessions, p_E and the normalisation come from
+    them), ``tune`` (early stopping and the display calibration) and
+    ``test`` (every reported figure)."""
+
+    seed: int
+    train: list[str]
+    tune: list[str]
+    test: list[str]
+
+    def of(self, trainee: str) -> str | None:
+        """The split an operator is in, None when in none."""
+        for name, ops in (("train", self.train), ("tune", self.tune), ("test", self.test)):
+            if trainee in ops:
+                return name
+        return None
+
+
+# Shares of the operators with an expert session (train, tune, test) and of
+# the others (tune, test; training fits experts only, so none of them train).
+EXPERT_SHARES = (0.4, 0.2, 0.4)
+OTHER_SHARES = (0.0, 0.5, 0.5)
+
+
+def deal(operators: Sequence[str], shares: tuple[float, float, float]) -> list[list[str]]:
+    """Deal ``operators`` in order into three lists by ``shares``: each goes
+    to the list furthest below its share of those dealt so far (ties to the
+    earlier list), so every prefix is split as evenly as the shares allow."""
+    out: list[list[str]] = [[], [], []]
+    for k, op in enumerate(operators):
+        deficit = [shares[i] * (k + 1) - len(out[i]) for i in range(3)]
+        out[max(range(3), key=lambda i: (deficit[i], -i))].append(op)
+    return out
+
+
+def split_operators(sessions: Sequence[Session], seed: int) -> Splits:
+    """The seeded three-way split by operator, stratified: operators with
+    an expert session are ordered by how many they have (most first; a
+    seeded shuffle orders equal counts) and dealt by ``EXPERT_SHARES``, the
+    others shuffled and dealt by ``OTHER_SHARES``. Dealing in count order
+    spreads the expert sessions over the splits as evenly as whole
+    operators allow, so no split is left without experts by chance."""
     by_op: dict[str, list[Session]] = {}
     for s in sessions:
         by_op.setdefault(s.trainee, []).append(s)
-    experts = sorted(op for op, ss in by_op.items() if all(s.expert for s in ss))
+    ops = sorted(by_op)
     rng = np.random.default_rng(seed)
-    order = list(rng.permutation(len(experts)))
-    train = sorted(experts[i] for i in order[:n_train])
-    held = sorted(experts[i] for i in order[n_train:])
-    return train, held
+    shuffled = [ops[i] for i in rng.permutation(len(ops))]
+    experts = [op for op in shuffled if any(s.expert for s in by_op[op])]
+    experts.sort(key=lambda op: -sum(s.expert for s in by_op[op]))  # stable: the shuffle breaks ties
+    others = [op for op in shuffled if op not in experts]
+    e, o = deal(experts, EXPERT_SHARES), deal(others, OTHER_SHARES)
+    return Splits(seed, sorted(e[0] + o[0]), sorted(e[1] + o[1]), sorted(e[2] + o[2]))
+
+
+# What the test split should hold for its figures to mean something
+# (issue #14): fewer is reported, not refused (small test data).
+MIN_TEST_EXPERT_SESSIONS = 8
+MIN_TEST_OTHER_SESSIONS = 20
 
 
 def load(csv_path: str, settings: TrainSettings) -> TrainingData:
     """The data job: read, split by operator, resample, and the training
     experts' normalisation and ranges."""
-    raw, fingerprint = read_wide(csv_path)
-    train_ops, held_ops = split_by_operator(raw, settings.train_experts, settings.seed)
-    log.info("%d sessions; training experts %s; held-out experts %s", len(raw), train_ops, held_ops)
+    if settings.features not in FEATURE_SETS:
+        raise SystemExit(f"unknown features {settings.features!r}: one of {', '.join(FEATURE_SETS)}")
+    features = FEATURE_SETS[settings.features]
+    raw, fingerprint = read_wide(csv_path, features)
+    splits = split_operators(raw, settings.seed)
+    log.info("%d sessions; operators: train %s; tune %s; test %s", len(raw), splits.train, splits.tune, splits.test)
     sessions = [resample_session(s, settings.sample_rate_hz) for s in raw]
-    train = [s for s in sessions if s.trainee in train_ops]
-    held_expert = [s for s in sessions if s.trainee in held_ops]
-    held = [s for s in sessions if s.trainee not in train_ops]
-    if not train or not held_expert:
-        raise SystemExit("need expert sessions both to train on and to hold out")
+    train = [s for s in sessions if s.trainee in splits.train and s.expert]
+    tune = [s for s in sessions if s.trainee in splits.tune]
+    test = [s for s in sessions if s.trainee in splits.test]
+    if not train or not any(s.expert for s in tune):
+        raise SystemExit("need expert sessions both to train on and to tune with")
+    n_exp = sum(s.expert for s in test)
+    if n_exp < MIN_TEST_EXPERT_SESSIONS or len(test) - n_exp < MIN_TEST_OTHER_SESSIONS:
+        log.warning(
+            "the test split holds %d expert and %d other sessions (want at least %d and %d)",
+            n_exp,
+            len(test) - n_exp,
+            MIN_TEST_EXPERT_SESSIONS,
+            MIN_TEST_OTHER_SESSIONS,
+        )
     pts = np.concatenate([s.dynamic for s in train])
     # Expert ranges for the explanations: 5th–95th percentile of the
     # training experts' points after their first window.
@@ -232,12 +297,12 @@ def load(csv_path: str, settings: TrainSettings) -> TrainingData:
     return TrainingData(
         source=os.path.basename(csv_path),
         fingerprint=fingerprint,
+        dynamic_features=features,
         sessions=sessions,
-        train_operators=train_ops,
-        held_out_operators=held_ops,
+        splits=splits,
         train_sessions=train,
-        held_out_expert_sessions=held_expert,
-        held_out_sessions=held,
+        tune_sessions=tune,
+        test_sessions=test,
         feature_min=pts.min(axis=0),
         feature_max=pts.max(axis=0),
         expert_range=ranges,

@@ -1,5 +1,7 @@
-"""The evaluate job: the held-out operators' session scores and the
-validation figures (AUROC, Spearman ρ), and the report of them."""
+"""The evaluate job: the test split's session scores and the validation
+figures (AUROC, Spearman ρ, mean display scores, each with a 95 % bootstrap
+interval over operators; the calibration checked on the test split), and
+the report of them."""
 
 from __future__ import annotations
 
@@ -18,7 +20,7 @@ from .scoring import display
 
 @dataclass(frozen=True)
 class SessionScore:
-    """One held-out session's scores (a row of ``evaluation.json``)."""
+    """One test session's scores (a row of ``evaluation.json``)."""
 
     session: str
     operator: str
@@ -31,19 +33,40 @@ class SessionScore:
 
 @dataclass(frozen=True)
 class Validation:
-    """The validation figures on held-out operators (the manifest's
-    ``validation``, in this order)."""
+    """The validation figures on the test split (the manifest's
+    ``validation``, in this order). ``*_ci``: 95 % percentile bootstrap
+    interval over test operators (``BOOTSTRAP_DRAWS`` draws, seeded)."""
 
-    held_out_sessions: int
-    held_out_experts: int
+    test_operators: int
+    test_sessions: int
+    test_experts: int
     auroc: float
+    auroc_ci: list[float]
     auroc_dynamic: float
+    auroc_dynamic_ci: list[float]
     auroc_safety: float
+    auroc_safety_ci: list[float]
     spearman: float
-    held_out_expert_mean_dynamic: float
-    held_out_expert_mean_safety: float
-    novice_median_dynamic: float
-    novice_median_safety: float
+    spearman_ci: list[float]
+    spearman_dynamic: float
+    spearman_dynamic_ci: list[float]
+    spearman_safety: float
+    spearman_safety_ci: list[float]
+    expert_mean_learned: float
+    expert_mean_learned_ci: list[float]
+    novice_mean_learned: float
+    novice_mean_learned_ci: list[float]
+    expert_mean_dynamic: float
+    expert_mean_safety: float
+    novice_mean_dynamic: float
+    novice_mean_safety: float
+    # The calibration checked where it was not fitted: the share of the test
+    # experts' steps at 100 (the tune experts': 0.75 by construction) and of
+    # the test novices' steps at 0, per model.
+    test_expert_steps_full_dynamic: float
+    test_expert_steps_full_safety: float
+    test_novice_steps_zero_dynamic: float
+    test_novice_steps_zero_safety: float
 
 
 @dataclass(frozen=True)
@@ -87,25 +110,100 @@ def spearman(a: Sequence[float], b: Sequence[float]) -> float:
     return float((ra * rb).sum() / den) if den > 0 else float("nan")
 
 
-def evaluate(training: TrainingData, calibration: Calibration) -> Evaluation:
-    rows = []
-    for s in training.held_out_sessions:
-        kls = calibration.step_kls[s.id]
-        d = display(kls.dynamic, calibration.dynamic).mean()
-        f = display(kls.safety, calibration.safety).mean()
-        rows.append(SessionScore(s.id, s.trainee, s.expert, s.score, float(d), float(f), float((d + f) / 2)))
+BOOTSTRAP_DRAWS = 2000
+
+
+def figures(rows: Sequence[SessionScore]) -> dict[str, float]:
+    """The bootstrapped figures of a set of sessions (NaN where undefined)."""
     labels = [r.expert for r in rows]
+    rubric = [r.rubric for r in rows]
+
+    def mean(v: list[float]) -> float:
+        return float(np.mean(v)) if v else float("nan")
+
+    return {
+        "auroc": auroc([r.learned for r in rows], labels),
+        "auroc_dynamic": auroc([r.dynamic for r in rows], labels),
+        "auroc_safety": auroc([r.safety for r in rows], labels),
+        "spearman": spearman([r.learned for r in rows], rubric),
+        "spearman_dynamic": spearman([r.dynamic for r in rows], rubric),
+        "spearman_safety": spearman([r.safety for r in rows], rubric),
+        "expert_mean_learned": mean([r.learned for r in rows if r.expert]),
+        "novice_mean_learned": mean([r.learned for r in rows if not r.expert]),
+    }
+
+
+def bootstrap(rows: Sequence[SessionScore], seed: int, draws: int = BOOTSTRAP_DRAWS) -> dict[str, list[float]]:
+    """95 % percentile intervals of ``figures`` over operators: each draw
+    takes as many operators as there are, with replacement, with all their
+    sessions (sessions of one operator are not independent). Draws where a
+    figure is undefined (one class missing) are left out of its interval."""
+    by_op: dict[str, list[SessionScore]] = {}
+    for r in rows:
+        by_op.setdefault(r.operator, []).append(r)
+    ops = sorted(by_op)
+    rng = np.random.default_rng(seed)
+    samples: dict[str, list[float]] = {}
+    for _ in range(draws):
+        pick = rng.integers(0, len(ops), len(ops))
+        for k, v in figures([r for i in pick for r in by_op[ops[i]]]).items():
+            if np.isfinite(v):
+                samples.setdefault(k, []).append(v)
+    return {
+        k: [float(np.percentile(samples[k], 2.5)), float(np.percentile(samples[k], 97.5))]
+        if k in samples
+        else [float("nan"), float("nan")]
+        for k in figures(rows)
+    }
+
+
+def evaluate(training: TrainingData, calibration: Calibration, seed: int) -> Evaluation:
+    rows = []
+    steps: dict[tuple[bool, str], list[FloatArray]] = {}
+    for s in training.test_sessions:
+        kls = calibration.step_kls[s.id]
+        d_steps, f_steps = display(kls.dynamic, calibration.dynamic), display(kls.safety, calibration.safety)
+        steps.setdefault((s.expert, "dynamic"), []).append(d_steps)
+        steps.setdefault((s.expert, "safety"), []).append(f_steps)
+        d, f = d_steps.mean(), f_steps.mean()
+        rows.append(SessionScore(s.id, s.trainee, s.expert, s.score, float(d), float(f), float((d + f) / 2)))
+    fig, ci = figures(rows), bootstrap(rows, seed)
+
+    def share(expert: bool, model: str, value: float) -> float:
+        v = np.concatenate(steps.get((expert, model), [np.array([])]))
+        return float(np.mean(v == value)) if len(v) else float("nan")
+
+    def mean(v: list[float]) -> float:
+        return float(np.mean(v)) if v else float("nan")
+
     validation = Validation(
-        held_out_sessions=len(rows),
-        held_out_experts=int(sum(labels)),
-        auroc=auroc([r.learned for r in rows], labels),
-        auroc_dynamic=auroc([r.dynamic for r in rows], labels),
-        auroc_safety=auroc([r.safety for r in rows], labels),
-        spearman=spearman([r.learned for r in rows], [r.rubric for r in rows]),
-        held_out_expert_mean_dynamic=float(np.mean([r.dynamic for r in rows if r.expert])),
-        held_out_expert_mean_safety=float(np.mean([r.safety for r in rows if r.expert])),
-        novice_median_dynamic=float(np.median([r.dynamic for r in rows if not r.expert])),
-        novice_median_safety=float(np.median([r.safety for r in rows if not r.expert])),
+        test_operators=len({r.operator for r in rows}),
+        test_sessions=len(rows),
+        test_experts=int(sum(r.expert for r in rows)),
+        auroc=fig["auroc"],
+        auroc_ci=ci["auroc"],
+        auroc_dynamic=fig["auroc_dynamic"],
+        auroc_dynamic_ci=ci["auroc_dynamic"],
+        auroc_safety=fig["auroc_safety"],
+        auroc_safety_ci=ci["auroc_safety"],
+        spearman=fig["spearman"],
+        spearman_ci=ci["spearman"],
+        spearman_dynamic=fig["spearman_dynamic"],
+        spearman_dynamic_ci=ci["spearman_dynamic"],
+        spearman_safety=fig["spearman_safety"],
+        spearman_safety_ci=ci["spearman_safety"],
+        expert_mean_learned=fig["expert_mean_learned"],
+        expert_mean_learned_ci=ci["expert_mean_learned"],
+        novice_mean_learned=fig["novice_mean_learned"],
+        novice_mean_learned_ci=ci["novice_mean_learned"],
+        expert_mean_dynamic=mean([r.dynamic for r in rows if r.expert]),
+        expert_mean_safety=mean([r.safety for r in rows if r.expert]),
+        novice_mean_dynamic=mean([r.dynamic for r in rows if not r.expert]),
+        novice_mean_safety=mean([r.safety for r in rows if not r.expert]),
+        test_expert_steps_full_dynamic=share(True, "dynamic", 100.0),
+        test_expert_steps_full_safety=share(True, "safety", 100.0),
+        test_novice_steps_zero_dynamic=share(False, "dynamic", 0.0),
+        test_novice_steps_zero_safety=share(False, "safety", 0.0),
     )
     return Evaluation(rows, validation)
 
@@ -117,13 +215,20 @@ def write_report(out: str, training: TrainingData, calibration: Calibration, eva
     with open(os.path.join(out, "evaluation.json"), "w") as f:
         json.dump({"validation": validation, "sessions": rows}, f, indent=1)
     lines = [
-        "# Validation on held-out operators (written by `make models`)",
+        "# Validation on the test split (written by `make models`)",
+        "",
+        f"Operators: {len(training.splits.train)} train, {len(training.splits.tune)} tune, "
+        f"{len(training.splits.test)} test (disjoint, seed {training.splits.seed}). "
+        "Intervals: 95 % bootstrap over test operators.",
         "",
         "| figure | value |",
         "|---|---|",
     ]
     for k, v in validation.items():
-        lines.append(f"| {k} | {v:.3f} |" if isinstance(v, float) else f"| {k} | {v} |")
+        if isinstance(v, list):
+            lines.append(f"| {k} | {v[0]:.3f} … {v[1]:.3f} |")
+        else:
+            lines.append(f"| {k} | {v:.3f} |" if isinstance(v, float) else f"| {k} | {v} |")
     lines += [
         "",
         "| session | operator | expert | rubric | dynamic | safety | learned |",
@@ -137,7 +242,7 @@ def write_report(out: str, training: TrainingData, calibration: Calibration, eva
     lines += ["", "Per-step dynamic KL to p_E, experts vs novices: `step_kl.svg`."]
     with open(os.path.join(out, "evaluation.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
-    held = training.held_out_sessions
+    held = training.test_sessions
     expert = np.concatenate([calibration.step_kls[s.id].dynamic for s in held if s.expert])
     novice = np.concatenate([calibration.step_kls[s.id].dynamic for s in held if not s.expert])
     with open(os.path.join(out, "step_kl.svg"), "w") as f:
@@ -156,7 +261,7 @@ def histogram_svg(a: FloatArray, b: FloatArray, bins: int = 40) -> str:
     parts = [
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height + 40}">',
         f'<text x="8" y="16" font-size="12">per-step dynamic KL to p_E (log10, {lo:.1f} … {hi:.1f}); '
-        "blue: held-out experts, red: novices</text>",
+        "blue: test experts, red: test novices</text>",
     ]
     for k in range(bins):
         for h, color in ((ha[k], "#2060c0"), (hb[k], "#c03020")):

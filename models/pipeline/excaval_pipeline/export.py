@@ -22,7 +22,7 @@ from .calibrate import Calibration
 from .data import TrainingData
 from .evaluate import Evaluation
 from .nets import DynamicsDecoder, Encoder
-from .scoring import posterior_kl
+from .scoring import CALIBRATION_MEANING, posterior_kl
 from .settings import TrainSettings
 from .train import TrainedModels
 
@@ -118,11 +118,11 @@ def export(
         os.path.join(out, DYNAMICS_DECODER),
     )
 
-    # Golden vectors: held-out inputs and the PyTorch outputs. A generator
+    # Golden vectors: test inputs and the PyTorch outputs. A generator
     # of their own, so that choosing them draws nothing from training's.
     g = torch.Generator().manual_seed(settings.seed + 1)
-    vd = data.dynamic_windows(training.held_out_sessions, lo, hi, w)
-    vs = data.safety_inputs(training.held_out_sessions, w)
+    vd = data.dynamic_windows(training.test_sessions, lo, hi, w)
+    vs = data.safety_inputs(training.test_sessions, w)
     pick_d = vd[torch.randperm(len(vd), generator=g)[:8]]
     nonzero = vs[vs.sum(1) > 0][:4]
     pick_s = torch.cat([vs[:2], nonzero, torch.tensor([[1.0, 0, 0, 0, 0], [4.0, 2, 3, 1, 2]])])
@@ -163,7 +163,7 @@ def export(
         "window": w,
         "expert_rule": data.EXPERT_RULE,
         "dynamics": {
-            "features": data.DYNAMIC_FEATURES,
+            "features": training.dynamic_features,
             "min": lo.tolist(),
             "max": hi.tolist(),
             "latent": settings.dyn_latent,
@@ -171,7 +171,7 @@ def export(
             "encoder": DYNAMICS_ENCODER,
             "decoder": DYNAMICS_DECODER,
             "expert": {"mean": ref.dynamic.mean.tolist(), "cov": ref.dynamic.cov.tolist()},
-            "calibration": dataclasses.asdict(calibration.dynamic),
+            "calibration": {**dataclasses.asdict(calibration.dynamic), "meaning": CALIBRATION_MEANING},
             "expert_range": training.expert_range,
         },
         "safety": {
@@ -179,14 +179,17 @@ def export(
             "latent": settings.safe_latent,
             "encoder": SAFETY_ENCODER,
             "expert": {"mean": ref.safety.mean.tolist(), "cov": ref.safety.cov.tolist()},
-            "calibration": dataclasses.asdict(calibration.safety),
+            "calibration": {**dataclasses.asdict(calibration.safety), "meaning": CALIBRATION_MEANING},
         },
         "training": {
             "data": training.source,
             "fingerprint": "sha256:" + training.fingerprint,
             "sessions": len(training.sessions),
-            "train_operators": training.train_operators,
-            "held_out_experts": training.held_out_operators,
+            "splits": {
+                **dataclasses.asdict(training.splits),
+                "expert_shares": list(data.EXPERT_SHARES),
+                "other_shares": list(data.OTHER_SHARES),
+            },
             "settings": dataclasses.asdict(settings),
             "dynamics": dataclasses.asdict(models.dynamics_record),
             "safety": dataclasses.asdict(models.safety_record),

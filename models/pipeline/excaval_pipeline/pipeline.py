@@ -1,6 +1,6 @@
 """The whole pipeline, job by job: data (read, split, resample, normalise),
 train, calibrate (p_E, display calibration), evaluate (validation on
-held-out operators), export (ONNX, golden vectors, manifest), and the
+the test split), export (ONNX, golden vectors, manifest), and the
 evaluation report."""
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ def run(csv_path: str, out: str, settings: TrainSettings) -> dict[str, Any]:
     training = load(csv_path, settings)
     models = train(training, settings)
     calibration = calibrate(training, models, settings)
-    evaluation = evaluate(training, calibration)
+    evaluation = evaluate(training, calibration, settings.seed)
     log.info("validation: %s", json.dumps(dataclasses.asdict(evaluation.validation)))
     os.makedirs(out, exist_ok=True)
     manifest = export(out, training, models, calibration, evaluation, settings)

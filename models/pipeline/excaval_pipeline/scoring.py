@@ -101,11 +101,22 @@ def display(kl: FloatArray, cal: DisplayCalibration) -> FloatArray:
     return score
 
 
+# What the display calibration's marks mean, in terms of the tune split
+# (the manifest's ``calibration.meaning``; `display_calibration`).
+CALIBRATION_MEANING = {
+    "100": "at or below the 75th percentile of the tune split's expert per-step KLs: "
+    "three in four expert steps score 100",
+    "80": "a fifth of the way from that KL to the 0 mark",
+    "0": "at or above the median of the tune split's non-expert steps worse than the 100 mark: a clearly off step",
+}
+
+
 def display_calibration(expert_kl: FloatArray, novice_kl: FloatArray) -> DisplayCalibration:
-    """Display calibration from held-out per-step KLs: full marks up to the
-    75th percentile of held-out experts' steps; zero at the median of the
-    novices' steps that are worse than that (what a clearly off step looks
-    like), never closer than 1e-3 above it."""
+    """Display calibration from the tune split's per-step KLs
+    (``CALIBRATION_MEANING``): full marks up to the 75th percentile of the
+    experts' steps; zero at the median of the novices' steps that are worse
+    than that (what a clearly off step looks like), never closer than 1e-3
+    above it."""
     full = float(np.percentile(expert_kl, 75))
     worse = novice_kl[novice_kl > full]
     zero = float(np.median(worse)) if len(worse) else 2.0 * full

@@ -14,9 +14,11 @@ class TrainSettings:
     order, the keys of the manifest's ``training.settings``; the types are
     what argparse parses them as."""
 
-    # Seeds the operator split, PyTorch (weights, batch order, the
+    # Seeds the operator splits, the bootstrap intervals, PyTorch (weights, batch order, the
     # reparameterisation noise) and the draw of the golden vectors.
     seed: int = 7
+    # The dynamics features (`data.FEATURE_SETS`): "paper" or "instant".
+    features: str = "paper"
     # The model rate: sessions are brought to it by sample-and-hold.
     sample_rate_hz: float = 1.0
     # Samples per window, of both models' inputs and of the dynamics
@@ -25,9 +27,6 @@ class TrainSettings:
     hidden: int = 32
     dyn_latent: int = 8
     safe_latent: int = 2
-    # How many expert operators are trained on; the other experts are held
-    # out for early stopping and calibration.
-    train_experts: int = 5
     lr: float = 1e-3
     batch: int = 32
     epochs: int = 400

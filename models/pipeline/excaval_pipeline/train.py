@@ -1,5 +1,5 @@
-"""The train job: both VAEs on the training experts, early stopping on the
-held-out experts."""
+"""The train job: both VAEs on the train split's expert sessions, early
+stopping on the tune split's expert sessions."""
 
 from __future__ import annotations
 
@@ -108,7 +108,7 @@ def fit(
     settings: TrainSettings,
     name: str,
 ) -> tuple[Model, FitRecord]:
-    """Adam with early stopping on the held-out experts' loss; returns the
+    """Adam with early stopping on the tune experts' loss; returns the
     model with the best epoch's weights and the training record."""
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     best, best_loss, best_epoch, since = copy.deepcopy(model.state_dict()), math.inf, 0, 0
@@ -232,8 +232,9 @@ def train(training: TrainingData, settings: TrainSettings) -> TrainedModels:
     seed_everything(settings.seed)
     gen = torch.Generator().manual_seed(settings.seed)
     lo, hi = training.feature_min, training.feature_max
-    dyn, dyn_rec = train_dynamics(training.train_sessions, training.held_out_expert_sessions, lo, hi, settings, gen)
-    safe, safe_rec = train_safety(training.train_sessions, training.held_out_expert_sessions, settings, gen)
+    tune_experts = [s for s in training.tune_sessions if s.expert]
+    dyn, dyn_rec = train_dynamics(training.train_sessions, tune_experts, lo, hi, settings, gen)
+    safe, safe_rec = train_safety(training.train_sessions, tune_experts, settings, gen)
     dyn.eval()
     safe.eval()
     return TrainedModels(dyn, safe, dyn_rec, safe_rec)

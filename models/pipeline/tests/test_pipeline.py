@@ -5,6 +5,7 @@ the manifest is complete, training is reproducible."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -15,8 +16,11 @@ import onnxruntime
 import pytest
 
 from excaval_pipeline import data
+from excaval_pipeline.calibrate import calibrate
+from excaval_pipeline.evaluate import SessionScore, bootstrap, figures
 from excaval_pipeline.pipeline import run
 from excaval_pipeline.settings import TrainSettings
+from excaval_pipeline.train import train
 
 Trained = tuple[str, str, dict[str, Any], TrainSettings]
 
@@ -25,6 +29,7 @@ COLUMNS = [
     data.TIME_STEP,
     data.SCORE,
     *data.DYNAMIC_FEATURES,
+    *data.FEATURE_SETS["instant"],
     *data.SAFETY_FEATURES,
     "Number of times user had to restart an arc",
     "Exercise Number of goals met",
@@ -50,7 +55,11 @@ def write_dataset(path: str, rng: np.random.Generator) -> None:
                 if not expert and i % 40 == 39:
                     counters[rng.integers(0, 5)] += 1
                 delta = 0.0 if expert or i == 0 else -float(i % 40 == 39) * 10
-                w.writerow([f"s{k}", t, delta, power, power * 1.8 + 2, power / 4, *counters, 0, i // 20, t, f"op{k}"])
+                # The instantaneous quantities (W, N·m, rpm) of the same load.
+                instant = [power * 1.6e3, 180.0 + 8.0 * power, 1800.0]
+                w.writerow(
+                    [f"s{k}", t, delta, power, power * 1.8 + 2, power / 4, *instant, *counters, 0, i // 20, t, f"op{k}"]
+                )
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +67,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> Trained:
     d = tmp_path_factory.mktemp("tiny")
     csv_path = os.path.join(d, "tiny.csv")
     write_dataset(csv_path, np.random.default_rng(1))
-    settings = TrainSettings(epochs=60, patience=60, train_experts=4)
+    settings = TrainSettings(epochs=60, patience=60)
     out = os.path.join(d, "models")
     manifest = run(csv_path, out, settings)
     return csv_path, out, manifest, settings
@@ -123,11 +132,108 @@ def test_the_manifest_is_complete(trained: Trained) -> None:
         assert np.all(np.linalg.eigvalsh(cov) > 0)
         assert spec["calibration"]["kl_zero"] > spec["calibration"]["kl_full"]
     assert on_disk["training"]["fingerprint"].startswith("sha256:")
-    assert len(on_disk["training"]["train_operators"]) == 4
+    splits = on_disk["training"]["splits"]
+    assert splits["seed"] == 7
+    assert sorted(splits["train"] + splits["tune"] + splits["test"]) == [f"op{k}" for k in range(10)]
+    for spec in (d, s):
+        assert set(spec["calibration"]["meaning"]) == {"100", "80", "0"}
     for f in (d["encoder"], d["decoder"], s["encoder"]):
         assert os.path.isfile(os.path.join(out, f)), f
     v = on_disk["validation"]
     assert v["auroc"] >= 0.9, v  # the made-up novices are easy to tell apart
+    assert v["test_sessions"] == len(splits["test"])
+    lo, hi = v["spearman_ci"]
+    assert lo <= hi
+
+
+def session(trainee: str, expert: bool, k: int) -> data.Session:
+    t = np.arange(3.0)
+    return data.Session(
+        f"{trainee}-{k}", trainee, -5.0 if expert else -60.0, t, np.zeros((3, 3)), np.zeros((3, 5)), True
+    )
+
+
+def test_the_splits_are_disjoint_seeded_and_spread_the_experts() -> None:
+    # 12 operators with 3, 2 or 1 expert sessions of 3, 28 with none.
+    sessions = [
+        session(f"op{o:02}", k < (3 if o < 6 else 2 if o < 9 else 1 if o < 12 else 0), k)
+        for o in range(40)
+        for k in range(3)
+    ]
+    a = data.split_operators(sessions, 7)
+    assert a == data.split_operators(sessions, 7)
+    assert a != data.split_operators(sessions, 8)
+    train, tune, test = set(a.train), set(a.tune), set(a.test)
+    assert not train & tune
+    assert not train & test
+    assert not tune & test
+    assert len(train | tune | test) == 40
+    experts = {
+        name: sum(s.expert for s in sessions if s.trainee in ops)
+        for name, ops in (("train", train), ("tune", tune), ("test", test))
+    }
+    # 28 expert sessions dealt 0.4 / 0.2 / 0.4 by operator, most first.
+    assert experts["train"] >= 10, experts
+    assert experts["test"] >= 10, experts
+    assert experts["tune"] >= 4, experts
+    # Operators without an expert session never train.
+    assert all(any(s.expert for s in sessions if s.trainee == op) for op in train)
+    assert sum(1 for s in sessions if s.trainee in test and not s.expert) >= data.MIN_TEST_OTHER_SESSIONS
+    assert {a.of(op) for op in train} == {"train"}
+    assert a.of("nobody") is None
+
+
+def test_the_calibration_is_fitted_on_the_tune_split_alone(trained: Trained) -> None:
+    csv_path, _, manifest, settings = trained
+    training = data.load(csv_path, settings)
+    models = train(training, settings)
+    base = calibrate(training, models, settings)
+    # Test sessions turned into something else entirely: nothing fitted moves.
+    flipped = [
+        dataclasses.replace(s, dynamic=s.dynamic[::-1] * 3.0, safety=s.safety * 7.0) for s in training.test_sessions
+    ]
+    other = calibrate(dataclasses.replace(training, test_sessions=flipped), models, settings)
+    assert other.dynamic == base.dynamic
+    assert other.safety == base.safety
+    assert dataclasses.asdict(base.dynamic) == {
+        k: manifest["dynamics"]["calibration"][k] for k in ("kl_full", "kl_zero")
+    }
+    # ... and tune sessions do move it.
+    tuned = [dataclasses.replace(s, dynamic=s.dynamic * 3.0) for s in training.tune_sessions]
+    assert calibrate(dataclasses.replace(training, tune_sessions=tuned), models, settings).dynamic != base.dynamic
+
+
+def test_the_instant_configuration_trains_on_the_instantaneous_engine_quantities(
+    trained: Trained, tmp_path: Path
+) -> None:
+    csv_path, _, paper, settings = trained
+    assert paper["dynamics"]["features"] == data.FEATURE_SETS["paper"]
+    assert paper["training"]["settings"]["features"] == "paper"
+    manifest = run(csv_path, str(tmp_path), dataclasses.replace(settings, features="instant"))
+    assert manifest["dynamics"]["features"] == data.FEATURE_SETS["instant"]
+    assert manifest["training"]["settings"]["features"] == "instant"
+    # Normalised from the train split's points of those quantities.
+    assert manifest["dynamics"]["max"][2] == 1800.0
+    with pytest.raises(SystemExit, match="unknown features"):
+        data.load(csv_path, dataclasses.replace(settings, features="fancy"))
+
+
+def test_bootstrap_intervals_are_reproducible_from_their_seed() -> None:
+    rows = [
+        SessionScore(f"s{o}-{k}", f"op{o}", o < 4, -5.0 * o - k, 90.0 - 3 * o + k, 95.0 - 4 * o, 92.0 - 3.5 * o + k)
+        for o in range(10)
+        for k in range(3)
+    ]
+    a = bootstrap(rows, 7, draws=300)
+    assert a == bootstrap(rows, 7, draws=300)
+    assert a != bootstrap(rows, 8, draws=300)
+    point = figures(rows)
+    for k, (lo, hi) in a.items():
+        assert lo <= hi, k
+        # A mean's percentile interval holds its estimate (a rank statistic's
+        # need not: resampled operators bring ties).
+        if "mean" in k:
+            assert lo <= point[k] <= hi, (k, lo, point[k], hi)
 
 
 def test_training_is_reproducible(trained: Trained, tmp_path: Path) -> None:

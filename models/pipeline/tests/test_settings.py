@@ -31,12 +31,12 @@ def test_the_manifest_records_the_defaults_as_it_always_has() -> None:
     # types included: the committed manifest has exactly this.
     before = {
         "seed": 7,
+        "features": "paper",
         "sample_rate_hz": 1.0,
         "window": 32,
         "hidden": 32,
         "dyn_latent": 8,
         "safe_latent": 2,
-        "train_experts": 5,
         "lr": 1e-3,
         "batch": 32,
         "epochs": 400,
