@@ -462,7 +462,7 @@ fn safety_advice(m: &Manifest, counts: &[f32], cost: f64) -> Option<String> {
         .max_by(|a, b| a.1.total_cmp(b.1))?;
     let secs = m.window as f64 / m.sample_rate_hz;
     Some(format!(
-        "{}: {n:.0} in the last {secs:.0} s (−{cost:.0} points)",
+        "{}: {n:.0} in the last {secs:.0} s (learned safety score −{cost:.0} of 100)",
         short(&m.safety.features[j])
     ))
 }

@@ -168,3 +168,24 @@ fn every_step_of_the_shared_vortex_sessions_agrees_but_the_path_rule_it_cannot_j
         .collect();
     assert_eq!(times, [302.0, 332.0, 362.0, 392.0]);
 }
+
+/// One expert rule everywhere (issue #14 §1): the cases the pipeline's
+/// pytest evaluates with its own rule, evaluated by the rubric's.
+#[test]
+fn the_expert_rule_agrees_with_the_pipelines_on_the_shared_cases() {
+    let text = include_str!("../data/expert_rule.json");
+    let v: serde_json::Value = serde_json::from_str(text).expect("json");
+    let rubric = Rubric::arc_swipe();
+    let cases = v["cases"].as_array().expect("cases");
+    assert!(cases.len() >= 8);
+    for c in cases {
+        let completed = c["completed"].as_bool().expect("completed");
+        let total = c["rubric"].as_f64().expect("rubric");
+        let expert = c["expert"].as_bool().expect("expert");
+        assert_eq!(rubric.is_expert_session(completed, total), expert, "{c}");
+    }
+    // The manifest the models ship with records the same rule.
+    let rule = rubric.expert_rule();
+    assert!(rule.requires_completion);
+    assert_eq!(rule.expert_above, -25.0);
+}

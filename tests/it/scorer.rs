@@ -287,3 +287,71 @@ fn missing_or_mismatched_models_fail_at_load_naming_the_file() {
     }
     let _: Option<ScoreError> = None;
 }
+
+/// A session of `profile` on course `seed`, sampled every `period` s of
+/// simulated time (and at its last step).
+fn sampled(
+    profile: &excaval::operators::SkillProfile,
+    seed: u64,
+    period: f64,
+) -> Vec<(f64, excaval::sim::Metrics)> {
+    let mut sim = excaval::Sim::new(excaval::SimConfig::default(), seed).expect("sim");
+    let mut op =
+        excaval::operators::ScriptedOperator::with_profile(profile.clone(), sim.course(), seed);
+    let every = ((period / sim.config().dt).round() as u64).max(1);
+    let mut out = Vec::new();
+    loop {
+        let sp = op.act_in(&sim);
+        let o = sim.step(&sp);
+        if o.step % every == 0 || o.done {
+            out.push((o.time, o.metrics.clone()));
+        }
+        if o.done || op.gave_up() {
+            return out;
+        }
+    }
+}
+
+/// Issue #14 §2: the same session recorded at 10 Hz (the live rate of
+/// score frames' metrics) and at 1 Hz (Vortex's) scores within 5 points:
+/// the scorer resamples both to its model rate.
+#[test]
+fn the_same_session_at_10_hz_and_at_1_hz_scores_within_5_points() {
+    let s = scorer();
+    let profile = excaval::operators::Style::Novice.profile();
+    let fast = s.score_session(&sampled(&profile, 6, 0.1)).expect("scores");
+    let slow = s.score_session(&sampled(&profile, 6, 1.0)).expect("scores");
+    assert!(fast.points > 100, "{} points", fast.points);
+    for (what, a, b) in [
+        ("learned", fast.learned, slow.learned),
+        ("dynamic", fast.dynamic, slow.dynamic),
+        ("safety", fast.safety, slow.safety),
+    ] {
+        assert!((a - b).abs() <= 5.0, "{what}: 10 Hz {a} vs 1 Hz {b}");
+    }
+}
+
+/// Issue #14 §2: the engine-speed dial is a habit, not a skill: the same
+/// operator at the economy setting and at the top one scores within 5
+/// points (the functions are slower at 1,133 rpm, so the driving is not
+/// identical, only the operator).
+#[test]
+fn the_same_operator_at_two_dial_settings_scores_within_5_points() {
+    let s = scorer();
+    let mut profile = excaval::operators::Style::Smooth.profile();
+    let mut score = |rpm: f64| {
+        profile.engine_speed = rpm;
+        s.score_session(&sampled(&profile, 3, 1.0)).expect("scores")
+    };
+    let (low, top) = (score(1_133.0), score(1_800.0));
+    for (what, a, b) in [
+        ("learned", low.learned, top.learned),
+        ("dynamic", low.dynamic, top.dynamic),
+        ("safety", low.safety, top.safety),
+    ] {
+        assert!(
+            (a - b).abs() <= 5.0,
+            "{what}: 1,133 rpm {a} vs 1,800 rpm {b}"
+        );
+    }
+}

@@ -52,6 +52,11 @@ EXPERT_ABOVE = -25.0
 EXPERT_RULE = {"requires_completion": True, "expert_above": EXPERT_ABOVE}
 
 
+def is_expert(completed: bool, score: float) -> bool:
+    """The expert rule: a completed course with a rubric total above -25."""
+    return completed and score > EXPERT_ABOVE
+
+
 @dataclass(frozen=True)
 class Session:
     """One session as the file has it: sample times (s) and the metrics the
@@ -67,7 +72,7 @@ class Session:
 
     @property
     def expert(self) -> bool:
-        return self.completed and self.score > EXPERT_ABOVE
+        return is_expert(self.completed, self.score)
 
 
 @dataclass(frozen=True)

@@ -243,3 +243,15 @@ def test_training_is_reproducible(trained: Trained, tmp_path: Path) -> None:
     for f in ("dynamics_encoder.onnx", "safety_encoder.onnx"):
         with open(os.path.join(out, f), "rb") as a, open(os.path.join(tmp_path, f), "rb") as b:
             assert a.read() == b.read(), f
+
+
+def test_the_expert_rule_agrees_with_the_rusts_on_the_shared_cases() -> None:
+    # The cases tests/it/rubric.rs evaluates with `Rubric::is_expert_session`.
+    path = Path(__file__).resolve().parents[3] / "tests" / "data" / "expert_rule.json"
+    cases = json.loads(path.read_text())["cases"]
+    assert len(cases) >= 8
+    for c in cases:
+        assert data.is_expert(c["completed"], c["rubric"]) == c["expert"], c
+        s = data.Session("s", "t", c["rubric"], np.arange(2.0), np.zeros((2, 3)), np.zeros((2, 5)), c["completed"])
+        assert s.expert == c["expert"], c
+    assert data.EXPERT_RULE == {"requires_completion": True, "expert_above": -25.0}
