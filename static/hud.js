@@ -149,6 +149,10 @@ function connect(want) {
         retries = 0;
         view.build(m);
         onWelcomeDial(m.engine_dial);
+        // Which models score this session (null: rubric only).
+        $('scorer-models').textContent = m.scorer
+          ? `scored by ${m.scorer.configuration} features, ${m.scorer.window}-point window at ${m.scorer.sample_rate_hz} Hz`
+          : 'rubric only: no learned scorer';
         $('status').textContent = `session ${m.session_id.slice(0, 8)} · seed ${m.seed}`;
         $('status').dataset.session = m.session_id;
         $('report-link').href = `/instructor.html#session=${m.session_id}&token=${m.session_token}`;

@@ -253,6 +253,10 @@ pub enum ServerMsg {
         machine: MachineDescription,
         /// The engine-speed dial (added in v1; older clients ignore it).
         engine_dial: EngineDial,
+        /// The learned scorer's model configuration, `null` rubric-only
+        /// (added in v1; older clients ignore it).
+        #[serde(default)]
+        scorer: Option<crate::score::ModelConfig>,
     },
     /// Kinematic state, 30 Hz; may be dropped for a slow client.
     State {

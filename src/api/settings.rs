@@ -33,6 +33,8 @@ pub struct PageConfig {
     pub score_hz: f64,
     /// Whether trainees who are not enrolled may open sessions.
     pub open_enrolment: bool,
+    /// The learned scorer's model configuration, `null` rubric-only.
+    pub scorer: Option<crate::score::ModelConfig>,
 }
 
 /// The configuration of the server behind `state`.
@@ -48,6 +50,7 @@ pub fn page_config(state: &AppState) -> PageConfig {
         state_hz: 1.0 / (dt * live.state_every as f64),
         score_hz: 1.0 / (dt * live.score_every as f64),
         open_enrolment: state.admission.open_enrolment(),
+        scorer: state.scorer.as_ref().map(crate::score::Scorer::config),
     }
 }
 

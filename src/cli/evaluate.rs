@@ -83,9 +83,11 @@ pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
         let mut v = serde_json::to_value(&eval)?;
         if let Some(o) = v.as_object_mut() {
             o.remove("per_session");
+            o.insert("model".into(), serde_json::to_value(scorer.config())?);
         }
         println!("{v}");
     } else {
+        println!("Models: {}\n", scorer.config().line());
         print!("{}", eval.markdown(&title));
     }
     Ok(())

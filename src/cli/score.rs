@@ -8,7 +8,8 @@ pub struct ScoreArgs {
     pub file: std::path::PathBuf,
     #[command(flatten)]
     pub model: super::ModelArgs,
-    /// Print a JSON array, one object per session.
+    /// Print a JSON array, one object per session (each naming the model
+    /// configuration in `model`).
     #[arg(long)]
     pub json: bool,
 }
@@ -19,10 +20,22 @@ pub fn score(args: ScoreArgs) -> anyhow::Result<()> {
     let read = read_wide_file(&args.file)?;
     let out = excaval::vortex::scoring::score_sessions(&scorer, &read.sessions)
         .context("scoring the sessions")?;
+    let model = scorer.config().line();
     if args.json {
-        println!("{}", serde_json::to_string(&out)?);
+        let rows: Vec<serde_json::Value> = out
+            .iter()
+            .map(|s| {
+                let mut v = serde_json::to_value(s)?;
+                if let Some(o) = v.as_object_mut() {
+                    o.insert("model".into(), model.clone().into());
+                }
+                Ok(v)
+            })
+            .collect::<Result<_, serde_json::Error>>()?;
+        println!("{}", serde_json::to_string(&rows)?);
         return Ok(());
     }
+    println!("models: {model}");
     for s in &out {
         println!(
             "{}  dynamic {:5.1}  safety {:5.1}  learned {:5.1}  rubric {:4.0}  ({} points)",

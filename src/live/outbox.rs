@@ -65,6 +65,7 @@ fn welcome(session: &Session, link: &Link) -> ServerMsg {
         course: session.sim().course().clone(),
         machine: MachineDescription::current(),
         engine_dial: EngineDial::of(&session.sim().config().engine),
+        scorer: session.model_config(),
     }
 }
 

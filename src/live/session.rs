@@ -162,6 +162,11 @@ pub(crate) struct Session {
 }
 
 impl Session {
+    /// The learned scorer's model configuration, when there is a scorer.
+    pub(crate) fn model_config(&self) -> Option<crate::score::ModelConfig> {
+        self.scoring.as_ref().map(|s| s.scorer().config())
+    }
+
     /// A live session on `sim`, scored by `scoring` when there is a scorer.
     pub(crate) fn new(
         id: String,

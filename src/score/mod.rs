@@ -24,7 +24,7 @@ pub mod runtime;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 pub use features::{FeatureStream, Point};
 pub use gauss::Reference;
@@ -77,7 +77,7 @@ pub enum ScoreError {
 }
 
 /// Which reference the KL is taken against.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ReferenceKind {
     /// p_E, moment-matched to the training experts' posteriors.
@@ -132,8 +132,47 @@ pub struct SessionScore {
     pub steps: Vec<StepScore>,
 }
 
+/// The model configuration a scorer runs: what `excaval score`, the live
+/// `welcome` and `/api/config` show, so a score is never read without
+/// knowing which models gave it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelConfig {
+    /// The pipeline's feature configuration (`--features`: `paper`,
+    /// `instant`); `paper` for manifests older than the setting.
+    pub configuration: String,
+    /// Dynamics features, by Vortex name, in the window's column order.
+    pub dynamic_features: Vec<String>,
+    /// Safety features (infraction counters), by Vortex name.
+    pub safety_features: Vec<String>,
+    /// Model points per window.
+    pub window: usize,
+    /// Model rate, Hz.
+    pub sample_rate_hz: f64,
+    /// What the KL is taken against.
+    pub reference: ReferenceKind,
+    /// SHA-256 of the data the models were trained on (`sha256:…`).
+    pub trained_on: String,
+}
+
+impl ModelConfig {
+    /// One line: "paper features (Engine Average Power, …), window 32 at
+    /// 1 Hz, KL to the expert reference, trained on sha256:7292108c…".
+    pub fn line(&self) -> String {
+        let short: String = self.trained_on.chars().take(15).collect();
+        format!(
+            "{} features ({}), window {} at {} Hz, KL to the {} reference, trained on {short}…",
+            self.configuration,
+            self.dynamic_features.join(", "),
+            self.window,
+            self.sample_rate_hz,
+            self.reference.name(),
+        )
+    }
+}
+
 struct Inner {
     manifest: Manifest,
+    reference: ReferenceKind,
     folder: PathBuf,
     dynamics: OnnxModel,
     safety: OnnxModel,
@@ -206,6 +245,7 @@ impl Scorer {
         let ref_safety = reference_of(&s.expert, "safety")?;
         Ok(Self(Arc::new(Inner {
             manifest,
+            reference,
             folder: folder.to_path_buf(),
             dynamics,
             safety,
@@ -218,6 +258,23 @@ impl Scorer {
     /// The manifest.
     pub fn manifest(&self) -> &Manifest {
         &self.0.manifest
+    }
+
+    /// The model configuration in use.
+    pub fn config(&self) -> ModelConfig {
+        let m = &self.0.manifest;
+        ModelConfig {
+            configuration: m.training.settings["features"]
+                .as_str()
+                .unwrap_or("paper")
+                .to_string(),
+            dynamic_features: m.dynamics.features.clone(),
+            safety_features: m.safety.features.clone(),
+            window: m.window,
+            sample_rate_hz: m.sample_rate_hz,
+            reference: self.0.reference,
+            trained_on: m.training.fingerprint.clone(),
+        }
     }
 
     /// A new stream for one session.
@@ -350,6 +407,11 @@ pub struct ScoreStream {
 }
 
 impl ScoreStream {
+    /// The scorer it streams from.
+    pub fn scorer(&self) -> &Scorer {
+        &self.scorer
+    }
+
     /// Push one sample; the score of the last model point it completes,
     /// if any (a sample can complete several when samples are sparser than
     /// the model rate: [`ScoreStream::push_all`] returns them all).

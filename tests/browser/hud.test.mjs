@@ -110,6 +110,8 @@ test('an enrolled trainee drives with the keyboard, hits a pole, ends, and reads
   await page.waitForFunction(() => document.querySelector('#advice').textContent.includes('poles touched'), null, { timeout: 10000 });
   assert.ok(Number(await page.textContent('#learned-safety')) < 100, 'the touch cost learned safety points');
   assert.ok(Number.isFinite(Number(await page.textContent('#learned-dynamic'))));
+  // The HUD names the models behind the learned scores (welcome.scorer).
+  assert.match(await page.textContent('#scorer-models'), /^scored by \w+ features, 32-point window at 1 Hz$/);
   await page.screenshot({ path: join(shots, 'hud-driving.png') });
 
   await page.click('#end');

@@ -51,6 +51,14 @@ async fn a_live_session_streams_learned_scores_and_its_report_has_them() {
     assert!(report["summary"]["learned"]["learned"].is_number());
     let stored = report["scores"].as_array().expect("scores");
     assert!(stored.iter().filter(|s| s["dynamic"].is_number()).count() > 400);
+    // The pages are told which models score (issue #14 §2).
+    let (status, body) = get(&t.url("/api/config"), None).await;
+    assert_eq!(status, 200, "{body}");
+    let config: Value = serde_json::from_str(&body).expect("json");
+    let m = &config["scorer"];
+    assert_eq!(m["window"].as_u64(), Some(32), "{config}");
+    assert_eq!(m["reference"], "expert");
+    assert!(m["configuration"].is_string() && m["dynamic_features"].is_array());
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -74,6 +82,9 @@ async fn a_rubric_only_server_says_it_has_no_scorer() {
         trainee: None,
         credential: None,
     };
+    let (status, body) = get(&format!("http://{}/api/config", server.addr), None).await;
+    assert_eq!(status, 200, "{body}");
+    assert!(serde_json::from_str::<Value>(&body).expect("json")["scorer"].is_null());
     let done = scripted_clients::run(&cfg).await.expect("driven");
     assert!(done[0].learned.is_none());
     assert_eq!(done[0].learned_frames, 0);
@@ -111,6 +122,13 @@ fn score_and_evaluate_on_the_command_line() {
     assert_eq!(v.as_array().map(Vec::len), Some(2));
     assert_eq!(v[0]["session"], "fx-a");
     assert!(v[0]["dynamic"].is_number() && v[0]["safety"].is_number() && v[0]["rubric"] == -6.0);
+    // Every row names the model configuration that scored it.
+    assert!(
+        v[0]["model"]
+            .as_str()
+            .is_some_and(|m| m.contains("features (") && m.contains("sha256:")),
+        "{v}"
+    );
     // On a file every session counts; with two sessions the output says
     // why AUROC says little.
     let out = excaval(&["evaluate", "--data", fixture, "--json"]);

@@ -111,6 +111,16 @@ async fn only_enrolled_trainees_with_their_credential_open_sessions() {
     )
     .await;
     assert_eq!(answer["type"], "welcome", "{answer}");
+    // The welcome names the learned scorer's models (issue #14 §2).
+    assert!(
+        answer["scorer"]["dynamic_features"]
+            .as_array()
+            .is_some_and(|f| !f.is_empty())
+            && answer["scorer"]["trained_on"]
+                .as_str()
+                .is_some_and(|t| t.starts_with("sha256:")),
+        "{answer}"
+    );
     drop(ws);
 
     // A new credential revokes the old one.

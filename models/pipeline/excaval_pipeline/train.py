@@ -170,7 +170,7 @@ def train_dynamics(
     x, first, y = data.dynamic_training_windows(train_s, lo, hi, w)
     vx, vfirst, vy = data.dynamic_training_windows(held_s, lo, hi, w)
     log.info("dynamics: %d training windows, %d held-out", len(x), len(vx))
-    model = DynamicsVAE(hidden=settings.hidden, latent=settings.dyn_latent)
+    model = DynamicsVAE(features=len(lo), hidden=settings.hidden, latent=settings.dyn_latent)
     beta = settings.beta_dynamics
 
     def loss(m: DynamicsVAE, batch: Batch) -> torch.Tensor:
