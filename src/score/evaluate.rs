@@ -303,6 +303,14 @@ impl Evaluation {
             Some([lo, hi]) => format!("{} ({lo:.3} … {hi:.3})", f(v)),
             None => f(v),
         };
+        // Scores (0–100) to a tenth of a point.
+        let fs = |v: Option<f64>, ci: Option<[f64; 2]>| {
+            let one = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1}"));
+            match ci {
+                Some([lo, hi]) => format!("{} ({lo:.1} … {hi:.1})", one(v)),
+                None => one(v),
+            }
+        };
         let q = |v: &[f64; 5]| {
             v.iter()
                 .map(|x| format!("{x:.0}"))
@@ -328,8 +336,8 @@ impl Evaluation {
             fc(self.auroc_dynamic, self.auroc_dynamic_ci), fc(self.auroc_safety, self.auroc_safety_ci),
             fc(self.spearman, self.spearman_ci), fc(self.spearman_dynamic, self.spearman_dynamic_ci),
             fc(self.spearman_safety, self.spearman_safety_ci),
-            fc(self.expert_mean_learned, self.expert_mean_learned_ci),
-            fc(self.novice_mean_learned, self.novice_mean_learned_ci), self.expert_mean_dynamic, self.expert_mean_safety, self.novice_median_learned,
+            fs(self.expert_mean_learned, self.expert_mean_learned_ci),
+            fs(self.novice_mean_learned, self.novice_mean_learned_ci), self.expert_mean_dynamic, self.expert_mean_safety, self.novice_median_learned,
             q(&self.expert_steps_dynamic), q(&self.expert_steps_safety),
             q(&self.novice_steps_dynamic), q(&self.novice_steps_safety),
         );
