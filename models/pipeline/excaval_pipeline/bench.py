@@ -19,7 +19,9 @@ def main() -> None:
         m = json.load(f)
     with open(windows_file) as f:
         w = json.load(f)
-    dyn = DynamicsVAE(features=len(m["dynamics"]["features"]), hidden=m["dynamics"]["hidden"], latent=m["dynamics"]["latent"])
+    dyn = DynamicsVAE(
+        features=len(m["dynamics"]["features"]), hidden=m["dynamics"]["hidden"], latent=m["dynamics"]["latent"]
+    )
     dyn.load_state_dict(torch.load(f"{models}/dynamics_vae.pt"))
     safe = SafetyVAE(latent=m["safety"]["latent"])
     safe.load_state_dict(torch.load(f"{models}/safety_vae.pt"))
