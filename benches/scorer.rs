@@ -50,7 +50,20 @@ fn main() {
     // A novice session (minutes long, infractions in bursts) sampled at
     // 10 Hz, the rate of a live session's score frames: most pushes only
     // hold a sample, one in ten completes a model point.
-    let samples = ten_hz_session(Style::Novice, 1);
+    let (_, rec) = excaval::operators::headless::run_sampled(
+        excaval::SimConfig::default(),
+        "novice",
+        &Style::Novice.profile(),
+        1,
+        1,
+        0.1,
+    )
+    .unwrap_or_else(|e| panic!("session: {e}"));
+    let samples: Vec<(f64, excaval::sim::Metrics)> = rec
+        .samples
+        .into_iter()
+        .map(|s| (s.time, s.metrics))
+        .collect();
 
     // The windows, for PyTorch.
     let mut features = FeatureStream::new(scorer.manifest()).unwrap_or_else(|e| panic!("{e}"));
@@ -152,25 +165,5 @@ fn main() {
             t1 / b,
             tb / b
         );
-    }
-}
-
-/// The samples of a scripted `style` session on course `seed`, every 0.1 s
-/// of simulated time.
-fn ten_hz_session(style: Style, seed: u64) -> Vec<(f64, excaval::sim::Metrics)> {
-    let mut sim = excaval::Sim::new(excaval::SimConfig::default(), seed)
-        .unwrap_or_else(|e| panic!("session: {e}"));
-    let mut op = excaval::operators::ScriptedOperator::new(style, sim.course());
-    let every = ((0.1 / sim.config().dt).round() as u64).max(1);
-    let mut out = Vec::new();
-    loop {
-        let sp = op.act_in(&sim);
-        let o = sim.step(&sp);
-        if o.step % every == 0 || o.done {
-            out.push((o.time, o.metrics.clone()));
-        }
-        if o.done || op.gave_up() {
-            return out;
-        }
     }
 }

@@ -74,7 +74,7 @@ pub struct Recording {
 pub fn run(config: SimConfig, style: Style, seed: u64) -> Result<SessionSummary, SimError> {
     let sim = Sim::new(config, seed)?;
     let op = ScriptedOperator::new(style, sim.course());
-    let (summary, _) = drive(sim, op, style.name(), false);
+    let (summary, _) = drive(sim, op, style.name(), None);
     Ok(summary)
 }
 
@@ -88,24 +88,45 @@ pub fn run_profile(
     course_seed: u64,
     operator_seed: u64,
 ) -> Result<(SessionSummary, Recording), SimError> {
+    run_sampled(
+        config,
+        name,
+        profile,
+        course_seed,
+        operator_seed,
+        SAMPLE_PERIOD,
+    )
+}
+
+/// [`run_profile`], recorded every `period` s of simulated time instead of
+/// at Vortex's 1 Hz (e.g. 0.1 s: the live rate of score frames).
+pub fn run_sampled(
+    config: SimConfig,
+    name: &str,
+    profile: &SkillProfile,
+    course_seed: u64,
+    operator_seed: u64,
+    period: f64,
+) -> Result<(SessionSummary, Recording), SimError> {
     profile
         .validate()
         .map_err(|why| SimError::Config(format!("skill profile: {why}")))?;
     let sim = Sim::new(config, course_seed)?;
     let op = ScriptedOperator::with_profile(profile.clone(), sim.course(), operator_seed);
-    Ok(drive(sim, op, name, true))
+    Ok(drive(sim, op, name, Some(period)))
 }
 
 fn drive(
     mut sim: Sim,
     mut op: ScriptedOperator,
     name: &str,
-    record: bool,
+    record_every: Option<f64>,
 ) -> (SessionSummary, Recording) {
+    let record = record_every.is_some();
     let mut rec = Recording::default();
     let mut reason = EndReason::Completed;
     let mut gave_up = false;
-    let every = ((SAMPLE_PERIOD / sim.config().dt).round() as u64).max(1);
+    let every = ((record_every.unwrap_or(SAMPLE_PERIOD) / sim.config().dt).round() as u64).max(1);
     loop {
         let sp = op.act_in(&sim);
         if op.gave_up() {

@@ -81,19 +81,11 @@ fn ort_matches_pytorch_on_the_golden_vectors() {
 }
 
 fn a_session(style: excaval::operators::Style, seed: u64) -> Vec<(f64, excaval::sim::Metrics)> {
-    let profile = style.profile();
-    let (_, rec) = excaval::operators::headless::run_profile(
-        excaval::SimConfig::default(),
-        style.name(),
-        &profile,
+    sampled(
+        &style.profile(),
         seed,
-        seed,
+        excaval::operators::headless::SAMPLE_PERIOD,
     )
-    .expect("runs");
-    rec.samples
-        .into_iter()
-        .map(|s| (s.time, s.metrics))
-        .collect()
 }
 
 #[test]
@@ -295,21 +287,19 @@ fn sampled(
     seed: u64,
     period: f64,
 ) -> Vec<(f64, excaval::sim::Metrics)> {
-    let mut sim = excaval::Sim::new(excaval::SimConfig::default(), seed).expect("sim");
-    let mut op =
-        excaval::operators::ScriptedOperator::with_profile(profile.clone(), sim.course(), seed);
-    let every = ((period / sim.config().dt).round() as u64).max(1);
-    let mut out = Vec::new();
-    loop {
-        let sp = op.act_in(&sim);
-        let o = sim.step(&sp);
-        if o.step % every == 0 || o.done {
-            out.push((o.time, o.metrics.clone()));
-        }
-        if o.done || op.gave_up() {
-            return out;
-        }
-    }
+    let (_, rec) = excaval::operators::headless::run_sampled(
+        excaval::SimConfig::default(),
+        "sampled",
+        profile,
+        seed,
+        seed,
+        period,
+    )
+    .expect("runs");
+    rec.samples
+        .into_iter()
+        .map(|s| (s.time, s.metrics))
+        .collect()
 }
 
 /// Issue #14 §2: the same session recorded at 10 Hz (the live rate of
