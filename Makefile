@@ -50,7 +50,9 @@ simulate: setup
 	$(CARGO) run --release -- simulate --operator smooth --seed 1
 
 # The learned scorer's models, trained from scratch on the default
-# synthetic population (40 operators, seed 7) and exported into models/.
+# synthetic population (40 operators, seed 7) and exported into models/;
+# the paper's configuration (its features, the prior as reference) beside
+# them in models/paper/, for `excaval evaluate` to show side by side.
 # The pipeline's source is models/pipeline/ (package excaval_pipeline, run
 # from that folder); its venv and the population it trains on are scratch
 # under models/ (ignored).
@@ -68,6 +70,7 @@ models: setup $(MODELS_VENV)/.installed
 	./target/release/excaval simulate --operators 40 --sessions 3 --seed 7 --db models/build/population.db
 	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
 	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ..
+	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ../paper --features paper --reference prior
 
 # The fidelity report (issue #13 §4): the default synthetic population (40
 # operators, seed 7) side by side with the real Vortex sessions, into

@@ -352,3 +352,104 @@ impl Evaluation {
         out
     }
 }
+
+impl Evaluation {
+    /// The spread of the sessions' dynamic scores, points (highest −
+    /// lowest): a dynamic score that does not spread does not rank.
+    pub fn dynamic_spread(&self) -> f64 {
+        let d = self.per_session.iter().map(|s| s.dynamic);
+        let (lo, hi) = d.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+        if hi >= lo {
+            hi - lo
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Two evaluations of the same sessions side by side, as Markdown: ours
+/// (the committed models) and the paper's configuration (`models/paper/`).
+pub fn side_by_side(ours: &Evaluation, paper: &Evaluation) -> String {
+    let f = |v: Option<f64>, ci: Option<[f64; 2]>| match (v, ci) {
+        (Some(v), Some([lo, hi])) => format!("{v:.3} ({lo:.3} … {hi:.3})"),
+        (Some(v), None) => format!("{v:.3}"),
+        _ => "—".to_string(),
+    };
+    let s = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1}"));
+    let rows: [(&str, String, String); 9] = [
+        (
+            "AUROC learned",
+            f(ours.auroc, ours.auroc_ci),
+            f(paper.auroc, paper.auroc_ci),
+        ),
+        (
+            "AUROC dynamic / safety",
+            format!(
+                "{} / {}",
+                f(ours.auroc_dynamic, None),
+                f(ours.auroc_safety, None)
+            ),
+            format!(
+                "{} / {}",
+                f(paper.auroc_dynamic, None),
+                f(paper.auroc_safety, None)
+            ),
+        ),
+        (
+            "Spearman ρ learned vs rubric",
+            f(ours.spearman, ours.spearman_ci),
+            f(paper.spearman, paper.spearman_ci),
+        ),
+        (
+            "Spearman ρ dynamic vs rubric",
+            f(ours.spearman_dynamic, ours.spearman_dynamic_ci),
+            f(paper.spearman_dynamic, paper.spearman_dynamic_ci),
+        ),
+        (
+            "Spearman ρ safety vs rubric",
+            f(ours.spearman_safety, ours.spearman_safety_ci),
+            f(paper.spearman_safety, paper.spearman_safety_ci),
+        ),
+        (
+            "mean learned, experts / the rest",
+            format!(
+                "{} / {}",
+                s(ours.expert_mean_learned),
+                s(ours.novice_mean_learned)
+            ),
+            format!(
+                "{} / {}",
+                s(paper.expert_mean_learned),
+                s(paper.novice_mean_learned)
+            ),
+        ),
+        (
+            "mean dynamic / safety, experts",
+            format!(
+                "{:.1} / {:.1}",
+                ours.expert_mean_dynamic, ours.expert_mean_safety
+            ),
+            format!(
+                "{:.1} / {:.1}",
+                paper.expert_mean_dynamic, paper.expert_mean_safety
+            ),
+        ),
+        (
+            "dynamic session scores, spread (points)",
+            format!("{:.1}", ours.dynamic_spread()),
+            format!("{:.1}", paper.dynamic_spread()),
+        ),
+        (
+            "sessions (experts)",
+            format!("{} ({})", ours.n_sessions, ours.n_experts),
+            format!("{} ({})", paper.n_sessions, paper.n_experts),
+        ),
+    ];
+    let mut out = String::from("| figure | ours | paper's configuration |\n|---|---|---|\n");
+    for (name, a, b) in rows {
+        out.push_str(&format!("| {name} | {a} | {b} |\n"));
+    }
+    out
+}

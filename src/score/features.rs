@@ -7,18 +7,20 @@
 //!   dynamics features (the first point repeated in front while the
 //!   session is shorter than a window), min–max normalised with the
 //!   training statistics;
-//! - the safety input is, per infraction counter, how much it rose over
-//!   that window (counters are 0 before the session starts): infractions
-//!   *within the window*, not in one step — one step's events are almost
-//!   always zero, so a window count is what a trainee can act on, and it
-//!   lines the safety score up with the dynamics window.
+//! - the safety input is, per infraction counter, either its value — the
+//!   infractions since the session began, as Vortex records them (the
+//!   manifest's `safety.counts: session`, the default: an infraction is
+//!   never forgiven, however long the session, as the rubric deducts for
+//!   it) — or how much it rose over the window (`window`; counters are 0
+//!   before the session starts), so that a long session's sparse
+//!   infractions leave most windows clean.
 
 use std::collections::VecDeque;
 
 use crate::score::resample::{ResampleError, Resampler};
 use crate::sim::Metrics;
 
-use super::manifest::Manifest;
+use super::manifest::{Manifest, SafetyCounts};
 
 /// The features of one model point.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,7 +29,8 @@ pub struct Point {
     pub time: f64,
     /// Dynamics window, `window × features`, row-major, normalised.
     pub window: Vec<f32>,
-    /// Infractions of each safety feature within the window.
+    /// Infractions of each safety feature: since the session began or
+    /// within the window (the manifest's `safety.counts`).
     pub counts: Vec<f32>,
     /// The dynamics features at this point, raw (%).
     pub latest: Vec<f64>,
@@ -40,6 +43,7 @@ pub struct FeatureStream {
     window: usize,
     dyn_names: Vec<String>,
     safety_names: Vec<String>,
+    safety_counts: SafetyCounts,
     min: Vec<f64>,
     max: Vec<f64>,
     /// Raw dynamics values of the last `window` points, oldest first.
@@ -59,6 +63,7 @@ impl FeatureStream {
             window: manifest.window,
             dyn_names: manifest.dynamics.features.clone(),
             safety_names: manifest.safety.features.clone(),
+            safety_counts: manifest.safety.counts,
             min: manifest.dynamics.min.clone(),
             max: manifest.dynamics.max.clone(),
             history: VecDeque::with_capacity(manifest.window),
@@ -119,11 +124,12 @@ impl FeatureStream {
             }
         }
         // Counters before the window: `window` points back, or 0 before
-        // the session.
-        let before = if self.counters.len() == self.window + 1 {
-            self.counters.front().cloned()
-        } else {
-            None
+        // the session (always 0 when counting since the session began).
+        let before = match self.safety_counts {
+            SafetyCounts::Window if self.counters.len() == self.window + 1 => {
+                self.counters.front().cloned()
+            }
+            _ => None,
         };
         let counts = counters
             .iter()

@@ -63,11 +63,24 @@ pub struct DynamicsSpec {
     pub expert_range: Vec<[f64; 2]>,
 }
 
+/// What the safety input counts, per infraction counter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SafetyCounts {
+    /// Infractions since the session began: the counter as Vortex records
+    /// it (the paper's input, and what the rubric deducts for).
+    Session,
+    /// Infractions within the last window: the counter's rise over it.
+    Window,
+}
+
 /// The safety model's part of the manifest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SafetySpec {
     /// Input features (cumulative counters), by Vortex name.
     pub features: Vec<String>,
+    /// What the input counts: since the session began, or within the window.
+    pub counts: SafetyCounts,
     /// Latent size.
     pub latent: usize,
     /// Encoder file, relative to the manifest.
@@ -133,6 +146,10 @@ pub struct Manifest {
     /// earlier pipelines lack it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub expert_rule: Option<crate::rubric::ExpertRule>,
+    /// What the KLs are taken against: p_E (`expert`), or N(0, I)
+    /// (`prior`, the paper's), in which case both models' `expert`
+    /// Gaussians are N(0, I).
+    pub reference: super::ReferenceKind,
     /// The dynamics model.
     pub dynamics: DynamicsSpec,
     /// The safety model.

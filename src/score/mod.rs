@@ -144,6 +144,9 @@ pub struct ModelConfig {
     pub dynamic_features: Vec<String>,
     /// Safety features (infraction counters), by Vortex name.
     pub safety_features: Vec<String>,
+    /// What the safety input counts: since the session began or within
+    /// the window.
+    pub safety_counts: manifest::SafetyCounts,
     /// Model points per window.
     pub window: usize,
     /// Model rate, Hz.
@@ -156,15 +159,20 @@ pub struct ModelConfig {
 
 impl ModelConfig {
     /// One line: "paper features (Engine Average Power, …), window 32 at
-    /// 1 Hz, KL to the expert reference, trained on sha256:7292108c…".
+    /// 1 Hz, infractions since the session began, KL to the expert
+    /// reference, trained on sha256:7292108c…".
     pub fn line(&self) -> String {
         let short: String = self.trained_on.chars().take(15).collect();
         format!(
-            "{} features ({}), window {} at {} Hz, KL to the {} reference, trained on {short}…",
+            "{} features ({}), window {} at {} Hz, infractions {}, KL to the {} reference, trained on {short}…",
             self.configuration,
             self.dynamic_features.join(", "),
             self.window,
             self.sample_rate_hz,
+            match self.safety_counts {
+                manifest::SafetyCounts::Session => "since the session began",
+                manifest::SafetyCounts::Window => "within the window",
+            },
             self.reference.name(),
         )
     }
@@ -241,6 +249,12 @@ impl Scorer {
                 why: format!("{what}.expert.cov is not symmetric positive definite"),
             }),
         };
+        // A manifest fitted against the prior stores N(0, I) as its
+        // reference; say so whatever was asked.
+        let reference = match manifest.reference {
+            ReferenceKind::Prior => ReferenceKind::Prior,
+            ReferenceKind::Expert => reference,
+        };
         let ref_dynamic = reference_of(&d.expert, "dynamics")?;
         let ref_safety = reference_of(&s.expert, "safety")?;
         Ok(Self(Arc::new(Inner {
@@ -270,6 +284,7 @@ impl Scorer {
                 .to_string(),
             dynamic_features: m.dynamics.features.clone(),
             safety_features: m.safety.features.clone(),
+            safety_counts: m.safety.counts,
             window: m.window,
             sample_rate_hz: m.sample_rate_hz,
             reference: self.0.reference,
@@ -515,16 +530,22 @@ fn shown(name: &str, v: f64) -> String {
     }
 }
 
-/// The infraction with the most occurrences in the window.
+/// The infraction with the most occurrences in what the safety model
+/// counts (the session so far, or the window).
 fn safety_advice(m: &Manifest, counts: &[f32], cost: f64) -> Option<String> {
     let (j, n) = counts
         .iter()
         .enumerate()
         .filter(|(_, c)| **c > 0.0)
         .max_by(|a, b| a.1.total_cmp(b.1))?;
-    let secs = m.window as f64 / m.sample_rate_hz;
+    let over = match m.safety.counts {
+        manifest::SafetyCounts::Session => "this session".to_string(),
+        manifest::SafetyCounts::Window => {
+            format!("in the last {:.0} s", m.window as f64 / m.sample_rate_hz)
+        }
+    };
     Some(format!(
-        "{}: {n:.0} in the last {secs:.0} s (learned safety score −{cost:.0} of 100)",
+        "{}: {n:.0} {over} (learned safety score −{cost:.0} of 100)",
         short(&m.safety.features[j])
     ))
 }

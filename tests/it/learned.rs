@@ -205,14 +205,15 @@ fn the_committed_models_were_trained_on_the_population_the_simulator_makes_today
     ]));
     let digest = sha2::Sha256::digest(std::fs::read(&csv).expect("csv"));
     let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
-    let manifest: Value = serde_json::from_str(
-        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/manifest.json"))
-            .expect("manifest"),
-    )
-    .expect("json");
-    assert_eq!(
-        manifest["training"]["fingerprint"].as_str(),
-        Some(format!("sha256:{hex}").as_str()),
-        "the population differs from the one the models were trained on"
-    );
+    // Ours and the paper's configuration beside them.
+    for folder in ["models", "models/paper"] {
+        let path = format!("{}/{folder}/manifest.json", env!("CARGO_MANIFEST_DIR"));
+        let manifest: Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).expect("manifest")).expect("json");
+        assert_eq!(
+            manifest["training"]["fingerprint"].as_str(),
+            Some(format!("sha256:{hex}").as_str()),
+            "{path}: the population differs from the one the models were trained on"
+        );
+    }
 }

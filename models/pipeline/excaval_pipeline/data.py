@@ -191,9 +191,24 @@ def window_at(points: FloatArray, end: int, window: int) -> FloatArray:
     return points[idx]
 
 
-def safety_at(counters: FloatArray, end: int, window: int) -> FloatArray:
-    """Infractions of each type within the window ending at ``end``: the
-    counter's rise over it (counters are 0 before the session starts)."""
+# What the safety input counts (``TrainSettings.safety_counts``, the
+# manifest's ``safety.counts``): ``session`` — each counter as Vortex records
+# it, the infractions since the session began (the paper's input, and what
+# the rubric deducts for: an infraction is never forgiven, however long the
+# session); ``window`` — the counter's rise over the last window (a long
+# session's sparse infractions leave most windows clean).
+SAFETY_COUNTS = ("session", "window")
+
+
+def safety_at(counters: FloatArray, end: int, window: int, counts: str = "session") -> FloatArray:
+    """Infractions of each type at the point ``end``: since the session
+    began (``session``) or within the window ending there (``window``: the
+    counter's rise over it; counters are 0 before the session starts)."""
+    if counts == "session":
+        now: FloatArray = counters[end].copy()
+        return now
+    if counts != "window":
+        raise ValueError(f"unknown safety counts {counts!r}: one of {', '.join(SAFETY_COUNTS)}")
     before = counters[end - window] if end - window >= 0 else np.zeros(counters.shape[1])
     rise: FloatArray = counters[end] - before
     return rise
@@ -272,6 +287,8 @@ MIN_TEST_OTHER_SESSIONS = 20
 def load(csv_path: str, settings: TrainSettings) -> TrainingData:
     """The data job: read, split by operator, resample, and the training
     experts' normalisation and ranges."""
+    if settings.safety_counts not in SAFETY_COUNTS:
+        raise SystemExit(f"unknown safety counts {settings.safety_counts!r}: one of {', '.join(SAFETY_COUNTS)}")
     if settings.features not in FEATURE_SETS:
         raise SystemExit(f"unknown features {settings.features!r}: one of {', '.join(FEATURE_SETS)}")
     features = FEATURE_SETS[settings.features]
@@ -345,11 +362,11 @@ def dynamic_training_windows(
     return _as_tensor(xs), _as_tensor(firsts), _as_tensor(ys)
 
 
-def safety_inputs(sessions: Sequence[ResampledSession], window: int) -> torch.Tensor:
-    """Infractions per type within the window at every point of every
-    session (batch × 5)."""
+def safety_inputs(sessions: Sequence[ResampledSession], window: int, counts: str) -> torch.Tensor:
+    """The safety input (`safety_at`) at every point of every session
+    (batch × 5)."""
     xs = []
     for s in sessions:
         for e in range(len(s.safety)):
-            xs.append(safety_at(s.safety, e, window))
+            xs.append(safety_at(s.safety, e, window, counts))
     return _as_tensor(xs)

@@ -89,7 +89,7 @@ def export(
     # Example inputs to trace the models with (the graphs do not depend on
     # their values; these are the training experts' first windows).
     xd = data.dynamic_windows(training.train_sessions, lo, hi, w)
-    xs = data.safety_inputs(training.train_sessions, w)
+    xs = data.safety_inputs(training.train_sessions, w, settings.safety_counts)
     with torch.no_grad():
         mu_d, _ = dyn.encode(xd)
     batch = {0: "batch"}
@@ -122,7 +122,7 @@ def export(
     # of their own, so that choosing them draws nothing from training's.
     g = torch.Generator().manual_seed(settings.seed + 1)
     vd = data.dynamic_windows(training.test_sessions, lo, hi, w)
-    vs = data.safety_inputs(training.test_sessions, w)
+    vs = data.safety_inputs(training.test_sessions, w, settings.safety_counts)
     pick_d = vd[torch.randperm(len(vd), generator=g)[:8]]
     nonzero = vs[vs.sum(1) > 0][:4]
     pick_s = torch.cat([vs[:2], nonzero, torch.tensor([[1.0, 0, 0, 0, 0], [4.0, 2, 3, 1, 2]])])
@@ -162,6 +162,9 @@ def export(
         "sample_rate_hz": settings.sample_rate_hz,
         "window": w,
         "expert_rule": data.EXPERT_RULE,
+        # What the KLs are taken against: the `expert` fields below are p_E,
+        # or N(0, I) for "prior".
+        "reference": settings.reference,
         "dynamics": {
             "features": training.dynamic_features,
             "min": lo.tolist(),
@@ -176,6 +179,7 @@ def export(
         },
         "safety": {
             "features": data.SAFETY_FEATURES,
+            "counts": settings.safety_counts,
             "latent": settings.safe_latent,
             "encoder": SAFETY_ENCODER,
             "expert": {"mean": ref.safety.mean.tolist(), "cov": ref.safety.cov.tolist()},

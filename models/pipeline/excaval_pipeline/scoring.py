@@ -83,10 +83,11 @@ def step_kls(
     lo: FloatArray,
     hi: FloatArray,
     window: int,
+    safety_counts: str,
 ) -> StepKLs:
-    """Per-step (resampled point) KL to p_E of both models."""
+    """Per-step (resampled point) KL to the reference of both models."""
     xd = data.dynamic_windows([session], lo, hi, window)
-    xs = data.safety_inputs([session], window)
+    xs = data.safety_inputs([session], window, safety_counts)
     with torch.no_grad():
         mu_d, lv_d = dyn.encode(xd)
         mu_s, lv_s = safe.encode(xs)

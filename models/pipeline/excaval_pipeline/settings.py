@@ -19,6 +19,14 @@ class TrainSettings:
     seed: int = 7
     # The dynamics features (`data.FEATURE_SETS`): "paper" or "instant".
     features: str = "paper"
+    # What the safety input counts (`data.SAFETY_COUNTS`): "session" (the
+    # counters as Vortex records them, since the session began) or "window"
+    # (their rise over the last window).
+    safety_counts: str = "session"
+    # What the KL is taken against (`calibrate.REFERENCES`): "expert" (p_E,
+    # moment-matched to the train split's expert posteriors) or "prior"
+    # (N(0, I), as the paper's published code has it).
+    reference: str = "expert"
     # The model rate: sessions are brought to it by sample-and-hold.
     sample_rate_hz: float = 1.0
     # Samples per window, of both models' inputs and of the dynamics

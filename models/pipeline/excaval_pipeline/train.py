@@ -201,8 +201,8 @@ def train_safety(
     gen: torch.Generator,
 ) -> tuple[SafetyVAE, FitRecord]:
     w = settings.window
-    x = data.safety_inputs(train_s, w)
-    vx = data.safety_inputs(held_s, w)
+    x = data.safety_inputs(train_s, w, settings.safety_counts)
+    vx = data.safety_inputs(held_s, w, settings.safety_counts)
     log.info(
         "safety: %d training steps (%d with an infraction), %d held-out", len(x), int((x.sum(1) > 0).sum()), len(vx)
     )

@@ -81,13 +81,18 @@ def test_resampling_holds_the_latest_sample_like_the_rust_side() -> None:
     assert data.resample(times, values, 2.0)[:, 0].tolist() == [1.0, 2.0, 3.0, 3.0, 3.0, 4.0]
 
 
-def test_windows_pad_with_the_first_sample_and_count_within_the_window() -> None:
+def test_windows_pad_with_the_first_sample_and_infractions_count_by_session_or_window() -> None:
     pts = np.arange(10, dtype=float).reshape(5, 2)
     w = data.window_at(pts, 1, 4)
     assert w[:, 0].tolist() == [0.0, 0.0, 0.0, 2.0]
     counters = np.array([[0.0], [1.0], [1.0], [3.0], [3.0]])
+    assert data.safety_at(counters, 1, 2, "window").tolist() == [1.0]
+    assert data.safety_at(counters, 4, 2, "window").tolist() == [2.0]
+    # Since the session began: an early infraction is never forgiven.
+    assert data.safety_at(counters, 4, 2, "session").tolist() == [3.0]
     assert data.safety_at(counters, 1, 2).tolist() == [1.0]
-    assert data.safety_at(counters, 4, 2).tolist() == [2.0]
+    with pytest.raises(ValueError, match="unknown safety counts"):
+        data.safety_at(counters, 1, 2, "forever")
 
 
 def test_the_loss_falls(trained: Trained) -> None:
@@ -124,6 +129,8 @@ def test_the_manifest_is_complete(trained: Trained) -> None:
     d, s = on_disk["dynamics"], on_disk["safety"]
     assert d["features"] == data.DYNAMIC_FEATURES
     assert s["features"] == data.SAFETY_FEATURES
+    assert s["counts"] == "session"
+    assert on_disk["reference"] == "expert"
     assert len(d["min"]) == len(d["max"]) == len(d["expert_range"]) == 3
     for spec, k in ((d, d["latent"]), (s, s["latent"])):
         assert len(spec["expert"]["mean"]) == k
@@ -216,6 +223,26 @@ def test_the_instant_configuration_trains_on_the_instantaneous_engine_quantities
     assert manifest["dynamics"]["max"][2] == 1800.0
     with pytest.raises(SystemExit, match="unknown features"):
         data.load(csv_path, dataclasses.replace(settings, features="fancy"))
+
+
+def test_the_paper_configuration_has_the_papers_shapes_features_and_prior_reference(
+    trained: Trained, tmp_path: Path
+) -> None:
+    csv_path, _, _, settings = trained
+    manifest = run(csv_path, str(tmp_path), dataclasses.replace(settings, features="paper", reference="prior"))
+    d, s = manifest["dynamics"], manifest["safety"]
+    assert d["features"] == data.FEATURE_SETS["paper"]
+    assert manifest["window"] == 32
+    assert (d["latent"], d["hidden"], s["latent"]) == (8, 32, 2)
+    assert s["counts"] == "session"
+    assert manifest["reference"] == "prior"
+    for spec, k in ((d, 8), (s, 2)):  # the KLs are to N(0, I)
+        assert spec["expert"]["mean"] == [0.0] * k
+        assert spec["expert"]["cov"] == np.eye(k).tolist()
+    sess = onnxruntime.InferenceSession(os.path.join(str(tmp_path), d["encoder"]))
+    assert [i.shape[1:] for i in sess.get_inputs()] == [[32, 3]]
+    with pytest.raises(SystemExit, match="unknown reference"):
+        run(csv_path, str(tmp_path), dataclasses.replace(settings, reference="median"))
 
 
 def test_bootstrap_intervals_are_reproducible_from_their_seed() -> None:

@@ -32,6 +32,8 @@ def test_the_manifest_records_the_defaults_as_it_always_has() -> None:
     before = {
         "seed": 7,
         "features": "paper",
+        "safety_counts": "session",
+        "reference": "expert",
         "sample_rate_hz": 1.0,
         "window": 32,
         "hidden": 32,
