@@ -3,6 +3,9 @@
 //!
 //! - samples are resampled to the model rate by sample-and-hold
 //!   ([`crate::score::resample::Resampler`]);
+//! - each dynamics feature is its metric's value or, for a counter of
+//!   progress (`per_minute`), its rate since the session began, 60 ·
+//!   value / max(k / rate, 60 s) at the k-th point;
 //! - the dynamics input at a point is the last `window` points of the
 //!   dynamics features (the first point repeated in front while the
 //!   session is shorter than a window), min–max normalised with the
@@ -20,19 +23,22 @@ use std::collections::VecDeque;
 use crate::score::resample::{ResampleError, Resampler};
 use crate::sim::Metrics;
 
-use super::manifest::{Manifest, SafetyCounts};
+use super::manifest::{FeatureKind, Manifest, SafetyCounts, PER_MINUTE_FLOOR_S};
 
 /// The features of one model point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Point {
     /// Time of the point, s (on the model's grid).
     pub time: f64,
+    /// The point's index in its session (0 first).
+    pub index: u64,
     /// Dynamics window, `window × features`, row-major, normalised.
     pub window: Vec<f32>,
     /// Infractions of each safety feature: since the session began or
     /// within the window (the manifest's `safety.counts`).
     pub counts: Vec<f32>,
-    /// The dynamics features at this point, raw (%).
+    /// The dynamics features at this point, raw (the metrics' units; a
+    /// per-minute feature per minute).
     pub latest: Vec<f64>,
 }
 
@@ -42,6 +48,8 @@ pub struct FeatureStream {
     resampler: Resampler,
     window: usize,
     dyn_names: Vec<String>,
+    kinds: Vec<FeatureKind>,
+    rate_hz: f64,
     safety_names: Vec<String>,
     safety_counts: SafetyCounts,
     min: Vec<f64>,
@@ -62,6 +70,8 @@ impl FeatureStream {
             resampler: Resampler::new(manifest.sample_rate_hz)?,
             window: manifest.window,
             dyn_names: manifest.dynamics.features.clone(),
+            kinds: manifest.dynamics.kinds.clone(),
+            rate_hz: manifest.sample_rate_hz,
             safety_names: manifest.safety.features.clone(),
             safety_counts: manifest.safety.counts,
             min: manifest.dynamics.min.clone(),
@@ -96,8 +106,16 @@ impl FeatureStream {
             .collect())
     }
 
-    fn point(&mut self, time: f64, dynamic: Vec<f64>, counters: Vec<f64>) -> Point {
+    fn point(&mut self, time: f64, mut dynamic: Vec<f64>, counters: Vec<f64>) -> Point {
+        let index = self.points;
         self.points += 1;
+        // Elapsed time k / rate, as the pipeline computes it.
+        let elapsed = index as f64 / self.rate_hz;
+        for (v, kind) in dynamic.iter_mut().zip(&self.kinds) {
+            if *kind == FeatureKind::PerMinute {
+                *v = 60.0 * *v / elapsed.max(PER_MINUTE_FLOOR_S);
+            }
+        }
         if self.first.is_none() {
             self.first = Some(dynamic.clone());
         }
@@ -138,6 +156,7 @@ impl FeatureStream {
             .collect();
         Point {
             time,
+            index,
             window,
             counts,
             latest: dynamic,

@@ -37,11 +37,42 @@ impl Calibration {
     }
 }
 
+/// How a dynamics feature is read from its metric.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeatureKind {
+    /// The metric's value.
+    Level,
+    /// A counter's rate since the session began, per minute:
+    /// 60 · value / max(elapsed s, [`PER_MINUTE_FLOOR_S`]).
+    PerMinute,
+}
+
+/// The least elapsed time a per-minute rate is taken over, s: the first
+/// goals of a session do not read as a sprint.
+pub const PER_MINUTE_FLOOR_S: f64 = 60.0;
+
+/// What the dynamic score measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DynamicScore {
+    /// How far each window is from the expert model's prediction of it,
+    /// made one window earlier (mean squared difference, normalised
+    /// units); the decoder is fed zeros as its first-point input.
+    PredictionError,
+    /// KL of the posterior to the reference, nats (the paper's).
+    Kl,
+}
+
 /// The dynamics model's part of the manifest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DynamicsSpec {
     /// Input features, by Vortex name, in input order.
     pub features: Vec<String>,
+    /// How each is read from its metric.
+    pub kinds: Vec<FeatureKind>,
+    /// What the dynamic score measures; the calibration is in its unit.
+    pub score: DynamicScore,
     /// Min–max normalisation: training minimum per feature (%).
     pub min: Vec<f64>,
     /// Training maximum per feature (%).
@@ -204,6 +235,7 @@ impl Manifest {
             ("dynamics.min", d.min.len()),
             ("dynamics.max", d.max.len()),
             ("dynamics.expert_range", d.expert_range.len()),
+            ("dynamics.kinds", d.kinds.len()),
         ] {
             if len != n {
                 return Err(format!("{what} has {len} values for {n} features"));

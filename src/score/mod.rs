@@ -10,7 +10,10 @@
 //!   per model; it agrees exactly with streaming.
 //!
 //! Per point: KL_D = KL(q_D(z|window) ‖ p_E,D), KL_S likewise, the paper's
-//! rewards R = 1 − KL, and 0–100 display scores from the calibration.
+//! rewards R = 1 − KL, and 0–100 display scores from the calibration — of
+//! KL_D, or, for models that score by it (the manifest's
+//! `dynamics.score`), of the dynamics window's prediction error: how far
+//! it is from what the expert model predicted one window earlier.
 
 pub mod evaluate;
 mod features;
@@ -98,6 +101,11 @@ pub struct StepScore {
     pub kl_dynamic: f64,
     /// KL of the safety posterior to the reference, nats.
     pub kl_safety: f64,
+    /// How far the dynamics window is from the expert model's prediction
+    /// of it (mean squared difference, normalised units), when the models
+    /// score by it (the manifest's `dynamics.score`); the dynamic display
+    /// score is then calibrated on it instead of on `kl_dynamic`.
+    pub error_dynamic: Option<f64>,
     /// The paper's dynamic reward, 1 − KL_D.
     pub r_dynamic: f64,
     /// The paper's safety reward, 1 − KL_S.
@@ -147,6 +155,8 @@ pub struct ModelConfig {
     /// What the safety input counts: since the session began or within
     /// the window.
     pub safety_counts: manifest::SafetyCounts,
+    /// What the dynamic score measures: prediction error or KL.
+    pub dynamic_score: manifest::DynamicScore,
     /// Model points per window.
     pub window: usize,
     /// Model rate, Hz.
@@ -158,17 +168,22 @@ pub struct ModelConfig {
 }
 
 impl ModelConfig {
-    /// One line: "paper features (Engine Average Power, …), window 32 at
-    /// 1 Hz, infractions since the session began, KL to the expert
-    /// reference, trained on sha256:7292108c…".
+    /// One line: "pace features (Engine Torque Average, …), window 32 at
+    /// 1 Hz, dynamic score by prediction error, infractions since the
+    /// session began, KL to the expert reference, trained on
+    /// sha256:7292108c…".
     pub fn line(&self) -> String {
         let short: String = self.trained_on.chars().take(15).collect();
         format!(
-            "{} features ({}), window {} at {} Hz, infractions {}, KL to the {} reference, trained on {short}…",
+            "{} features ({}), window {} at {} Hz, dynamic score by {}, infractions {}, KL to the {} reference, trained on {short}…",
             self.configuration,
             self.dynamic_features.join(", "),
             self.window,
             self.sample_rate_hz,
+            match self.dynamic_score {
+                manifest::DynamicScore::PredictionError => "prediction error",
+                manifest::DynamicScore::Kl => "KL",
+            },
             match self.safety_counts {
                 manifest::SafetyCounts::Session => "since the session began",
                 manifest::SafetyCounts::Window => "within the window",
@@ -285,6 +300,7 @@ impl Scorer {
             dynamic_features: m.dynamics.features.clone(),
             safety_features: m.safety.features.clone(),
             safety_counts: m.safety.counts,
+            dynamic_score: m.dynamics.score,
             window: m.window,
             sample_rate_hz: m.sample_rate_hz,
             reference: self.0.reference,
@@ -297,11 +313,18 @@ impl Scorer {
         Ok(ScoreStream {
             scorer: self.clone(),
             features: FeatureStream::new(&self.0.manifest)?,
+            predictions: Predictions::default(),
         })
     }
 
-    /// Run both encoders on `points` (one batch each): the step scores.
-    pub fn score_points(&self, points: &[Point]) -> Result<Vec<StepScore>, ScoreError> {
+    /// Run both encoders (and, scoring by prediction error, the decoder) on
+    /// `points`, the next points of one session, one batch each: the step
+    /// scores. `predictions` carries the session's earlier predictions.
+    fn score_points(
+        &self,
+        points: &[Point],
+        predictions: &mut Predictions,
+    ) -> Result<Vec<StepScore>, ScoreError> {
         if points.is_empty() {
             return Ok(Vec::new());
         }
@@ -319,6 +342,28 @@ impl Scorer {
             .collect();
         let dyn_out = self.0.dynamics.run(vec![(windows, vec![b, w, kd])])?;
         let safe_out = self.0.safety.run(vec![(counts, vec![b, ks])])?;
+        let errors = match m.dynamics.score {
+            manifest::DynamicScore::Kl => None,
+            manifest::DynamicScore::PredictionError => {
+                // Trained without its first-point input: zeros.
+                let out = self.0.decoder.run(vec![
+                    (dyn_out[0].clone(), vec![b, ld]),
+                    (vec![0.0; b * kd], vec![b, kd]),
+                ])?;
+                let pred = out.into_iter().next().unwrap_or_default();
+                let mut errors = Vec::with_capacity(b);
+                for (i, p) in points.iter().enumerate() {
+                    let mine =
+                        pred.get(i * w * kd..(i + 1) * w * kd)
+                            .ok_or_else(|| ScoreError::Run {
+                                file: m.dynamics.decoder.clone(),
+                                why: "prediction shorter than the batch".into(),
+                            })?;
+                    errors.push(predictions.error(p, mine, w, kd));
+                }
+                Some(errors)
+            }
+        };
         Ok(points
             .iter()
             .enumerate()
@@ -331,19 +376,29 @@ impl Scorer {
                     &safe_out[0][i * ls..(i + 1) * ls],
                     &safe_out[1][i * ls..(i + 1) * ls],
                 );
-                self.step_score(p, kl_d, kl_s)
+                self.step_score(p, kl_d, kl_s, errors.as_ref().map(|e| e[i]))
             })
             .collect())
     }
 
-    fn step_score(&self, p: &Point, kl_dynamic: f64, kl_safety: f64) -> StepScore {
+    fn step_score(
+        &self,
+        p: &Point,
+        kl_dynamic: f64,
+        kl_safety: f64,
+        error_dynamic: Option<f64>,
+    ) -> StepScore {
         let m = &self.0.manifest;
-        let dynamic = m.dynamics.calibration.display(kl_dynamic);
+        let dynamic = m
+            .dynamics
+            .calibration
+            .display(error_dynamic.unwrap_or(kl_dynamic));
         let safety = m.safety.calibration.display(kl_safety);
         StepScore {
             time: p.time,
             kl_dynamic,
             kl_safety,
+            error_dynamic,
             r_dynamic: 1.0 - kl_dynamic,
             r_safety: 1.0 - kl_safety,
             dynamic,
@@ -365,7 +420,9 @@ impl Scorer {
         for (t, m) in samples {
             points.extend(features.push(*t, m)?);
         }
-        Ok(summarise(self.score_points(&points)?))
+        Ok(summarise(
+            self.score_points(&points, &mut Predictions::default())?,
+        ))
     }
 
     /// The dynamics decoder's free-running prediction of the next window
@@ -414,11 +471,47 @@ impl Scorer {
     }
 }
 
+/// The dynamics decoder's predictions of one session, for the prediction
+/// error: the prediction made at point p covers points p + 1 … p + W.
+#[derive(Debug, Clone, Default)]
+struct Predictions(std::collections::VecDeque<Vec<f32>>);
+
+impl Predictions {
+    /// Record `prediction` (made at point `p`, `window × features`) and
+    /// return p's prediction error: the mean squared difference between
+    /// p's window and the prediction made at max(t − W, 0), over the
+    /// n = min(t, W) points both cover (0 at the first point). As the
+    /// pipeline's `scoring.prediction_errors`.
+    fn error(&mut self, p: &Point, prediction: &[f32], w: usize, k: usize) -> f64 {
+        self.0.push_back(prediction.to_vec());
+        // Holds the predictions of points max(t − W, 0) … t: the front
+        // is the one point t is compared with.
+        while self.0.len() > w + 1 {
+            self.0.pop_front();
+        }
+        let n = (p.index as usize).min(w);
+        let Some(earlier) = self.0.front() else {
+            return 0.0;
+        };
+        if n == 0 {
+            return 0.0;
+        }
+        let actual = &p.window[(w - n) * k..w * k];
+        let sum: f64 = actual
+            .iter()
+            .zip(&earlier[..n * k])
+            .map(|(a, b)| (f64::from(*a) - f64::from(*b)).powi(2))
+            .sum();
+        sum / (n * k) as f64
+    }
+}
+
 /// The streaming scorer of one session.
 #[derive(Debug, Clone)]
 pub struct ScoreStream {
     scorer: Scorer,
     features: FeatureStream,
+    predictions: Predictions,
 }
 
 impl ScoreStream {
@@ -440,7 +533,10 @@ impl ScoreStream {
         let points = self.features.push(time, metrics)?;
         let mut out = Vec::with_capacity(points.len());
         for p in points {
-            out.extend(self.scorer.score_points(std::slice::from_ref(&p))?);
+            out.extend(
+                self.scorer
+                    .score_points(std::slice::from_ref(&p), &mut self.predictions)?,
+            );
         }
         Ok(out)
     }
@@ -480,6 +576,7 @@ fn short(name: &str) -> &str {
         "Number of tennis balls knocked over by operator" => "balls knocked off",
         "Number of equipment collisions" => "hits on your own machine",
         "Collisions with environment" => "ground strikes",
+        "Exercise Number of goals met" => "pace",
         other => other,
     }
 }
@@ -503,12 +600,13 @@ fn dynamic_advice(m: &Manifest, latest: &[f64]) -> Option<String> {
     }
     let (_, j) = worst?;
     let [lo, hi] = m.dynamics.expert_range[j];
-    let dir = if latest[j] > hi {
-        "ease off"
-    } else {
-        "work more steadily"
-    };
     let name = &m.dynamics.features[j];
+    let dir = match (latest[j] > hi, name.as_str()) {
+        (false, "Exercise Number of goals met") => "keep moving to the next gate",
+        (true, "Exercise Number of goals met") => "slow down and stay clean",
+        (true, _) => "ease off",
+        (false, _) => "work more steadily",
+    };
     Some(format!(
         "{} {}; experts {}–{}: {dir}",
         short(name),
@@ -526,6 +624,8 @@ fn shown(name: &str, v: f64) -> String {
         "Current Engine Power" => format!("{:.0} kW", v / 1000.0),
         "Engine Torque" => format!("{v:.0} N·m"),
         "Engine RPM (%)" => format!("{v:.0} rpm"),
+        // A dynamics feature only as its per-minute rate.
+        "Exercise Number of goals met" => format!("{v:.1} goals/min"),
         _ => format!("{v:.0} %"),
     }
 }

@@ -34,8 +34,11 @@ async fn a_live_session_streams_learned_scores_and_its_report_has_them() {
     // following score frames.
     assert!(learned.points >= 50, "{learned:?}");
     assert!(done[0].learned_frames > 400, "{}", done[0].learned_frames);
+    // An expert by the rubric; the dynamic score spreads since #14 (the
+    // test split's experts average 85.6, the smooth operator scores in the
+    // 70s).
     assert!(
-        learned.dynamic >= 80.0 && learned.safety >= 80.0,
+        learned.dynamic >= 65.0 && learned.safety >= 80.0,
         "an expert: {learned:?}"
     );
     let id = done[0].session_id.clone();

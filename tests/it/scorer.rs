@@ -80,6 +80,57 @@ fn ort_matches_pytorch_on_the_golden_vectors() {
     }
 }
 
+/// End to end, for ours and the paper's configuration: the metrics of a
+/// test session's first points, through the Rust features (derived kinds,
+/// windows, infraction counts), models and measure (prediction error or
+/// KL), give the pipeline's per-point measures and display scores.
+#[test]
+fn the_rust_scorer_gives_the_pipelines_scores_on_its_golden_stream() {
+    for folder in [models(), models().join("paper")] {
+        let s = Scorer::load(&folder).expect("models load");
+        let text = std::fs::read_to_string(folder.join("golden.json")).expect("golden.json");
+        let g: Value = serde_json::from_str(&text).expect("json");
+        let stream = &g["stream"];
+        let times = stream["time"].as_array().expect("times");
+        let metrics = stream["metrics"].as_object().expect("metrics");
+        let samples: Vec<(f64, excaval::sim::Metrics)> = times
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let mut m = excaval::sim::Metrics::default();
+                for (name, values) in metrics {
+                    assert!(m.set(name, values[i].as_f64().expect("value")), "{name}");
+                }
+                (t.as_f64().expect("time"), m)
+            })
+            .collect();
+        let scored = s.score_session(&samples).expect("scores");
+        assert_eq!(scored.points, times.len(), "{}", folder.display());
+        let expected = |key: &str, i: usize| stream[key][i].as_f64().expect(key);
+        for (i, step) in scored.steps.iter().enumerate() {
+            let measure = step.error_dynamic.unwrap_or(step.kl_dynamic);
+            let (want, got) = (expected("dynamic_measure", i), measure);
+            assert!(
+                (want - got).abs() <= 1e-5 * want.abs().max(1e-3),
+                "{} point {i}: dynamic measure {got} vs the pipeline's {want}",
+                folder.display()
+            );
+            let (want, got) = (expected("kl_safety", i), step.kl_safety);
+            assert!(
+                (want - got).abs() <= 1e-5 * want.abs().max(1.0),
+                "point {i}: {got} vs {want}"
+            );
+            for (key, got) in [("dynamic", step.dynamic), ("safety", step.safety)] {
+                let want = expected(key, i);
+                assert!(
+                    (want - got).abs() <= 0.05,
+                    "point {i} {key}: {got} vs {want}"
+                );
+            }
+        }
+    }
+}
+
 fn a_session(style: excaval::operators::Style, seed: u64) -> Vec<(f64, excaval::sim::Metrics)> {
     sampled(
         &style.profile(),
@@ -115,6 +166,12 @@ fn streaming_and_batch_scores_agree_exactly() {
             "at {}",
             a.time
         );
+        assert_eq!(
+            a.error_dynamic.map(f64::to_bits),
+            b.error_dynamic.map(f64::to_bits),
+            "at {}",
+            a.time
+        );
         assert_eq!(a, b);
     }
 }
@@ -145,12 +202,17 @@ fn an_expert_scores_high_and_a_novice_clearly_lower() {
     let novice = s
         .score_session(&a_session(excaval::operators::Style::Novice, 5))
         .expect("scores");
-    assert!(smooth.dynamic >= 80.0, "smooth dynamic {}", smooth.dynamic);
+    eprintln!(
+        "smooth {:.1} / {:.1}, novice {:.1} / {:.1} (dynamic / safety)",
+        smooth.dynamic, smooth.safety, novice.dynamic, novice.safety
+    );
+    // The dynamic score spreads since #14 (prediction error): the test
+    // split's experts average 85.6 and the scripted smooth operator, an
+    // expert by the rubric, scores in the 70s; a floor of 65 still tells it
+    // from a collapsed or backwards model.
+    assert!(smooth.dynamic >= 65.0, "smooth dynamic {}", smooth.dynamic);
     assert!(smooth.safety >= 80.0, "smooth safety {}", smooth.safety);
-    // Clearly lower, on the safety model alone since #13 (the dynamic
-    // score is ≈ 100 for both: issue #14); it was 30 points on the old
-    // engine, and is 13.8 with the models fitted on the train split
-    // (86.2 vs 100.0).
+    // Clearly lower on the learned score.
     assert!(
         novice.learned < smooth.learned - 10.0,
         "novice {} vs smooth {}",
@@ -230,7 +292,7 @@ fn missing_or_mismatched_models_fail_at_load_naming_the_file() {
     edit_manifest(d.path(), |v| v["window"] = 16.into());
     let e = load_error(d.path());
     assert!(
-        e.contains("dynamics_encoder.onnx") && e.contains("shape [batch, 32, 3]"),
+        e.contains("dynamics_encoder.onnx") && e.contains("shape [batch, 32, 2]"),
         "{e}"
     );
     // Inconsistent manifest values.
@@ -238,7 +300,7 @@ fn missing_or_mismatched_models_fail_at_load_naming_the_file() {
         (
             Box::new(|v: &mut Value| v["dynamics"]["min"] = serde_json::json!([0.0]))
                 as Box<dyn FnOnce(&mut Value)>,
-            "dynamics.min has 1 values for 3 features",
+            "dynamics.min has 1 values for 2 features",
         ),
         (Box::new(|v: &mut Value| v["format"] = 9.into()), "format 9"),
         (
@@ -317,6 +379,7 @@ fn the_same_session_at_10_hz_and_at_1_hz_scores_within_5_points() {
         ("dynamic", fast.dynamic, slow.dynamic),
         ("safety", fast.safety, slow.safety),
     ] {
+        eprintln!("{what}: 10 Hz {a:.2} vs 1 Hz {b:.2}");
         assert!((a - b).abs() <= 5.0, "{what}: 10 Hz {a} vs 1 Hz {b}");
     }
 }
@@ -339,6 +402,7 @@ fn the_same_operator_at_two_dial_settings_scores_within_5_points() {
         ("dynamic", low.dynamic, top.dynamic),
         ("safety", low.safety, top.safety),
     ] {
+        eprintln!("{what}: 1,133 rpm {a:.2} vs 1,800 rpm {b:.2}");
         assert!(
             (a - b).abs() <= 5.0,
             "{what}: 1,133 rpm {a} vs 1,800 rpm {b}"

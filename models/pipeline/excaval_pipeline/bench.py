@@ -1,5 +1,6 @@
-"""PyTorch eager timing of the two encoders on the windows the Rust scorer
-benchmark wrote (``benches/scorer.rs`` calls this between its own rounds):
+"""PyTorch eager timing of the work the Rust scorer does per point — both
+encoders, and the dynamics decoder when the models score by prediction
+error — on the windows the Rust scorer benchmark wrote (``benches/scorer.rs`` calls this between its own rounds):
 one point at a time (what streaming does) and all points in one batch.
 Prints one JSON object: seconds per point for each."""
 
@@ -30,18 +31,23 @@ def main() -> None:
     n = len(w["counts"]) // len(m["safety"]["features"])
     xd = torch.tensor(w["windows"], dtype=torch.float32).reshape(n, m["window"], -1)
     xs = torch.tensor(w["counts"], dtype=torch.float32).reshape(n, -1)
+    decodes = m["dynamics"]["score"] == "prediction_error"
+    steps = m["window"]
+
+    def score(x: torch.Tensor, c: torch.Tensor) -> None:
+        mu, _ = dyn.encode(x)
+        safe.encode(c)
+        if decodes:
+            dyn.decode(mu, torch.zeros(len(x), x.shape[2]), steps)
+
     with torch.no_grad():
-        # Warm up.
-        dyn.encode(xd[:1])
-        safe.encode(xs[:1])
+        score(xd[:1], xs[:1])  # warm up
         t0 = time.perf_counter()
         for i in range(n):
-            dyn.encode(xd[i : i + 1])
-            safe.encode(xs[i : i + 1])
+            score(xd[i : i + 1], xs[i : i + 1])
         one = (time.perf_counter() - t0) / n
         t0 = time.perf_counter()
-        dyn.encode(xd)
-        safe.encode(xs)
+        score(xd, xs)
         batch = (time.perf_counter() - t0) / n
     print(json.dumps({"points": n, "per_point_single": one, "per_point_batched": batch}))
 

@@ -61,7 +61,10 @@ def calibrate(training: TrainingData, models: TrainedModels, settings: TrainSett
         raise SystemExit(f"unknown reference {settings.reference!r}: one of {', '.join(REFERENCES)}")
     scored = [*training.tune_sessions, *training.test_sessions]
     kls = {
-        s.id: step_kls(s, models.dynamics, models.safety, reference, lo, hi, w, settings.safety_counts) for s in scored
+        s.id: step_kls(
+            s, models.dynamics, models.safety, reference, lo, hi, w, settings.safety_counts, settings.dynamic_score
+        )
+        for s in scored
     }
     experts = [s for s in training.tune_sessions if s.expert]
     # Without tune novices (a population of experts only), the tune experts'

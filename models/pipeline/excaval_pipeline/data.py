@@ -32,10 +32,41 @@ SCORE = "Current trainee score at that time"
 # within a minute, so after it the window hardly moves); ``instant`` — the
 # instantaneous engine quantities over the window (power W, torque N·m,
 # speed rpm), what the engine does in those 32 s.
+# ``pace`` — the session's average engine torque (%: the dial barely moves
+# it, unlike power and fuel, which follow the engine-speed setting, a
+# habit rather than a skill) and its pace, the goals met per minute so far
+# (real experts finish in 3–4 minutes, real novices take 14–24).
 FEATURE_SETS = {
     "paper": ["Engine Average Power", "Engine Torque Average", "Fuel Consumption Rate Average"],
     "instant": ["Current Engine Power", "Engine Torque", "Engine RPM (%)"],
+    "pace": ["Engine Torque Average", "Exercise Number of goals met"],
 }
+# How a dynamics feature is read from its metric (the manifest's
+# ``dynamics.kinds``; `derive`): ``level`` — the metric's value;
+# ``per_minute`` — a counter's rate since the session began, 60 · value /
+# max(elapsed s, PER_MINUTE_FLOOR_S) (the floor keeps the first goals of
+# a session from reading as a sprint).
+PER_MINUTE = {"Exercise Number of goals met"}
+PER_MINUTE_FLOOR_S = 60.0
+
+
+def feature_kinds(features: Sequence[str]) -> list[str]:
+    """The kind of each dynamics feature: ``per_minute`` for counters of
+    progress, ``level`` for the rest."""
+    return ["per_minute" if f in PER_MINUTE else "level" for f in features]
+
+
+def derive(points: FloatArray, kinds: Sequence[str], rate_hz: float) -> FloatArray:
+    """The dynamics features from their metrics at the model rate (`kinds`);
+    the elapsed time of point k is k / rate (s), as the Rust side has it."""
+    out = points.copy()
+    elapsed = np.arange(len(points)) / rate_hz
+    for j, kind in enumerate(kinds):
+        if kind == "per_minute":
+            out[:, j] = 60.0 * points[:, j] / np.maximum(elapsed, PER_MINUTE_FLOOR_S)
+    return out
+
+
 DYNAMIC_FEATURES = FEATURE_SETS["paper"]
 SAFETY_FEATURES = [
     "Number of poles touched",
@@ -83,8 +114,9 @@ class ResampledSession:
     trainee: str
     score: float
     expert: bool
-    dynamic: FloatArray  # (points, 3) raw, in %
+    dynamic: FloatArray  # (points, features) the dynamics features (`derive`)
     safety: FloatArray  # (points, 5) cumulative counters
+    metrics: FloatArray  # (points, features) the metrics they derive from, as the file has them
 
 
 @dataclass(frozen=True)
@@ -173,14 +205,18 @@ def resample(times: FloatArray, values: FloatArray, rate_hz: float) -> FloatArra
     return np.array(out)
 
 
-def resample_session(s: Session, rate_hz: float) -> ResampledSession:
+def resample_session(s: Session, rate_hz: float, kinds: Sequence[str] | None = None) -> ResampledSession:
+    """The session at the model rate, its dynamics features derived by
+    ``kinds`` (all ``level`` when None)."""
+    dynamic = resample(s.times, s.dynamic, rate_hz)
     return ResampledSession(
         s.id,
         s.trainee,
         s.score,
         s.expert,
-        resample(s.times, s.dynamic, rate_hz),
+        derive(dynamic, kinds or ["level"] * dynamic.shape[1], rate_hz),
         resample(s.times, s.safety, rate_hz),
+        dynamic,
     )
 
 
@@ -198,6 +234,9 @@ def window_at(points: FloatArray, end: int, window: int) -> FloatArray:
 # session); ``window`` — the counter's rise over the last window (a long
 # session's sparse infractions leave most windows clean).
 SAFETY_COUNTS = ("session", "window")
+# What the dynamic score can measure (``TrainSettings.dynamic_score``, the
+# manifest's ``dynamics.score``; `scoring.step_kls`).
+DYNAMIC_SCORES = ("prediction_error", "kl")
 
 
 def safety_at(counters: FloatArray, end: int, window: int, counts: str = "session") -> FloatArray:
@@ -289,13 +328,15 @@ def load(csv_path: str, settings: TrainSettings) -> TrainingData:
     experts' normalisation and ranges."""
     if settings.safety_counts not in SAFETY_COUNTS:
         raise SystemExit(f"unknown safety counts {settings.safety_counts!r}: one of {', '.join(SAFETY_COUNTS)}")
+    if settings.dynamic_score not in DYNAMIC_SCORES:
+        raise SystemExit(f"unknown dynamic score {settings.dynamic_score!r}: one of {', '.join(DYNAMIC_SCORES)}")
     if settings.features not in FEATURE_SETS:
         raise SystemExit(f"unknown features {settings.features!r}: one of {', '.join(FEATURE_SETS)}")
     features = FEATURE_SETS[settings.features]
     raw, fingerprint = read_wide(csv_path, features)
     splits = split_operators(raw, settings.seed)
     log.info("%d sessions; operators: train %s; tune %s; test %s", len(raw), splits.train, splits.tune, splits.test)
-    sessions = [resample_session(s, settings.sample_rate_hz) for s in raw]
+    sessions = [resample_session(s, settings.sample_rate_hz, feature_kinds(features)) for s in raw]
     train = [s for s in sessions if s.trainee in splits.train and s.expert]
     tune = [s for s in sessions if s.trainee in splits.tune]
     test = [s for s in sessions if s.trainee in splits.test]

@@ -22,7 +22,7 @@ from .calibrate import Calibration
 from .data import TrainingData
 from .evaluate import Evaluation
 from .nets import DynamicsDecoder, Encoder
-from .scoring import CALIBRATION_MEANING, posterior_kl
+from .scoring import CALIBRATION_MEANING, display, posterior_kl, step_kls
 from .settings import TrainSettings
 from .train import TrainedModels
 
@@ -65,6 +65,47 @@ def as_list(t: torch.Tensor) -> Any:
     """A tensor as nested lists of Python floats (float32 values widened to
     float64, so JSON holds them exactly)."""
     return t.numpy().astype(float).tolist()
+
+
+# Points of the golden stream: past the first window, so the prediction
+# error's every case (t = 0, partial and full overlap) is in it.
+GOLDEN_STREAM_POINTS = 48
+
+
+def golden_stream(
+    training: TrainingData, models: TrainedModels, calibration: Calibration, settings: TrainSettings
+) -> dict[str, Any]:
+    """One test session's first points as the Rust scorer reads them (the
+    metrics at the model rate, time k / rate) and the per-point measures
+    and display scores the pipeline gives them: the end-to-end parity case
+    (features, derived kinds, the dynamic measure, the safety KL)."""
+    s = max(training.test_sessions, key=lambda x: (float(x.safety[-1].sum()), x.id))
+    n = min(GOLDEN_STREAM_POINTS, len(s.dynamic))
+    head = dataclasses.replace(s, dynamic=s.dynamic[:n], safety=s.safety[:n], metrics=s.metrics[:n])
+    lo, hi = training.feature_min, training.feature_max
+    m = step_kls(
+        head,
+        models.dynamics,
+        models.safety,
+        calibration.reference,
+        lo,
+        hi,
+        settings.window,
+        settings.safety_counts,
+        settings.dynamic_score,
+    )
+    return {
+        "session": s.id,
+        "time": (np.arange(n) / settings.sample_rate_hz).tolist(),
+        "metrics": {
+            **{f: head.metrics[:, j].tolist() for j, f in enumerate(training.dynamic_features)},
+            **{f: head.safety[:, j].tolist() for j, f in enumerate(data.SAFETY_FEATURES)},
+        },
+        "dynamic_measure": m.dynamic.tolist(),
+        "kl_safety": m.safety.tolist(),
+        "dynamic": display(m.dynamic, calibration.dynamic).tolist(),
+        "safety": display(m.safety, calibration.safety).tolist(),
+    }
 
 
 def export(
@@ -153,6 +194,7 @@ def export(
             "kl": posterior_kl(gs_mu, gs_lv, ref.safety).tolist(),
         },
         "decoder": {"z": as_list(gd_mu), "first": as_list(pick_d[:, -1]), "prediction": as_list(gpred)},
+        "stream": golden_stream(training, models, calibration, settings),
     }
     with open(os.path.join(out, "golden.json"), "w") as f:
         json.dump(golden, f)
@@ -167,6 +209,8 @@ def export(
         "reference": settings.reference,
         "dynamics": {
             "features": training.dynamic_features,
+            "kinds": data.feature_kinds(training.dynamic_features),
+            "score": settings.dynamic_score,
             "min": lo.tolist(),
             "max": hi.tolist(),
             "latent": settings.dyn_latent,

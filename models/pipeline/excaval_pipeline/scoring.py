@@ -39,7 +39,8 @@ class DisplayCalibration:
 
 @dataclass(frozen=True)
 class StepKLs:
-    """A session's per-step (resampled point) KL to p_E of each model."""
+    """A session's per-step (resampled point) measure of each model: the
+    dynamic score's (KL or prediction error) and the safety KL."""
 
     dynamic: FloatArray
     safety: FloatArray
@@ -75,6 +76,23 @@ def posterior_kl(mu: torch.Tensor, logvar: torch.Tensor, ref: Gaussian) -> Float
     return kl_to_reference(mu.double().numpy(), logvar.double().numpy(), ref)
 
 
+DYNAMIC_SCORES = data.DYNAMIC_SCORES
+
+
+def prediction_errors(windows: FloatArray, predictions: FloatArray) -> FloatArray:
+    """Per point t of one session: the mean squared difference between the
+    window ending at t and the decoder's prediction made at point
+    p = max(t − W, 0) of the points after it, over the n = min(t, W) points
+    both cover (the last n rows of the window, the first n of the
+    prediction); 0 at t = 0. As ``src/score/mod.rs`` computes it."""
+    w = windows.shape[1]
+    out = np.zeros(len(windows))
+    for t in range(1, len(windows)):
+        p, n = max(t - w, 0), min(t, w)
+        out[t] = np.mean((windows[t, w - n :].astype(np.float64) - predictions[p, :n].astype(np.float64)) ** 2)
+    return out
+
+
 def step_kls(
     session: ResampledSession,
     dyn: DynamicsVAE,
@@ -84,14 +102,24 @@ def step_kls(
     hi: FloatArray,
     window: int,
     safety_counts: str,
+    dynamic_score: str = "kl",
 ) -> StepKLs:
-    """Per-step (resampled point) KL to the reference of both models."""
+    """Per-step (resampled point) measures of both models: the dynamic
+    score's (`DYNAMIC_SCORES`) and the safety posterior's KL to the
+    reference."""
     xd = data.dynamic_windows([session], lo, hi, window)
     xs = data.safety_inputs([session], window, safety_counts)
     with torch.no_grad():
         mu_d, lv_d = dyn.encode(xd)
         mu_s, lv_s = safe.encode(xs)
-    return StepKLs(posterior_kl(mu_d, lv_d, ref.dynamic), posterior_kl(mu_s, lv_s, ref.safety))
+        if dynamic_score == "prediction_error":
+            pred = dyn.decode(mu_d, torch.zeros(len(xd), xd.shape[2]), window)
+            dynamic = prediction_errors(xd.numpy(), pred.numpy())
+        elif dynamic_score == "kl":
+            dynamic = posterior_kl(mu_d, lv_d, ref.dynamic)
+        else:
+            raise SystemExit(f"unknown dynamic score {dynamic_score!r}: one of {', '.join(DYNAMIC_SCORES)}")
+    return StepKLs(dynamic, posterior_kl(mu_s, lv_s, ref.safety))
 
 
 def display(kl: FloatArray, cal: DisplayCalibration) -> FloatArray:

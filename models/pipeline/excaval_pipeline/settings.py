@@ -17,8 +17,14 @@ class TrainSettings:
     # Seeds the operator splits, the bootstrap intervals, PyTorch (weights, batch order, the
     # reparameterisation noise) and the draw of the golden vectors.
     seed: int = 7
-    # The dynamics features (`data.FEATURE_SETS`): "paper" or "instant".
-    features: str = "paper"
+    # The dynamics features (`data.FEATURE_SETS`): "pace", "paper" or "instant".
+    features: str = "pace"
+    # What the dynamic score measures (`scoring.DYNAMIC_SCORES`):
+    # "prediction_error" (how far the next window is from the expert model's
+    # prediction of it; the decoder is trained without its first-point input,
+    # so the latent must carry the level) or "kl" (KL of the posterior to the
+    # reference, the paper's).
+    dynamic_score: str = "prediction_error"
     # What the safety input counts (`data.SAFETY_COUNTS`): "session" (the
     # counters as Vortex records them, since the session began) or "window"
     # (their rise over the last window).
@@ -48,7 +54,7 @@ class TrainSettings:
     val_teacher_forcing: int = 0
     # The share of training batches decoded with teacher forcing (the rest
     # free-running).
-    teacher_forcing: float = 1.0
+    teacher_forcing: float = 0.0
 
     def paper(self) -> TrainSettings:
         """The paper's optimiser settings: Adam lr 1e-4, batch 8, 1,000

@@ -169,6 +169,10 @@ def train_dynamics(
     w = settings.window
     x, first, y = data.dynamic_training_windows(train_s, lo, hi, w)
     vx, vfirst, vy = data.dynamic_training_windows(held_s, lo, hi, w)
+    if settings.dynamic_score == "prediction_error":
+        # No first-point input: the latent alone must carry where the next
+        # window lies, so a window unlike the experts' is predicted badly.
+        first, vfirst = torch.zeros_like(first), torch.zeros_like(vfirst)
     log.info("dynamics: %d training windows, %d held-out", len(x), len(vx))
     model = DynamicsVAE(features=len(lo), hidden=settings.hidden, latent=settings.dyn_latent)
     beta = settings.beta_dynamics

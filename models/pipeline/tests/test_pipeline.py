@@ -15,7 +15,7 @@ import numpy as np
 import onnxruntime
 import pytest
 
-from excaval_pipeline import data
+from excaval_pipeline import data, scoring
 from excaval_pipeline.calibrate import calibrate
 from excaval_pipeline.evaluate import SessionScore, bootstrap, figures
 from excaval_pipeline.pipeline import run
@@ -127,11 +127,13 @@ def test_the_manifest_is_complete(trained: Trained) -> None:
     for key in ("format", "sample_rate_hz", "window", "dynamics", "safety", "training", "versions", "validation"):
         assert key in on_disk, key
     d, s = on_disk["dynamics"], on_disk["safety"]
-    assert d["features"] == data.DYNAMIC_FEATURES
+    assert d["features"] == data.FEATURE_SETS["pace"]
+    assert d["kinds"] == ["level", "per_minute"]
+    assert d["score"] == "prediction_error"
     assert s["features"] == data.SAFETY_FEATURES
     assert s["counts"] == "session"
     assert on_disk["reference"] == "expert"
-    assert len(d["min"]) == len(d["max"]) == len(d["expert_range"]) == 3
+    assert len(d["min"]) == len(d["max"]) == len(d["expert_range"]) == 2
     for spec, k in ((d, d["latent"]), (s, s["latent"])):
         assert len(spec["expert"]["mean"]) == k
         cov = np.array(spec["expert"]["cov"])
@@ -213,9 +215,9 @@ def test_the_calibration_is_fitted_on_the_tune_split_alone(trained: Trained) -> 
 def test_the_instant_configuration_trains_on_the_instantaneous_engine_quantities(
     trained: Trained, tmp_path: Path
 ) -> None:
-    csv_path, _, paper, settings = trained
-    assert paper["dynamics"]["features"] == data.FEATURE_SETS["paper"]
-    assert paper["training"]["settings"]["features"] == "paper"
+    csv_path, _, ours, settings = trained
+    assert ours["dynamics"]["features"] == data.FEATURE_SETS["pace"]
+    assert ours["training"]["settings"]["features"] == "pace"
     manifest = run(csv_path, str(tmp_path), dataclasses.replace(settings, features="instant"))
     assert manifest["dynamics"]["features"] == data.FEATURE_SETS["instant"]
     assert manifest["training"]["settings"]["features"] == "instant"
@@ -229,11 +231,14 @@ def test_the_paper_configuration_has_the_papers_shapes_features_and_prior_refere
     trained: Trained, tmp_path: Path
 ) -> None:
     csv_path, _, _, settings = trained
-    manifest = run(csv_path, str(tmp_path), dataclasses.replace(settings, features="paper", reference="prior"))
+    paper = dataclasses.replace(settings, features="paper", reference="prior", dynamic_score="kl", teacher_forcing=1.0)
+    manifest = run(csv_path, str(tmp_path), paper)
     d, s = manifest["dynamics"], manifest["safety"]
     assert d["features"] == data.FEATURE_SETS["paper"]
     assert manifest["window"] == 32
     assert (d["latent"], d["hidden"], s["latent"]) == (8, 32, 2)
+    assert d["kinds"] == ["level"] * 3
+    assert d["score"] == "kl"
     assert s["counts"] == "session"
     assert manifest["reference"] == "prior"
     for spec, k in ((d, 8), (s, 2)):  # the KLs are to N(0, I)
@@ -243,6 +248,24 @@ def test_the_paper_configuration_has_the_papers_shapes_features_and_prior_refere
     assert [i.shape[1:] for i in sess.get_inputs()] == [[32, 3]]
     with pytest.raises(SystemExit, match="unknown reference"):
         run(csv_path, str(tmp_path), dataclasses.replace(settings, reference="median"))
+
+
+def test_pace_is_goals_per_minute_since_the_session_began_floored_at_a_minute() -> None:
+    goals = np.array([[0.0, 1.0], [5.0, 2.0], [5.0, 3.0]])
+    out = data.derive(goals, ["level", "per_minute"], 1.0 / 60.0)  # a point a minute
+    assert out[:, 0].tolist() == [0.0, 5.0, 5.0]
+    # Elapsed 0, 60 and 120 s: the first two read against the 60 s floor.
+    assert out[:, 1].tolist() == [1.0, 2.0, 1.5]
+
+
+def test_the_prediction_error_compares_each_window_with_the_prediction_made_before_it() -> None:
+    windows = np.array([[[0.0], [0.0]], [[0.0], [1.0]], [[1.0], [3.0]], [[3.0], [3.0]]])
+    # The prediction at p covers points p+1 … p+w; point t's window ends at t.
+    predictions = np.array([[[1.0], [1.0]], [[9.0], [9.0]], [[0.0], [0.0]], [[0.0], [0.0]]])
+    err = scoring.prediction_errors(windows, predictions)
+    # t=0: nothing to compare; t=1: point 1 vs p=0's first row; t=2: points
+    # 1, 2 vs p=0's rows; t=3: points 2, 3 vs p=1's rows.
+    assert err.tolist() == [0.0, 0.0, (0.0 + 4.0) / 2, (36.0 + 36.0) / 2]
 
 
 def test_bootstrap_intervals_are_reproducible_from_their_seed() -> None:

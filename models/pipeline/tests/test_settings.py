@@ -31,7 +31,8 @@ def test_the_manifest_records_the_defaults_as_it_always_has() -> None:
     # types included: the committed manifest has exactly this.
     before = {
         "seed": 7,
-        "features": "paper",
+        "features": "pace",
+        "dynamic_score": "prediction_error",
         "safety_counts": "session",
         "reference": "expert",
         "sample_rate_hz": 1.0,
@@ -46,6 +47,6 @@ def test_the_manifest_records_the_defaults_as_it_always_has() -> None:
         "beta_dynamics": 0.01,
         "beta_safety": 0.01,
         "val_teacher_forcing": 0,
-        "teacher_forcing": 1.0,
+        "teacher_forcing": 0.0,
     }
     assert json.dumps(dataclasses.asdict(TrainSettings()), indent=1) == json.dumps(before, indent=1)
