@@ -2,10 +2,12 @@
 //! windows.
 //!
 //! - streaming: `ScoreStream::push` for every 10 Hz sample of a recorded
-//!   `aggressive` session (most pushes only buffer; one in ten runs both
-//!   encoders): p50 and p99 per push, and per model point;
-//! - batch: `Scorer::score_session` on the same session (all points in one
-//!   batched run per model): time per point;
+//!   session (most pushes only buffer; one in ten runs both encoders, and
+//!   one in ten × (window + 1) the decoder on the waiting points, when the
+//!   models score by prediction error): p50, p99 and max per push, and
+//!   per model point (mean and median);
+//! - batch: `Scorer::score_session` on the same session (encoders in one
+//!   batched run, the decoder in runs of window + 1 points): time per point;
 //! - PyTorch eager (`models/pipeline/excaval_pipeline/bench.py`, one
 //!   thread, the same windows): per point one at a time and batched — run
 //!   between our rounds.
@@ -88,6 +90,7 @@ fn main() {
 
     let (mut p50s, mut p99s, mut point_p50s, mut batch_pp, mut torch_one, mut torch_batch) =
         (vec![], vec![], vec![], vec![], vec![], vec![]);
+    let (mut point_means, mut maxima) = (vec![], vec![]);
     for round in 0..rounds {
         let mut stream = scorer.stream().unwrap_or_else(|e| panic!("{e}"));
         let mut per_push = Vec::with_capacity(samples.len());
@@ -108,13 +111,22 @@ fn main() {
         let batch = t0.elapsed().as_secs_f64() / scored.points as f64;
         let (p50, p99) = (quantile(&per_push, 0.5), quantile(&per_push, 0.99));
         let pp = quantile(&per_point, 0.5);
+        // The mean carries the decoder's batched runs (one per window + 1
+        // points, when the models score by prediction error); the median
+        // does not.
+        let mean = per_point.iter().sum::<f64>() / per_point.len().max(1) as f64;
+        let max = per_push.iter().copied().fold(0.0, f64::max);
         print!(
-            "round {round}: push p50 {:.1} µs p99 {:.1} µs; per point {:.1} µs streaming, {:.1} µs batched",
+            "round {round}: push p50 {:.1} µs p99 {:.1} µs max {:.1} µs; per point {:.1} µs streaming (median; mean {:.1} µs), {:.1} µs batched",
             p50 * 1e6,
             p99 * 1e6,
+            max * 1e6,
             pp * 1e6,
+            mean * 1e6,
             batch * 1e6
         );
+        point_means.push(mean);
+        maxima.push(max);
         p50s.push(p50);
         p99s.push(p99);
         point_p50s.push(pp);
@@ -147,12 +159,14 @@ fn main() {
             println!("; PyTorch side skipped (needs `make models`'s venv and `cargo bench`)");
         }
     }
-    let (pp, b) = (median(point_p50s), median(batch_pp));
+    let (pp, b) = (median(point_means), median(batch_pp));
     println!(
-        "median: push p50 {:.1} µs, p99 {:.1} µs; per point {:.1} µs streaming, {:.2} µs batched",
+        "median: push p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; per point {:.1} µs streaming (mean; median {:.1} µs), {:.2} µs batched",
         median(p50s) * 1e6,
         median(p99s) * 1e6,
+        median(maxima) * 1e6,
         pp * 1e6,
+        median(point_p50s) * 1e6,
         b * 1e6
     );
     if !torch_one.is_empty() {

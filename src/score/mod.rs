@@ -344,25 +344,15 @@ impl Scorer {
         let safe_out = self.0.safety.run(vec![(counts, vec![b, ks])])?;
         let errors = match m.dynamics.score {
             manifest::DynamicScore::Kl => None,
-            manifest::DynamicScore::PredictionError => {
-                // Trained without its first-point input: zeros.
-                let out = self.0.decoder.run(vec![
-                    (dyn_out[0].clone(), vec![b, ld]),
-                    (vec![0.0; b * kd], vec![b, kd]),
-                ])?;
-                let pred = out.into_iter().next().unwrap_or_default();
-                let mut errors = Vec::with_capacity(b);
-                for (i, p) in points.iter().enumerate() {
-                    let mine =
-                        pred.get(i * w * kd..(i + 1) * w * kd)
-                            .ok_or_else(|| ScoreError::Run {
-                                file: m.dynamics.decoder.clone(),
-                                why: "prediction shorter than the batch".into(),
-                            })?;
-                    errors.push(predictions.error(p, mine, w, kd));
-                }
-                Some(errors)
-            }
+            manifest::DynamicScore::PredictionError => Some(
+                points
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| {
+                        self.prediction_error(predictions, p, &dyn_out[0][i * ld..(i + 1) * ld])
+                    })
+                    .collect::<Result<Vec<f64>, ScoreError>>()?,
+            ),
         };
         Ok(points
             .iter()
@@ -473,36 +463,76 @@ impl Scorer {
 
 /// The dynamics decoder's predictions of one session, for the prediction
 /// error: the prediction made at point p covers points p + 1 … p + W.
+/// Point t is compared with the prediction made at max(t − W, 0), so a
+/// prediction is needed a window after its point: the encoder means wait
+/// in `pending` and are decoded in one batch when the oldest is needed —
+/// one decoder run per W + 1 points instead of one per point (a run costs
+/// about what a batch of 33 does), the same batches streaming or not.
 #[derive(Debug, Clone, Default)]
-struct Predictions(std::collections::VecDeque<Vec<f32>>);
+struct Predictions {
+    /// Encoder means (latent each) of the points not yet decoded.
+    pending: Vec<f32>,
+    /// Decoded predictions (`window × features` each), oldest first.
+    decoded: std::collections::VecDeque<Vec<f32>>,
+    /// Index of the point of `decoded`'s front.
+    decoded_from: u64,
+}
 
-impl Predictions {
-    /// Record `prediction` (made at point `p`, `window × features`) and
-    /// return p's prediction error: the mean squared difference between
-    /// p's window and the prediction made at max(t − W, 0), over the
-    /// n = min(t, W) points both cover (0 at the first point). As the
-    /// pipeline's `scoring.prediction_errors`.
-    fn error(&mut self, p: &Point, prediction: &[f32], w: usize, k: usize) -> f64 {
-        self.0.push_back(prediction.to_vec());
-        // Holds the predictions of points max(t − W, 0) … t: the front
-        // is the one point t is compared with.
-        while self.0.len() > w + 1 {
-            self.0.pop_front();
+impl Scorer {
+    /// Point `p`'s prediction error, `mu` its dynamics encoder mean: the
+    /// mean squared difference between p's window and the prediction made
+    /// at max(t − W, 0), over the n = min(t, W) points both cover (0 at
+    /// the first point). As the pipeline's `scoring.prediction_errors`.
+    fn prediction_error(
+        &self,
+        predictions: &mut Predictions,
+        p: &Point,
+        mu: &[f32],
+    ) -> Result<f64, ScoreError> {
+        let m = &self.0.manifest;
+        let (w, k, latent) = (m.window, m.dynamics.features.len(), m.dynamics.latent);
+        predictions.pending.extend_from_slice(mu);
+        let t = p.index;
+        if t == 0 {
+            return Ok(0.0);
         }
-        let n = (p.index as usize).min(w);
-        let Some(earlier) = self.0.front() else {
-            return 0.0;
-        };
-        if n == 0 {
-            return 0.0;
+        let q = t.saturating_sub(w as u64);
+        let decoded_to = predictions.decoded_from + predictions.decoded.len() as u64;
+        if q >= decoded_to {
+            // Decode every pending mean, points decoded_to … t, in one run;
+            // fed zeros as the first-point input, as trained.
+            let b = predictions.pending.len() / latent;
+            let out = self.0.decoder.run(vec![
+                (std::mem::take(&mut predictions.pending), vec![b, latent]),
+                (vec![0.0; b * k], vec![b, k]),
+            ])?;
+            let pred = out.into_iter().next().unwrap_or_default();
+            if pred.len() != b * w * k {
+                return Err(ScoreError::Run {
+                    file: m.dynamics.decoder.clone(),
+                    why: format!("prediction has {} values for {b} points", pred.len()),
+                });
+            }
+            predictions
+                .decoded
+                .extend(pred.chunks_exact(w * k).map(<[f32]>::to_vec));
         }
+        while predictions.decoded_from < q {
+            predictions.decoded.pop_front();
+            predictions.decoded_from += 1;
+        }
+        let earlier = predictions.decoded.front().ok_or_else(|| ScoreError::Run {
+            file: m.dynamics.decoder.clone(),
+            why: format!("no prediction for point {q}"),
+        })?;
+        let n = (t as usize).min(w);
         let actual = &p.window[(w - n) * k..w * k];
         let sum: f64 = actual
             .iter()
             .zip(&earlier[..n * k])
             .map(|(a, b)| (f64::from(*a) - f64::from(*b)).powi(2))
             .sum();
-        sum / (n * k) as f64
+        Ok(sum / (n * k) as f64)
     }
 }
 

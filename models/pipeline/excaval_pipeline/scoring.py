@@ -133,9 +133,9 @@ def display(kl: FloatArray, cal: DisplayCalibration) -> FloatArray:
 # What the display calibration's marks mean, in terms of the tune split
 # (the manifest's ``calibration.meaning``; `display_calibration`).
 CALIBRATION_MEANING = {
-    "100": "at or below the 75th percentile of the tune split's expert per-step KLs: "
-    "three in four expert steps score 100",
-    "80": "a fifth of the way from that KL to the 0 mark",
+    "100": "at or below the 75th percentile of the tune split's expert per-step measures "
+    "(the KL, or the dynamic prediction error): three in four expert steps score 100",
+    "80": "a fifth of the way from that measure to the 0 mark",
     "0": "at or above the median of the tune split's non-expert steps worse than the 100 mark: a clearly off step",
 }
 
