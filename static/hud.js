@@ -18,7 +18,8 @@ const AVERAGES = ['Engine Torque Average', 'Engine Average Power', 'Fuel Consump
 fetch('/api/config').then(r => r.json()).then(c => {
   config = c;
   const range = n => c.expert_ranges.find(r => r.metric === n);
-  const shown = AVERAGES.map(range).filter(Boolean).map(r => `${r.low.toFixed(0)}–${r.high.toFixed(0)}`);
+  // Only the ranges the scorer has (ours reads torque and pace, not power or fuel).
+  const shown = AVERAGES.map(range).map(r => r ? `${r.low.toFixed(0)}–${r.high.toFixed(0)}` : '—');
   $('averages-label').textContent = `Average torque / power / fuel (%) — experts ${shown.join(' / ')}`;
 }).catch(() => {});
 

@@ -82,7 +82,7 @@ async function showReport(id) {
     ? r.rubric.breakdown.map(d => row([d.metric, d.points]))
     : [row(['no deductions'])]);
   fill($('r-engine'), Object.entries(r.engine).map(([n, e]) => row(
-    [n, `${e.value.toFixed(1)} %`, `experts ${e.expert_range[0].toFixed(1)}–${e.expert_range[1].toFixed(1)} % (${e.source})`, e.verdict],
+    [n, `${e.value.toFixed(1)} ${e.unit}`, `experts ${e.expert_range[0].toFixed(1)}–${e.expert_range[1].toFixed(1)} ${e.unit} (${e.source})`, e.verdict],
     [null, null, null, `verdict-${e.verdict}`])));
   const t = r.series.time;
   const pts = name => t.map((x, i) => [x, r.series[name][i]]);

@@ -110,15 +110,25 @@ fn build_report(
         )
         .1;
     // The one set of expert ranges (the scorer's, else the paper's): what
-    // the HUD's gauges and the advice use too.
+    // the HUD's gauges and the advice use too; a per-minute one reads the
+    // counter over the session's length.
+    let elapsed = match (samples.first(), samples.last()) {
+        (Some((_, t0, _)), Some((_, t1, _))) => t1 - t0,
+        _ => 0.0,
+    };
     let engine = ranges
         .iter()
         .map(|r| {
-            let value = m.get(&r.metric).unwrap_or(0.0);
+            let value = r.reading(m.get(&r.metric).unwrap_or(0.0), elapsed);
             let range = [r.low, r.high];
             let verdict = EngineVerdict {
                 expert_range: range,
                 value,
+                unit: match r.kind {
+                    crate::score::manifest::FeatureKind::Level => "%",
+                    crate::score::manifest::FeatureKind::PerMinute => "goals/min",
+                }
+                .to_string(),
                 verdict: Verdict::of(value, range),
                 source: r.source.to_string(),
             };

@@ -60,9 +60,13 @@ pub struct SessionReport {
 /// One dynamic feature against the paper's expert range.
 #[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
 pub struct EngineVerdict {
-    /// The value at the last sample, % (0 when missing).
+    /// The value at the last sample, in `unit` (0 when missing): the
+    /// metric's level, or a counter of progress as its rate per minute over
+    /// the session.
     pub value: f64,
-    /// The range, %.
+    /// The unit of `value` and the range: `%`, or `goals/min`.
+    pub unit: String,
+    /// The range, in `unit`.
     pub expert_range: [f64; 2],
     /// Where the value lies.
     pub verdict: Verdict,

@@ -378,78 +378,51 @@ pub fn side_by_side(ours: &Evaluation, paper: &Evaluation) -> String {
         _ => "—".to_string(),
     };
     let s = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1}"));
-    let rows: [(&str, String, String); 9] = [
-        (
-            "AUROC learned",
-            f(ours.auroc, ours.auroc_ci),
-            f(paper.auroc, paper.auroc_ci),
-        ),
+    type Cell<'a> = (&'a str, Box<dyn Fn(&Evaluation) -> String + 'a>);
+    let rows: [Cell; 9] = [
+        ("AUROC learned", Box::new(|e| f(e.auroc, e.auroc_ci))),
         (
             "AUROC dynamic / safety",
-            format!(
-                "{} / {}",
-                f(ours.auroc_dynamic, None),
-                f(ours.auroc_safety, None)
-            ),
-            format!(
-                "{} / {}",
-                f(paper.auroc_dynamic, None),
-                f(paper.auroc_safety, None)
-            ),
+            Box::new(|e| format!("{} / {}", f(e.auroc_dynamic, None), f(e.auroc_safety, None))),
         ),
         (
             "Spearman ρ learned vs rubric",
-            f(ours.spearman, ours.spearman_ci),
-            f(paper.spearman, paper.spearman_ci),
+            Box::new(|e| f(e.spearman, e.spearman_ci)),
         ),
         (
             "Spearman ρ dynamic vs rubric",
-            f(ours.spearman_dynamic, ours.spearman_dynamic_ci),
-            f(paper.spearman_dynamic, paper.spearman_dynamic_ci),
+            Box::new(|e| f(e.spearman_dynamic, e.spearman_dynamic_ci)),
         ),
         (
             "Spearman ρ safety vs rubric",
-            f(ours.spearman_safety, ours.spearman_safety_ci),
-            f(paper.spearman_safety, paper.spearman_safety_ci),
+            Box::new(|e| f(e.spearman_safety, e.spearman_safety_ci)),
         ),
         (
             "mean learned, experts / the rest",
-            format!(
-                "{} / {}",
-                s(ours.expert_mean_learned),
-                s(ours.novice_mean_learned)
-            ),
-            format!(
-                "{} / {}",
-                s(paper.expert_mean_learned),
-                s(paper.novice_mean_learned)
-            ),
+            Box::new(|e| {
+                format!(
+                    "{} / {}",
+                    s(e.expert_mean_learned),
+                    s(e.novice_mean_learned)
+                )
+            }),
         ),
         (
             "mean dynamic / safety, experts",
-            format!(
-                "{:.1} / {:.1}",
-                ours.expert_mean_dynamic, ours.expert_mean_safety
-            ),
-            format!(
-                "{:.1} / {:.1}",
-                paper.expert_mean_dynamic, paper.expert_mean_safety
-            ),
+            Box::new(|e| format!("{:.1} / {:.1}", e.expert_mean_dynamic, e.expert_mean_safety)),
         ),
         (
             "dynamic session scores, spread (points)",
-            format!("{:.1}", ours.dynamic_spread()),
-            format!("{:.1}", paper.dynamic_spread()),
+            Box::new(|e| format!("{:.1}", e.dynamic_spread())),
         ),
         (
             "sessions (experts)",
-            format!("{} ({})", ours.n_sessions, ours.n_experts),
-            format!("{} ({})", paper.n_sessions, paper.n_experts),
+            Box::new(|e| format!("{} ({})", e.n_sessions, e.n_experts)),
         ),
     ];
     let mut out = String::from("| figure | ours | paper's configuration |\n|---|---|---|\n");
-    for (name, a, b) in rows {
-        out.push_str(&format!("| {name} | {a} | {b} |\n"));
+    for (name, cell) in rows {
+        out.push_str(&format!("| {name} | {} | {} |\n", cell(ours), cell(paper)));
     }
     out
 }

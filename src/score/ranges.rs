@@ -8,6 +8,7 @@
 
 use serde::Serialize;
 
+use super::manifest::{FeatureKind, PER_MINUTE_FLOOR_S};
 use super::Scorer;
 
 /// The paper's expert ranges (Agarwal et al. 2022, Table 5), %.
@@ -28,9 +29,21 @@ pub struct ExpertRange {
     pub high: f64,
     /// Where the range comes from: `training experts` or `paper`.
     pub source: &'static str,
+    /// How the value is read from the metric: its level, or (a counter
+    /// of progress) its rate per minute since the session began.
+    pub kind: FeatureKind,
 }
 
 impl ExpertRange {
+    /// The value to hold against the range: the metric's `value` after
+    /// `elapsed` s of session, read by the range's kind.
+    pub fn reading(&self, value: f64, elapsed: f64) -> f64 {
+        match self.kind {
+            FeatureKind::Level => value,
+            FeatureKind::PerMinute => 60.0 * value / elapsed.max(PER_MINUTE_FLOOR_S),
+        }
+    }
+
     /// `below`, `within` or `above` the range.
     pub fn verdict(&self, value: f64) -> &'static str {
         if value < self.low {
@@ -51,11 +64,13 @@ pub fn expert_ranges(scorer: Option<&Scorer>) -> Vec<ExpertRange> {
             d.features
                 .iter()
                 .zip(&d.expert_range)
-                .map(|(metric, [low, high])| ExpertRange {
+                .zip(&d.kinds)
+                .map(|((metric, [low, high]), kind)| ExpertRange {
                     metric: metric.clone(),
                     low: *low,
                     high: *high,
                     source: "training experts",
+                    kind: *kind,
                 })
                 .collect()
         }
@@ -66,6 +81,7 @@ pub fn expert_ranges(scorer: Option<&Scorer>) -> Vec<ExpertRange> {
                 low: *low,
                 high: *high,
                 source: "paper",
+                kind: FeatureKind::Level,
             })
             .collect(),
     }
@@ -83,5 +99,19 @@ mod tests {
         assert_eq!(r[0].verdict(20.0), "below");
         assert_eq!(r[0].verdict(30.0), "within");
         assert_eq!(r[0].verdict(40.0), "above");
+    }
+
+    #[test]
+    fn a_per_minute_range_reads_the_counter_as_a_rate_floored_at_a_minute() {
+        let pace = ExpertRange {
+            metric: "Exercise Number of goals met".into(),
+            low: 2.0,
+            high: 3.5,
+            source: "training experts",
+            kind: FeatureKind::PerMinute,
+        };
+        assert_eq!(pace.reading(11.0, 220.0), 3.0);
+        assert_eq!(pace.reading(1.0, 20.0), 1.0);
+        assert_eq!(pace.verdict(pace.reading(11.0, 900.0)), "below");
     }
 }

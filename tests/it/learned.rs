@@ -179,6 +179,30 @@ fn score_and_evaluate_on_the_command_line() {
     let ci = v["spearman_ci"].as_array().expect("interval");
     let (lo, hi) = (ci[0].as_f64().expect("lo"), ci[1].as_f64().expect("hi"));
     assert!(lo < rho && rho < hi, "{lo} < {rho} < {hi}");
+    // The dynamic score is alive (#14: it was ≈ 100 for every session when
+    // its latent collapsed) and does not rank against the rubric.
+    let spread = v["dynamic_spread"].as_f64().expect("spread");
+    assert!(
+        spread >= 20.0,
+        "dynamic session scores spread {spread} points"
+    );
+    let dyn_rho = v["spearman_dynamic"].as_f64().expect("dynamic rho");
+    assert!(dyn_rho > 0.0, "dynamic Spearman {dyn_rho}");
+    // The paper's configuration on the same sessions, side by side.
+    let paper = &v["paper"];
+    for key in [
+        "auroc",
+        "spearman",
+        "spearman_ci",
+        "n_sessions",
+        "n_experts",
+        "model",
+    ] {
+        assert!(!paper[key].is_null(), "paper.{key}: {paper}");
+    }
+    assert_eq!(paper["n_sessions"], v["n_sessions"]);
+    assert_eq!(paper["model"]["reference"], "prior");
+    assert_eq!(paper["model"]["configuration"], "paper");
 }
 
 /// Guards the committed models against silent simulator changes: the

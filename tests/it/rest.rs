@@ -366,23 +366,28 @@ async fn a_report_has_every_part_the_instructor_page_reads() {
         assert_eq!(keys(d), ["metric", "points"]);
     }
     let engine = report["engine"].as_object().expect("engine");
-    assert_eq!(engine.len(), 3);
     for (name, v) in engine {
         assert_eq!(
             keys(v),
-            ["expert_range", "source", "value", "verdict"],
+            ["expert_range", "source", "unit", "value", "verdict"],
             "{name}"
         );
         assert!(["below", "within", "above"].contains(&v["verdict"].as_str().expect("verdict")));
     }
-    // The one set of expert ranges: the scorer's when it has one, else the
-    // paper's.
-    let power = &report["engine"]["Engine Average Power"];
-    if power["source"] == "paper" {
-        assert_eq!(power["expert_range"], json!([10.0, 20.0]));
+    // The one set of expert ranges: the scorer's when it has one (its
+    // features: ours reads torque and pace), else the paper's three.
+    let torque = &report["engine"]["Engine Torque Average"];
+    if torque["source"] == "paper" {
+        assert_eq!(engine.len(), 3);
+        assert_eq!(
+            report["engine"]["Engine Average Power"]["expert_range"],
+            json!([10.0, 20.0])
+        );
     } else {
-        assert_eq!(power["source"], "training experts");
+        assert_eq!(torque["source"], "training experts");
+        assert!(engine.values().all(|v| v["source"] == "training experts"));
     }
+    assert_eq!(torque["unit"], "%");
     assert_eq!(report["infractions"].as_object().map(|m| m.len()), Some(6));
     let series = report["series"].as_object().expect("series");
     assert_eq!(series.len(), Metrics::NAMES.len() + 2);
