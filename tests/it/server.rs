@@ -86,11 +86,11 @@ async fn a_scripted_session_runs_to_its_end_and_its_report_is_stored_and_survive
         "{n} samples for {steps} steps at 10 Hz"
     );
     // Judged against the one set of expert ranges (the scorer's).
-    let power = &report["engine"]["Engine Average Power"];
+    let torque = &report["engine"]["Engine Torque Average"];
     let (v, lo, hi) = (
-        power["value"].as_f64().expect("value"),
-        power["expert_range"][0].as_f64().expect("low"),
-        power["expert_range"][1].as_f64().expect("high"),
+        torque["value"].as_f64().expect("value"),
+        torque["expert_range"][0].as_f64().expect("low"),
+        torque["expert_range"][1].as_f64().expect("high"),
     );
     let verdict = if v < lo {
         "below"
@@ -99,8 +99,8 @@ async fn a_scripted_session_runs_to_its_end_and_its_report_is_stored_and_survive
     } else {
         "within"
     };
-    assert_eq!(power["verdict"], verdict);
-    assert_eq!(power["source"], "training experts");
+    assert_eq!(torque["verdict"], verdict);
+    assert_eq!(torque["source"], "training experts");
 
     let (status, csv) = get(&t.url(&format!("/api/sessions/{id}/csv")), Some(TOKEN)).await;
     assert_eq!(status, 200);
