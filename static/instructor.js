@@ -107,7 +107,9 @@ async function showReport(id) {
   });
   const bands = { 'Engine Torque Average': 'c-torque', 'Engine Average Power': 'c-power', 'Fuel Consumption Rate Average': 'c-fuel' };
   for (const [n, c] of Object.entries(bands)) {
-    drawChart($(c), { series: [{ points: pts(n) }], band: r.engine[n].expert_range, yMin: 0, label: `${n} (%), expert band` });
+    // The scorer's ranges only where it has one (ours reads torque and pace, not power or fuel).
+    const band = r.engine[n]?.expert_range ?? null;
+    drawChart($(c), { series: [{ points: pts(n) }], band, yMin: 0, label: band ? `${n} (%), expert band` : `${n} (%)` });
   }
   fill($('r-events'), r.events.map(e => row([`${e.time.toFixed(1)} s`, e.kind, JSON.stringify(e.detail.infraction ?? e.detail.event ?? e.detail.reason)])));
   $('r-csv').onclick = async ev => {
