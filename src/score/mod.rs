@@ -15,11 +15,13 @@
 //! `dynamics.score`), of the dynamics window's prediction error: how far
 //! it is from what the expert model predicted one window earlier.
 
+mod advice;
 pub mod evaluate;
 mod features;
 mod gauss;
 pub mod manifest;
 mod model;
+mod prediction;
 pub mod ranges;
 pub mod resample;
 pub mod runtime;
@@ -29,10 +31,12 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
+use advice::{dynamic_advice, safety_advice};
 pub use features::{FeatureStream, Point};
 pub use gauss::Reference;
 pub use manifest::Manifest;
 use model::OnnxModel;
+use prediction::Predictions;
 
 use crate::sim::Metrics;
 
@@ -461,81 +465,6 @@ impl Scorer {
     }
 }
 
-/// The dynamics decoder's predictions of one session, for the prediction
-/// error: the prediction made at point p covers points p + 1 … p + W.
-/// Point t is compared with the prediction made at max(t − W, 0), so a
-/// prediction is needed a window after its point: the encoder means wait
-/// in `pending` and are decoded in one batch when the oldest is needed —
-/// one decoder run per W + 1 points instead of one per point (a run costs
-/// about what a batch of 33 does), the same batches streaming or not.
-#[derive(Debug, Clone, Default)]
-struct Predictions {
-    /// Encoder means (latent each) of the points not yet decoded.
-    pending: Vec<f32>,
-    /// Decoded predictions (`window × features` each), oldest first.
-    decoded: std::collections::VecDeque<Vec<f32>>,
-    /// Index of the point of `decoded`'s front.
-    decoded_from: u64,
-}
-
-impl Scorer {
-    /// Point `p`'s prediction error, `mu` its dynamics encoder mean: the
-    /// mean squared difference between p's window and the prediction made
-    /// at max(t − W, 0), over the n = min(t, W) points both cover (0 at
-    /// the first point). As the pipeline's `scoring.prediction_errors`.
-    fn prediction_error(
-        &self,
-        predictions: &mut Predictions,
-        p: &Point,
-        mu: &[f32],
-    ) -> Result<f64, ScoreError> {
-        let m = &self.0.manifest;
-        let (w, k, latent) = (m.window, m.dynamics.features.len(), m.dynamics.latent);
-        predictions.pending.extend_from_slice(mu);
-        let t = p.index;
-        if t == 0 {
-            return Ok(0.0);
-        }
-        let q = t.saturating_sub(w as u64);
-        let decoded_to = predictions.decoded_from + predictions.decoded.len() as u64;
-        if q >= decoded_to {
-            // Decode every pending mean, points decoded_to … t, in one run;
-            // fed zeros as the first-point input, as trained.
-            let b = predictions.pending.len() / latent;
-            let out = self.0.decoder.run(vec![
-                (std::mem::take(&mut predictions.pending), vec![b, latent]),
-                (vec![0.0; b * k], vec![b, k]),
-            ])?;
-            let pred = out.into_iter().next().unwrap_or_default();
-            if pred.len() != b * w * k {
-                return Err(ScoreError::Run {
-                    file: m.dynamics.decoder.clone(),
-                    why: format!("prediction has {} values for {b} points", pred.len()),
-                });
-            }
-            predictions
-                .decoded
-                .extend(pred.chunks_exact(w * k).map(<[f32]>::to_vec));
-        }
-        while predictions.decoded_from < q {
-            predictions.decoded.pop_front();
-            predictions.decoded_from += 1;
-        }
-        let earlier = predictions.decoded.front().ok_or_else(|| ScoreError::Run {
-            file: m.dynamics.decoder.clone(),
-            why: format!("no prediction for point {q}"),
-        })?;
-        let n = (t as usize).min(w);
-        let actual = &p.window[(w - n) * k..w * k];
-        let sum: f64 = actual
-            .iter()
-            .zip(&earlier[..n * k])
-            .map(|(a, b)| (f64::from(*a) - f64::from(*b)).powi(2))
-            .sum();
-        Ok(sum / (n * k) as f64)
-    }
-}
-
 /// The streaming scorer of one session.
 #[derive(Debug, Clone)]
 pub struct ScoreStream {
@@ -590,92 +519,4 @@ pub fn summarise(steps: Vec<StepScore>) -> SessionScore {
         safety_percentiles: percentiles(steps.iter().map(|s| s.safety).collect()),
         steps,
     }
-}
-
-/// Short names for advice.
-fn short(name: &str) -> &str {
-    match name {
-        "Engine Average Power" => "average power",
-        "Engine Torque Average" => "average torque",
-        "Fuel Consumption Rate Average" => "average fuel rate",
-        "Current Engine Power" => "engine power",
-        "Engine Torque" => "engine torque",
-        "Engine RPM (%)" => "engine speed",
-        "Number of poles touched" => "poles touched",
-        "Number of poles that fell over" => "poles knocked over",
-        "Number of tennis balls knocked over by operator" => "balls knocked off",
-        "Number of equipment collisions" => "hits on your own machine",
-        "Collisions with environment" => "ground strikes",
-        "Exercise Number of goals met" => "pace",
-        other => other,
-    }
-}
-
-/// The dynamics feature furthest outside its expert range, relative to the
-/// range's width.
-fn dynamic_advice(m: &Manifest, latest: &[f64]) -> Option<String> {
-    let mut worst: Option<(f64, usize)> = None;
-    for (j, (v, [lo, hi])) in latest.iter().zip(&m.dynamics.expert_range).enumerate() {
-        let width = (hi - lo).max(1e-9);
-        let out = if v > hi {
-            (v - hi) / width
-        } else if v < lo {
-            (lo - v) / width
-        } else {
-            0.0
-        };
-        if out > 0.0 && worst.is_none_or(|(w, _)| out > w) {
-            worst = Some((out, j));
-        }
-    }
-    let (_, j) = worst?;
-    let [lo, hi] = m.dynamics.expert_range[j];
-    let name = &m.dynamics.features[j];
-    let dir = match (latest[j] > hi, name.as_str()) {
-        (false, "Exercise Number of goals met") => "keep moving to the next gate",
-        (true, "Exercise Number of goals met") => "slow down and stay clean",
-        (true, _) => "ease off",
-        (false, _) => "work more steadily",
-    };
-    Some(format!(
-        "{} {}; experts {}–{}: {dir}",
-        short(name),
-        shown(name, latest[j]),
-        shown(name, lo),
-        shown(name, hi)
-    ))
-}
-
-/// A dynamics feature's value as a trainee reads it, with its unit: the
-/// Vortex averages in percent, power in kW (the metric is in W), torque in
-/// N·m, engine speed in rpm.
-fn shown(name: &str, v: f64) -> String {
-    match name {
-        "Current Engine Power" => format!("{:.0} kW", v / 1000.0),
-        "Engine Torque" => format!("{v:.0} N·m"),
-        "Engine RPM (%)" => format!("{v:.0} rpm"),
-        // A dynamics feature only as its per-minute rate.
-        "Exercise Number of goals met" => format!("{v:.1} goals/min"),
-        _ => format!("{v:.0} %"),
-    }
-}
-
-/// The infraction with the most occurrences in what the safety model
-/// counts (the session so far, or the window).
-fn safety_advice(m: &Manifest, counts: &[f32], cost: f64) -> Option<String> {
-    let (j, n) = counts
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| **c > 0.0)
-        .max_by(|a, b| a.1.total_cmp(b.1))?;
-    let over = match m.safety.counts {
-        manifest::SafetyCounts::Session => "this session".to_string(),
-        manifest::SafetyCounts::Window => {
-            format!("in the last {:.0} s", m.window as f64 / m.sample_rate_hz)
-        }
-    };
-    Some(format!(
-        "{}: {n:.0} {over} (learned safety score −{cost:.0} of 100)",
-        short(&m.safety.features[j])
-    ))
 }
