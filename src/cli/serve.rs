@@ -123,12 +123,16 @@ pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         allowed_origins: args.allowed_origins,
         limits,
     };
+    // Registered before the server starts (and logs its address): a SIGTERM
+    // that comes right after the address line must find our handler, not the
+    // default action that kills the process without a flush.
+    let shutdown = ShutdownSignal::install().context("installing the SIGTERM/ctrl-c handlers")?;
     let mut server = excaval::server::Server::start(config)
         .await
         .context("starting the server")?;
     let stopper = server.stopper();
     tokio::spawn(async move {
-        shutdown_signal().await;
+        shutdown.recv().await;
         if let Some(s) = stopper {
             let _ = s.send(());
         }
@@ -137,18 +141,38 @@ pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Ctrl-C or SIGTERM.
-async fn shutdown_signal() {
+/// The process's shutdown signals (SIGTERM and ctrl-c), registered when
+/// installed — not when first awaited, as `tokio::signal::ctrl_c()` would.
+struct ShutdownSignal {
     #[cfg(unix)]
-    {
-        use tokio::signal::unix::{signal, SignalKind};
-        if let Ok(mut term) = signal(SignalKind::terminate()) {
-            tokio::select! {
-                _ = tokio::signal::ctrl_c() => {}
-                _ = term.recv() => {}
-            }
-            return;
+    terminate: tokio::signal::unix::Signal,
+    #[cfg(unix)]
+    interrupt: tokio::signal::unix::Signal,
+}
+
+impl ShutdownSignal {
+    /// Register both handlers now; needs the tokio runtime.
+    fn install() -> std::io::Result<Self> {
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{signal, SignalKind};
+            Ok(Self {
+                terminate: signal(SignalKind::terminate())?,
+                interrupt: signal(SignalKind::interrupt())?,
+            })
         }
+        #[cfg(not(unix))]
+        Ok(Self {})
     }
-    let _ = tokio::signal::ctrl_c().await;
+
+    /// The first SIGTERM or ctrl-c.
+    async fn recv(mut self) {
+        #[cfg(unix)]
+        tokio::select! {
+            _ = self.terminate.recv() => {}
+            _ = self.interrupt.recv() => {}
+        }
+        #[cfg(not(unix))]
+        let _ = tokio::signal::ctrl_c().await;
+    }
 }

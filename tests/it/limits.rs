@@ -145,6 +145,6 @@ async fn idle_connections_past_the_fd_limit_leave_healthz_answering() {
         .status();
     let exit = child.wait().expect("exits");
     let log = log.join().expect("log").join("\n");
-    assert!(exit.success(), "{log}");
+    assert!(exit.success(), "exit status {exit:?}: {log}");
     assert!(!log.contains("Too many open files"), "{log}");
 }

@@ -141,6 +141,29 @@ async fn sigterm_flushes_marks_sessions_interrupted_and_exits_0() {
     assert!(!storage.samples(&id).expect("samples").is_empty());
 }
 
+/// Regression: CI once saw a server killed by a SIGTERM sent 50 ms after
+/// its address line — the handler was registered in a task not yet polled.
+#[test]
+fn a_sigterm_right_after_the_address_line_is_a_clean_shutdown() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut command = Command::new(env!("CARGO_BIN_EXE_excaval"));
+    command
+        .args(["serve", "--addr", "127.0.0.1:0", "--rubric-only"])
+        .args(["--instructor-token", "t", "--db"])
+        .arg(dir.path().join("excaval.db"));
+    let server = spawn_serve(command);
+    let mut child = server.child;
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+    let exit = child.wait().expect("exits");
+    let log = server.rest.join().expect("log").join("\n");
+    assert!(exit.success(), "exit status {exit:?}: {log}");
+    assert!(log.contains("everything flushed"), "{log}");
+}
+
 /// Each thread of process `pid`: (name, niceness, CPUs it may run on), from /proc.
 #[cfg(target_os = "linux")]
 fn thread_niceness(pid: u32) -> Vec<(String, i32, String)> {
