@@ -34,6 +34,7 @@ pub mod fidelity;
 pub mod identity;
 pub mod live;
 pub mod operators;
+pub mod ppo;
 pub mod rubric;
 pub mod score;
 pub mod scripted_clients;

@@ -1,0 +1,207 @@
+//! The environment interface PPO trains on, a vector of environments
+//! stepped in parallel, and the toy task that tells PPO's bugs from the
+//! excavator task's difficulty.
+
+use serde::Serialize;
+
+/// What one step returns.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Transition {
+    /// The observation after the step (before any reset).
+    pub obs: Vec<f64>,
+    /// The weighted reward the policy learns from.
+    pub reward: f64,
+    /// The reward's parts, in the order of [`Env::reward_parts`].
+    pub parts: Vec<f64>,
+    /// The episode reached a terminal state (its value is 0).
+    pub terminated: bool,
+    /// The episode was cut short (the step limit): its value is
+    /// bootstrapped, a time limit is not a terminal state.
+    pub truncated: bool,
+}
+
+/// An episodic task with continuous actions in [−1, 1].
+pub trait Env: Send {
+    /// Observation width.
+    fn obs_dim(&self) -> usize;
+    /// Action width.
+    fn act_dim(&self) -> usize;
+    /// Names of the reward's parts (each logged on its own).
+    fn reward_parts(&self) -> Vec<&'static str>;
+    /// Start an episode; deterministic for a seed.
+    fn reset(&mut self, seed: u64) -> Result<Vec<f64>, super::PpoError>;
+    /// Apply one action (each component clipped to [−1, 1]).
+    fn step(&mut self, action: &[f64]) -> Result<Transition, super::PpoError>;
+}
+
+/// Environments stepped together, on up to `threads` threads; each keeps
+/// its own state, so the results do not depend on the thread count.
+pub struct VecEnv<E: Env> {
+    envs: Vec<E>,
+    threads: usize,
+}
+
+impl<E: Env> VecEnv<E> {
+    /// Wrap `envs`; `threads` ≥ 1.
+    pub fn new(envs: Vec<E>, threads: usize) -> Self {
+        Self {
+            envs,
+            threads: threads.max(1),
+        }
+    }
+
+    /// Number of environments.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// The first environment (for its dimensions and names).
+    pub fn first(&self) -> Option<&E> {
+        self.envs.first()
+    }
+
+    /// Reset every environment, environment `i` with `seeds[i]`.
+    pub fn reset(&mut self, seeds: &[u64]) -> Result<Vec<Vec<f64>>, super::PpoError> {
+        self.par_map(|e, i| e.reset(seeds[i]))
+    }
+
+    /// Reset environment `i` alone (its episode ended).
+    pub fn reset_one(&mut self, i: usize, seed: u64) -> Result<Vec<f64>, super::PpoError> {
+        match self.envs.get_mut(i) {
+            Some(e) => e.reset(seed),
+            None => Err(super::PpoError::Env(format!("no environment {i}"))),
+        }
+    }
+
+    /// Step environment `i` with `actions[i]`.
+    pub fn step(&mut self, actions: &[Vec<f64>]) -> Result<Vec<Transition>, super::PpoError> {
+        self.par_map(|e, i| e.step(&actions[i]))
+    }
+
+    /// Run `f` on every environment, in contiguous chunks per thread; the
+    /// results in environment order.
+    fn par_map<T: Send>(
+        &mut self,
+        f: impl Fn(&mut E, usize) -> Result<T, super::PpoError> + Sync,
+    ) -> Result<Vec<T>, super::PpoError> {
+        let chunk = self.envs.len().div_ceil(self.threads).max(1);
+        if self.threads == 1 || self.envs.len() <= 1 {
+            return self
+                .envs
+                .iter_mut()
+                .enumerate()
+                .map(|(i, e)| f(e, i))
+                .collect();
+        }
+        let f = &f;
+        let total = self.envs.len();
+        std::thread::scope(|s| {
+            let handles: Vec<_> = self
+                .envs
+                .chunks_mut(chunk)
+                .enumerate()
+                .map(|(c, envs)| {
+                    s.spawn(move || {
+                        envs.iter_mut()
+                            .enumerate()
+                            .map(|(k, e)| f(e, c * chunk + k))
+                            .collect::<Result<Vec<T>, _>>()
+                    })
+                })
+                .collect();
+            let mut out = Vec::with_capacity(total);
+            for h in handles {
+                match h.join() {
+                    Ok(r) => out.extend(r?),
+                    Err(_) => {
+                        return Err(super::PpoError::Env(
+                            "an environment thread panicked".into(),
+                        ))
+                    }
+                }
+            }
+            Ok(out)
+        })
+    }
+}
+
+/// The toy task: a point in the plane moved by the action (a velocity),
+/// rewarded by −distance to a target drawn per episode; solved when the
+/// policy ends its episodes near the target.
+#[derive(Debug, Clone)]
+pub struct PointReach {
+    pos: [f64; 2],
+    target: [f64; 2],
+    steps: usize,
+    /// Episode length, steps.
+    pub max_steps: usize,
+}
+
+impl PointReach {
+    /// Episodes of `max_steps` steps.
+    pub fn new(max_steps: usize) -> Self {
+        Self {
+            pos: [0.0; 2],
+            target: [0.0; 2],
+            steps: 0,
+            max_steps,
+        }
+    }
+
+    /// Distance from the point to the target.
+    pub fn distance(&self) -> f64 {
+        ((self.pos[0] - self.target[0]).powi(2) + (self.pos[1] - self.target[1]).powi(2)).sqrt()
+    }
+
+    fn obs(&self) -> Vec<f64> {
+        vec![
+            self.pos[0],
+            self.pos[1],
+            self.target[0] - self.pos[0],
+            self.target[1] - self.pos[1],
+        ]
+    }
+}
+
+impl Env for PointReach {
+    fn obs_dim(&self) -> usize {
+        4
+    }
+
+    fn act_dim(&self) -> usize {
+        2
+    }
+
+    fn reward_parts(&self) -> Vec<&'static str> {
+        vec!["distance"]
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Vec<f64>, super::PpoError> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        self.pos = [0.0; 2];
+        self.target = [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)];
+        self.steps = 0;
+        Ok(self.obs())
+    }
+
+    fn step(&mut self, action: &[f64]) -> Result<Transition, super::PpoError> {
+        for (p, a) in self.pos.iter_mut().zip(action) {
+            *p += 0.1 * a.clamp(-1.0, 1.0);
+        }
+        self.steps += 1;
+        let reward = -self.distance();
+        Ok(Transition {
+            obs: self.obs(),
+            reward,
+            parts: vec![reward],
+            terminated: false,
+            truncated: self.steps >= self.max_steps,
+        })
+    }
+}

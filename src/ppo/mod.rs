@@ -1,0 +1,31 @@
+//! Offline PPO: policies trained in the simulator with the learned score as
+//! reward (the paper's §4–5 validation of its score).
+//!
+//! - [`mlp`], [`policy`], [`adam`]: the actor-critic on nalgebra with
+//!   hand-derived gradients and PyTorch's Adam (docs/PPO.md says why not a
+//!   tensor library);
+//! - [`normalize`]: observation and reward statistics, saved with a policy;
+//! - [`env`]: the environment interface, a parallel vector of them, the toy
+//!   task;
+//! - [`train`]: the PPO loop.
+
+pub mod adam;
+pub mod env;
+pub mod mlp;
+pub mod normalize;
+pub mod policy;
+pub mod train;
+
+pub use env::{Env, PointReach, Transition, VecEnv};
+pub use train::{Hyper, Learner, UpdateLog};
+
+/// Errors of training and running policies.
+#[derive(Debug, thiserror::Error)]
+pub enum PpoError {
+    /// A setting is out of range or inconsistent.
+    #[error("invalid PPO configuration: {0}")]
+    Config(String),
+    /// An environment failed.
+    #[error("environment: {0}")]
+    Env(String),
+}

@@ -1,0 +1,492 @@
+//! The PPO loop (CleanRL's `ppo_continuous_action`): rollouts from a
+//! vector of environments, GAE, clipped-surrogate epochs over shuffled
+//! minibatches, both learning rates annealed linearly to zero. A truncated
+//! episode's last reward gets γ·V(its final observation) added, so a time
+//! limit is not learned as a terminal state. No wall-clock time in here: the
+//! caller measures speed, so a run's log is reproducible bit for bit.
+
+use nalgebra::DMatrix;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::adam::{clip_grad_norm, Adam};
+use super::env::{Env, VecEnv};
+use super::normalize::{ObsNorm, RewardScale};
+use super::policy::{ActorCritic, LossCoefs, LossParts, Minibatch};
+use super::PpoError;
+
+/// PPO's hyperparameters (defaults: CleanRL's, with the paper's learning
+/// rates and ELU 2 × 64 networks).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Hyper {
+    /// Environments stepped together.
+    pub envs: usize,
+    /// Steps per environment per rollout.
+    pub rollout: usize,
+    /// Minibatches per epoch.
+    pub minibatches: usize,
+    /// Epochs per update.
+    pub epochs: usize,
+    /// Actor learning rate (log σ included).
+    pub lr_actor: f64,
+    /// Critic learning rate.
+    pub lr_critic: f64,
+    /// Anneal both learning rates linearly to 0 over the run.
+    pub anneal_lr: bool,
+    /// Discount.
+    pub gamma: f64,
+    /// GAE λ.
+    pub gae_lambda: f64,
+    /// Gradient-norm clip over every parameter.
+    pub max_grad_norm: f64,
+    /// Adam's ε.
+    pub adam_eps: f64,
+    /// Hidden layer widths.
+    pub hidden: Vec<usize>,
+    /// The loss coefficients.
+    pub loss: LossCoefs,
+}
+
+impl Default for Hyper {
+    fn default() -> Self {
+        Self {
+            envs: 8,
+            rollout: 256,
+            minibatches: 32,
+            epochs: 10,
+            lr_actor: 3e-4,
+            lr_critic: 1e-3,
+            anneal_lr: true,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            max_grad_norm: 0.5,
+            adam_eps: 1e-5,
+            hidden: vec![64, 64],
+            loss: LossCoefs {
+                clip: 0.2,
+                clip_value: true,
+                ent_coef: 0.0,
+                vf_coef: 0.5,
+                norm_adv: true,
+            },
+        }
+    }
+}
+
+/// One update's log line.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct UpdateLog {
+    /// Update number, from 1.
+    pub update: usize,
+    /// Environment steps so far (all environments).
+    pub global_step: u64,
+    /// Episodes that ended in this update's rollout.
+    pub episodes: usize,
+    /// Their mean return (unscaled reward), `None` when none ended.
+    pub episodic_return: Option<f64>,
+    /// Their mean length, steps.
+    pub episodic_length: Option<f64>,
+    /// Their mean sum of each reward part (the environment's part names).
+    pub parts: Vec<Option<f64>>,
+    /// The actor's learning rate this update.
+    pub lr_actor: f64,
+    /// Means over the update's minibatches.
+    pub loss: LossParts,
+    /// 1 − Var(returns − values)/Var(returns) over the rollout.
+    pub explained_variance: f64,
+}
+
+/// The learner's whole state: what a checkpoint holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Learner {
+    /// The networks.
+    pub net: ActorCritic,
+    /// Observation statistics.
+    pub obs_norm: ObsNorm,
+    /// Reward scaling statistics.
+    pub reward_scale: RewardScale,
+    /// Actor optimiser.
+    pub adam_actor: Adam,
+    /// Critic optimiser.
+    pub adam_critic: Adam,
+    /// Hyperparameters.
+    pub hyper: Hyper,
+    /// The run's seed.
+    pub seed: u64,
+    /// Updates done.
+    pub updates_done: usize,
+    /// Environment steps done.
+    pub global_step: u64,
+}
+
+/// SplitMix64: independent seeds from one.
+pub fn mix(seed: u64, a: u64, b: u64) -> u64 {
+    let mut z =
+        seed ^ a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl Learner {
+    /// A fresh learner for `obs` × `act`, seeded.
+    pub fn new(obs: usize, act: usize, hyper: Hyper, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 0, 0));
+        let net = ActorCritic::new(obs, act, &hyper.hidden, &mut rng);
+        let sizes = |p: &[&[f64]]| p.iter().map(|t| t.len()).collect::<Vec<_>>();
+        let params = net.params();
+        let (actor, critic) = params.split_at(net.actor_tensors());
+        Self {
+            adam_actor: Adam::new(hyper.lr_actor, hyper.adam_eps, &sizes(actor)),
+            adam_critic: Adam::new(hyper.lr_critic, hyper.adam_eps, &sizes(critic)),
+            obs_norm: ObsNorm::new(obs),
+            reward_scale: RewardScale::new(hyper.envs, hyper.gamma),
+            net,
+            hyper,
+            seed,
+            updates_done: 0,
+            global_step: 0,
+        }
+    }
+
+    /// Normalised observations as columns, updating the statistics first
+    /// when `learn`.
+    fn normalise(&mut self, raw: &[Vec<f64>], learn: bool) -> DMatrix<f64> {
+        if learn {
+            self.obs_norm.rms.update(raw.iter().map(|o| o.as_slice()));
+        }
+        let n = self.net.obs_dim();
+        let mut m = DMatrix::zeros(n, raw.len());
+        for (j, o) in raw.iter().enumerate() {
+            let mut x = o.clone();
+            self.obs_norm.apply(&mut x);
+            m.column_mut(j).copy_from_slice(&x);
+        }
+        m
+    }
+
+    /// Train for `updates` more updates (one rollout of `envs × rollout`
+    /// steps each); `on_update` sees each log line as it is made. Episode
+    /// `k` of environment `i` in update `u` is reset with seed
+    /// `mix(seed, i, …)`: the run is a function of its seed.
+    pub fn train<E: Env>(
+        &mut self,
+        envs: &mut VecEnv<E>,
+        updates: usize,
+        total_updates: usize,
+        mut on_update: impl FnMut(&UpdateLog),
+    ) -> Result<Vec<UpdateLog>, PpoError> {
+        let h = self.hyper.clone();
+        if envs.len() != h.envs {
+            return Err(PpoError::Config(format!(
+                "{} environments given, the hyperparameters say {}",
+                envs.len(),
+                h.envs
+            )));
+        }
+        let parts_n = envs.first().map_or(0, |e| e.reward_parts().len());
+        let mut episode_counter = vec![0u64; h.envs];
+        let seed_of = |i: usize, k: u64, seed: u64| mix(seed, 1 + i as u64, k);
+        let first_seeds: Vec<u64> = (0..h.envs)
+            .map(|i| seed_of(i, self.updates_done as u64 * 1_000_003, self.seed))
+            .collect();
+        let mut raw_obs = envs.reset(&first_seeds)?;
+        let mut ep_return = vec![0.0; h.envs];
+        let mut ep_len = vec![0usize; h.envs];
+        let mut ep_parts = vec![vec![0.0; parts_n]; h.envs];
+        let mut logs = Vec::new();
+        for _ in 0..updates {
+            let update = self.updates_done + 1;
+            let mut rng = ChaCha8Rng::seed_from_u64(mix(self.seed, 2, update as u64));
+            let frac = if h.anneal_lr {
+                1.0 - (update as f64 - 1.0) / total_updates.max(1) as f64
+            } else {
+                1.0
+            };
+            self.adam_actor.lr = frac * h.lr_actor;
+            self.adam_critic.lr = frac * h.lr_critic;
+            let (n_env, t_max) = (h.envs, h.rollout);
+            let mut obs_buf: Vec<DMatrix<f64>> = Vec::with_capacity(t_max);
+            let mut act_buf: Vec<DMatrix<f64>> = Vec::with_capacity(t_max);
+            let mut logp_buf = Vec::with_capacity(t_max);
+            let mut val_buf = Vec::with_capacity(t_max);
+            let mut rew_buf = Vec::with_capacity(t_max);
+            let mut done_buf = Vec::with_capacity(t_max);
+            let (mut finished, mut fin_return, mut fin_len) = (0usize, 0.0, 0.0);
+            let mut fin_parts = vec![0.0; parts_n];
+            for _ in 0..t_max {
+                let obs = self.normalise(&raw_obs, true);
+                let (actions, logp, values) = self.net.act(&obs, &mut rng);
+                let action_rows: Vec<Vec<f64>> = actions
+                    .column_iter()
+                    .map(|c| c.iter().copied().collect())
+                    .collect();
+                let steps = envs.step(&action_rows)?;
+                let rewards: Vec<f64> = steps.iter().map(|s| s.reward).collect();
+                let ended: Vec<bool> = steps.iter().map(|s| s.terminated || s.truncated).collect();
+                let mut scaled = self.reward_scale.scale(&rewards, &ended);
+                // Bootstrap truncated episodes from their final observation.
+                let truncated: Vec<usize> = (0..n_env)
+                    .filter(|&i| steps[i].truncated && !steps[i].terminated)
+                    .collect();
+                if !truncated.is_empty() {
+                    let finals: Vec<Vec<f64>> =
+                        truncated.iter().map(|&i| steps[i].obs.clone()).collect();
+                    let finals = self.normalise(&finals, false);
+                    let v = self.net.value(&finals);
+                    for (k, &i) in truncated.iter().enumerate() {
+                        scaled[i] += h.gamma * v[k];
+                    }
+                }
+                let mut reset_ids = Vec::new();
+                for (i, s) in steps.iter().enumerate() {
+                    ep_return[i] += s.reward;
+                    ep_len[i] += 1;
+                    for (acc, p) in ep_parts[i].iter_mut().zip(&s.parts) {
+                        *acc += p;
+                    }
+                    raw_obs[i] = s.obs.clone();
+                    if ended[i] {
+                        finished += 1;
+                        fin_return += ep_return[i];
+                        fin_len += ep_len[i] as f64;
+                        for (f, p) in fin_parts.iter_mut().zip(&ep_parts[i]) {
+                            *f += p;
+                        }
+                        ep_return[i] = 0.0;
+                        ep_len[i] = 0;
+                        ep_parts[i].iter_mut().for_each(|p| *p = 0.0);
+                        reset_ids.push(i);
+                    }
+                }
+                for i in reset_ids {
+                    episode_counter[i] += 1;
+                    let seed =
+                        seed_of(i, update as u64 * 1_000_003 + episode_counter[i], self.seed);
+                    raw_obs[i] = envs.reset_one(i, seed)?;
+                }
+                obs_buf.push(obs);
+                act_buf.push(actions);
+                logp_buf.push(logp);
+                val_buf.push(values);
+                rew_buf.push(scaled);
+                done_buf.push(ended);
+            }
+            self.global_step += (n_env * t_max) as u64;
+            // GAE over the rollout.
+            let last_obs = self.normalise(&raw_obs, false);
+            let next_value = self.net.value(&last_obs);
+            let mut adv = vec![vec![0.0; n_env]; t_max];
+            let mut last = vec![0.0; n_env];
+            for t in (0..t_max).rev() {
+                for i in 0..n_env {
+                    let not_done = if done_buf[t][i] { 0.0 } else { 1.0 };
+                    let next_v = if t + 1 == t_max {
+                        next_value[i]
+                    } else {
+                        val_buf[t + 1][i]
+                    };
+                    let delta = rew_buf[t][i] + h.gamma * next_v * not_done - val_buf[t][i];
+                    last[i] = delta + h.gamma * h.gae_lambda * not_done * last[i];
+                    adv[t][i] = last[i];
+                }
+            }
+            // Flatten (t, i) → t·n_env + i.
+            let batch = n_env * t_max;
+            let obs_dim = self.net.obs_dim();
+            let act_dim = self.net.act_dim();
+            let mut b_obs = DMatrix::zeros(obs_dim, batch);
+            let mut b_act = DMatrix::zeros(act_dim, batch);
+            let (mut b_logp, mut b_adv, mut b_ret, mut b_val) = (
+                Vec::with_capacity(batch),
+                Vec::with_capacity(batch),
+                Vec::with_capacity(batch),
+                Vec::with_capacity(batch),
+            );
+            for t in 0..t_max {
+                for i in 0..n_env {
+                    let k = t * n_env + i;
+                    b_obs.column_mut(k).copy_from(&obs_buf[t].column(i));
+                    b_act.column_mut(k).copy_from(&act_buf[t].column(i));
+                    b_logp.push(logp_buf[t][i]);
+                    b_adv.push(adv[t][i]);
+                    b_ret.push(adv[t][i] + val_buf[t][i]);
+                    b_val.push(val_buf[t][i]);
+                }
+            }
+            let mb_size = (batch / h.minibatches.max(1)).max(1);
+            let mut order: Vec<usize> = (0..batch).collect();
+            let mut sum = LossParts::default();
+            let mut count = 0.0;
+            let split = self.net.actor_tensors();
+            for _ in 0..h.epochs {
+                order.shuffle(&mut rng);
+                for idx in order.chunks(mb_size) {
+                    let mb = Minibatch {
+                        obs: b_obs.select_columns(idx),
+                        actions: b_act.select_columns(idx),
+                        logp: idx.iter().map(|&k| b_logp[k]).collect(),
+                        adv: idx.iter().map(|&k| b_adv[k]).collect(),
+                        returns: idx.iter().map(|&k| b_ret[k]).collect(),
+                        values: idx.iter().map(|&k| b_val[k]).collect(),
+                    };
+                    let (parts, mut grad) = self.net.loss_and_grad(&mb, &h.loss);
+                    clip_grad_norm(&mut grad.params_mut(), h.max_grad_norm);
+                    let grads = grad.params();
+                    let (g_actor, g_critic) = grads.split_at(split);
+                    let mut params = self.net.params_mut();
+                    let (p_actor, p_critic) = params.split_at_mut(split);
+                    self.adam_actor.step(p_actor, g_actor);
+                    self.adam_critic.step(p_critic, g_critic);
+                    sum.loss += parts.loss;
+                    sum.policy += parts.policy;
+                    sum.value += parts.value;
+                    sum.entropy += parts.entropy;
+                    sum.approx_kl += parts.approx_kl;
+                    sum.clip_frac += parts.clip_frac;
+                    count += 1.0;
+                }
+            }
+            let c = if count > 0.0 { count } else { 1.0 };
+            let mean_loss = LossParts {
+                loss: sum.loss / c,
+                policy: sum.policy / c,
+                value: sum.value / c,
+                entropy: sum.entropy / c,
+                approx_kl: sum.approx_kl / c,
+                clip_frac: sum.clip_frac / c,
+            };
+            self.updates_done = update;
+            let per = |x: f64| (finished > 0).then(|| x / finished as f64);
+            let log = UpdateLog {
+                update,
+                global_step: self.global_step,
+                episodes: finished,
+                episodic_return: per(fin_return),
+                episodic_length: per(fin_len),
+                parts: fin_parts.iter().map(|&p| per(p)).collect(),
+                lr_actor: self.adam_actor.lr,
+                loss: mean_loss,
+                explained_variance: explained_variance(&b_val, &b_ret),
+            };
+            on_update(&log);
+            logs.push(log);
+        }
+        Ok(logs)
+    }
+
+    /// The policy's deterministic action for one raw observation (frozen
+    /// statistics), each component clipped to [−1, 1].
+    pub fn act_deterministic(&self, raw: &[f64]) -> Vec<f64> {
+        let mut x = raw.to_vec();
+        self.obs_norm.apply(&mut x);
+        let obs = DMatrix::from_column_slice(x.len(), 1, &x);
+        self.net
+            .mean_action(&obs)
+            .iter()
+            .map(|a| a.clamp(-1.0, 1.0))
+            .collect()
+    }
+}
+
+/// 1 − Var(y − ŷ)/Var(y) (NaN when Var(y) = 0, as CleanRL's).
+pub fn explained_variance(pred: &[f64], y: &[f64]) -> f64 {
+    let var = |v: &[f64]| {
+        let n = v.len().max(1) as f64;
+        let m = v.iter().sum::<f64>() / n;
+        v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n
+    };
+    let vy = var(y);
+    if vy == 0.0 {
+        return f64::NAN;
+    }
+    let diff: Vec<f64> = y.iter().zip(pred).map(|(a, b)| a - b).collect();
+    1.0 - var(&diff) / vy
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ppo::env::PointReach;
+
+    /// Mean final distance of `episodes` deterministic episodes.
+    fn final_distance(learner: Option<&Learner>, episodes: u64) -> f64 {
+        let mut total = 0.0;
+        for k in 0..episodes {
+            let mut env = PointReach::new(30);
+            let mut obs = env.reset(10_000 + k).expect("reset");
+            loop {
+                let a = match learner {
+                    Some(l) => l.act_deterministic(&obs),
+                    None => vec![0.0, 0.0],
+                };
+                let t = env.step(&a).expect("step");
+                obs = t.obs;
+                if t.truncated {
+                    break;
+                }
+            }
+            total += env.distance();
+        }
+        total / episodes as f64
+    }
+
+    fn toy_hyper() -> Hyper {
+        Hyper {
+            envs: 4,
+            rollout: 128,
+            minibatches: 8,
+            epochs: 10,
+            ..Hyper::default()
+        }
+    }
+
+    #[test]
+    fn ppo_solves_the_point_reaching_toy_task() {
+        let hyper = toy_hyper();
+        let mut learner = Learner::new(4, 2, hyper.clone(), 5);
+        let mut envs = VecEnv::new((0..hyper.envs).map(|_| PointReach::new(30)).collect(), 2);
+        let updates = 60;
+        let logs = learner
+            .train(&mut envs, updates, updates, |_| {})
+            .expect("train");
+        let before = final_distance(None, 50);
+        let after = final_distance(Some(&learner), 50);
+        let first = logs
+            .iter()
+            .find_map(|l| l.episodic_return)
+            .expect("episodes");
+        let last = logs
+            .iter()
+            .rev()
+            .find_map(|l| l.episodic_return)
+            .expect("episodes");
+        eprintln!("final distance {before:.3} -> {after:.3}; return {first:.2} -> {last:.2}");
+        assert!(
+            after < 0.1,
+            "final distance {after} (standing still: {before})"
+        );
+        assert!(last > first);
+    }
+
+    #[test]
+    fn training_is_a_function_of_the_seed_whatever_the_threads() {
+        let hyper = toy_hyper();
+        let run = |threads| {
+            let mut learner = Learner::new(4, 2, hyper.clone(), 9);
+            let mut envs = VecEnv::new(
+                (0..hyper.envs).map(|_| PointReach::new(30)).collect(),
+                threads,
+            );
+            let logs = learner.train(&mut envs, 3, 3, |_| {}).expect("train");
+            (
+                serde_json::to_string(&learner).expect("json"),
+                format!("{logs:?}"),
+            )
+        };
+        assert_eq!(run(1), run(3));
+    }
+}
