@@ -10,6 +10,7 @@ use tokio_tungstenite::tungstenite::Message;
 
 use crate::api::protocol::{ClientMsg, ServerMsg, VERSION};
 use crate::operators::{Observation, ScriptedOperator, Style};
+use crate::ppo::pilot::PolicyPilot;
 use crate::sim::{ExerciseEvent, JointState, SimEvent};
 
 /// Driving settings.
@@ -30,6 +31,10 @@ pub struct DriveConfig {
     pub trainee: Option<String>,
     /// The trainee's credential, sent in `hello`.
     pub credential: Option<String>,
+    /// Drive with this trained policy instead of the scripted `style`; the
+    /// session is ended once the policy's episode would end (every goal or
+    /// its step limit).
+    pub policy: Option<std::sync::Arc<crate::ppo::PolicyFile>>,
 }
 
 /// What one driven session saw.
@@ -51,6 +56,8 @@ pub struct DrivenSession {
     pub learned: Option<crate::api::protocol::LearnedSession>,
     /// `score` frames that carried a learned score.
     pub learned_frames: u64,
+    /// Goals a policy reached by its own rule (driving with `policy`).
+    pub policy_goals: Option<usize>,
 }
 
 /// Errors driving.
@@ -89,6 +96,15 @@ pub async fn run(config: &DriveConfig) -> Result<Vec<DrivenSession>, DriveError>
     Ok(out)
 }
 
+/// The driver's name in trainee ids: the style, or `policy`.
+fn pilot_name(c: &DriveConfig) -> &'static str {
+    if c.policy.is_some() {
+        "policy"
+    } else {
+        c.style.name()
+    }
+}
+
 async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
     let config = tokio_tungstenite::tungstenite::protocol::WebSocketConfig::default()
         .read_buffer_size(crate::api::protocol::READ_BUFFER_BYTES);
@@ -101,8 +117,8 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
         trainee_id: c
             .trainee
             .clone()
-            .unwrap_or_else(|| format!("driver-{}-{k}", c.style.name())),
-        name: format!("Scripted {} {k}", c.style.name()),
+            .unwrap_or_else(|| format!("driver-{}-{k}", pilot_name(c))),
+        name: format!("Scripted {} {k}", pilot_name(c)),
         exercise: "arc_swipe".into(),
         seed: Some(c.seed + k as u64),
         credential: c.credential.clone(),
@@ -112,6 +128,8 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
         .await
         .map_err(|e| e.to_string())?;
     let mut operator: Option<(ScriptedOperator, crate::sim::Course)> = None;
+    let mut pilot: Option<PolicyPilot> = None;
+    let mut ended = false;
     let (mut session_id, mut seq, mut next_gate, mut states) = (String::new(), 0u64, 0usize, 0u64);
     let mut last_time = 0.0;
     let mut sent: HashMap<u64, Instant> = HashMap::new();
@@ -132,6 +150,10 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                 ..
             } => {
                 session_id = id;
+                if let Some(file) = &c.policy {
+                    pilot =
+                        Some(PolicyPilot::new(file, course.clone()).map_err(|e| e.to_string())?);
+                }
                 operator = Some((ScriptedOperator::new(c.style, &course), course));
             }
             ServerMsg::State {
@@ -139,6 +161,7 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                 seq: applied,
                 joints,
                 tip,
+                bodies,
                 ..
             } => {
                 states += 1;
@@ -161,7 +184,22 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                 };
                 let dt = (time - last_time).max(1e-3);
                 last_time = time;
-                let sp = op.act(&obs, dt);
+                let sp = match pilot.as_mut() {
+                    Some(p) => {
+                        if p.finished() && !ended {
+                            ended = true;
+                            let end = ClientMsg::End { v: VERSION };
+                            tx.send(Message::Text(text(&end)?.into()))
+                                .await
+                                .map_err(|e| e.to_string())?;
+                        }
+                        match p.on_state(time, &joints, tip, &bodies, engine_rpm) {
+                            Some(sp) => sp,
+                            None => continue,
+                        }
+                    }
+                    None => op.act(&obs, dt),
+                };
                 seq += 1;
                 let m = ClientMsg::Setpoints {
                     v: VERSION,
@@ -211,6 +249,7 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                     learned,
                     learned_frames,
                     latencies_ms: latencies,
+                    policy_goals: pilot.as_ref().map(PolicyPilot::goals),
                 });
             }
             ServerMsg::Error { code, message, .. } => {

@@ -28,13 +28,23 @@ pub struct DriveArgs {
     /// The trainee's credential from enrolment.
     #[arg(long, env = "EXCAVAL_CREDENTIAL", hide_env_values = true)]
     pub credential: Option<String>,
+    /// Drive with a trained policy (a policy.json of `excaval ppo train`)
+    /// instead of the scripted --operator; each session ends when the
+    /// policy's episode would (every goal, or its step limit).
+    #[arg(long, env = "EXCAVAL_POLICY")]
+    pub policy: Option<std::path::PathBuf>,
     /// Print one JSON object per session.
     #[arg(long)]
     pub json: bool,
 }
 
 pub async fn drive(args: DriveArgs) -> anyhow::Result<()> {
+    let policy = match &args.policy {
+        Some(p) => Some(std::sync::Arc::new(excaval::ppo::PolicyFile::load(p)?)),
+        None => None,
+    };
     let config = excaval::scripted_clients::DriveConfig {
+        policy,
         url: args.url,
         style: args.operator,
         sessions: args.sessions.max(1),

@@ -7,6 +7,7 @@ mod evaluate;
 mod export;
 mod fidelity;
 mod import;
+mod ppo;
 mod progress;
 mod rubric_check;
 mod score;
@@ -53,6 +54,10 @@ enum Command {
     /// file: per-session features and relations side by side, optionally as
     /// a Markdown report with plots.
     Fidelity(fidelity::FidelityArgs),
+    /// Offline PPO: train a policy in the simulator with the learned score
+    /// as reward, and evaluate it.
+    #[command(subcommand)]
+    Ppo(ppo::PpoCommand),
 }
 
 /// The database flag every storing command shares.
@@ -118,6 +123,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Export(a) => export::export(a),
         Command::RubricCheck(a) => rubric_check::rubric_check(a),
         Command::Score(a) => score::score(a),
+        Command::Ppo(c) => ppo::ppo(c),
         Command::Evaluate(a) => evaluate::evaluate(a),
         Command::Fidelity(a) => fidelity::fidelity(a),
     }

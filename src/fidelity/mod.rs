@@ -11,7 +11,7 @@
 
 pub mod features;
 pub mod report;
-mod svg;
+pub(crate) mod svg;
 
 use serde::Serialize;
 

@@ -10,13 +10,22 @@
 //! - [`train`]: the PPO loop.
 
 pub mod adam;
+pub mod checkpoint;
 pub mod env;
+pub mod eval;
+pub mod excavator;
 pub mod mlp;
 pub mod normalize;
+pub mod onnx;
+pub mod pilot;
 pub mod policy;
+pub mod run;
+pub mod table5;
 pub mod train;
 
+pub use checkpoint::{Policy, PolicyFile};
 pub use env::{Env, PointReach, Transition, VecEnv};
+pub use run::{run, TrainConfig};
 pub use train::{Hyper, Learner, UpdateLog};
 
 /// Errors of training and running policies.

@@ -206,7 +206,13 @@ impl ActorCritic {
                     dvalue[(0, j)] = c.vf_coef * err / nf;
                 } else {
                     parts.value += 0.5 * err_c * err_c / nf;
-                    // The clamp is flat there: no gradient.
+                    // The clipped branch: its clamp is flat outside
+                    // [−ε, ε] (no gradient) but passes it inside, bounds
+                    // included as torch's, where v_old + (v − v_old) can
+                    // round away from v and win the max.
+                    if (v - mb.values[j]).abs() <= c.clip {
+                        dvalue[(0, j)] = c.vf_coef * err_c / nf;
+                    }
                 }
             } else {
                 parts.value += 0.5 * err * err / nf;

@@ -122,6 +122,16 @@ pub struct Learner {
     pub global_step: u64,
 }
 
+/// Where each environment's episode stands between updates.
+#[derive(Debug, Clone)]
+pub struct Rollout {
+    raw_obs: Vec<Vec<f64>>,
+    episodes: Vec<u64>,
+    ep_return: Vec<f64>,
+    ep_len: Vec<usize>,
+    ep_parts: Vec<Vec<f64>>,
+}
+
 /// SplitMix64: independent seeds from one.
 pub fn mix(seed: u64, a: u64, b: u64) -> u64 {
     let mut z =
@@ -168,18 +178,11 @@ impl Learner {
         m
     }
 
-    /// Train for `updates` more updates (one rollout of `envs × rollout`
-    /// steps each); `on_update` sees each log line as it is made. Episode
-    /// `k` of environment `i` in update `u` is reset with seed
-    /// `mix(seed, i, …)`: the run is a function of its seed.
-    pub fn train<E: Env>(
-        &mut self,
-        envs: &mut VecEnv<E>,
-        updates: usize,
-        total_updates: usize,
-        mut on_update: impl FnMut(&UpdateLog),
-    ) -> Result<Vec<UpdateLog>, PpoError> {
-        let h = self.hyper.clone();
+    /// Reset every environment for a run (or a resumed one): episode `k`
+    /// of environment `i` is reset with seed `mix(seed, 1 + i, …)`, so a
+    /// run is a function of its seed.
+    pub fn start<E: Env>(&self, envs: &mut VecEnv<E>) -> Result<Rollout, PpoError> {
+        let h = &self.hyper;
         if envs.len() != h.envs {
             return Err(PpoError::Config(format!(
                 "{} environments given, the hyperparameters say {}",
@@ -188,15 +191,50 @@ impl Learner {
             )));
         }
         let parts_n = envs.first().map_or(0, |e| e.reward_parts().len());
-        let mut episode_counter = vec![0u64; h.envs];
-        let seed_of = |i: usize, k: u64, seed: u64| mix(seed, 1 + i as u64, k);
-        let first_seeds: Vec<u64> = (0..h.envs)
-            .map(|i| seed_of(i, self.updates_done as u64 * 1_000_003, self.seed))
+        let seeds: Vec<u64> = (0..h.envs)
+            .map(|i| {
+                mix(
+                    self.seed,
+                    1 + i as u64,
+                    self.updates_done as u64 * 1_000_003,
+                )
+            })
             .collect();
-        let mut raw_obs = envs.reset(&first_seeds)?;
-        let mut ep_return = vec![0.0; h.envs];
-        let mut ep_len = vec![0usize; h.envs];
-        let mut ep_parts = vec![vec![0.0; parts_n]; h.envs];
+        Ok(Rollout {
+            raw_obs: envs.reset(&seeds)?,
+            episodes: vec![0; h.envs],
+            ep_return: vec![0.0; h.envs],
+            ep_len: vec![0; h.envs],
+            ep_parts: vec![vec![0.0; parts_n]; h.envs],
+        })
+    }
+
+    /// Train for `updates` more updates (one rollout of `envs × rollout`
+    /// steps each) of a run of `total_updates` (the learning-rate schedule);
+    /// `on_update` sees each log line as it is made. Episodes go on across
+    /// calls with the same `rollout`.
+    pub fn train<E: Env>(
+        &mut self,
+        envs: &mut VecEnv<E>,
+        state: &mut Rollout,
+        updates: usize,
+        total_updates: usize,
+        mut on_update: impl FnMut(&UpdateLog),
+    ) -> Result<Vec<UpdateLog>, PpoError> {
+        let h = self.hyper.clone();
+        if envs.len() != h.envs || state.raw_obs.len() != h.envs {
+            return Err(PpoError::Config(
+                "the environments are not the ones started".into(),
+            ));
+        }
+        let parts_n = state.ep_parts.first().map_or(0, Vec::len);
+        let Rollout {
+            raw_obs,
+            episodes: episode_counter,
+            ep_return,
+            ep_len,
+            ep_parts,
+        } = state;
         let mut logs = Vec::new();
         for _ in 0..updates {
             let update = self.updates_done + 1;
@@ -218,7 +256,7 @@ impl Learner {
             let (mut finished, mut fin_return, mut fin_len) = (0usize, 0.0, 0.0);
             let mut fin_parts = vec![0.0; parts_n];
             for _ in 0..t_max {
-                let obs = self.normalise(&raw_obs, true);
+                let obs = self.normalise(raw_obs, true);
                 let (actions, logp, values) = self.net.act(&obs, &mut rng);
                 let action_rows: Vec<Vec<f64>> = actions
                     .column_iter()
@@ -264,8 +302,8 @@ impl Learner {
                 }
                 for i in reset_ids {
                     episode_counter[i] += 1;
-                    let seed =
-                        seed_of(i, update as u64 * 1_000_003 + episode_counter[i], self.seed);
+                    let k = update as u64 * 1_000_003 + episode_counter[i];
+                    let seed = mix(self.seed, 1 + i as u64, k);
                     raw_obs[i] = envs.reset_one(i, seed)?;
                 }
                 obs_buf.push(obs);
@@ -277,7 +315,7 @@ impl Learner {
             }
             self.global_step += (n_env * t_max) as u64;
             // GAE over the rollout.
-            let last_obs = self.normalise(&raw_obs, false);
+            let last_obs = self.normalise(raw_obs, false);
             let next_value = self.net.value(&last_obs);
             let mut adv = vec![vec![0.0; n_env]; t_max];
             let mut last = vec![0.0; n_env];
@@ -378,17 +416,13 @@ impl Learner {
         Ok(logs)
     }
 
-    /// The policy's deterministic action for one raw observation (frozen
-    /// statistics), each component clipped to [−1, 1].
-    pub fn act_deterministic(&self, raw: &[f64]) -> Vec<f64> {
-        let mut x = raw.to_vec();
-        self.obs_norm.apply(&mut x);
-        let obs = DMatrix::from_column_slice(x.len(), 1, &x);
-        self.net
-            .mean_action(&obs)
-            .iter()
-            .map(|a| a.clamp(-1.0, 1.0))
-            .collect()
+    /// The policy as it stands (frozen statistics, the actor's mean).
+    pub fn policy(&self) -> super::checkpoint::Policy {
+        super::checkpoint::Policy::new(
+            self.net.actor.clone(),
+            self.obs_norm.clone(),
+            self.net.log_std.iter().copied().collect(),
+        )
     }
 }
 
@@ -420,7 +454,7 @@ mod tests {
             let mut obs = env.reset(10_000 + k).expect("reset");
             loop {
                 let a = match learner {
-                    Some(l) => l.act_deterministic(&obs),
+                    Some(l) => l.policy().act(&obs),
                     None => vec![0.0, 0.0],
                 };
                 let t = env.step(&a).expect("step");
@@ -450,8 +484,9 @@ mod tests {
         let mut learner = Learner::new(4, 2, hyper.clone(), 5);
         let mut envs = VecEnv::new((0..hyper.envs).map(|_| PointReach::new(30)).collect(), 2);
         let updates = 60;
+        let mut state = learner.start(&mut envs).expect("start");
         let logs = learner
-            .train(&mut envs, updates, updates, |_| {})
+            .train(&mut envs, &mut state, updates, updates, |_| {})
             .expect("train");
         let before = final_distance(None, 50);
         let after = final_distance(Some(&learner), 50);
@@ -481,7 +516,10 @@ mod tests {
                 (0..hyper.envs).map(|_| PointReach::new(30)).collect(),
                 threads,
             );
-            let logs = learner.train(&mut envs, 3, 3, |_| {}).expect("train");
+            let mut state = learner.start(&mut envs).expect("start");
+            let logs = learner
+                .train(&mut envs, &mut state, 3, 3, |_| {})
+                .expect("train");
             (
                 serde_json::to_string(&learner).expect("json"),
                 format!("{logs:?}"),

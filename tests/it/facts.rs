@@ -55,6 +55,7 @@ async fn pages_reports_and_the_scorer_share_one_rule_and_one_set_of_ranges() {
         timeout: std::time::Duration::from_secs(300),
         trainee: None,
         credential: None,
+        policy: None,
     };
     let done = excaval::scripted_clients::run(&cfg).await.expect("driven");
     t.server_flush().await;

@@ -24,6 +24,7 @@ async fn a_live_session_streams_learned_scores_and_its_report_has_them() {
         timeout: Duration::from_secs(300),
         trainee: None,
         credential: None,
+        policy: None,
     };
     let done = scripted_clients::run(&cfg).await.expect("driven");
     let learned = done[0]
@@ -84,6 +85,7 @@ async fn a_rubric_only_server_says_it_has_no_scorer() {
         timeout: Duration::from_secs(300),
         trainee: None,
         credential: None,
+        policy: None,
     };
     let (status, body) = get(&format!("http://{}/api/config", server.addr), None).await;
     assert_eq!(status, 200, "{body}");

@@ -16,6 +16,8 @@ mod limits;
 mod onnx;
 mod operators;
 mod population;
+mod ppo;
+mod ppo_onnx;
 mod process;
 mod rest;
 mod rubric;

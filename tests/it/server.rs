@@ -58,6 +58,7 @@ async fn a_scripted_session_runs_to_its_end_and_its_report_is_stored_and_survive
         timeout: Duration::from_secs(300),
         trainee: None,
         credential: None,
+        policy: None,
     };
     let done = scripted_clients::run(&cfg).await.expect("driven");
     assert_eq!(done[0].status, "completed");

@@ -1,0 +1,362 @@
+//! `excaval ppo`: policies trained in the simulator with the learned score
+//! as reward (`train`), and run (`eval`).
+
+use anyhow::Context;
+use excaval::ppo::excavator::{ExcavatorConfig, LearnedReward, ObsKind, RewardMode};
+
+use super::choice;
+
+#[derive(clap::Subcommand, Debug)]
+pub enum PpoCommand {
+    /// Train a policy with PPO; writes log.csv, checkpoint.json and
+    /// policy.json into --out.
+    Train(TrainArgs),
+    /// Run a trained policy's episodes and report the paper's Table 5
+    /// columns per episode and on average.
+    Eval(EvalArgs),
+    /// Reproduce the paper's Table 5: every reward mode × seeds, each
+    /// policy evaluated, mean and 95 % interval per column beside the
+    /// paper's, learning curves as SVG.
+    Table5(Table5Args),
+}
+
+/// The environment's flags, shared by `train` and `eval`.
+#[derive(clap::Args, Debug)]
+pub struct EnvArgs {
+    /// Observation vector: the paper's 19 (`paper`) or with the goal
+    /// relative to the bucket teeth (`goal`, 22).
+    #[arg(long, env = "EXCAVAL_PPO_OBSERVATION", default_value = "paper", value_parser = choice::<ObsKind>(ObsKind::NAMES))]
+    pub observation: ObsKind,
+    /// Form of the learned reward parts: the display calibration continued
+    /// on a log scale past its 0 mark (`dense`), the display scores ÷ 100
+    /// (`display`, flat at 0 far from the experts) or the paper's 1 − KL
+    /// (`kl`).
+    #[arg(long, env = "EXCAVAL_PPO_LEARNED", default_value = "dense", value_parser = choice::<LearnedReward>(LearnedReward::NAMES))]
+    pub learned: LearnedReward,
+    /// Actions per episode before it is truncated (one action per 0.1 s).
+    #[arg(long, env = "EXCAVAL_PPO_MAX_STEPS", default_value_t = 1_200)]
+    pub max_steps: usize,
+    /// The engine-speed dial for the whole run, rpm.
+    #[arg(long, env = "EXCAVAL_PPO_ENGINE_SPEED", default_value_t = 1_800.0)]
+    pub engine_speed: f64,
+    /// Course layout seed (the same course every episode).
+    #[arg(long, env = "EXCAVAL_PPO_COURSE_SEED", default_value_t = 1)]
+    pub course_seed: u64,
+    /// Weights of R_G, R_D and R_S, comma-separated.
+    #[arg(
+        long,
+        env = "EXCAVAL_PPO_WEIGHTS",
+        default_value = "1,1,1",
+        value_delimiter = ',',
+        num_args = 3
+    )]
+    pub weights: Vec<f64>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// Reward: R_G alone or with the learned parts.
+    #[arg(long, env = "EXCAVAL_PPO_REWARD", default_value = "task", value_parser = choice::<RewardMode>(RewardMode::NAMES))]
+    pub reward: RewardMode,
+    /// The run's seed.
+    #[arg(long, env = "EXCAVAL_PPO_SEED", default_value_t = 1)]
+    pub seed: u64,
+    /// Environment steps to train for.
+    #[arg(long, env = "EXCAVAL_PPO_STEPS", default_value_t = 1_000_000)]
+    pub steps: u64,
+    /// Output folder.
+    #[arg(long, env = "EXCAVAL_PPO_OUT")]
+    pub out: std::path::PathBuf,
+    /// Go on from the checkpoint in this run folder (same settings).
+    #[arg(long)]
+    pub resume: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Environments stepped together.
+    #[arg(long, env = "EXCAVAL_PPO_ENVS", default_value_t = 8)]
+    pub envs: usize,
+    /// Steps per environment per update.
+    #[arg(long, env = "EXCAVAL_PPO_ROLLOUT", default_value_t = 256)]
+    pub rollout: usize,
+    /// Minibatches per epoch.
+    #[arg(long, env = "EXCAVAL_PPO_MINIBATCHES", default_value_t = 32)]
+    pub minibatches: usize,
+    /// Epochs per update.
+    #[arg(long, env = "EXCAVAL_PPO_EPOCHS", default_value_t = 10)]
+    pub epochs: usize,
+    /// Actor learning rate.
+    #[arg(long, env = "EXCAVAL_PPO_LR_ACTOR", default_value_t = 3e-4)]
+    pub lr_actor: f64,
+    /// Critic learning rate.
+    #[arg(long, env = "EXCAVAL_PPO_LR_CRITIC", default_value_t = 1e-3)]
+    pub lr_critic: f64,
+    /// Threads stepping the environments (default: one per core; the
+    /// results do not depend on it).
+    #[arg(long, env = "EXCAVAL_PPO_THREADS", default_value_t = 0)]
+    pub threads: usize,
+    /// Checkpoint every this many updates.
+    #[arg(long, env = "EXCAVAL_PPO_CHECKPOINT_EVERY", default_value_t = 10)]
+    pub checkpoint_every: usize,
+    /// Folder of the learned scorer's models (needed by the learned
+    /// rewards; with `task`, used to log R_D and R_S when present).
+    #[arg(long, env = "EXCAVAL_MODELS", default_value = "models")]
+    pub models: std::path::PathBuf,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct EvalArgs {
+    /// The policy file (policy.json of a run folder).
+    pub policy: std::path::PathBuf,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 5)]
+    pub episodes: usize,
+    /// Act with the policy's mean instead of sampling it (the environment
+    /// is deterministic: every episode is then the same).
+    #[arg(long)]
+    pub mean: bool,
+    /// Act uniformly at random instead (a baseline; the policy file still
+    /// gives the environment's settings).
+    #[arg(long)]
+    pub random: bool,
+    /// Seed of episode 0's sampling (episode k: seed + k).
+    #[arg(long, default_value_t = 1_000)]
+    pub seed: u64,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Folder of the learned scorer's models (for the learned columns).
+    #[arg(long, env = "EXCAVAL_MODELS", default_value = "models")]
+    pub models: std::path::PathBuf,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct Table5Args {
+    /// Seeds per reward mode.
+    #[arg(long, default_value_t = 5)]
+    pub seeds: usize,
+    /// Environment steps per policy.
+    #[arg(long, default_value_t = 200_000)]
+    pub steps: u64,
+    /// Sampled evaluation episodes per policy.
+    #[arg(long, default_value_t = 5)]
+    pub episodes: usize,
+    /// The Markdown report; the plot goes beside it, in a folder named
+    /// after it (docs/TABLE5.md → docs/table5/curves.svg).
+    #[arg(long, default_value = "docs/TABLE5.md")]
+    pub out: std::path::PathBuf,
+    /// Where the runs' folders go.
+    #[arg(long, default_value = "target/table5")]
+    pub runs: std::path::PathBuf,
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Environments stepped together per run.
+    #[arg(long, default_value_t = 8)]
+    pub envs: usize,
+    /// Threads stepping the environments (default: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Folder of the learned scorer's models.
+    #[arg(long, env = "EXCAVAL_MODELS", default_value = "models")]
+    pub models: std::path::PathBuf,
+}
+
+pub fn ppo(cmd: PpoCommand) -> anyhow::Result<()> {
+    match cmd {
+        PpoCommand::Train(a) => train(a),
+        PpoCommand::Eval(a) => eval(a),
+        PpoCommand::Table5(a) => table5(a),
+    }
+}
+
+/// The scorer when its folder has models; an error when `required`.
+fn scorer(
+    models: &std::path::Path,
+    required: bool,
+) -> anyhow::Result<Option<(excaval::score::Scorer, String)>> {
+    let manifest = models.join("manifest.json");
+    if !required && !manifest.exists() {
+        return Ok(None);
+    }
+    let scorer = excaval::score::Scorer::load(models)
+        .with_context(|| format!("loading the learned scorer from {}", models.display()))?;
+    let bytes =
+        std::fs::read(&manifest).with_context(|| format!("reading {}", manifest.display()))?;
+    use sha2::Digest;
+    let hash = sha2::Sha256::digest(&bytes);
+    let hex: String = hash.iter().map(|b| format!("{b:02x}")).collect();
+    Ok(Some((scorer, hex)))
+}
+
+fn env_config(reward: RewardMode, a: &EnvArgs) -> anyhow::Result<ExcavatorConfig> {
+    let weights: [f64; 3] = a
+        .weights
+        .clone()
+        .try_into()
+        .map_err(|_| anyhow::anyhow!("--weights takes three numbers"))?;
+    let c = ExcavatorConfig {
+        reward,
+        weights,
+        observation: a.observation,
+        learned: a.learned,
+        max_steps: a.max_steps,
+        engine_speed: a.engine_speed,
+        course_seed: a.course_seed,
+        ..ExcavatorConfig::default()
+    };
+    c.validate()?;
+    Ok(c)
+}
+
+fn train(a: TrainArgs) -> anyhow::Result<()> {
+    let env = env_config(a.reward, &a.env)?;
+    let scorer = scorer(&a.models, a.reward.needs_scorer())?;
+    let hyper = excaval::ppo::Hyper {
+        envs: a.envs,
+        rollout: a.rollout,
+        minibatches: a.minibatches,
+        epochs: a.epochs,
+        lr_actor: a.lr_actor,
+        lr_critic: a.lr_critic,
+        ..Default::default()
+    };
+    let threads = threads(a.threads);
+    let config = excaval::ppo::TrainConfig {
+        env,
+        hyper,
+        seed: a.seed,
+        total_steps: a.steps,
+        threads,
+        out: a.out.clone(),
+        checkpoint_every: a.checkpoint_every,
+        scorer_fingerprint: scorer.as_ref().map(|(_, f)| f.clone()),
+    };
+    let resume = match &a.resume {
+        Some(dir) => Some(excaval::ppo::run::load_checkpoint(dir)?),
+        None => None,
+    };
+    let total = excaval::ppo::run::total_updates(&config.hyper, config.total_steps);
+    let bar = super::progress::bar("training", total);
+    let started = std::time::Instant::now();
+    let outcome = excaval::ppo::run(
+        &config,
+        resume,
+        scorer.as_ref().map(|(s, _)| s),
+        |l, sps| {
+            bar.set_position(l.update as u64);
+            let ret = l
+                .episodic_return
+                .map_or("—".to_string(), |r| format!("{r:.1}"));
+            bar.set_message(format!("training: {sps:.0} steps/s, return {ret}"));
+        },
+    )?;
+    bar.finish_and_clear();
+    let last = outcome.logs.iter().rev().find_map(|l| l.episodic_return);
+    println!(
+        "trained {} steps in {:.1} s ({} updates, reward {}, seed {}); last episodic return {}; {}",
+        outcome.learner.global_step,
+        started.elapsed().as_secs_f64(),
+        outcome.learner.updates_done,
+        a.reward.name(),
+        a.seed,
+        last.map_or("—".into(), |r| format!("{r:.2}")),
+        a.out.join("policy.json").display()
+    );
+    Ok(())
+}
+
+fn eval(a: EvalArgs) -> anyhow::Result<()> {
+    use excaval::ppo::eval::Acting;
+    let file = excaval::ppo::PolicyFile::load(&a.policy)?;
+    let policy = file.policy()?;
+    let env: ExcavatorConfig = serde_json::from_value(file.env.clone())
+        .with_context(|| format!("{}: the environment settings", a.policy.display()))?;
+    let scorer = scorer(&a.models, env.reward.needs_scorer())?;
+    let acting = match (a.random, a.mean) {
+        (true, _) => Acting::Random,
+        (false, true) => Acting::Mean,
+        (false, false) => Acting::Sampled,
+    };
+    let reports = excaval::ppo::eval::episodes(
+        Some(&policy),
+        &env,
+        scorer.as_ref().map(|(s, _)| s),
+        acting,
+        a.episodes,
+        a.seed,
+    )?;
+    let summary = excaval::ppo::eval::summarise(&reports);
+    if a.json {
+        let v = serde_json::json!({"policy": a.policy, "acting": acting, "episodes": reports, "mean": summary});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print!("{}", excaval::ppo::eval::markdown(&reports, &summary));
+    }
+    Ok(())
+}
+
+fn threads(asked: usize) -> usize {
+    match asked {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    }
+}
+
+fn table5(a: Table5Args) -> anyhow::Result<()> {
+    use excaval::ppo::table5;
+    let Some((scorer, fingerprint)) = scorer(&a.models, true)? else {
+        anyhow::bail!("table5 needs the learned scorer");
+    };
+    let config = table5::Table5Config {
+        modes: table5::MODES.to_vec(),
+        seeds: a.seeds.max(1),
+        steps: a.steps,
+        episodes: a.episodes.max(1),
+        env: env_config(RewardMode::Task, &a.env)?,
+        hyper: excaval::ppo::Hyper {
+            envs: a.envs,
+            ..Default::default()
+        },
+        threads: threads(a.threads),
+        runs: a.runs.clone(),
+        scorer_fingerprint: Some(fingerprint),
+    };
+    let started = std::time::Instant::now();
+    let total = config.modes.len() * config.seeds;
+    let bar = super::progress::bar("table 5", total);
+    let results = table5::run_table5(&config, &scorer, |done, _| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let stem = a
+        .out
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_lowercase())
+        .unwrap_or_else(|| "table5".into());
+    let dir = a
+        .out
+        .parent()
+        .unwrap_or(std::path::Path::new("."))
+        .join(&stem);
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::write(dir.join("curves.svg"), table5::curves_svg(&results))?;
+    let command = format!(
+        "excaval ppo table5 --seeds {} --steps {} --episodes {} --out {}",
+        config.seeds,
+        config.steps,
+        config.episodes,
+        a.out.display()
+    );
+    let md = table5::markdown(
+        &results,
+        &config,
+        &command,
+        wall,
+        &format!("{stem}/curves.svg"),
+    );
+    std::fs::write(&a.out, &md).with_context(|| format!("writing {}", a.out.display()))?;
+    std::fs::write(
+        a.out.with_extension("json"),
+        serde_json::to_string_pretty(&results)?,
+    )?;
+    print!("{md}");
+    Ok(())
+}

@@ -1,0 +1,163 @@
+//! Running a trained policy: episodes in the training environment, each
+//! reported with the paper's Table 5 columns and more.
+
+use rand::SeedableRng;
+use serde::Serialize;
+
+use super::checkpoint::Policy;
+use super::env::Env;
+use super::excavator::{EpisodeReport, ExcavatorConfig, ExcavatorEnv};
+use super::PpoError;
+use crate::score::Scorer;
+
+/// How a policy acts when evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Acting {
+    /// Sample its Gaussian, seeded per episode (as it trained).
+    Sampled,
+    /// The mean (every episode alike: the environment is deterministic).
+    Mean,
+    /// Uniform random actions in [−1, 1], seeded per episode (a baseline).
+    Random,
+}
+
+/// Run `episodes` episodes; episode `k` seeds its sampling with `seed + k`.
+pub fn episodes(
+    policy: Option<&Policy>,
+    config: &ExcavatorConfig,
+    scorer: Option<&Scorer>,
+    acting: Acting,
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<EpisodeReport>, PpoError> {
+    let mut env = ExcavatorEnv::new(config.clone(), scorer.cloned())?;
+    if let Some(p) = policy {
+        if p.obs_dim() != env.obs_dim() {
+            return Err(PpoError::Config(format!(
+                "the policy reads {} observations, the environment gives {}",
+                p.obs_dim(),
+                env.obs_dim()
+            )));
+        }
+    }
+    let mut out = Vec::with_capacity(episodes);
+    for k in 0..episodes {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(k as u64));
+        let mut obs = env.reset(k as u64)?;
+        loop {
+            let action = match (policy, acting) {
+                (Some(p), Acting::Mean) => p.act(&obs),
+                (Some(p), Acting::Sampled) => p.sample(&obs, &mut rng),
+                _ => {
+                    use rand::Rng;
+                    (0..4).map(|_| rng.random_range(-1.0..=1.0)).collect()
+                }
+            };
+            let t = env.step(&action)?;
+            obs = t.obs;
+            if t.terminated || t.truncated {
+                break;
+            }
+        }
+        out.push(env.report());
+    }
+    Ok(out)
+}
+
+/// Means over episodes.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct EvalSummary {
+    /// Episodes.
+    pub episodes: usize,
+    /// Share of episodes that reached every goal.
+    pub completed: f64,
+    /// Mean goals reached.
+    pub goals: f64,
+    /// Mean episode time, s.
+    pub time: f64,
+    /// Mean session torque average, %.
+    pub torque_avg: f64,
+    /// Mean session power average, %.
+    pub power_avg: f64,
+    /// Mean session fuel-rate average, %.
+    pub fuel_avg: f64,
+    /// Mean total infractions.
+    pub infractions_total: f64,
+    /// Mean of each infraction counter.
+    pub infractions: [f64; 6],
+    /// Mean rubric score.
+    pub rubric: f64,
+    /// Mean learned dynamic score, when scored.
+    pub dynamic_score: Option<f64>,
+    /// Mean learned safety score, when scored.
+    pub safety_score: Option<f64>,
+    /// Mean return of each reward part.
+    pub returns: [f64; 3],
+}
+
+/// The means of `reports`.
+pub fn summarise(reports: &[EpisodeReport]) -> EvalSummary {
+    let n = reports.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&EpisodeReport) -> f64| reports.iter().map(f).sum::<f64>() / n;
+    let opt = |f: &dyn Fn(&EpisodeReport) -> Option<f64>| {
+        let v: Vec<f64> = reports.iter().filter_map(f).collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    EvalSummary {
+        episodes: reports.len(),
+        completed: mean(&|r| f64::from(u8::from(r.goals >= r.goals_total))),
+        goals: mean(&|r| r.goals as f64),
+        time: mean(&|r| r.time),
+        torque_avg: mean(&|r| r.torque_avg),
+        power_avg: mean(&|r| r.power_avg),
+        fuel_avg: mean(&|r| r.fuel_avg),
+        infractions_total: mean(&|r| r.infractions_total),
+        infractions: std::array::from_fn(|k| mean(&|r| r.infractions[k])),
+        rubric: mean(&|r| r.rubric),
+        dynamic_score: opt(&|r| r.dynamic_score),
+        safety_score: opt(&|r| r.safety_score),
+        returns: std::array::from_fn(|k| mean(&|r| r.returns[k])),
+    }
+}
+
+/// A Markdown table: one row per episode and the mean.
+pub fn markdown(reports: &[EpisodeReport], s: &EvalSummary) -> String {
+    let opt = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.1}"));
+    let mut out = String::from(
+        "| episode | goals | time s | torque % | power % | fuel % | infractions | rubric | dynamic | safety | R_G | R_D | R_S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for (k, r) in reports.iter().enumerate() {
+        out.push_str(&format!(
+            "| {k} | {}/{} | {:.1} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} |\n",
+            r.goals,
+            r.goals_total,
+            r.time,
+            r.torque_avg,
+            r.power_avg,
+            r.fuel_avg,
+            r.infractions_total,
+            r.rubric,
+            opt(r.dynamic_score),
+            opt(r.safety_score),
+            r.returns[0],
+            r.returns[1],
+            r.returns[2],
+        ));
+    }
+    out.push_str(&format!(
+        "| **mean** | {:.2} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {} | {} | {:.1} | {:.1} | {:.1} |\n",
+        s.goals,
+        s.time,
+        s.torque_avg,
+        s.power_avg,
+        s.fuel_avg,
+        s.infractions_total,
+        s.rubric,
+        opt(s.dynamic_score),
+        opt(s.safety_score),
+        s.returns[0],
+        s.returns[1],
+        s.returns[2],
+    ));
+    out
+}

@@ -1,0 +1,240 @@
+//! A training run as `excaval ppo train` makes it: excavator environments
+//! stepped in parallel, the PPO learner, and what lands in the output
+//! folder — `log.csv` (one line per update), `checkpoint.json` (the
+//! learner's whole state, to `--resume`), `policy.json` (the policy file).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::checkpoint::PolicyFile;
+use super::env::{Env, VecEnv};
+use super::excavator::{ExcavatorConfig, ExcavatorEnv};
+use super::train::{Hyper, Learner, UpdateLog};
+use super::PpoError;
+use crate::score::Scorer;
+
+/// One run's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// The environment.
+    pub env: ExcavatorConfig,
+    /// PPO's hyperparameters.
+    pub hyper: Hyper,
+    /// The run's seed (networks, sampling, minibatch order).
+    pub seed: u64,
+    /// Environment steps to train for (rounded up to whole updates).
+    pub total_steps: u64,
+    /// Threads stepping the environments (results do not depend on it).
+    #[serde(skip)]
+    pub threads: usize,
+    /// Output folder.
+    #[serde(skip)]
+    pub out: PathBuf,
+    /// Write a checkpoint every this many updates (and at the end).
+    pub checkpoint_every: usize,
+    /// SHA-256 of the scorer's manifest.json, when a scorer is used.
+    pub scorer_fingerprint: Option<String>,
+}
+
+/// `checkpoint.json`: everything needed to go on training.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// The run's settings.
+    pub config: TrainConfig,
+    /// The learner.
+    pub learner: Learner,
+}
+
+/// What a finished run returns.
+#[derive(Debug, Clone)]
+pub struct TrainOutcome {
+    /// Every update's log line of this invocation.
+    pub logs: Vec<UpdateLog>,
+    /// The final learner.
+    pub learner: Learner,
+}
+
+/// The CSV header of `log.csv`.
+pub fn csv_header(parts: &[&str]) -> String {
+    let mut h = vec![
+        "update",
+        "global_step",
+        "episodes",
+        "episodic_return",
+        "episodic_length",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect::<Vec<_>>();
+    h.extend(parts.iter().map(|p| format!("return_{p}")));
+    h.extend(
+        [
+            "lr_actor",
+            "loss",
+            "policy_loss",
+            "value_loss",
+            "entropy",
+            "approx_kl",
+            "clip_frac",
+            "explained_variance",
+            "steps_per_s",
+        ]
+        .map(String::from),
+    );
+    h.join(",")
+}
+
+/// One `log.csv` line.
+pub fn csv_line(l: &UpdateLog, steps_per_s: f64) -> String {
+    let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x}"));
+    let mut f = vec![
+        l.update.to_string(),
+        l.global_step.to_string(),
+        l.episodes.to_string(),
+        opt(l.episodic_return),
+        opt(l.episodic_length),
+    ];
+    f.extend(l.parts.iter().map(|&p| opt(p)));
+    f.extend(
+        [
+            l.lr_actor,
+            l.loss.loss,
+            l.loss.policy,
+            l.loss.value,
+            l.loss.entropy,
+            l.loss.approx_kl,
+            l.loss.clip_frac,
+            l.explained_variance,
+            steps_per_s,
+        ]
+        .map(|x| format!("{x}")),
+    );
+    f.join(",")
+}
+
+fn io(what: &Path, e: impl std::fmt::Display) -> PpoError {
+    PpoError::Config(format!("{}: {e}", what.display()))
+}
+
+fn write_json(path: &Path, value: &impl Serialize) -> Result<(), PpoError> {
+    let text = serde_json::to_string(value).map_err(|e| io(path, e))?;
+    // Write beside, then rename: a crash never leaves half a checkpoint.
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text).map_err(|e| io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+}
+
+/// Read a run's checkpoint.
+pub fn load_checkpoint(dir: &Path) -> Result<Checkpoint, PpoError> {
+    let path = dir.join("checkpoint.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| io(&path, e))?;
+    serde_json::from_str(&text).map_err(|e| io(&path, e))
+}
+
+/// Build the run's environments.
+pub fn environments(
+    config: &ExcavatorConfig,
+    envs: usize,
+    threads: usize,
+    scorer: Option<&Scorer>,
+) -> Result<VecEnv<ExcavatorEnv>, PpoError> {
+    let list = (0..envs)
+        .map(|_| ExcavatorEnv::new(config.clone(), scorer.cloned()))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(VecEnv::new(list, threads))
+}
+
+/// Updates a run of `total_steps` makes.
+pub fn total_updates(h: &Hyper, total_steps: u64) -> usize {
+    let per = (h.envs * h.rollout).max(1) as u64;
+    total_steps.div_ceil(per).max(1) as usize
+}
+
+/// Train (or go on training from `resume`, a run folder), writing the log,
+/// checkpoints and the policy into `config.out`; `on_update` sees each log
+/// line and the steps per second of its update.
+pub fn run(
+    config: &TrainConfig,
+    resume: Option<Checkpoint>,
+    scorer: Option<&Scorer>,
+    mut on_update: impl FnMut(&UpdateLog, f64),
+) -> Result<TrainOutcome, PpoError> {
+    if config.hyper.envs == 0 || config.hyper.rollout == 0 || config.hyper.minibatches == 0 {
+        return Err(PpoError::Config(
+            "envs, rollout and minibatches must be at least 1".into(),
+        ));
+    }
+    std::fs::create_dir_all(&config.out).map_err(|e| io(&config.out, e))?;
+    let mut envs = environments(&config.env, config.hyper.envs, config.threads, scorer)?;
+    let (obs, act) = match envs.first() {
+        Some(e) => (e.obs_dim(), e.act_dim()),
+        None => return Err(PpoError::Config("no environments".into())),
+    };
+    let parts = envs.first().map(|e| e.reward_parts()).unwrap_or_default();
+    let mut learner = match resume {
+        Some(c) => {
+            if c.config.env != config.env || c.config.hyper != config.hyper {
+                return Err(PpoError::Config(
+                    "--resume: the checkpoint's environment or hyperparameters differ from these"
+                        .into(),
+                ));
+            }
+            if c.config.scorer_fingerprint != config.scorer_fingerprint {
+                return Err(PpoError::Config(
+                    "--resume: the checkpoint was trained with another scorer (manifest fingerprint differs)".into(),
+                ));
+            }
+            c.learner
+        }
+        None => Learner::new(obs, act, config.hyper.clone(), config.seed),
+    };
+    let total = total_updates(&config.hyper, config.total_steps);
+    let log_path = config.out.join("log.csv");
+    let fresh = learner.updates_done == 0 || !log_path.exists();
+    let mut log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(!fresh)
+        .write(true)
+        .truncate(fresh)
+        .open(&log_path)
+        .map_err(|e| io(&log_path, e))?;
+    if fresh {
+        writeln!(log, "{}", csv_header(&parts)).map_err(|e| io(&log_path, e))?;
+    }
+    let env_json = serde_json::to_value(&config.env).map_err(|e| io(&config.out, e))?;
+    let mut all = Vec::new();
+    let mut state = learner.start(&mut envs)?;
+    while learner.updates_done < total {
+        let chunk = config
+            .checkpoint_every
+            .max(1)
+            .min(total - learner.updates_done);
+        let mut started = std::time::Instant::now();
+        let per_update = (config.hyper.envs * config.hyper.rollout) as f64;
+        let mut write_err = None;
+        let logs = learner.train(&mut envs, &mut state, chunk, total, |l| {
+            let sps = per_update / started.elapsed().as_secs_f64().max(1e-9);
+            started = std::time::Instant::now();
+            if let Err(e) = writeln!(log, "{}", csv_line(l, sps)) {
+                write_err = Some(io(&log_path, e));
+            }
+            on_update(l, sps);
+        })?;
+        if let Some(e) = write_err {
+            return Err(e);
+        }
+        all.extend(logs);
+        write_json(
+            &config.out.join("checkpoint.json"),
+            &Checkpoint {
+                config: config.clone(),
+                learner: learner.clone(),
+            },
+        )?;
+        PolicyFile::from_learner(&learner, env_json.clone())
+            .save(&config.out.join("policy.json"))?;
+    }
+    Ok(TrainOutcome { logs: all, learner })
+}

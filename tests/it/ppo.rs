@@ -1,0 +1,272 @@
+//! Offline PPO in the simulator: a short run must learn the task, runs are
+//! functions of their seed, checkpoints resume, the learned rewards come
+//! from the live scorer, and the command line trains and evaluates.
+
+use excaval::ppo::eval::{episodes, summarise, Acting};
+use excaval::ppo::excavator::{ExcavatorConfig, RewardMode};
+use excaval::ppo::{run, Hyper, PolicyFile, TrainConfig};
+
+use crate::common::{excaval, scorer, succeeded};
+
+/// A 30-s episode of the default course.
+fn short_env(reward: RewardMode) -> ExcavatorConfig {
+    ExcavatorConfig {
+        reward,
+        max_steps: 300,
+        ..ExcavatorConfig::default()
+    }
+}
+
+fn config(out: &std::path::Path, hyper: Hyper, steps: u64, threads: usize) -> TrainConfig {
+    TrainConfig {
+        env: short_env(RewardMode::Task),
+        hyper,
+        seed: 1,
+        total_steps: steps,
+        threads,
+        out: out.to_path_buf(),
+        checkpoint_every: 1,
+        scorer_fingerprint: None,
+    }
+}
+
+fn small_hyper() -> Hyper {
+    Hyper {
+        envs: 2,
+        rollout: 32,
+        minibatches: 2,
+        epochs: 2,
+        ..Hyper::default()
+    }
+}
+
+#[test]
+fn a_short_ppo_run_beats_a_random_policy_on_the_task() {
+    let dir = tempfile::tempdir().expect("tmp");
+    // 10 updates of 8 × 256 steps: about 10 s on two cores.
+    let outcome = run(
+        &config(dir.path(), Hyper::default(), 20_480, 2),
+        None,
+        None,
+        |_, _| {},
+    )
+    .expect("trains");
+    assert_eq!(outcome.learner.updates_done, 10);
+    let file = PolicyFile::load(&dir.path().join("policy.json")).expect("policy file");
+    let policy = file.policy().expect("policy");
+    let env = short_env(RewardMode::Task);
+    let trained =
+        summarise(&episodes(Some(&policy), &env, None, Acting::Sampled, 3, 7).expect("eval"));
+    let random = summarise(&episodes(None, &env, None, Acting::Random, 3, 7).expect("eval"));
+    // Measured at this seed: 217 vs 46 (the bucket ~6 m nearer its goal on
+    // average over the episode). The margin asks for 2 m.
+    assert!(
+        trained.returns[0] > random.returns[0] + 60.0,
+        "task return: trained {:.1}, random {:.1}",
+        trained.returns[0],
+        random.returns[0]
+    );
+    assert!(
+        trained.goals > random.goals,
+        "goals reached: trained {}, random {}",
+        trained.goals,
+        random.goals
+    );
+}
+
+#[test]
+fn ppo_runs_are_bit_identical_for_a_seed_whatever_the_threads() {
+    let (a, b) = (
+        tempfile::tempdir().expect("tmp"),
+        tempfile::tempdir().expect("tmp"),
+    );
+    run(
+        &config(a.path(), small_hyper(), 128, 1),
+        None,
+        None,
+        |_, _| {},
+    )
+    .expect("trains");
+    run(
+        &config(b.path(), small_hyper(), 128, 2),
+        None,
+        None,
+        |_, _| {},
+    )
+    .expect("trains");
+    let read = |d: &tempfile::TempDir| {
+        std::fs::read_to_string(d.path().join("policy.json")).expect("policy")
+    };
+    assert_eq!(read(&a), read(&b));
+}
+
+#[test]
+fn a_resumed_run_goes_on_from_its_checkpoint_and_refuses_other_settings() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let first = config(dir.path(), small_hyper(), 128, 2);
+    run(&first, None, None, |_, _| {}).expect("trains");
+    let checkpoint = excaval::ppo::run::load_checkpoint(dir.path()).expect("checkpoint");
+    assert_eq!(checkpoint.learner.updates_done, 2);
+    let longer = TrainConfig {
+        total_steps: 256,
+        ..first.clone()
+    };
+    let outcome = run(&longer, Some(checkpoint.clone()), None, |_, _| {}).expect("resumes");
+    assert_eq!(outcome.learner.updates_done, 4);
+    assert_eq!(outcome.logs.first().map(|l| l.update), Some(3));
+    let log = std::fs::read_to_string(dir.path().join("log.csv")).expect("log");
+    assert_eq!(log.lines().count(), 5, "a header and four updates:\n{log}");
+    let other = TrainConfig {
+        hyper: Hyper {
+            epochs: 3,
+            ..small_hyper()
+        },
+        ..longer
+    };
+    let err = run(&other, Some(checkpoint), None, |_, _| {}).expect_err("refused");
+    assert!(err.to_string().contains("--resume"), "{err}");
+}
+
+#[test]
+fn the_learned_rewards_come_from_the_live_scorer_and_need_it() {
+    let env = ExcavatorConfig {
+        learned: excaval::ppo::excavator::LearnedReward::Display,
+        ..short_env(RewardMode::DynamicSafety)
+    };
+    let err = excaval::ppo::excavator::ExcavatorEnv::new(env.clone(), None)
+        .err()
+        .expect("refused without models");
+    assert!(err.to_string().contains("scorer"), "{err}");
+    let scorer = scorer();
+    let reports = episodes(None, &env, Some(&scorer), Acting::Random, 1, 3).expect("eval");
+    let r = &reports[0];
+    // Every step carries a held scorer point: R_S of a clean start is 1 a
+    // step until something is hit.
+    assert!(
+        r.dynamic_score.is_some() && r.safety_score.is_some(),
+        "{r:?}"
+    );
+    assert!(
+        r.returns[2] > 0.0 && r.returns[2] <= r.steps as f64,
+        "{r:?}"
+    );
+    assert!(
+        r.returns[1] >= 0.0 && r.returns[1] <= r.steps as f64,
+        "{r:?}"
+    );
+}
+
+#[test]
+fn ppo_train_and_eval_on_the_command_line() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().to_str().expect("utf-8 path");
+    let o = excaval(&[
+        "ppo",
+        "train",
+        "--reward",
+        "safety",
+        "--steps",
+        "128",
+        "--envs",
+        "2",
+        "--rollout",
+        "32",
+        "--minibatches",
+        "2",
+        "--epochs",
+        "1",
+        "--max-steps",
+        "40",
+        "--out",
+        out,
+    ]);
+    succeeded(&o);
+    let log = std::fs::read_to_string(dir.path().join("log.csv")).expect("log");
+    let header = log.lines().next().expect("header");
+    for col in [
+        "return_task",
+        "return_safety",
+        "approx_kl",
+        "clip_frac",
+        "explained_variance",
+        "steps_per_s",
+    ] {
+        assert!(header.split(',').any(|c| c == col), "{col} in {header}");
+    }
+    let policy = dir.path().join("policy.json");
+    let o = excaval(&[
+        "ppo",
+        "eval",
+        policy.to_str().expect("utf-8"),
+        "--episodes",
+        "2",
+        "--json",
+    ]);
+    succeeded(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["episodes"].as_array().map(Vec::len), Some(2));
+    for key in [
+        "torque_avg",
+        "power_avg",
+        "fuel_avg",
+        "infractions_total",
+        "goals",
+        "rubric",
+        "safety_score",
+    ] {
+        assert!(v["mean"][key].is_number(), "{key}: {}", v["mean"]);
+    }
+    // A policy file that does not parse is refused with its name.
+    std::fs::write(&policy, "{\"format\": 1}").expect("write");
+    let o = excaval(&["ppo", "eval", policy.to_str().expect("utf-8")]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("policy.json"));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_policy_drives_a_live_session_over_the_protocol_and_ends_it() {
+    use excaval::scripted_clients::{self, DriveConfig};
+    // An untrained policy with a 2-s episode: the machinery, not the skill.
+    let learner = excaval::ppo::Learner::new(19, 4, small_hyper(), 3);
+    let env = ExcavatorConfig {
+        max_steps: 20,
+        engine_speed: 1_356.0,
+        ..ExcavatorConfig::default()
+    };
+    let file = PolicyFile::from_learner(&learner, serde_json::to_value(&env).expect("json"));
+    let t = crate::common::start_server().await;
+    let cfg = DriveConfig {
+        url: t.ws(),
+        style: excaval::operators::Style::Smooth,
+        sessions: 1,
+        seed: 1,
+        timeout: std::time::Duration::from_secs(60),
+        trainee: None,
+        credential: None,
+        policy: Some(std::sync::Arc::new(file)),
+    };
+    let done = scripted_clients::run(&cfg).await.expect("driven");
+    let s = &done[0];
+    assert_eq!(s.policy_goals, Some(0));
+    assert_ne!(s.status, "completed", "{s:?}");
+    // It waited for the engine at its dial setting, then acted 20 times at
+    // 10 Hz and ended the session: a few seconds of simulated time.
+    let seconds = s.steps as f64 / 60.0;
+    assert!((2.0..15.0).contains(&seconds), "{seconds} s");
+    t.server_flush().await;
+    let (status, body) = crate::common::get(
+        &t.url(&format!("/api/sessions/{}", s.session_id)),
+        Some(crate::common::TOKEN),
+    )
+    .await;
+    assert_eq!(status, 200, "{body}");
+    let report: serde_json::Value = serde_json::from_str(&body).expect("json");
+    let rpm = report["series"]["Engine RPM (%)"]
+        .as_array()
+        .and_then(|v| v.last())
+        .and_then(|v| v.as_f64());
+    assert!(
+        rpm.is_some_and(|r| (r - 1_356.0).abs() < 60.0),
+        "engine at the policy's setting: {rpm:?}"
+    );
+}
