@@ -1,7 +1,8 @@
 //! A training run as `excaval ppo train` makes it: excavator environments
 //! stepped in parallel, the PPO learner, and what lands in the output
 //! folder — `log.csv` (one line per update), `checkpoint.json` (the
-//! learner's whole state, to `--resume`), `policy.json` (the policy file).
+//! learner's whole state, to `--resume`), `policy.json` (the policy file)
+//! and `policy.onnx` (the same policy, normalisation inside).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -18,6 +18,7 @@ mod operators;
 mod population;
 mod ppo;
 mod ppo_onnx;
+mod ppo_parity;
 mod process;
 mod rest;
 mod rubric;
