@@ -11,7 +11,7 @@ ORT_LIB     := $(ORT_DIR)/lib/libonnxruntime.so
 PYTHON      ?= python3
 CARGO       ?= cargo
 
-.PHONY: all setup serve simulate models fidelity bench-scorer test test-models test-rust test-browser lint fmt bench load clean
+.PHONY: all setup serve simulate models fidelity bench-scorer bench-ppo test test-models test-rust test-browser lint fmt bench load clean
 
 all: test
 
@@ -113,6 +113,10 @@ bench: setup
 # The learned scorer against PyTorch eager on the same windows (needs `make models`'s venv for the PyTorch side).
 bench-scorer: setup
 	$(CARGO) bench --bench scorer
+
+# PPO's actor-critic against PyTorch eager on the same shapes, and the environment's steps per second.
+bench-ppo: setup
+	$(CARGO) bench --bench ppo
 
 # N concurrent scripted sessions against one server (not a test).
 SESSIONS ?= 300

@@ -24,6 +24,8 @@
 //!   off the async runtime, thread priorities.
 //! - [`api`]: HTTP and WebSocket: `app(state) -> Router`, the protocol,
 //!   admission, connection limits, REST reports and enrolment.
+//! - [`ppo`]: offline PPO: policies trained in the simulator with the
+//!   learned score as reward, evaluated, exported, driving live sessions.
 //! - [`server`]: starting and stopping the whole server.
 //! - [`scripted_clients`]: scripted trainees driving a live server over the
 //!   real protocol (`excaval drive`, the load benchmark).
@@ -42,6 +44,7 @@ pub mod server;
 pub mod sim;
 pub mod stats;
 pub mod storage;
+mod svg;
 pub mod vortex;
 
 pub use rubric::Rubric;

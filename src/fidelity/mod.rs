@@ -11,7 +11,6 @@
 
 pub mod features;
 pub mod report;
-pub(crate) mod svg;
 
 use serde::Serialize;
 

@@ -7,11 +7,11 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::svg::{Axis, Svg, REAL, SYNTHETIC};
 use super::{
     fmt_num, Comparison, FeatureComparison, RelationComparison, FEATURES, GOAL_INSIDE,
     GOAL_RELATIVE_DIFFERENCE,
 };
+use crate::svg::{Axis, Svg, REAL, SYNTHETIC};
 
 /// What was compared, for the report's header.
 #[derive(Debug, Clone)]

@@ -12,7 +12,7 @@ use super::excavator::{ExcavatorConfig, RewardMode};
 use super::run::{run, TrainConfig};
 use super::train::Hyper;
 use super::PpoError;
-use crate::fidelity::svg::{Axis, Svg};
+use crate::svg::{Axis, Svg};
 use crate::score::Scorer;
 
 /// The four modes in the paper's column order.

@@ -84,6 +84,7 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
         ("choices", &[][..]),
         ("identity", &[][..]),
         ("stats", &[][..]),
+        ("svg", &[][..]),
         ("rubric", &[][..]),
         ("sim", &["rubric", "choices"][..]),
         ("score", &["sim", "rubric", "stats", "choices"][..]),
@@ -102,8 +103,10 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
         // The fidelity report runs a population and reads Vortex files.
         (
             "fidelity",
-            &["sim", "score", "stats", "operators", "vortex"][..],
+            &["sim", "score", "stats", "operators", "vortex", "svg"][..],
         ),
+        // PPO trains in the simulator with the live scorer as reward.
+        ("ppo", &["sim", "score", "choices", "svg"][..]),
         // The tick threads build protocol frames once and share them (Arc).
         (
             "live",
@@ -131,7 +134,7 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
         ),
         (
             "scripted_clients",
-            &["sim", "operators", "api::protocol"][..],
+            &["sim", "operators", "ppo", "api::protocol"][..],
         ),
         (
             "server",

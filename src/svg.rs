@@ -1,4 +1,4 @@
-//! A tiny SVG writer for the fidelity plots: text elements built by hand,
+//! A tiny SVG writer for the fidelity and Table 5 plots: text elements built by hand,
 //! like `models/step_kl.svg` (no plotting crate). Coordinates are pixels,
 //! y down; [`Axis`] maps data to pixels.
 

@@ -1,0 +1,186 @@
+//! PPO's costs, side by side with PyTorch eager doing the same work.
+//!
+//! - act: the actor-critic's forward pass for 8 environments' observations
+//!   (what every rollout step runs);
+//! - update: one minibatch of 64 — loss and gradient, gradient-norm clip,
+//!   two Adam steps — on the 19 → 64 → 64 networks (what every update runs
+//!   32 × 10 times);
+//! - environment: excavator steps per second, task reward without the
+//!   scorer and with the learned rewards (one thread);
+//! - PyTorch eager (`models/pipeline/excaval_pipeline/bench_ppo.py`, one
+//!   thread, float64, the same shapes): act and update, run between our
+//!   rounds.
+//!
+//! Prints each round and the medians; the ratios are the figures to quote.
+//! Run: `make bench-ppo`.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Instant;
+
+use excaval::ppo::adam::{clip_grad_norm, Adam};
+use excaval::ppo::env::Env;
+use excaval::ppo::excavator::{ExcavatorConfig, ExcavatorEnv, RewardMode};
+use excaval::ppo::policy::{ActorCritic, LossCoefs, Minibatch};
+use nalgebra::DMatrix;
+use rand::SeedableRng;
+
+const ROUNDS: usize = 5;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Seconds per call of `f`, over `n` calls.
+fn time(n: usize, mut f: impl FnMut()) -> f64 {
+    let t0 = Instant::now();
+    for _ in 0..n {
+        f();
+    }
+    t0.elapsed().as_secs_f64() / n as f64
+}
+
+/// Environment steps per second, random actions, `steps` steps.
+fn env_rate(reward: RewardMode, scorer: Option<excaval::score::Scorer>, steps: usize) -> f64 {
+    let config = ExcavatorConfig {
+        reward,
+        max_steps: 280,
+        ..Default::default()
+    };
+    let mut env = ExcavatorEnv::new(config, scorer).unwrap_or_else(|e| panic!("{e}"));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    env.reset(0).unwrap_or_else(|e| panic!("{e}"));
+    let t0 = Instant::now();
+    for _ in 0..steps {
+        use rand::Rng;
+        let a: Vec<f64> = (0..4).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let t = env.step(&a).unwrap_or_else(|e| panic!("{e}"));
+        if t.terminated || t.truncated {
+            env.reset(0).unwrap_or_else(|e| panic!("{e}"));
+        }
+    }
+    steps as f64 / t0.elapsed().as_secs_f64()
+}
+
+fn main() {
+    // `cargo test --all-targets` runs this binary too, without `--bench`:
+    // then one quick round checks it works, and times nothing.
+    let benching = std::env::args().any(|a| a == "--bench");
+    let (rounds, calls, env_steps) = if benching {
+        (ROUNDS, 2_000, 3_000)
+    } else {
+        (1, 5, 20)
+    };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let models = root.join("models");
+    let python = models.join(".venv").join("bin").join("python");
+    let scorer = excaval::score::Scorer::load(&models).ok();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut net = ActorCritic::new(19, 4, &[64, 64], &mut rng);
+    let obs8 = DMatrix::from_fn(19, 8, |i, j| ((i * 7 + j * 3) % 11) as f64 / 5.0 - 1.0);
+    let n = 64;
+    let obs = DMatrix::from_fn(19, n, |i, j| ((i * 5 + j * 7) % 13) as f64 / 6.0 - 1.0);
+    let (actions, logp, values) = net.act(&obs, &mut rng);
+    let mb = Minibatch {
+        obs,
+        actions,
+        logp: logp.iter().map(|l| l - 0.05).collect(),
+        adv: (0..n).map(|j| ((j * 7) % 5) as f64 - 2.0).collect(),
+        returns: values.iter().map(|v| v + 0.5).collect(),
+        values,
+    };
+    let coefs = LossCoefs {
+        clip: 0.2,
+        clip_value: true,
+        ent_coef: 0.0,
+        vf_coef: 0.5,
+        norm_adv: true,
+    };
+    let split = net.actor_tensors();
+    let sizes: Vec<usize> = net.params().iter().map(|p| p.len()).collect();
+    let mut adam_a = Adam::new(3e-4, 1e-5, &sizes[..split]);
+    let mut adam_c = Adam::new(1e-3, 1e-5, &sizes[split..]);
+    println!("19 → 64 → 64 actor and critic; act on 8 observations, update on a minibatch of {n}; {rounds} rounds");
+    let (mut acts, mut updates, mut t_acts, mut t_updates, mut plain, mut scored) =
+        (vec![], vec![], vec![], vec![], vec![], vec![]);
+    for round in 0..rounds {
+        let act = time(calls, || {
+            std::hint::black_box(net.act(&obs8, &mut rng));
+        });
+        let update = time(calls, || {
+            let (_, mut g) = net.loss_and_grad(&mb, &coefs);
+            clip_grad_norm(&mut g.params_mut(), 0.5);
+            let grads = g.params();
+            let (ga, gc) = grads.split_at(split);
+            let mut params = net.params_mut();
+            let (pa, pc) = params.split_at_mut(split);
+            adam_a.step(pa, ga);
+            adam_c.step(pc, gc);
+        });
+        let rate = env_rate(RewardMode::Task, None, env_steps);
+        let rate_scored = scorer
+            .clone()
+            .map(|s| env_rate(RewardMode::DynamicSafety, Some(s), env_steps));
+        print!(
+            "round {round}: act {:.1} µs, update {:.1} µs; environment {:.0} steps/s (task), {} (learned rewards)",
+            act * 1e6,
+            update * 1e6,
+            rate,
+            rate_scored.map_or("—".into(), |r| format!("{r:.0} steps/s"))
+        );
+        acts.push(act);
+        updates.push(update);
+        plain.push(rate);
+        if let Some(r) = rate_scored {
+            scored.push(r);
+        }
+        if benching && python.is_file() {
+            let out = Command::new(&python)
+                .args(["-m", "excaval_pipeline.bench_ppo", &calls.to_string()])
+                .current_dir(models.join("pipeline"))
+                .output();
+            match out
+                .ok()
+                .and_then(|o| serde_json::from_slice::<serde_json::Value>(&o.stdout).ok())
+            {
+                Some(v) => {
+                    let a = v["act"].as_f64().unwrap_or(f64::NAN);
+                    let u = v["update"].as_f64().unwrap_or(f64::NAN);
+                    println!(
+                        "; PyTorch eager act {:.1} µs, update {:.1} µs",
+                        a * 1e6,
+                        u * 1e6
+                    );
+                    t_acts.push(a);
+                    t_updates.push(u);
+                }
+                None => println!("; PyTorch run failed"),
+            }
+        } else {
+            println!("; PyTorch side skipped (needs `make models`'s venv and `cargo bench`)");
+        }
+    }
+    let (a, u) = (median(acts), median(updates));
+    println!(
+        "median: act {:.1} µs, update {:.1} µs; environment {:.0} steps/s (task){}",
+        a * 1e6,
+        u * 1e6,
+        median(plain),
+        if scored.is_empty() {
+            String::new()
+        } else {
+            format!(", {:.0} steps/s (learned rewards)", median(scored))
+        }
+    );
+    if !t_acts.is_empty() {
+        let (ta, tu) = (median(t_acts), median(t_updates));
+        println!(
+            "PyTorch eager: act {:.1} µs, update {:.1} µs; ratios: act {:.1}× faster, update {:.1}× faster",
+            ta * 1e6,
+            tu * 1e6,
+            ta / a,
+            tu / u
+        );
+    }
+}
