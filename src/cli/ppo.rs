@@ -338,11 +338,18 @@ fn table5(a: Table5Args) -> anyhow::Result<()> {
         .join(&stem);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     std::fs::write(dir.join("curves.svg"), table5::curves_svg(&results))?;
+    let e = &config.env;
     let command = format!(
-        "excaval ppo table5 --seeds {} --steps {} --episodes {} --out {}",
+        "excaval ppo table5 --seeds {} --steps {} --episodes {} --max-steps {} --observation {} --learned {} --engine-speed {} --course-seed {} --envs {} --out {}",
         config.seeds,
         config.steps,
         config.episodes,
+        e.max_steps,
+        e.observation.name(),
+        e.learned.name(),
+        e.engine_speed,
+        e.course_seed,
+        config.hyper.envs,
         a.out.display()
     );
     let md = table5::markdown(
