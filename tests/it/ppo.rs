@@ -270,3 +270,59 @@ async fn a_policy_drives_a_live_session_over_the_protocol_and_ends_it() {
         "engine at the policy's setting: {rpm:?}"
     );
 }
+
+#[test]
+fn table5_trains_every_mode_and_reports_it_beside_the_paper() {
+    use excaval::ppo::table5::{curves_svg, markdown, run_table5, Table5Config, MODES};
+    let dir = tempfile::tempdir().expect("tmp");
+    let config = Table5Config {
+        modes: MODES.to_vec(),
+        seeds: 2,
+        steps: 128,
+        episodes: 1,
+        env: ExcavatorConfig {
+            max_steps: 40,
+            ..ExcavatorConfig::default()
+        },
+        hyper: small_hyper(),
+        threads: 2,
+        runs: dir.path().to_path_buf(),
+        scorer_fingerprint: None,
+    };
+    let scorer = scorer();
+    let mut seen = Vec::new();
+    let results =
+        run_table5(&config, &scorer, |done, total| seen.push((done, total))).expect("runs");
+    assert_eq!(seen.last(), Some(&(8, 8)));
+    assert_eq!(results.len(), 4);
+    assert!(results
+        .iter()
+        .all(|r| r.seeds.len() == 2 && r.curves.len() == 2));
+    // Each run left its folder with a policy.
+    assert!(dir
+        .path()
+        .join("dynamic-safety-seed2")
+        .join("policy.json")
+        .is_file());
+    let md = markdown(
+        &results,
+        &config,
+        "excaval ppo table5 …",
+        1.0,
+        "table5/curves.svg",
+    );
+    for needle in [
+        "| Avg. torque (%) | 24–34 |",
+        "[51.73]",
+        "[46.44]",
+        "± ",
+        "dynamic+safety",
+    ] {
+        assert!(md.contains(needle), "{needle} in\n{md}");
+    }
+    let svg = curves_svg(&results);
+    assert!(
+        svg.starts_with("<svg") && svg.contains("dynamic+safety"),
+        "{svg}"
+    );
+}
