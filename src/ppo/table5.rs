@@ -12,8 +12,8 @@ use super::excavator::{ExcavatorConfig, RewardMode};
 use super::run::{run, TrainConfig};
 use super::train::Hyper;
 use super::PpoError;
-use crate::svg::{Axis, Svg};
 use crate::score::Scorer;
+use crate::svg::{Axis, Svg};
 
 /// The four modes in the paper's column order.
 pub const MODES: [RewardMode; 4] = [
@@ -247,12 +247,25 @@ pub fn curves_svg(results: &[ModeResult]) -> String {
     let ys = Axis::fit(mean_curves.iter().flatten().map(|p| p.1), h - 40.0, 20.0);
     svg.line((60.0, h - 40.0), (w - 20.0, h - 40.0), "#000000", 1.0);
     svg.line((60.0, h - 40.0), (60.0, 20.0), "#000000", 1.0);
-    let (x0, x1) = xs.range();
-    let (y0, y1) = ys.range();
-    svg.text(60.0, h - 22.0, 11.0, "start", &format!("{x0:.0}"));
-    svg.text(w - 20.0, h - 22.0, 11.0, "end", &format!("{x1:.0} steps"));
-    svg.text(55.0, h - 40.0, 11.0, "end", &format!("{y0:.0}"));
-    svg.text(55.0, 28.0, 11.0, "end", &format!("{y1:.0}"));
+    // Label the data's own extremes (the axes are padded around them).
+    let extreme = |f: fn(&(f64, f64)) -> f64, max: bool| {
+        let v = mean_curves.iter().flatten().map(f);
+        if max {
+            v.fold(f64::NEG_INFINITY, f64::max)
+        } else {
+            v.fold(f64::INFINITY, f64::min)
+        }
+    };
+    let (x0, x1) = (extreme(|p| p.0, false), extreme(|p| p.0, true));
+    let (y0, y1) = (extreme(|p| p.1, false), extreme(|p| p.1, true));
+    if x0.is_finite() && y0.is_finite() {
+        svg.text(xs.px(x0), h - 22.0, 11.0, "start", &format!("{x0:.0}"));
+        svg.text(xs.px(x1), h - 22.0, 11.0, "end", &format!("{x1:.0} steps"));
+        svg.text(55.0, ys.px(y0), 11.0, "end", &format!("{y0:.0}"));
+        svg.text(55.0, ys.px(y1), 11.0, "end", &format!("{y1:.0}"));
+    }
+    svg.text(w / 2.0, h - 8.0, 11.0, "middle", "environment steps");
+    svg.text(12.0, h / 2.0, 11.0, "start", "return");
     for (k, (r, c)) in results.iter().zip(&mean_curves).enumerate() {
         let colour = COLOURS[k % COLOURS.len()];
         for pair in c.windows(2) {
