@@ -122,6 +122,8 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
         exercise: "arc_swipe".into(),
         seed: Some(c.seed + k as u64),
         credential: c.credential.clone(),
+        // `drive --policy` pilots from the client side, over the protocol.
+        pilot: None,
     };
     let text = |m: &ClientMsg| serde_json::to_string(m).map_err(|e| e.to_string());
     tx.send(Message::Text(text(&hello)?.into()))

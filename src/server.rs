@@ -13,6 +13,7 @@ use crate::api::admission::Admission;
 use crate::api::connections::{self, ConnectionLimits, ConnectionStats};
 use crate::api::{app, AppState};
 use crate::identity::random_id;
+use crate::live::policies::Policies;
 use crate::live::{Hub, LiveConfig};
 use crate::storage::{now_ms, Storage, StorageError, Writer};
 
@@ -43,6 +44,11 @@ pub struct ServeConfig {
     pub allowed_origins: Vec<String>,
     /// Connection limits (the cap is fitted under the open-file limit).
     pub limits: ConnectionLimits,
+    /// Folder of the trained policies that may pilot sessions (`*.json`
+    /// policy files, by file stem), loaded at start into
+    /// [`LiveConfig::policies`]: a file that does not load is left out with
+    /// a warning, and a missing folder means none.
+    pub policies: PathBuf,
 }
 
 /// Errors starting the server.
@@ -145,7 +151,11 @@ impl Server {
                 crate::live::priority::apply(io_nice, "database writer");
             }
         })?;
-        let hub = Hub::start(config.live.clone(), writer.clone());
+        let live = LiveConfig {
+            policies: Policies::load(&config.policies),
+            ..config.live.clone()
+        };
+        let hub = Hub::start(live, writer.clone());
         let state = AppState {
             storage: storage.clone(),
             writer: writer.clone(),

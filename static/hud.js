@@ -23,8 +23,23 @@ fetch('/api/config').then(r => r.json()).then(c => {
   $('averages-label').textContent = `Average torque / power / fuel (%) — experts ${shown.join(' / ')}`;
 }).catch(() => {});
 
-// What the trainee asked for, kept to reconnect after a dropped connection.
-let wanted = null, retries = 0, retryTimer = null, lastError = null;
+// The trained policies a trainee may watch drive a session (GET
+// /api/policies; the instructor puts them in the server's policies folder).
+// The choice is hidden when there are none.
+const offered = new Map();
+fetch('/api/policies').then(r => r.json()).then(p => {
+  for (const x of p.policies ?? []) offered.set(x.name, x);
+  const names = [...offered.keys()];
+  fill($('policy'), names.map(n => { const o = el('option', null, n); o.value = n; return o; }));
+  $('watch').classList.toggle('hidden', names.length === 0);
+}).catch(() => {});
+
+// What the trainee asked for, kept to reconnect after a dropped connection
+// (and to start the same again); `pilot` names the policy when watching one.
+let wanted = null, lastWanted = null, retries = 0, retryTimer = null, lastError = null;
+// The policy driving this session (welcome.pilot): the HUD then sends no
+// stick setpoints and turns no dial; keyboard and gamepad are ignored.
+let piloted = null;
 
 const counters = {
   'poles-touched': 'Number of poles touched', 'poles-fell': 'Number of poles that fell over',
@@ -129,16 +144,20 @@ function onClose(ev) {
 }
 
 function connect(want) {
-  wanted = want; lastError = null;
+  wanted = want; lastWanted = want; lastError = null;
+  // No setpoints at all for a session a policy drives (its welcome confirms).
+  piloted = want.pilot ?? null;
   history = []; learnedHistory = []; seq = 0; paused = false;
   const url = `${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`;
   if (ws) { ws.onclose = null; ws.close(); }
   ws = new WebSocket(url);
   $('status').textContent = 'connecting…';
+  delete $('status').dataset.session;
   ws.onopen = () => {
     const hello = { type: 'hello', trainee_id: want.trainee, name: want.name, exercise: 'arc_swipe' };
     if (want.seed !== '') hello.seed = Number(want.seed);
     if (want.credential !== '') hello.credential = want.credential;
+    if (want.pilot) hello.pilot = want.pilot;
     send(hello);
   };
   ws.onmessage = ev => {
@@ -149,6 +168,7 @@ function connect(want) {
         else $('conn-message').textContent = '';
         retries = 0;
         view.build(m);
+        onWelcomePilot(m.pilot ?? null);
         onWelcomeDial(m.engine_dial);
         // Which models score this session (null: rubric only).
         $('scorer-models').textContent = m.scorer
@@ -170,6 +190,13 @@ function connect(want) {
       case 'error':
         lastError = m.message;
         logEvent(0, `error ${m.code}: ${m.message}`, 'infraction');
+        // A hello the server refused without closing (a policy it does not
+        // offer): no session opened; say why and stop.
+        if (m.code === 'invalid' && !$('status').dataset.session) {
+          wanted = null;
+          ws.close();
+          $('conn-message').textContent = `Not connected: ${m.message}.`;
+        }
         break;
     }
   };
@@ -177,16 +204,30 @@ function connect(want) {
   clearInterval(sendTimer);
   sendTimer = setInterval(() => {
     const [swing, boom, stick, bucket] = input.read();
-    turnDial(input.dialSteps());
+    const steps = input.dialSteps();
+    if (piloted) return;
+    turnDial(steps);
     const msg = { type: 'setpoints', seq: ++seq, swing, boom, stick, bucket };
     if (dial) msg.engine_speed = dial.settings_rpm[dialIndex];
     send(msg);
   }, 1000 / 30);
 }
 
+// A piloted session says which policy drives it; the trainee's controls
+// of the machine (sticks, dial) rest until a session they drive.
+function onWelcomePilot(name) {
+  piloted = name;
+  $('pilot').textContent = name ? `driven by policy ${name}` : '';
+  $('pilot').classList.toggle('hidden', !name);
+  $('dial-down').disabled = $('dial-up').disabled = Boolean(name);
+  // The policy turns the dial to the setting it was trained at.
+  const rpm = offered.get(name)?.engine_speed;
+  if (name) $('dial').textContent = rpm !== undefined ? rpm.toFixed(0) : 'policy';
+}
+
 // Turn the dial `steps` detents (clamped to its ends) and show the setting.
 function turnDial(steps) {
-  if (!dial) return;
+  if (!dial || piloted) return;
   dialIndex = Math.max(0, Math.min(dial.settings_rpm.length - 1, dialIndex + steps));
   $('dial').textContent = dial.settings_rpm[dialIndex].toFixed(0);
 }
@@ -202,14 +243,17 @@ function onWelcomeDial(d) {
 $('dial-down').onclick = () => turnDial(-1);
 $('dial-up').onclick = () => turnDial(1);
 
-$('connect').addEventListener('submit', e => {
-  e.preventDefault();
+// What the form asks for; `pilot` when watching a policy.
+function start(pilot) {
   clearTimeout(retryTimer);
   retries = 0;
-  connect({ trainee: $('trainee').value, name: $('name').value, seed: $('seed').value.trim(), credential: $('credential').value.trim() });
+  connect({ trainee: $('trainee').value, name: $('name').value, seed: $('seed').value.trim(), credential: $('credential').value.trim(), pilot });
   document.activeElement.blur();
-});
+}
+$('connect').addEventListener('submit', e => { e.preventDefault(); start(null); });
+$('watch-start').onclick = () => { if ($('connect').reportValidity() && $('policy').value) start($('policy').value); };
 $('pause').onclick = () => { paused = !paused; send({ type: paused ? 'pause' : 'resume' }); $('pause').textContent = paused ? 'Resume' : 'Pause'; };
 $('restart').onclick = () => { history = []; learnedHistory = []; send({ type: 'restart' }); };
 $('end').onclick = () => send({ type: 'end' });
-$('again').onclick = () => $('connect').requestSubmit();
+// The same again: drive, or watch the same policy.
+$('again').onclick = () => (lastWanted?.pilot ? start(lastWanted.pilot) : $('connect').requestSubmit());

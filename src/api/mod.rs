@@ -226,6 +226,7 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(websocket))
         .routes(routes!(healthz))
         .routes(routes!(settings::config))
+        .routes(routes!(settings::policies))
         .routes(routes!(metrics))
         .merge(api)
 }

@@ -44,6 +44,11 @@ pub enum ClientMsg {
         /// clients that omit it still decode.
         #[serde(default)]
         credential: Option<String>,
+        /// A policy of `GET /api/policies` to drive the session (the
+        /// client watches; its setpoints are ignored). Added in v1 without
+        /// a version bump: old clients that omit it still decode.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pilot: Option<String>,
     },
     /// Joystick setpoints, each in [−1, 1].
     Setpoints {
@@ -257,6 +262,10 @@ pub enum ServerMsg {
         /// (added in v1; older clients ignore it).
         #[serde(default)]
         scorer: Option<crate::score::ModelConfig>,
+        /// The policy driving this session (`hello.pilot`), absent when the
+        /// client drives (added in v1; older clients ignore it).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pilot: Option<String>,
     },
     /// Kinematic state, 30 Hz; may be dropped for a slow client.
     State {
@@ -452,11 +461,16 @@ pub fn decode(text: &str) -> Result<ClientMsg, DecodeError> {
         name,
         exercise,
         credential,
+        pilot,
         ..
     } = &msg
     {
         crate::identity::check_id("trainee_id", trainee_id)
             .map_err(|e| DecodeError::Invalid(e.to_string()))?;
+        if let Some(p) = pilot {
+            crate::identity::check_id("pilot", p)
+                .map_err(|e| DecodeError::Invalid(e.to_string()))?;
+        }
         if name.chars().count() > 128 {
             return Err(DecodeError::Invalid("name is over 128 characters".into()));
         }
@@ -521,6 +535,21 @@ mod tests {
             ));
             assert_eq!(m.map_err(|e| e.code()), Err(ErrorCode::Invalid), "{bad}");
         }
+    }
+
+    #[test]
+    fn hello_may_name_a_pilot_and_old_clients_still_decode() {
+        let hello = |extra: &str| {
+            decode(&format!(r#"{{"v":1,"type":"hello","trainee_id":"t","name":"T","exercise":"arc_swipe"{extra}}}"#))
+                .map(|m| match m {
+                    ClientMsg::Hello { pilot, .. } => pilot,
+                    _ => None,
+                })
+                .map_err(|e| e.code())
+        };
+        assert_eq!(hello(r#","pilot":"reach-1""#), Ok(Some("reach-1".into())));
+        assert_eq!(hello(""), Ok(None));
+        assert_eq!(hello(r#","pilot":"../x y""#), Err(ErrorCode::Invalid));
     }
 
     #[test]

@@ -1,13 +1,15 @@
 //! `GET /api/config`: what the pages need to know of this server, from the
 //! one place each fact lives — the expert rule (the rubric), the expert
 //! ranges (the scorer's manifest, else the paper's), the engine's rated
-//! power and the frame rates (the simulator configuration). No secrets, so
-//! no token.
+//! power and the frame rates (the simulator configuration); `GET
+//! /api/policies`: the trained policies a session may be piloted by. No
+//! secrets, so no token.
 
 use axum::extract::State;
 use axum::Json;
 use serde::Serialize;
 
+use super::types::{PolicyInfo, PolicyList};
 use super::AppState;
 use crate::api::protocol::EngineDial;
 use crate::rubric::ExpertRule;
@@ -59,4 +61,18 @@ pub fn page_config(state: &AppState) -> PageConfig {
     responses((status = 200, description = "The expert rule and ranges, the rated power, the frame rates, whether enrolment is open", content_type = "application/json")))]
 pub(super) async fn config(State(state): State<AppState>) -> Json<PageConfig> {
     Json(page_config(&state))
+}
+
+/// The trained policies a session may be piloted by (`GET /api/policies`).
+#[utoipa::path(get, path = "/api/policies", tag = "service",
+    responses((status = 200, description = "The policies of the server's policies folder that `hello.pilot` may name, by name", body = PolicyList)))]
+pub(super) async fn policies(State(state): State<AppState>) -> Json<PolicyList> {
+    let policies = state
+        .hub
+        .config()
+        .policies
+        .iter()
+        .map(PolicyInfo::from)
+        .collect();
+    Json(PolicyList { policies })
 }

@@ -292,6 +292,44 @@ impl From<crate::vortex::scoring::FileSessionScore> for ScoredSession {
     }
 }
 
+/// `GET /api/policies`: the trained policies a session may be piloted by.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct PolicyList {
+    /// By name.
+    pub policies: Vec<PolicyInfo>,
+}
+
+/// One policy on offer, as its file records it.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct PolicyInfo {
+    /// What `hello.pilot` names it by: its file's stem.
+    pub name: String,
+    /// The reward parts it learned from: `task`, `dynamic`, `safety` or
+    /// `dynamic+safety`.
+    pub reward: String,
+    /// Its observation: `paper` (19 values) or `goal` (22).
+    pub observation: String,
+    /// Actions before its episode ends (10 per second).
+    pub max_steps: usize,
+    /// The engine-speed dial it drives at, rpm.
+    pub engine_speed: f64,
+    /// Environment steps it was trained for.
+    pub global_step: u64,
+}
+
+impl From<&crate::live::policies::OfferedPolicy> for PolicyInfo {
+    fn from(p: &crate::live::policies::OfferedPolicy) -> Self {
+        Self {
+            name: p.name.clone(),
+            reward: p.config.reward.name().to_string(),
+            observation: p.config.observation.name().to_string(),
+            max_steps: p.config.max_steps,
+            engine_speed: p.config.engine_speed,
+            global_step: p.file.global_step,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,7 +6,9 @@
 //! Bad input gets an `error` message and the session goes on: malformed or
 //! misspelt messages, wrong types, values out of their domain, frames over
 //! 64 KiB, binary frames, and floods (over 200 messages in a second: the
-//! excess of that second is dropped, with one `error`).
+//! excess of that second is dropped, with one `error`). A `hello` naming a
+//! policy the server does not offer (`pilot`) gets `invalid` and opens
+//! nothing; the client may say `hello` again.
 
 use std::time::Duration;
 
@@ -341,6 +343,7 @@ where
                 name,
                 seed,
                 credential,
+                pilot,
                 ..
             }) => {
                 if let Err(refusal) = admission.admit(&trainee_id, credential.as_deref()).await {
@@ -355,8 +358,14 @@ where
                     close(tx, close::POLICY, "not admitted").await;
                     return None;
                 }
-                match hub.open(&trainee_id, &name, seed) {
+                match hub.open(&trainee_id, &name, seed, pilot.as_deref()) {
                     Ok(h) => return Some(h),
+                    // No session opened; the client may say hello again.
+                    Err(e @ LiveError::UnknownPilot(_)) => {
+                        if !send(tx, &ServerMsg::error(ErrorCode::Invalid, e.to_string())).await {
+                            return None;
+                        }
+                    }
                     Err(e) => {
                         let (code, close_code) = match e {
                             LiveError::Capacity { .. } => {

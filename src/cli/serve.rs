@@ -13,6 +13,12 @@ pub struct ServeArgs {
     /// Folder of the learned scorer's models.
     #[arg(long, env = "EXCAVAL_MODELS", default_value = "models")]
     pub models: std::path::PathBuf,
+    /// Folder of trained policies (`*.json` policy files of `excaval ppo
+    /// train`) a trainee may watch drive a session, named by file stem;
+    /// read at start: a file that does not load is left out with a warning,
+    /// a missing folder means none.
+    #[arg(long, env = "EXCAVAL_POLICIES", default_value = "models/policies")]
+    pub policies: std::path::PathBuf,
     /// Folder of the browser HUD, served at `/`.
     #[arg(long = "static", env = "EXCAVAL_STATIC", default_value = "static")]
     pub static_dir: std::path::PathBuf,
@@ -122,6 +128,7 @@ pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         open_enrolment: args.open_enrolment,
         allowed_origins: args.allowed_origins,
         limits,
+        policies: args.policies,
     };
     // Registered before the server starts (and logs its address): a SIGTERM
     // that comes right after the address line must find our handler, not the

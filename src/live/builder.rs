@@ -45,8 +45,9 @@ pub(crate) fn run(
     }
 }
 
-/// A session for `new`: its simulator, scorer stream, records and
-/// `welcome`. `None` (the client told) when the simulator cannot be built.
+/// A session for `new`: its simulator, scorer stream, pilot (when
+/// piloted), records and `welcome`. `None` (the client told) when the
+/// simulator or the pilot cannot be built.
 fn build(new: NewSession, config: &LiveConfig, writer: &Writer) -> Option<Live> {
     let sim = match Sim::new(config.sim.clone(), new.seed) {
         Ok(sim) => sim,
@@ -57,7 +58,24 @@ fn build(new: NewSession, config: &LiveConfig, writer: &Writer) -> Option<Live> 
             return None;
         }
     };
-    let session = Session::new(random_id(), sim, new_stream(config), Cadence::from(config));
+    let pilot = match &new.pilot {
+        Some(policy) => {
+            match super::autopilot::Autopilot::new(policy, sim.course().clone(), sim.config().dt) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    // Checked when the server loaded it: not the client's fault.
+                    tracing::error!(error = %e, policy = %policy.name, "could not start the pilot");
+                    outbox::not_started(&new);
+                    return None;
+                }
+            }
+        }
+        None => None,
+    };
+    let mut session = Session::new(random_id(), sim, new_stream(config), Cadence::from(config));
+    if let Some(p) = pilot {
+        session = session.with_pilot(p);
+    }
     let link = Link {
         new,
         token: random_id(),

@@ -20,9 +20,15 @@
 //! recovery); `worker` is a tick thread's fixed-tick loop; `outbox` is the
 //! one place outputs become protocol messages and storage writes; `builder`
 //! builds sessions off the tick threads; `threads` starts them all.
+//!
+//! A session may be piloted: a trained policy of [`policies`] drives it on
+//! the tick thread (`autopilot`) instead of the client's setpoints, so a
+//! trainee can watch one.
 
+mod autopilot;
 mod builder;
 mod outbox;
+pub mod policies;
 pub mod priority;
 mod schedule;
 mod session;
@@ -62,6 +68,9 @@ pub struct LiveConfig {
     pub speedup: f64,
     /// The learned scorer (`None`: rubric scores only).
     pub scorer: Option<crate::score::Scorer>,
+    /// The trained policies a session may be piloted by (`hello.pilot`);
+    /// the server fills it from `ServeConfig::policies`.
+    pub policies: policies::Policies,
     /// Niceness of the tick threads and of the I/O-side threads (the session
     /// builder; the server also applies it to its database writer); see
     /// [`crate::live::priority`]. 0 leaves a thread at its spawner's niceness.
@@ -80,6 +89,7 @@ impl Default for LiveConfig {
             reliable_capacity: 4096,
             speedup: 1.0,
             scorer: None,
+            policies: policies::Policies::default(),
             priorities: crate::live::priority::Priorities::NORMAL,
         }
     }
@@ -238,6 +248,8 @@ pub(crate) struct NewSession {
     pub input: Arc<Mutex<Input>>,
     pub state: StateSender,
     pub reliable: mpsc::Sender<ServerMsg>,
+    /// The policy driving it, if any (each attempt gets its own pilot).
+    pub pilot: Option<Arc<policies::OfferedPolicy>>,
 }
 
 /// The tick driver: a builder thread that constructs sessions (a
@@ -261,6 +273,9 @@ pub enum LiveError {
     /// The tick driver is shutting down.
     #[error("the server is shutting down")]
     ShuttingDown,
+    /// `hello.pilot` names no policy of [`LiveConfig::policies`].
+    #[error("no policy named `{0}` on this server (GET /api/policies lists them)")]
+    UnknownPilot(String),
     /// As many sessions are open as the server may run.
     #[error("the server runs its maximum of {max} sessions; try again later")]
     Capacity {
@@ -309,13 +324,25 @@ impl Hub {
     }
 
     /// Open a session for `trainee_id` on the course from `seed` (random
-    /// when `None`). The `welcome` is the first message on `reliable`.
+    /// when `None`), driven by the policy named `pilot` when given (its
+    /// setpoints are then ignored). The `welcome` is the first message on
+    /// `reliable`.
     pub fn open(
         &self,
         trainee_id: &str,
         trainee_name: &str,
         seed: Option<u64>,
+        pilot: Option<&str>,
     ) -> Result<SessionHandle, LiveError> {
+        let pilot = match pilot {
+            Some(name) => Some(
+                self.config
+                    .policies
+                    .get(name)
+                    .ok_or_else(|| LiveError::UnknownPilot(name.to_string()))?,
+            ),
+            None => None,
+        };
         let max = self.config.max_sessions;
         let held = self.stats.open_sessions.fetch_add(1, Ordering::Relaxed);
         let permit = SessionPermit(self.stats.clone());
@@ -334,6 +361,7 @@ impl Hub {
             input: input.clone(),
             state: state_tx,
             reliable: rel_tx,
+            pilot,
         };
         self.builder
             .send(new)

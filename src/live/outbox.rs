@@ -45,7 +45,11 @@ pub(crate) fn opened(session: &Session, link: &Link, writer: &Writer) {
         started_ms: now_ms(),
         source: "live".into(),
         token: Some(link.token.clone()),
-        origin: None,
+        // A piloted session is the trainee's live session; where it came
+        // from names the policy that drove it.
+        origin: session
+            .pilot_name()
+            .map(|name| serde_json::json!({ "pilot": name }).to_string()),
     });
     let _ = new.reliable.try_send(welcome(session, link));
 }
@@ -66,6 +70,7 @@ fn welcome(session: &Session, link: &Link) -> ServerMsg {
         machine: MachineDescription::current(),
         engine_dial: EngineDial::of(&session.sim().config().engine),
         scorer: session.model_config(),
+        pilot: session.pilot_name().map(str::to_string),
     }
 }
 
@@ -319,6 +324,7 @@ mod tests {
             input: Default::default(),
             state,
             reliable,
+            pilot: None,
         };
         let link = Link {
             new,
@@ -335,6 +341,11 @@ mod tests {
             quiet_steps: 30,
         };
         let (session, link, ..) = built(cadence, 4);
+        let json = serde_json::to_value(welcome(&session, &link)).expect("json");
+        assert!(
+            json.get("pilot").is_none(),
+            "a driven session's welcome names no pilot"
+        );
         let ServerMsg::Welcome {
             session_id,
             session_token,

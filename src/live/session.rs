@@ -1,6 +1,8 @@
 //! One live session as a pure state machine: what the client asked for
 //! (setpoints, controls) goes in, [`Sim::step`] runs, and what the session
-//! produced comes out as a list of [`Output`]s.
+//! produced comes out as a list of [`Output`]s. A piloted session takes its
+//! setpoints from its [`Autopilot`] instead (the client's controls still
+//! apply) and ends as `ended` once the policy is done.
 //!
 //! Why pure: this is the world update of a game server. It knows no
 //! channel, thread, clock or database, so every rule of a session (pause,
@@ -8,6 +10,7 @@
 //! without a tick thread, and the tick driver ([`super::worker`]) and the
 //! delivery ([`super::outbox`]) stay free of session rules.
 
+use super::autopilot::Autopilot;
 use super::{Control, LiveConfig};
 use crate::rubric::Deduction;
 use crate::score::{ScoreStream, SessionScore, StepScore};
@@ -159,6 +162,8 @@ pub(crate) struct Session {
     last_score: f64,
     status: SessionStatus,
     restart: bool,
+    /// The policy driving it instead of the client's setpoints, if any.
+    pilot: Option<Autopilot>,
 }
 
 impl Session {
@@ -187,7 +192,23 @@ impl Session {
             last_score: 0.0,
             status: SessionStatus::Live,
             restart: false,
+            pilot: None,
         }
+    }
+
+    /// The session driven by `pilot`: the client's setpoints are ignored
+    /// (its controls still apply), and it ends as `ended` once the pilot
+    /// is done.
+    pub(crate) fn with_pilot(self, pilot: Autopilot) -> Self {
+        Self {
+            pilot: Some(pilot),
+            ..self
+        }
+    }
+
+    /// The name of the policy driving it, if one does.
+    pub(crate) fn pilot_name(&self) -> Option<&str> {
+        self.pilot.as_ref().map(Autopilot::name)
     }
 
     /// Session id.
@@ -238,7 +259,10 @@ impl Session {
             } => {
                 if let Some(seq) = fresh {
                     self.quiet = 0;
-                    self.seq = seq;
+                    // A piloted session applies none of the client's.
+                    if self.pilot.is_none() {
+                        self.seq = seq;
+                    }
                 }
                 self.setpoints = setpoints;
                 Some(controls)
@@ -277,13 +301,25 @@ impl Session {
         if controls.is_some() {
             self.quiet += 1;
         }
-        let setpoints = if self.quiet > self.cadence.quiet_steps {
+        let setpoints = if let Some(pilot) = self.pilot.as_mut() {
+            pilot.setpoints(self.sim.output())
+        } else if self.quiet > self.cadence.quiet_steps {
             Setpoints::default()
         } else {
             self.setpoints
         };
         self.sim.step(&setpoints);
         self.report(out);
+        // A piloted session ends as an `end` would end it, once its policy
+        // is done (unless the step just taken ended it already).
+        if self.is_live()
+            && self
+                .pilot
+                .as_ref()
+                .is_some_and(|p| p.done(self.sim.output().time))
+        {
+            self.end(SessionStatus::Ended, out);
+        }
         None
     }
 

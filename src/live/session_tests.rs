@@ -383,3 +383,50 @@ fn a_completed_course_ends_as_completed_and_an_expert_run_is_expert() {
     assert_eq!(e.steps, step(&s));
     assert!(e.steps > 300, "it swung to the gate: {} steps", e.steps);
 }
+
+#[test]
+fn a_piloted_session_ignores_the_client_sticks_obeys_pause_and_ends_itself() {
+    let policy = super::super::autopilot::test_policy(4, [0.6, 0.0, 0.0, 0.0]);
+    let sim = Sim::new(SimConfig::default(), 3).expect("sim");
+    let pilot = Autopilot::new(&policy, sim.course().clone(), sim.config().dt).expect("a pilot");
+    let mut s = Session::new("test".into(), sim, None, CADENCE).with_pilot(pilot);
+    assert_eq!(s.pilot_name(), Some("p"));
+    // The client pushes the swing right the whole time; the policy swings left.
+    let right = Setpoints {
+        swing: -1.0,
+        ..PUSH
+    };
+    let swing0 = s.sim().output().joints[0].angle;
+    let mut last = Vec::new();
+    let mut paused_at = None;
+    for k in 0..60 * 30 {
+        if s.sim().output().time > 3.0 && paused_at.is_none() {
+            assert!(tick(&mut s, controls(&[Control::Pause])).is_empty());
+            paused_at = Some(step(&s));
+            assert!(tick(&mut s, held(right)).is_empty(), "paused: no step");
+            assert_eq!(paused_at, Some(step(&s)));
+            tick(&mut s, controls(&[Control::Resume]));
+        }
+        let input = TickInput::Read {
+            setpoints: right,
+            fresh: Some(k),
+            controls: &[],
+        };
+        last.clear();
+        assert_eq!(s.tick(input, &mut last), None);
+        let applied = last
+            .iter()
+            .any(|o| matches!(o, Output::State(f) if f.seq != 0));
+        assert!(!applied, "no client setpoints applied");
+        if !s.is_live() {
+            break;
+        }
+    }
+    assert!(paused_at.is_some(), "the engine started after 3 s");
+    let e = the_ending(&last);
+    assert_eq!(e.status, SessionStatus::Ended, "as an `end` ends it");
+    assert!(!e.restart);
+    let swing = s.sim().output().joints[0].angle;
+    assert!(swing > swing0, "the policy's swing: {swing0} → {swing}");
+    assert!(e.time < 10.0, "well before time is up: {} s", e.time);
+}

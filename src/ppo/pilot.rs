@@ -1,6 +1,8 @@
 //! A trained policy driving a live session: the same observation, goal rule
 //! and control period as in training, fed from the protocol's `state`
-//! frames instead of the simulator (`excaval drive --policy`).
+//! frames (`excaval drive --policy`) or, in a session the server pilots
+//! (`hello.pilot`), from the simulator's output on the tick thread
+//! (`live::autopilot`).
 
 use super::checkpoint::{Policy, PolicyFile};
 use super::excavator::{observation, tracked_points, ExcavatorConfig, GoalTracker, ObsInput};
@@ -21,11 +23,40 @@ pub struct PolicyPilot {
 }
 
 impl PolicyPilot {
-    /// A pilot for a session on `course`.
-    pub fn new(file: &PolicyFile, course: Course) -> Result<Self, PpoError> {
+    /// Whether `file` can pilot a session: its environment settings parse
+    /// and validate, and its shapes fit them (the observation width of its
+    /// `observation`, four actions). Returns those settings.
+    pub fn check(file: &PolicyFile) -> Result<ExcavatorConfig, PpoError> {
         let config: ExcavatorConfig = serde_json::from_value(file.env.clone())
             .map_err(|e| PpoError::Config(format!("the policy's environment settings: {e}")))?;
         config.validate()?;
+        let policy = file.policy()?;
+        let width = observation(
+            config.observation,
+            &ObsInput {
+                bodies: &[],
+                joints: &[JointState::default(); 4],
+                tip: [0.0; 3],
+                prev: [[0.0; 3]; 3],
+                dt: 1.0,
+                goal: [0.0; 3],
+            },
+        )
+        .len();
+        if policy.obs_dim() != width || file.act_dim != 4 {
+            return Err(PpoError::Config(format!(
+                "the policy takes {} observations and gives {} actions; a `{}` observation is {width} wide and the excavator has 4 functions",
+                policy.obs_dim(),
+                file.act_dim,
+                config.observation.name()
+            )));
+        }
+        Ok(config)
+    }
+
+    /// A pilot for a session on `course` ([`PolicyPilot::check`] first).
+    pub fn new(file: &PolicyFile, course: Course) -> Result<Self, PpoError> {
+        let config = Self::check(file)?;
         Ok(Self {
             policy: file.policy()?,
             config,

@@ -1,6 +1,7 @@
 // The HUD and the instructor page in a real browser: Debian's chromium,
 // headless, driven by playwright-core against a server this test starts
-// (closed enrolment, as deployed). Screenshots go to artifacts/ (ignored).
+// (closed enrolment, as deployed), with the fixture policy of
+// tests/data/policies/ on offer. Screenshots go to artifacts/ (ignored).
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn, execFileSync } from 'node:child_process';
@@ -19,7 +20,8 @@ let server, base, browser, dir;
 // Start the server on `addr` (port 0: any) and resolve with its address.
 function startServer(addr) {
   server = spawn(bin, ['serve', '--addr', addr, '--db', join(dir, 'x.db'), '--instructor-token', TOKEN,
-    '--static', join(root, 'static'), '--vendor', join(root, 'node_modules')], { stdio: ['ignore', 'ignore', 'pipe'] });
+    '--static', join(root, 'static'), '--vendor', join(root, 'node_modules'),
+    '--policies', join(root, 'tests/data/policies')], { stdio: ['ignore', 'ignore', 'pipe'] });
   return new Promise((resolve, reject) => {
     const lines = createInterface({ input: server.stderr });
     lines.on('line', l => { const m = l.match(/addr=(\S+)/); if (m) resolve(m[1]); });
@@ -168,6 +170,51 @@ test("an imported session's report shows the file's own score beside ours and th
   assert.match(await page.textContent('#r-file .not-judged'), /Average score per path/);
   assert.equal((await page.$$('#r-events tr')).length, 9, 'one event per counter rise');
   await page.screenshot({ path: join(shots, 'report-imported.png'), fullPage: true });
+  assert.deepEqual(errors, []);
+});
+
+// The fixture (tests/it/pilot.rs makes it): untrained, biased to swing
+// left and raise the boom, 30 actions (3 s) once the engine runs.
+test('a trainee watches a policy drive a session: keys move nothing, and it ends on its own', async () => {
+  const { page, errors } = await watchedPage();
+  const credential = await enrolOnPage(page, 'browser-3', 'Browser Three');
+  await page.goto(base + '/');
+  await page.waitForSelector('#watch:not(.hidden)');
+  assert.deepEqual(await page.$$eval('#policy option', os => os.map(o => o.value)), ['swing-left']);
+  assert.ok(!(await page.isVisible('#pilot')), 'no label before a piloted session');
+  await page.fill('#trainee', 'browser-3');
+  await page.fill('#credential', credential);
+  await page.fill('#seed', '5');
+  await page.selectOption('#policy', 'swing-left');
+  await page.click('#watch-start');
+  await page.waitForFunction(() => document.querySelector('#status').textContent.includes('seed 5'));
+  assert.equal(await page.textContent('#pilot'), 'driven by policy swing-left');
+  assert.ok(await page.isVisible('#pilot'));
+  assert.ok(await page.isDisabled('#dial-up'), 'the dial is the policy\'s');
+  await page.waitForFunction(() => document.querySelector('#joints').textContent !== '–');
+  const swing0 = Number((await page.textContent('#joints')).trim().split(/\s+/)[0]);
+  // Hold D (swing right) and turn the dial down: the HUD sends neither.
+  await page.keyboard.down('d');
+  await page.keyboard.press('[');
+  await page.waitForFunction(() => Number(document.querySelector('#time').textContent) > 2, null, { timeout: 15000 });
+  await page.screenshot({ path: join(shots, 'hud-piloted.png') });
+  await page.waitForSelector('#summary:not(.hidden)', { timeout: 30000 });
+  await page.keyboard.up('d');
+  assert.equal(await page.textContent('#sum-status'), 'ended', 'ended by the policy, as an end would');
+  const swing1 = Number((await page.textContent('#joints')).trim().split(/\s+/)[0]);
+  assert.ok(swing1 > swing0 + 0.02, `the policy swung left: ${swing0} → ${swing1}`);
+  assert.ok(Number(await page.textContent('#time')) > 3, 'time went on while it drove');
+  assert.ok(Math.abs(Number(await page.textContent('#rpm')) - 1800) < 50, 'at the policy\'s engine speed');
+
+  // A policy the server does not offer is refused at once, with the reason.
+  await page.click('#again');
+  await page.waitForFunction(() => document.querySelector('#pilot').textContent === 'driven by policy swing-left');
+  await page.click('#end');
+  await page.waitForSelector('#summary:not(.hidden)');
+  await page.evaluate(() => { const o = document.createElement('option'); o.value = o.textContent = 'gone'; document.querySelector('#policy').append(o); });
+  await page.selectOption('#policy', 'gone');
+  await page.click('#watch-start');
+  await page.waitForFunction(() => document.querySelector('#conn-message').textContent.includes('no policy named `gone`'));
   assert.deepEqual(errors, []);
 });
 

@@ -107,7 +107,8 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
         ),
         // PPO trains in the simulator with the live scorer as reward.
         ("ppo", &["sim", "score", "choices", "svg"][..]),
-        // The tick threads build protocol frames once and share them (Arc).
+        // The tick threads build protocol frames once and share them (Arc);
+        // a piloted session runs a trained policy (`ppo::pilot`).
         (
             "live",
             &[
@@ -116,6 +117,7 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
                 "storage",
                 "identity",
                 "rubric",
+                "ppo",
                 "api::protocol",
             ][..],
         ),

@@ -119,6 +119,8 @@ pub fn serve_config(dir: &std::path::Path) -> excaval::server::ServeConfig {
         open_enrolment: true,
         allowed_origins: Vec::new(),
         limits: excaval::api::connections::ConnectionLimits::default(),
+        // None: tests/it/pilot.rs puts policies in a folder of its own.
+        policies: dir.join("policies"),
     }
 }
 

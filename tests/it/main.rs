@@ -15,6 +15,7 @@ mod learned;
 mod limits;
 mod onnx;
 mod operators;
+mod pilot;
 mod population;
 mod ppo;
 mod ppo_onnx;

@@ -523,6 +523,7 @@ async fn the_openapi_document_parses_and_lists_every_route() {
         ("GET", "/api/openapi.json"),
         ("GET", "/healthz"),
         ("GET", "/api/config"),
+        ("GET", "/api/policies"),
         ("GET", "/metrics"),
         ("GET", "/ws"),
     ]

@@ -1,0 +1,129 @@
+//! A session the server drives from a trained policy (`hello.pilot`): the
+//! policy's [`PolicyPilot`] fed on the tick thread from the simulator's own
+//! output, step by step, instead of the client's setpoints.
+//!
+//! Pure, like the session that holds it: before each step it gets the
+//! latest [`StepOutput`] and gives the setpoints of that step — the ones of
+//! the pilot's latest action, held between actions (it acts at 10 Hz after
+//! turning the dial and waiting for the engine). It is done once the pilot
+//! has [`finished`](PolicyPilot::finished) (every goal, or its step limit)
+//! and its last action has been held for a whole control period, as in
+//! training.
+
+use super::policies::OfferedPolicy;
+use crate::ppo::pilot::PolicyPilot;
+use crate::ppo::PpoError;
+use crate::sim::{Course, Setpoints, StepOutput};
+
+/// A policy driving one session attempt.
+#[derive(Debug, Clone)]
+pub(crate) struct Autopilot {
+    name: String,
+    pilot: PolicyPilot,
+    /// The setpoints of the latest action, applied until the next.
+    held: Setpoints,
+    /// Simulated time of the latest action, s.
+    acted_at: f64,
+    /// One action's length, s.
+    period: f64,
+}
+
+impl Autopilot {
+    /// `policy` driving a session on `course` with physics step `dt`, s.
+    pub(crate) fn new(policy: &OfferedPolicy, course: Course, dt: f64) -> Result<Self, PpoError> {
+        let pilot = PolicyPilot::new(&policy.file, course)?;
+        Ok(Self {
+            name: policy.name.clone(),
+            period: pilot.config().control_every as f64 * dt,
+            pilot,
+            held: Setpoints::default(),
+            acted_at: 0.0,
+        })
+    }
+
+    /// The policy's name.
+    pub(crate) fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The setpoints of the step after `o` (the simulator's latest output).
+    pub(crate) fn setpoints(&mut self, o: &StepOutput) -> Setpoints {
+        if let Some(sp) =
+            self.pilot
+                .on_state(o.time, &o.joints, o.tip, &o.bodies, o.metrics.engine_rpm)
+        {
+            self.held = sp;
+            self.acted_at = o.time;
+        }
+        self.held
+    }
+
+    /// Whether the policy is done with the session at simulated time `time`.
+    pub(crate) fn done(&self, time: f64) -> bool {
+        self.pilot.finished() && time + 1e-9 >= self.acted_at + self.period
+    }
+}
+
+/// A policy of `max_steps` actions whose mean action is `bias` (untrained,
+/// four hidden units: tests only).
+#[cfg(test)]
+pub(crate) fn test_policy(max_steps: usize, bias: [f64; 4]) -> OfferedPolicy {
+    use crate::ppo::excavator::ExcavatorConfig;
+    use crate::ppo::{Hyper, Learner, PolicyFile};
+    let hyper = Hyper {
+        hidden: vec![4],
+        ..Hyper::default()
+    };
+    let learner = Learner::new(19, 4, hyper, 3);
+    let env = ExcavatorConfig {
+        max_steps,
+        ..Default::default()
+    };
+    let mut file = PolicyFile::from_learner(&learner, serde_json::to_value(&env).expect("json"));
+    if let Some(last) = file.actor.last_mut() {
+        last.b = bias.to_vec();
+    }
+    OfferedPolicy::new("p", file).expect("a policy")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{Sim, SimConfig};
+
+    #[test]
+    fn it_turns_the_dial_waits_for_the_engine_then_acts_and_holds_to_its_limit() {
+        let mut sim = Sim::new(SimConfig::default(), 2).expect("sim");
+        let dt = sim.config().dt;
+        let mut ap = Autopilot::new(
+            &test_policy(5, [0.6, 0.0, 0.0, 0.0]),
+            sim.course().clone(),
+            dt,
+        )
+        .expect("pilot");
+        let first = ap.setpoints(sim.output());
+        assert_eq!(first.as_array(), [0.0; 4], "sticks still at first");
+        assert_eq!(first.engine_speed, Some(1_800.0), "the dial turned");
+        let mut first_action = None;
+        let mut steps = 0u64;
+        while !ap.done(sim.output().time) {
+            let sp = ap.setpoints(sim.output());
+            if first_action.is_none() && sp.swing > 0.3 {
+                first_action = Some((sim.output().time, sim.output().joints[0].angle));
+            }
+            sim.step(&sp);
+            steps += 1;
+            assert!(steps < 60 * 30, "the pilot finishes");
+        }
+        let (started, swing) = first_action.expect("it acted");
+        assert!(
+            sim.output().metrics.engine_rpm > 1_700.0,
+            "after the engine"
+        );
+        // Five actions of six steps each, the last one held whole.
+        let acted = sim.output().time - started;
+        assert!((acted - 5.0 * 6.0 * dt).abs() < 1.5 * dt, "{acted}");
+        let swung = sim.output().joints[0].angle - swing;
+        assert!(swung > 1e-3, "the policy swung left: {swung}");
+    }
+}
