@@ -18,6 +18,18 @@ pub enum PpoCommand {
     /// policy evaluated, mean and 95 % interval per column beside the
     /// paper's, learning curves as SVG.
     Table5(Table5Args),
+    /// Write a policy file's ONNX export (normalisation inside; inputs
+    /// `obs`, outputs `action` and `value`).
+    Export(ExportArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ExportArgs {
+    /// The policy file.
+    pub policy: std::path::PathBuf,
+    /// The ONNX file to write.
+    #[arg(long)]
+    pub out: std::path::PathBuf,
 }
 
 /// The environment's flags, shared by `train` and `eval`.
@@ -165,6 +177,12 @@ pub fn ppo(cmd: PpoCommand) -> anyhow::Result<()> {
         PpoCommand::Train(a) => train(a),
         PpoCommand::Eval(a) => eval(a),
         PpoCommand::Table5(a) => table5(a),
+        PpoCommand::Export(a) => {
+            let file = excaval::ppo::PolicyFile::load(&a.policy)?;
+            excaval::ppo::onnx::save_policy_onnx(&file, &a.out)?;
+            println!("{}", a.out.display());
+            Ok(())
+        }
     }
 }
 

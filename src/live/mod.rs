@@ -1,4 +1,4 @@
-//! Live sessions: the tick driver that runs one authoritative [`Sim`] per
+//! Live sessions: the tick driver that runs one authoritative [`Sim`](crate::Sim) per
 //! trainee at a fixed rate, off the async runtime.
 //!
 //! Sessions are spread over a few worker threads; each worker wakes every

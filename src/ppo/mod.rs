@@ -5,9 +5,14 @@
 //!   hand-derived gradients and PyTorch's Adam (docs/PPO.md says why not a
 //!   tensor library);
 //! - [`normalize`]: observation and reward statistics, saved with a policy;
-//! - [`env`]: the environment interface, a parallel vector of them, the toy
-//!   task;
-//! - [`train`]: the PPO loop.
+//! - [`env`](mod@env): the environment interface, a parallel vector of
+//!   them, the toy task;
+//! - [`excavator`]: the excavator task over `Sim` and the live
+//!   `ScoreStream`; [`pilot`]: the same policy fed from `state` frames;
+//! - [`train`]: the PPO loop; [`run`](mod@run): a run's folder (log,
+//!   checkpoints, policy files); [`checkpoint`], [`onnx`]: the policy file
+//!   and its ONNX export; [`eval`], [`table5`]: evaluating policies and the
+//!   paper's Table 5.
 
 pub mod adam;
 pub mod checkpoint;

@@ -234,8 +234,9 @@ pub fn run(
                 learner: learner.clone(),
             },
         )?;
-        PolicyFile::from_learner(&learner, env_json.clone())
-            .save(&config.out.join("policy.json"))?;
+        let policy = PolicyFile::from_learner(&learner, env_json.clone());
+        policy.save(&config.out.join("policy.json"))?;
+        super::onnx::save_policy_onnx(&policy, &config.out.join("policy.onnx"))?;
     }
     Ok(TrainOutcome { logs: all, learner })
 }

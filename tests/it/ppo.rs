@@ -193,6 +193,10 @@ fn ppo_train_and_eval_on_the_command_line() {
     ] {
         assert!(header.split(',').any(|c| c == col), "{col} in {header}");
     }
+    assert!(
+        dir.path().join("policy.onnx").is_file(),
+        "the run exports its policy as ONNX"
+    );
     let policy = dir.path().join("policy.json");
     let o = excaval(&[
         "ppo",
@@ -325,4 +329,24 @@ fn table5_trains_every_mode_and_reports_it_beside_the_paper() {
         svg.starts_with("<svg") && svg.contains("dynamic+safety"),
         "{svg}"
     );
+}
+
+#[test]
+fn the_committed_policy_loads_runs_and_its_onnx_is_its_export() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/policies");
+    let file =
+        PolicyFile::load(&dir.join("dynamic-safety.json")).expect("the committed policy loads");
+    let env: ExcavatorConfig = serde_json::from_value(file.env.clone()).expect("its environment");
+    assert_eq!(env.reward, RewardMode::DynamicSafety);
+    let onnx = std::fs::read(dir.join("dynamic-safety.onnx")).expect("its ONNX");
+    assert_eq!(
+        onnx,
+        excaval::ppo::onnx::policy_onnx(&file).expect("export"),
+        "regenerate: excaval ppo export models/policies/dynamic-safety.json --out models/policies/dynamic-safety.onnx"
+    );
+    let policy = file.policy().expect("policy");
+    let scorer = scorer();
+    let r =
+        &episodes(Some(&policy), &env, Some(&scorer), Acting::Mean, 1, 0).expect("an episode")[0];
+    assert_eq!(r.steps, env.max_steps, "{r:?}");
 }
