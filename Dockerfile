@@ -14,6 +14,8 @@ COPY --from=build /src/static /app/static
 COPY --from=build /src/node_modules/three /app/node_modules/three
 # The learned scorer's models (ONNX and manifest; the server checks them at start).
 COPY --from=build /src/models/manifest.json /src/models/dynamics_encoder.onnx /src/models/dynamics_decoder.onnx /src/models/safety_encoder.onnx /app/models/
+# The trained policies the HUD offers to watch (`serve --policies`, default models/policies).
+COPY --from=build /src/models/policies/dynamic-safety.json /app/models/policies/
 RUN mkdir -p /app/data && chown excaval /app/data
 USER excaval
 EXPOSE 8080
