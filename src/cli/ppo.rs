@@ -380,7 +380,12 @@ fn table5(a: Table5Args) -> anyhow::Result<()> {
     std::fs::write(&a.out, &md).with_context(|| format!("writing {}", a.out.display()))?;
     std::fs::write(
         a.out.with_extension("json"),
-        serde_json::to_string_pretty(&results)?,
+        serde_json::to_string_pretty(&serde_json::json!({
+            "command": command,
+            "wall_s": wall,
+            "scorer_fingerprint": config.scorer_fingerprint,
+            "results": results,
+        }))?,
     )?;
     print!("{md}");
     Ok(())

@@ -21,6 +21,7 @@ pub mod eval;
 pub mod excavator;
 pub mod mlp;
 pub mod normalize;
+pub mod observe;
 pub mod onnx;
 pub mod pilot;
 pub mod policy;

@@ -5,7 +5,8 @@
 //! (`live::autopilot`).
 
 use super::checkpoint::{Policy, PolicyFile};
-use super::excavator::{observation, tracked_points, ExcavatorConfig, GoalTracker, ObsInput};
+use super::excavator::ExcavatorConfig;
+use super::observe::{observation, tracked_points, GoalTracker, ObsInput};
 use super::PpoError;
 use crate::sim::{BodyPose, Course, JointState, Setpoints};
 

@@ -174,6 +174,11 @@ pub fn markdown(
         c.env.engine_speed,
         c.env.max_steps,
     ));
+    if let Some(f) = &c.scorer_fingerprint {
+        s.push_str(&format!(
+            "Scorer: `models/manifest.json` with SHA-256 `{f}` (a test fails when the committed scorer is another: regenerate this table then).\n\n"
+        ));
+    }
     s.push_str("| | Expert (paper) | ");
     s.push_str(
         &results

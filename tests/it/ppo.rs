@@ -350,3 +350,28 @@ fn the_committed_policy_loads_runs_and_its_onnx_is_its_export() {
         &episodes(Some(&policy), &env, Some(&scorer), Acting::Mean, 1, 0).expect("an episode")[0];
     assert_eq!(r.steps, env.max_steps, "{r:?}");
 }
+
+/// Table 5 and the committed policy are the committed scorer's: when the
+/// models change, they are regenerated (the issue asks Table 5 on the
+/// scorer the scorer issue settles on).
+#[test]
+fn the_committed_table5_was_made_with_the_committed_scorer() {
+    use sha2::Digest;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let manifest = std::fs::read(root.join("models/manifest.json")).expect("manifest");
+    let ours: String = sha2::Sha256::digest(&manifest)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    let table: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join("docs/TABLE5.json")).expect("TABLE5.json"),
+    )
+    .expect("json");
+    assert_eq!(
+        table["scorer_fingerprint"].as_str(),
+        Some(ours.as_str()),
+        "the models changed since Table 5 was made: run `{}` (about 11 min) and copy the best \
+         dynamic+safety policy to models/policies (docs/PPO.md)",
+        table["command"].as_str().unwrap_or("excaval ppo table5 …")
+    );
+}
