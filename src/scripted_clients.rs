@@ -11,7 +11,7 @@ use tokio_tungstenite::tungstenite::Message;
 use crate::api::protocol::{ClientMsg, ServerMsg, VERSION};
 use crate::operators::{Observation, ScriptedOperator, Style};
 use crate::ppo::pilot::PolicyPilot;
-use crate::sim::{ExerciseEvent, JointState, SimEvent};
+use crate::sim::{BodyPose, ExerciseEvent, JointState, SimEvent};
 
 /// Driving settings.
 #[derive(Debug, Clone)]
@@ -96,6 +96,17 @@ pub async fn run(config: &DriveConfig) -> Result<Vec<DrivenSession>, DriveError>
     Ok(out)
 }
 
+/// Fold a `state` frame's bodies (those that moved) into the latest pose
+/// of every body seen.
+fn merge_poses(known: &mut Vec<BodyPose>, frame: Vec<BodyPose>) {
+    for b in frame {
+        match known.iter_mut().find(|k| k.body == b.body) {
+            Some(k) => *k = b,
+            None => known.push(b),
+        }
+    }
+}
+
 /// The driver's name in trainee ids: the style, or `policy`.
 fn pilot_name(c: &DriveConfig) -> &'static str {
     if c.policy.is_some() {
@@ -131,6 +142,9 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
         .map_err(|e| e.to_string())?;
     let mut operator: Option<(ScriptedOperator, crate::sim::Course)> = None;
     let mut pilot: Option<PolicyPilot> = None;
+    // Every body's latest pose: `state` frames carry only the bodies that
+    // moved since the client's last frame, a policy needs them all.
+    let mut poses: Vec<BodyPose> = Vec::new();
     let mut ended = false;
     let (mut session_id, mut seq, mut next_gate, mut states) = (String::new(), 0u64, 0usize, 0u64);
     let mut last_time = 0.0;
@@ -195,7 +209,8 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                                 .await
                                 .map_err(|e| e.to_string())?;
                         }
-                        match p.on_state(time, &joints, tip, &bodies, engine_rpm) {
+                        merge_poses(&mut poses, bodies);
+                        match p.on_state(time, &joints, tip, &poses, engine_rpm) {
                             Some(sp) => sp,
                             None => continue,
                         }
@@ -261,4 +276,32 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
         }
     }
     Err("the server closed before the summary".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::BodyId;
+
+    fn pose(body: BodyId, x: f32) -> BodyPose {
+        BodyPose {
+            body,
+            position: [x, 0.0, 0.0],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+        }
+    }
+
+    #[test]
+    fn a_body_missing_from_a_frame_keeps_its_last_pose() {
+        let mut known = Vec::new();
+        merge_poses(
+            &mut known,
+            vec![pose(BodyId::Boom, 1.0), pose(BodyId::Stick, 2.0)],
+        );
+        merge_poses(&mut known, vec![pose(BodyId::Stick, 3.0)]);
+        assert_eq!(
+            known,
+            vec![pose(BodyId::Boom, 1.0), pose(BodyId::Stick, 3.0)]
+        );
+    }
 }
