@@ -286,7 +286,8 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
     use excaval::ppo::eval::Acting;
     let file = excaval::ppo::PolicyFile::load(&a.policy)?;
     let policy = file.policy()?;
-    let env: ExcavatorConfig = serde_json::from_value(file.env.clone())
+    let env = file
+        .env_config()
         .with_context(|| format!("{}: the environment settings", a.policy.display()))?;
     let scorer = scorer(&a.models, env.reward.needs_scorer())?;
     let acting = match (a.random, a.mean) {

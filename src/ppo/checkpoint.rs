@@ -143,6 +143,14 @@ impl PolicyFile {
             .map_err(|e| PpoError::Config(format!("writing {}: {e}", path.display())))
     }
 
+    /// The environment settings it was trained in, parsed and validated.
+    pub fn env_config(&self) -> Result<super::excavator::ExcavatorConfig, PpoError> {
+        let config: super::excavator::ExcavatorConfig = serde_json::from_value(self.env.clone())
+            .map_err(|e| PpoError::Config(format!("the policy's environment settings: {e}")))?;
+        config.validate()?;
+        Ok(config)
+    }
+
     /// The runnable policy, after checking every shape.
     pub fn policy(&self) -> Result<Policy, PpoError> {
         if self.format != POLICY_FORMAT {

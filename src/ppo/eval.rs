@@ -40,6 +40,7 @@ pub fn episodes(
             )));
         }
     }
+    let act_dim = env.act_dim();
     let mut out = Vec::with_capacity(episodes);
     for k in 0..episodes {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(k as u64));
@@ -50,7 +51,7 @@ pub fn episodes(
                 (Some(p), Acting::Sampled) => p.sample(&obs, &mut rng),
                 _ => {
                     use rand::Rng;
-                    (0..4).map(|_| rng.random_range(-1.0..=1.0)).collect()
+                    (0..act_dim).map(|_| rng.random_range(-1.0..=1.0)).collect()
                 }
             };
             let t = env.step(&action)?;

@@ -28,9 +28,7 @@ impl PolicyPilot {
     /// and validate, and its shapes fit them (the observation width of its
     /// `observation`, four actions). Returns those settings.
     pub fn check(file: &PolicyFile) -> Result<ExcavatorConfig, PpoError> {
-        let config: ExcavatorConfig = serde_json::from_value(file.env.clone())
-            .map_err(|e| PpoError::Config(format!("the policy's environment settings: {e}")))?;
-        config.validate()?;
+        let config = file.env_config()?;
         let policy = file.policy()?;
         let width = observation(
             config.observation,
