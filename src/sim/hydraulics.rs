@@ -13,9 +13,19 @@
 //!   headroom at today's speed; when the summed demand
 //!   exceeds that, every function slows by the same factor, so moving four
 //!   functions at once is slower than one: coordination matters;
-//! - a load-sensing pump runs at the highest resisting load pressure plus a
-//!   margin; functions at lower pressure throttle the difference away in
-//!   their valve, which is where an uncoordinated operator wastes power.
+//! - the valves are open-centre with negative flow control: with every
+//!   spool in neutral the pump sits at its stand-by flow; as a spool opens
+//!   it closes the centre bypass and the pump swings out, reaching its full
+//!   flow (at today's engine speed) at `full_flow_stroke`. What the
+//!   actuators do not take returns through the centre passage, at no less
+//!   than `bypass_pressure`. So a working machine draws a load whether it
+//!   moves fast or creeps (the real sessions' plateau of ≈ 80 N·m above
+//!   no-load at every engine speed), and it works whenever a stick is
+//!   deflected: the engine load follows the time spent working, the pace;
+//! - the pump runs at the highest resisting load pressure plus the
+//!   metering drop `ls_margin`; functions and bypass flow at lower pressure
+//!   throttle the difference away, which is where an uncoordinated operator
+//!   wastes power.
 
 use serde::{Deserialize, Serialize};
 
@@ -36,7 +46,8 @@ pub struct HydraulicSpec {
     pub max_torque: [f64; 4],
     /// Relief pressure, Pa.
     pub relief_pressure: f64,
-    /// Load-sensing margin above the highest load pressure, Pa.
+    /// Metering drop: the pump runs this far above the highest resisting
+    /// load pressure while a function pushes a load, Pa.
     pub ls_margin: f64,
     /// Stand-by pressure of the pump with no function moving, Pa.
     pub standby_pressure: f64,
@@ -44,10 +55,17 @@ pub struct HydraulicSpec {
     pub standby_flow: f64,
     /// Pump maximum flow at rated engine speed (the dial's top detent), m³/s.
     pub max_flow: f64,
-    /// Pump input power limit (torque limiter), W.
+    /// Pump input power limit at rated engine speed (its regulator limits
+    /// torque: the power limit scales with engine speed), W.
     pub max_pump_power: f64,
     /// Overall pump efficiency (volumetric × mechanical).
     pub pump_efficiency: f64,
+    /// Spool stroke (after the dead band) at which the centre bypass is
+    /// closed enough for the pump to reach its full flow (0…1].
+    pub full_flow_stroke: f64,
+    /// Pressure of the centre passage at the pump's flow, Pa: the least
+    /// pressure the pump runs at while a spool is open.
+    pub bypass_pressure: f64,
 }
 
 impl Default for HydraulicSpec {
@@ -58,12 +76,14 @@ impl Default for HydraulicSpec {
             max_speed: [1.15, 0.45, 0.60, 1.00],
             max_torque: [75_000.0, 330_000.0, 120_000.0, 45_000.0],
             relief_pressure: 34.3e6,
-            ls_margin: 3.0e6,
+            ls_margin: 1.5e6,
             standby_pressure: 3.0e6,
             standby_flow: 0.25e-3,
             max_flow: 7.3e-3,
-            max_pump_power: 95_000.0,
+            max_pump_power: 45_000.0,
             pump_efficiency: 0.8,
+            full_flow_stroke: 0.35,
+            bypass_pressure: 1.7e6,
         }
     }
 }
@@ -90,7 +110,29 @@ impl HydraulicSpec {
         Domain::closed(1e-6, 1.0, "m³/s").check("hydraulics.max_flow", self.max_flow)?;
         Domain::closed(100.0, 1e7, "W").check("hydraulics.max_pump_power", self.max_pump_power)?;
         Domain::closed(0.01, 1.0, "").check("hydraulics.pump_efficiency", self.pump_efficiency)?;
+        Domain::closed(0.01, 1.0, "of full stroke")
+            .check("hydraulics.full_flow_stroke", self.full_flow_stroke)?;
+        Domain::closed(
+            0.0,
+            self.relief_pressure.min(1e8),
+            "Pa (and ≤ relief_pressure)",
+        )
+        .check("hydraulics.bypass_pressure", self.bypass_pressure)?;
         Ok(())
+    }
+
+    /// The most shaft power the pump's regulator lets it draw with the
+    /// engine at `flow_ratio` of rated speed, W: the regulator limits
+    /// pressure × displacement, a torque, so the power falls with the
+    /// engine speed (real sessions: working peaks of ≈ 250 N·m above
+    /// no-load at 1,800 rpm and at 1,133 alike).
+    pub fn torque_limited_power(&self, flow_ratio: f64) -> f64 {
+        self.max_pump_power * flow_ratio.clamp(0.0, 1.2)
+    }
+
+    /// Shaft power of the pump at stand-by, W.
+    pub fn standby_power(&self) -> f64 {
+        self.standby_pressure * self.standby_flow / self.pump_efficiency
     }
 
     /// Displacement of function `i`, m³/rad.
@@ -167,7 +209,9 @@ impl Valves {
         }
         let geometric = spec.max_flow * drive.flow_ratio.clamp(0.0, 1.2);
         let pressure = self.pump_pressure.max(spec.standby_pressure);
-        let power = spec.max_pump_power.min(drive.power_limit.max(0.0));
+        let power = spec
+            .torque_limited_power(drive.flow_ratio)
+            .min(drive.power_limit.max(0.0));
         let power_limited = power * spec.pump_efficiency / pressure;
         let available = geometric.min(power_limited);
         let share = if total > available {
@@ -181,9 +225,23 @@ impl Valves {
         }
     }
 
+    /// Share of its full flow the pump swings out to for today's spools
+    /// (0 with every spool in neutral, 1 from `full_flow_stroke` on).
+    pub fn pump_swing(&self, spec: &HydraulicSpec) -> f64 {
+        let stroke = self.spool.iter().fold(0.0_f64, |m, s| m.max(s.abs()));
+        (stroke / spec.full_flow_stroke).min(1.0)
+    }
+
     /// Pump load for actuator torques `torque` (N·m, the torque each actuator
-    /// applies to its joint) at joint speeds `speed` (rad/s).
-    pub fn load(&mut self, spec: &HydraulicSpec, torque: &[f64; 4], speed: &[f64; 4]) -> PumpLoad {
+    /// applies to its joint) at joint speeds `speed` (rad/s), with the
+    /// engine at `flow_ratio` of its rated speed (0 while off).
+    pub fn load(
+        &mut self,
+        spec: &HydraulicSpec,
+        torque: &[f64; 4],
+        speed: &[f64; 4],
+        flow_ratio: f64,
+    ) -> PumpLoad {
         let mut flow = spec.standby_flow;
         let mut max_p: f64 = 0.0;
         let mut actuator_power = 0.0;
@@ -203,13 +261,25 @@ impl Valves {
                 actuator_power += resisting * speed[i].abs();
             }
         }
+        // Open centre: the pump makes what the open spools ask of it, and
+        // what the actuators leave returns through the centre passage.
+        let swing = self.pump_swing(spec);
+        let negative_control = spec.max_flow * flow_ratio.clamp(0.0, 1.2) * swing;
+        flow = flow.max(negative_control);
         let pressure = if moving {
-            (max_p + spec.ls_margin).min(spec.relief_pressure)
+            (max_p + spec.ls_margin).clamp(spec.bypass_pressure, spec.relief_pressure)
+        } else if swing > 0.0 && flow_ratio > 0.0 {
+            spec.bypass_pressure
+                .max(spec.standby_pressure * (1.0 - swing))
         } else {
             spec.standby_pressure
         };
         self.pump_pressure = pressure;
-        let shaft_power = (pressure * flow / spec.pump_efficiency).min(spec.max_pump_power * 1.05);
+        let shaft_power = (pressure * flow / spec.pump_efficiency).min(
+            spec.torque_limited_power(flow_ratio)
+                .max(spec.standby_power())
+                * 1.05,
+        );
         PumpLoad {
             pressure,
             flow,
@@ -296,7 +366,7 @@ mod tests {
     #[test]
     fn out_of_domain_fields_are_named() {
         let d = HydraulicSpec::default();
-        let cases: [Case; 12] = [
+        let cases: [Case; 14] = [
             (|s| s.spool_tau = 0.0, "hydraulics.spool_tau"),
             (|s| s.dead_band = 1.0, "hydraulics.dead_band"),
             (|s| s.max_speed[0] = -1.15, "hydraulics.max_speed[0]"),
@@ -315,6 +385,8 @@ mod tests {
                 "hydraulics.max_pump_power",
             ),
             (|s| s.pump_efficiency = 1.5, "hydraulics.pump_efficiency"),
+            (|s| s.full_flow_stroke = 0.0, "hydraulics.full_flow_stroke"),
+            (|s| s.bypass_pressure = 40e6, "hydraulics.bypass_pressure"),
         ];
         for (edit, field) in cases {
             let mut s = d.clone();
@@ -393,15 +465,69 @@ mod tests {
         assert!((c.speed[3] - spec.max_speed[3]).abs() < 1e-3);
     }
 
+    /// Shaft power of a pump whose swing function creeps at 2 % of its
+    /// speed against no load, with its spool held at `stroke`, at an engine
+    /// running at `flow_ratio` of rated speed.
+    fn creeping_swing_power(stroke: f64, flow_ratio: f64) -> f64 {
+        let spec = HydraulicSpec::default();
+        let mut v = Valves {
+            spool: [stroke, 0.0, 0.0, 0.0],
+            ..Valves::default()
+        };
+        let creep = [0.02 * spec.max_speed[0], 0.0, 0.0, 0.0];
+        v.load(&spec, &[0.0; 4], &creep, flow_ratio).shaft_power
+    }
+
+    #[test]
+    fn an_open_spool_draws_the_working_plateau_at_every_engine_speed() {
+        let spec = HydraulicSpec::default();
+        // The open centre: a stick held out makes the pump swing out to
+        // its full flow whether the function races or creeps, and what the
+        // actuator leaves returns at the bypass pressure.
+        for ratio in [1133.0 / 1800.0, 1356.0 / 1800.0, 1.0] {
+            let p = creeping_swing_power(spec.full_flow_stroke, ratio);
+            let full = spec.bypass_pressure * spec.max_flow * ratio / spec.pump_efficiency;
+            assert!((p - full).abs() < 1e-6 * full, "{ratio}: {p} vs {full}");
+            // As a torque on the engine shaft (power over speed) the
+            // plateau is the same at every setting, as in the real sessions.
+            let omega = ratio * 1800.0 * std::f64::consts::TAU / 60.0;
+            assert!((p / omega - 82.0).abs() < 3.0, "{ratio}: {} N·m", p / omega);
+        }
+        // Half the full-flow stroke: half the swing-out.
+        let half = creeping_swing_power(0.5 * spec.full_flow_stroke, 1.0);
+        let full = creeping_swing_power(spec.full_flow_stroke, 1.0);
+        assert!((half / full - 0.5).abs() < 0.05, "{half} vs {full}");
+        // Every spool in neutral: the stand-by draw only.
+        let mut v = Valves::default();
+        let idle = v.load(&spec, &[0.0; 4], &[0.0; 4], 1.0);
+        assert_eq!(idle.pressure, spec.standby_pressure);
+        let standby = spec.standby_pressure * spec.standby_flow / spec.pump_efficiency;
+        assert!((idle.shaft_power - standby).abs() < 1e-9, "{idle:?}");
+        // An engine that is off drives no pump.
+        assert!(creeping_swing_power(1.0, 0.0) < standby * 1.5);
+    }
+
     #[test]
     fn overrunning_load_needs_no_pressure() {
         let spec = HydraulicSpec::default();
         let mut v = Valves::default();
         // Boom lowering (negative speed) under gravity (actuator holds up: +torque).
-        let l = v.load(&spec, &[0.0, 150_000.0, 0.0, 0.0], &[0.0, -0.3, 0.0, 0.0]);
-        assert!((l.pressure - spec.ls_margin).abs() < 1.0);
+        let l = v.load(
+            &spec,
+            &[0.0, 150_000.0, 0.0, 0.0],
+            &[0.0, -0.3, 0.0, 0.0],
+            1.0,
+        );
+        // Only the metering drop or the centre passage, whichever is higher.
+        let floor = spec.ls_margin.max(spec.bypass_pressure);
+        assert!((l.pressure - floor).abs() < 1.0, "{l:?}");
         // Boom raising against the same load needs the load pressure.
-        let l = v.load(&spec, &[0.0, 150_000.0, 0.0, 0.0], &[0.0, 0.3, 0.0, 0.0]);
+        let l = v.load(
+            &spec,
+            &[0.0, 150_000.0, 0.0, 0.0],
+            &[0.0, 0.3, 0.0, 0.0],
+            1.0,
+        );
         assert!(l.pressure > 150_000.0 / spec.displacement(1));
         assert!((l.actuator_power - 45_000.0).abs() < 1.0);
     }

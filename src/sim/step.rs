@@ -60,7 +60,7 @@ impl Sim {
         // An actuator cannot exceed its relief setting.
         let torque: [f64; 4] =
             std::array::from_fn(|i| torque[i].clamp(-hyd.max_torque[i], hyd.max_torque[i]));
-        let pump = self.valves.load(hyd, &torque, &speed);
+        let pump = self.valves.load(hyd, &torque, &speed, drive.flow_ratio);
         let eng = self.engine.step(&self.config.engine, pump.shaft_power, dt);
 
         let mut events = std::mem::take(&mut self.out.events);

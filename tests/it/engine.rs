@@ -107,7 +107,7 @@ fn a_lower_setting_makes_the_functions_slower_and_burns_less_fuel() {
 }
 
 #[test]
-fn full_command_on_all_four_loads_the_engine_toward_its_ceiling() {
+fn full_command_on_all_four_loads_the_engine_to_the_pumps_limiter() {
     let mut sim = Sim::new(SimConfig::default(), 1).expect("sim");
     start(&mut sim);
     drive_to(
@@ -130,9 +130,15 @@ fn full_command_on_all_four_loads_the_engine_toward_its_ceiling() {
             m.engine_rpm
         );
     }
+    // The pump's regulator, not the engine, is the ceiling: its torque
+    // limit (about 250 N·m on top of the no-load torque, as the real
+    // sessions' working peaks) is reached, and the engine keeps headroom.
+    let hyd = &sim.config().hydraulics;
+    let omega = spec.default_setting * std::f64::consts::TAU / 60.0;
+    let limiter = spec.no_load_torque + hyd.torque_limited_power(1.0) / omega;
     assert!(
-        peak_torque > 0.6 * spec.peak_torque,
-        "peak torque {peak_torque}"
+        peak_torque > 0.95 * limiter && peak_torque < spec.peak_torque,
+        "peak torque {peak_torque} vs the limiter's {limiter}"
     );
     assert!(
         fuel.windows(2).all(|w| w[1] > w[0]),

@@ -80,7 +80,7 @@ fn the_default_population_spans_the_scale_and_follows_skill() {
     let skill: Vec<f64> = pop.iter().map(|s| s.skill).collect();
     let score: Vec<f64> = pop.iter().map(|s| s.summary.score).collect();
     let rho = spearman(&skill, &score).expect("defined");
-    // Issue #13 §3: ρ ≥ 0.8 (seed 7 measures 0.845; seeds 1–4 0.79–0.84).
+    // Issue #13 §3: ρ ≥ 0.8 (seed 7 measures 0.843; seeds 1–4 0.81–0.86).
     assert!(rho >= 0.8, "Spearman {rho}");
     // Every session is recorded at the scoring rate up to its end.
     for s in &pop {
