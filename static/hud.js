@@ -98,6 +98,8 @@ function onEvent(m) {
     const ev = e.event;
     if (ev.kind === 'gate_passed') view.markGate(ev.gate, 0x22cc55);
     if (ev.kind === 'arc_restarted') logEvent(m.time, `arc ${ev.arc} restarted (missed gate ${ev.expected_gate})`, 'infraction');
+    else if (ev.kind === 'path_completed') logEvent(m.time, `path to gate ${ev.gate}: path score ${ev.path_score.toFixed(0)}`, 'exercise');
+    else if (ev.kind === 'arc_completed') logEvent(m.time, `arc ${ev.arc} completed`, 'exercise');
     else logEvent(m.time, ev.kind.replaceAll('_', ' ') + (ev.gate !== undefined ? ` ${ev.gate}` : ''), 'exercise');
   }
 }

@@ -356,6 +356,8 @@ fn a_completed_course_ends_as_completed_and_an_expert_run_is_expert() {
         course: CourseParams {
             gates: 1,
             arcs: 1,
+            arc_sizes: Vec::new(),
+            heading: 0.0,
             jitter: [0.0, 0.0],
             ..CourseParams::default()
         },

@@ -5,7 +5,9 @@
 //!
 //! Both share one plan: for each arc, lift the bucket over the poles to the
 //! arc's approach point, lower it into the corridor, sweep through the gates
-//! along the arc, and lift out after the last one. A carrot moves along that
+//! along the arc, and lift out after the last one. The first arc starts
+//! where the bucket rests, so the session opens with a low sweep, no lift
+//! (as the real sessions' first path does). A carrot moves along that
 //! path at the operator's preferred speed; inverse kinematics turns the
 //! carrot into joint targets.
 //! How the sticks are moved is the operator's [`SkillProfile`]
@@ -96,8 +98,10 @@ const MIN_CLEARANCE: f64 = 0.5;
 /// Angle before the first and after the last gate of an arc, rad.
 const LEAD_ANGLE: f64 = 0.18;
 
-/// The plan from the approach of arc `from_arc` to the end of the course.
-fn plan(course: &Course, safety_margin: f64, from_arc: usize) -> Vec<Waypoint> {
+/// The plan from the approach of arc `from_arc` to the end of the course;
+/// `lift_in` lifts over the poles into that first arc's approach (an arc
+/// restart), otherwise the bucket goes to it low (the session's start).
+fn plan(course: &Course, safety_margin: f64, from_arc: usize, lift_in: bool) -> Vec<Waypoint> {
     let top = course
         .gates
         .iter()
@@ -112,11 +116,13 @@ fn plan(course: &Course, safety_margin: f64, from_arc: usize) -> Vec<Waypoint> {
         };
         let z_of = |g: &crate::sim::course::Gate| (g.corridor_low + g.pole_height) / 2.0 - 0.1;
         let start = first.angle - dir * LEAD_ANGLE;
-        out.push(Waypoint {
-            phi: start,
-            r: first.radius,
-            z: z_safe,
-        });
+        if lift_in || arc > from_arc {
+            out.push(Waypoint {
+                phi: start,
+                r: first.radius,
+                z: z_safe,
+            });
+        }
         out.push(Waypoint {
             phi: start,
             r: first.radius,
@@ -196,7 +202,7 @@ impl ScriptedOperator {
     /// and lapses.
     pub fn with_profile(profile: SkillProfile, course: &Course, seed: u64) -> Self {
         Self {
-            plan: plan(course, profile.safety_margin, 0),
+            plan: plan(course, profile.safety_margin, 0, false),
             profile,
             segment: 0,
             carrot: None,
@@ -227,7 +233,9 @@ impl ScriptedOperator {
     /// Advance the carrot by `dt` along the plan.
     fn advance(&mut self, current: Waypoint, dt: f64) -> Waypoint {
         if self.carrot.is_none() {
-            // First lift the bucket where it is, clear of every pole.
+            // First bring the bucket where it is up to the plan's first
+            // height: clear of every pole after a restart, the corridor's
+            // at the start.
             let z_safe = self.plan.first().map_or(current.z, |w| w.z.max(current.z));
             self.plan.insert(
                 0,
@@ -385,7 +393,7 @@ impl ScriptedOperator {
             // the arc's approach, instead of sweeping on through gates that
             // no longer count.
             let arc = obs.course.gates.get(obs.next_gate).map_or(0, |g| g.arc);
-            self.plan = plan(obs.course, self.profile.safety_margin, arc);
+            self.plan = plan(obs.course, self.profile.safety_margin, arc, true);
             self.segment = 0;
             self.carrot = None;
             self.last_target = None;
@@ -395,6 +403,7 @@ impl ScriptedOperator {
         } else if obs.time - self.progress.1 > PATIENCE {
             self.gave_up = true;
         }
+
         let (q, tip) = self.perceive(obs);
         let dial = self.profile.engine_speed;
         if !self.started {
@@ -441,22 +450,27 @@ mod tests {
         let sim = Sim::new(SimConfig::default(), 7).expect("sim");
         let course = sim.course();
         let mut op = ScriptedOperator::new(Style::Smooth, course);
-        let full = plan(course, op.profile.safety_margin, 0);
+        let full = plan(course, op.profile.safety_margin, 0, false);
         assert_eq!(op.plan, full);
-        // Midway through the second arc, as the operator sees it.
-        let second = course.arc_gates(1).start;
+        // The session starts low: no lift into the first arc's approach.
+        assert!(full[0].z < course.gates[0].pole_height, "{:?}", full[0]);
+        // Midway through the fifth arc (two gates), as the operator sees it.
+        let arc = 4;
+        let first = course.arc_gates(arc).start;
         op.segment = full.len() - 3;
         op.carrot = Some(full[full.len() - 3]);
-        op.progress = (second + 2, 0.0);
+        op.progress = (first + 1, 0.0);
         let mut obs = Observation::of(&sim);
-        obs.next_gate = second + 2;
+        obs.next_gate = first + 1;
         let _ = op.act(&obs, 0.01);
         assert_eq!(op.segment, full.len() - 3, "no restart, no re-plan");
         // The arc restarts: the next gate is its first again.
-        obs.next_gate = second;
+        obs.next_gate = first;
         obs.restarts = 1.0;
         let _ = op.act(&obs, 0.01);
-        let again = plan(course, op.profile.safety_margin, 1);
+        let again = plan(course, op.profile.safety_margin, arc, true);
+        // Back over the poles into the arc's approach.
+        assert!(again[0].z > course.gates[first].pole_height);
         assert_eq!(op.plan, again);
         assert_eq!(op.plan[0].phi, full[full.len() - again.len()].phi);
         assert_eq!((op.segment, op.carrot), (0, None));

@@ -66,7 +66,8 @@ pub struct SkillProfile {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Style {
-    /// An expert: smooth, coordinated and careful.
+    /// An expert: smooth, coordinated and careful (the population's expert
+    /// end, at the real expert's pace).
     Smooth,
     /// Bang-bang at full stroke and high speed: fast but hard on the engine.
     Aggressive,
@@ -84,7 +85,14 @@ impl Style {
     /// The profile of this style.
     pub fn profile(self) -> SkillProfile {
         match self {
-            Style::Smooth => SkillProfile::expert(),
+            // The expert end at the real expert's pace: on the course of
+            // ten paths the expert end's 0.3 m/s finishes in 211 s, faster
+            // than the real session at the same dial (1,133 rpm, 264 s);
+            // 0.25 m/s takes 253–262 s (docs/SIMULATOR.md).
+            Style::Smooth => SkillProfile {
+                speed: 0.25,
+                ..SkillProfile::expert()
+            },
             Style::Aggressive => SkillProfile {
                 speed: 2.5,
                 stroke_limit: 1.0,

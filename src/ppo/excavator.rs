@@ -171,7 +171,8 @@ pub struct EpisodeReport {
     pub goals: usize,
     /// Goals on the course.
     pub goals_total: usize,
-    /// The session's own gates passed (`Exercise Number of goals met`).
+    /// The session's own gates passed (`Exercise Number of goals met` less
+    /// the start, which Vortex counts as goal 1).
     pub gates_passed: f64,
     /// Session averages at the end, %: torque, power, fuel rate.
     pub torque_avg: f64,
@@ -357,7 +358,7 @@ impl ExcavatorEnv {
             time: o.time - self.t0,
             goals: self.goals.reached,
             goals_total: self.sim.course().gates.len(),
-            gates_passed: m.goals_met,
+            gates_passed: (m.goals_met - 1.0).max(0.0),
             torque_avg: m.engine_torque_average,
             power_avg: m.engine_average_power,
             fuel_avg: m.fuel_rate_average,

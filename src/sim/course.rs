@@ -2,11 +2,23 @@
 //! top, on arcs around the machine.
 //!
 //! Layout (world frame, z up, machine at the origin facing +x): gates are
-//! split over `arcs` arcs, the first at `inner_radius`, each next one
-//! `arc_spacing` further out. The arcs share the `sweep` around the front of
-//! the machine in disjoint sectors (`sector_gap` between them), so no arc's
-//! path runs through another arc's poles; to go from one arc to the next the
-//! operator lifts the bucket over the poles. A gate sits at polar angle `φ`
+//! split over `arcs` arcs (`arc_sizes` gates each, or evenly), the first at
+//! `inner_radius`, each next one `arc_spacing` further out. The arcs share
+//! the `sweep` centred on polar angle `heading` in disjoint sectors
+//! (`sector_gap` between them), so no arc's path runs through another arc's
+//! poles; to go from one arc to the next the operator lifts the bucket over
+//! the poles.
+//!
+//! The default is the real exercise's structure as its sessions show it
+//! (`docs/SIMULATOR.md`, "The course"): eleven goals — the start, where the
+//! bucket rests at t = 0 and which Vortex counts as goal 1, then ten gates —
+//! so ten short paths, one from each goal to the next. Arcs of 2, 1, 2, 1,
+//! 2 and 2 gates: the paths that stay on an arc are low sweeps (the real
+//! sessions' paths 1, 2, 5, 8 and 10, bucket under 1 m or at the gate's
+//! height), the ones that change arc lift over the poles (paths 3, 4, 6, 7
+//! and 9, bucket up to 2.5–4 m). The first arc starts just counter-clockwise
+//! of the machine's front, where the bucket starts, so the first path is a
+//! low one, as in the data. A gate sits at polar angle `φ`
 //! on its arc; its
 //! two poles stand on the radial line at `r ± gap/2`, so the bucket passes
 //! between them by swinging along the arc. Arcs alternate direction: the
@@ -38,15 +50,20 @@ pub fn ball_rest_height(ball_radius: f64) -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CourseParams {
-    /// Number of gates.
+    /// Number of gates (the course's goals are these and the start).
     pub gates: usize,
     /// Number of arcs the gates are split over.
     pub arcs: usize,
+    /// Gates on each arc, in order (`arcs` entries summing to `gates`); empty
+    /// splits the gates evenly, the last arc taking what is left.
+    pub arc_sizes: Vec<usize>,
+    /// Polar angle of the sweep's centre, rad (0 = straight ahead, +x).
+    pub heading: f64,
     /// Radius of the first arc, m.
     pub inner_radius: f64,
     /// Radial distance between arcs, m.
     pub arc_spacing: f64,
-    /// Total angle the arcs' sectors share, centred on the front, rad.
+    /// Total angle the arcs' sectors share, centred on `heading`, rad.
     pub sweep: f64,
     /// Angle between neighbouring arcs' sectors, rad.
     pub sector_gap: f64,
@@ -71,12 +88,16 @@ pub struct CourseParams {
 impl Default for CourseParams {
     fn default() -> Self {
         Self {
-            gates: 11,
-            arcs: 2,
+            gates: 10,
+            arcs: 6,
+            arc_sizes: DEFAULT_ARC_SIZES.to_vec(),
+            // The first gate at 0.25 rad: its approach (0.18 rad before it)
+            // is where the bucket rests at the default start (swing 0).
+            heading: 0.25 + 2.6 / 2.0,
             inner_radius: 6.5,
-            arc_spacing: 1.5,
-            sweep: 3.0,
-            sector_gap: 0.6,
+            arc_spacing: 0.3,
+            sweep: 2.6,
+            sector_gap: 0.15,
             gap: 3.0,
             pole_height: [1.6, 2.2],
             corridor_low: 0.3,
@@ -88,6 +109,10 @@ impl Default for CourseParams {
         }
     }
 }
+
+/// The default course's gates per arc: the real exercise's low paths stay on
+/// an arc, its lifts change arc (module doc).
+pub const DEFAULT_ARC_SIZES: [usize; 6] = [2, 1, 2, 1, 2, 2];
 
 /// Most gates a course may have (a pole bit mask holds 128 poles).
 pub const MAX_GATES: usize = 64;
@@ -106,11 +131,49 @@ impl CourseParams {
         (self.sweep - self.sector_gap * (self.arcs as f64 - 1.0)) / self.arcs as f64
     }
 
+    /// Gates on each arc: `arc_sizes`, or an even split when it is empty.
+    pub fn gates_per_arc(&self) -> Vec<usize> {
+        if !self.arc_sizes.is_empty() {
+            return self.arc_sizes.clone();
+        }
+        let per_arc = self.gates.div_ceil(self.arcs.max(1));
+        (0..self.arcs)
+            .map(|a| self.gates.saturating_sub(a * per_arc).min(per_arc))
+            .collect()
+    }
+
     /// Check every field against its domain (`docs/SIMULATOR.md`,
     /// Configuration); fields are named `course.<field>`.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_count("course.gates", self.gates, 1, MAX_GATES)?;
         check_count("course.arcs", self.arcs, 1, self.gates)?;
+        if !self.arc_sizes.is_empty() {
+            let sum: usize = self.arc_sizes.iter().sum();
+            if self.arc_sizes.len() != self.arcs || sum != self.gates || self.arc_sizes.contains(&0)
+            {
+                return Err(ConfigError::invalid(
+                    "course.arc_sizes",
+                    format!("{:?}", self.arc_sizes),
+                    format!(
+                        "must list `arcs` ({}) counts of at least 1 summing to `gates` ({}); \
+                         [] splits the gates evenly",
+                        self.arcs, self.gates
+                    ),
+                ));
+            }
+        } else if self.gates_per_arc().contains(&0) {
+            return Err(ConfigError::invalid(
+                "course.arcs",
+                self.arcs.to_string(),
+                format!(
+                    "leaves an arc without a gate when {} gates are split evenly; \
+                     give course.arc_sizes",
+                    self.gates
+                ),
+            ));
+        }
+        Domain::closed(-std::f64::consts::TAU, std::f64::consts::TAU, "rad")
+            .check("course.heading", self.heading)?;
         let [r_lo, r_hi] = ARC_RADIUS_RANGE;
         Domain::closed(r_lo, r_hi, "m").check("course.inner_radius", self.inner_radius)?;
         Domain::closed(r_lo - r_hi, r_hi - r_lo, "m")
@@ -203,20 +266,17 @@ impl Course {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut gates = Vec::with_capacity(params.gates);
         let mut arc_direction = Vec::with_capacity(params.arcs);
-        let per_arc = params.gates.div_ceil(params.arcs);
-        for arc in 0..params.arcs {
+        for (arc, n) in params.gates_per_arc().into_iter().enumerate() {
             let dir = if arc % 2 == 0 { 1.0 } else { -1.0 };
             arc_direction.push(dir);
-            let first = arc * per_arc;
-            let last = ((arc + 1) * per_arc).min(params.gates);
-            let n = last.saturating_sub(first);
             for k in 0..n {
                 let frac = if n == 1 {
                     0.5
                 } else {
                     k as f64 / (n - 1) as f64
                 };
-                let lo = -params.sweep / 2.0 + arc as f64 * (sector + params.sector_gap);
+                let lo =
+                    params.heading - params.sweep / 2.0 + arc as f64 * (sector + params.sector_gap);
                 // Odd arcs run back (toward decreasing angle): their first gate
                 // is at the sector's high end.
                 let along = if dir > 0.0 { frac } else { 1.0 - frac };
@@ -248,6 +308,12 @@ impl Course {
         })
     }
 
+    /// Goals of the course as Vortex counts them (`Exercise Number of goals
+    /// met` at completion): the start, then every gate.
+    pub fn goal_count(&self) -> usize {
+        self.gates.len() + 1
+    }
+
     /// Number of poles (two per gate).
     pub fn pole_count(&self) -> usize {
         self.gates.len() * 2
@@ -275,14 +341,46 @@ mod tests {
     type Case = (fn(&mut CourseParams), &'static str);
 
     #[test]
-    fn default_course_has_the_real_exercises_eleven_goals_on_two_arcs() {
+    fn default_course_has_the_real_exercises_eleven_goals_in_ten_paths() {
         let c = Course::generate(&CourseParams::default(), 1).expect("valid");
-        assert_eq!(c.gates.len(), 11);
-        assert_eq!(c.arc_gates(0), 0..6);
-        assert_eq!(c.arc_gates(1), 6..11);
-        // The first arc runs toward increasing angle, the second back.
-        assert!(c.gates[0].angle < c.gates[5].angle);
-        assert!(c.gates[6].angle > c.gates[10].angle);
+        assert_eq!(c.goal_count(), 11);
+        assert_eq!(c.gates.len(), 10);
+        let sizes: Vec<usize> = (0..6).map(|a| c.arc_gates(a).len()).collect();
+        assert_eq!(sizes, DEFAULT_ARC_SIZES);
+        // The first arc runs toward increasing angle, the second back, and
+        // so on.
+        assert_eq!(c.arc_direction, [1.0, -1.0, 1.0, -1.0, 1.0, -1.0]);
+        assert!(c.gates[0].angle < c.gates[1].angle);
+        assert!(c.gates[8].angle > c.gates[9].angle);
+        // It starts just counter-clockwise of the front, where the bucket
+        // rests at the default start.
+        assert!(
+            (0.0..0.5).contains(&c.gates[0].angle),
+            "{}",
+            c.gates[0].angle
+        );
+    }
+
+    #[test]
+    fn arc_sizes_that_do_not_add_up_are_refused_and_empty_splits_evenly() {
+        let mut p = CourseParams {
+            gates: 12,
+            ..CourseParams::default()
+        };
+        assert_eq!(field_of(&p), "course.arc_sizes");
+        p.arc_sizes = vec![2, 1, 2, 1, 2, 0];
+        p.gates = 8;
+        assert_eq!(field_of(&p), "course.arc_sizes", "an empty arc");
+        p.arc_sizes.clear();
+        p.gates = 4;
+        p.arcs = 2;
+        assert_eq!(p.gates_per_arc(), vec![2, 2]);
+        let c = Course::generate(&p, 1).expect("valid");
+        assert_eq!((c.arc_gates(0), c.arc_gates(1)), (0..2, 2..4));
+        p.gates = 5;
+        p.arcs = 4;
+        // 2 + 2 + 1 + 0: an even split that leaves an arc empty.
+        assert_eq!(field_of(&p), "course.arcs");
     }
 
     #[test]
@@ -336,14 +434,15 @@ mod tests {
     #[test]
     fn layout_rules_name_their_field() {
         let d = CourseParams::default();
-        let cases: [Case; 11] = [
+        let cases: [Case; 12] = [
             (|p| p.gates = 65, "course.gates"),
             (|p| p.arcs = 12, "course.arcs"),
+            (|p| p.arc_sizes = vec![2, 2, 2, 2, 2, 2], "course.arc_sizes"),
             (|p| p.inner_radius = 3.0, "course.inner_radius"),
             (|p| p.arc_spacing = 3.0, "course.arc_spacing"),
             (|p| p.arc_spacing = -3.0, "course.arc_spacing"),
             (|p| p.sweep = -3.0, "course.sweep"),
-            (|p| p.sector_gap = 2.95, "course.sweep"),
+            (|p| p.sector_gap = 0.5, "course.sweep"),
             (|p| p.sector_gap = -0.6, "course.sector_gap"),
             (|p| p.corridor_low = -1.0, "course.corridor_low"),
             (|p| p.pole_height = [2.2, 1.6], "course.pole_height[1]"),

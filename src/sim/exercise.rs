@@ -11,12 +11,18 @@
 //!   [`NEAR_GATE`] of the poles is a miss, and passing a later gate of the
 //!   same arc first is a skip: either restarts the arc (the next gate is the
 //!   arc's first again);
-//! - `Exercise Number of goals met` counts distinct gates passed;
-//! - a path is one arc. It starts when the previous one ends. Its range is
-//!   engaged once its first gate is passed: from then until its last gate,
-//!   time with the teeth outside the next gate's radial band (`gap/2` around
-//!   its radius) or height corridor is time out of range. A completed path
-//!   scores `100 · (1 − out / engaged)`; `Average score per path` is the mean
+//! - `Exercise Number of goals met` counts the start (goal 1 from t = 0, as
+//!   Vortex counts it) and the distinct gates passed;
+//! - a path runs from one goal to the next: the first from the start, each
+//!   next one from the gate just passed (Vortex's `Current path time`
+//!   restarts at every goal). An arc restart does not end the path: its
+//!   time runs on until a gate is passed. Time with the teeth outside the
+//!   path's range is time out of range: the next gate's radial band
+//!   (`gap/2` around its radius) and, in height, `[corridor_low, ceiling]`,
+//!   where the ceiling is the gate's pole top for a path along its arc and
+//!   [`LIFT_HEADROOM`] over the course's tallest pole for a path that
+//!   changes arc (it has to lift over the poles). A completed path scores
+//!   `100 · (1 − out / path time)`; `Average score per path` is the mean
 //!   over completed paths, 0 while none is complete.
 
 use serde::{Deserialize, Serialize};
@@ -26,6 +32,11 @@ use crate::sim::course::Course;
 /// Radial distance outside the poles within which crossing a gate plane is
 /// a miss rather than unrelated motion, m.
 pub const NEAR_GATE: f64 = 1.5;
+
+/// Height over the course's tallest pole that a path changing arc may lift
+/// to and stay in range, m (the real sessions' lifts reach 2.5–4 m over
+/// poles about 2 m tall).
+pub const LIFT_HEADROOM: f64 = 2.0;
 
 /// What happened to the exercise in one step.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -43,12 +54,17 @@ pub enum ExerciseEvent {
         /// The gate that was expected.
         expected_gate: usize,
     },
+    /// A path ended: the gate it led to was passed.
+    PathCompleted {
+        /// The gate the path led to.
+        gate: usize,
+        /// Its path score, 0…100.
+        path_score: f64,
+    },
     /// The last gate of an arc was passed.
     ArcCompleted {
         /// Arc index.
         arc: usize,
-        /// The path score of that arc, 0…100.
-        path_score: f64,
     },
     /// Every arc is complete.
     ExerciseCompleted,
@@ -63,12 +79,8 @@ pub struct Progress {
     pub met: Vec<bool>,
     /// Arc restarts so far.
     pub restarts: u32,
-    /// Whether the current path's range is engaged.
-    pub engaged: bool,
     /// Time since the current path started, s.
     pub path_time: f64,
-    /// Engaged time of the current path, s.
-    pub engaged_time: f64,
     /// Time out of range in the current path, s.
     pub path_out: f64,
     /// Time out of range over all paths, s.
@@ -98,9 +110,7 @@ impl Progress {
             next_gate: 0,
             met: vec![false; course.gates.len()],
             restarts: 0,
-            engaged: false,
             path_time: 0.0,
-            engaged_time: 0.0,
             path_out: 0.0,
             total_out: 0.0,
             paths_started: 1,
@@ -115,9 +125,10 @@ impl Progress {
         self.next_gate >= course.gates.len()
     }
 
-    /// Distinct gates passed.
+    /// Goals met as Vortex counts them: the start and the distinct gates
+    /// passed.
     pub fn goals_met(&self) -> usize {
-        self.met.iter().filter(|m| **m).count()
+        1 + self.met.iter().filter(|m| **m).count()
     }
 
     /// Mean score of completed paths (0 while none).
@@ -131,10 +142,28 @@ impl Progress {
 
     /// Score of the current path so far.
     pub fn current_path_score(&self) -> f64 {
-        if self.engaged_time > 0.0 {
-            100.0 * (1.0 - self.path_out / self.engaged_time)
+        if self.path_time > 0.0 {
+            100.0 * (1.0 - self.path_out / self.path_time)
         } else {
             100.0
+        }
+    }
+
+    /// Highest teeth height in range on the path to gate `g`, m: its pole
+    /// top along its arc, [`LIFT_HEADROOM`] over the tallest pole when the
+    /// path comes from another arc (or from the start).
+    fn ceiling(&self, course: &Course, g: usize) -> f64 {
+        let gate = &course.gates[g];
+        let along_arc = g > course.arc_gates(gate.arc).start;
+        if along_arc {
+            gate.pole_height
+        } else {
+            let top = course
+                .gates
+                .iter()
+                .map(|g| g.pole_height)
+                .fold(0.0, f64::max);
+            top + LIFT_HEADROOM
         }
     }
 
@@ -165,16 +194,13 @@ impl Progress {
         let r = tip[0].hypot(tip[1]);
         let z = tip[2];
         self.path_time += dt;
-        if self.engaged {
-            self.engaged_time += dt;
-            let gate = &course.gates[self.next_gate];
-            let in_band = (r - gate.radius).abs() <= course.params.gap / 2.0
-                && z >= gate.corridor_low
-                && z <= gate.pole_height;
-            if !in_band {
-                self.path_out += dt;
-                self.total_out += dt;
-            }
+        let gate = &course.gates[self.next_gate];
+        let in_range = (r - gate.radius).abs() <= course.params.gap / 2.0
+            && z >= gate.corridor_low
+            && z <= self.ceiling(course, self.next_gate);
+        if !in_range {
+            self.path_out += dt;
+            self.total_out += dt;
         }
 
         let Some(prev) = self.prev_tip.replace(*tip) else {
@@ -204,26 +230,24 @@ impl Progress {
     fn pass(&mut self, course: &Course, g: usize, events: &mut Vec<ExerciseEvent>) {
         self.met[g] = true;
         events.push(ExerciseEvent::GatePassed { gate: g });
+        let path_score = self.current_path_score();
+        self.path_scores.push(path_score);
+        self.completed_path_time += self.path_time;
+        events.push(ExerciseEvent::PathCompleted {
+            gate: g,
+            path_score,
+        });
+        self.path_time = 0.0;
+        self.path_out = 0.0;
         let arc = course.gates[g].arc;
-        let range = course.arc_gates(arc);
-        if g == range.start {
-            self.engaged = true;
-        }
         self.next_gate = g + 1;
-        if self.next_gate == range.end {
-            let path_score = self.current_path_score();
-            self.path_scores.push(path_score);
-            self.completed_path_time += self.path_time;
-            events.push(ExerciseEvent::ArcCompleted { arc, path_score });
-            self.engaged = false;
-            self.path_time = 0.0;
-            self.engaged_time = 0.0;
-            self.path_out = 0.0;
-            if self.complete(course) {
-                events.push(ExerciseEvent::ExerciseCompleted);
-            } else {
-                self.paths_started += 1;
-            }
+        if self.next_gate == course.arc_gates(arc).end {
+            events.push(ExerciseEvent::ArcCompleted { arc });
+        }
+        if self.complete(course) {
+            events.push(ExerciseEvent::ExerciseCompleted);
+        } else {
+            self.paths_started += 1;
         }
     }
 
@@ -236,10 +260,6 @@ impl Progress {
     ) {
         self.restarts += 1;
         self.next_gate = course.arc_gates(arc).start;
-        self.engaged = false;
-        self.path_time = 0.0;
-        self.engaged_time = 0.0;
-        self.path_out = 0.0;
         events.push(ExerciseEvent::ArcRestarted { arc, expected_gate });
     }
 }
@@ -271,7 +291,7 @@ mod tests {
         let c = Course::generate(&CourseParams::default(), 3).expect("valid");
         let mut p = Progress::new(&c);
         let r = c.gates[0].radius;
-        let ev = sweep(&mut p, &c, r, 1.0, -1.7, 0.1);
+        let ev = sweep(&mut p, &c, r, 1.0, 0.0, 0.8);
         let passed: Vec<usize> = ev
             .iter()
             .filter_map(|e| match e {
@@ -279,10 +299,77 @@ mod tests {
                 _ => None,
             })
             .collect();
-        assert_eq!(passed, vec![0, 1, 2, 3, 4, 5]);
-        assert_eq!(p.next_gate, 6);
-        assert_eq!(p.path_scores.len(), 1);
-        assert!(p.path_scores[0] > 99.0);
+        assert_eq!(passed, vec![0, 1]);
+        assert_eq!(p.next_gate, 2);
+        assert!(ev.contains(&ExerciseEvent::ArcCompleted { arc: 0 }));
+        // One path per goal, each in range all along.
+        assert_eq!(p.path_scores.len(), 2);
+        assert!(
+            p.path_scores.iter().all(|s| *s > 99.0),
+            "{:?}",
+            p.path_scores
+        );
+    }
+
+    #[test]
+    fn goals_count_the_start_and_the_path_timer_restarts_at_every_goal() {
+        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let mut p = Progress::new(&c);
+        assert_eq!(p.goals_met(), 1);
+        let r = c.gates[0].radius;
+        let (g0, g1) = (c.gates[0].angle, c.gates[1].angle);
+        sweep(&mut p, &c, r, 1.0, 0.0, g0 + 0.01);
+        assert_eq!(p.goals_met(), 2);
+        // The timer restarted at the gate: only the sweep past it counts.
+        let first = p.completed_path_time;
+        assert!(first > 10.0, "{first}");
+        assert!(p.path_time < 0.1 * first, "{} after {first}", p.path_time);
+        // Along the arc the range ends at the pole top: lifted over the
+        // next gate's poles, the bucket is out of range.
+        sweep(&mut p, &c, r, 3.0, g0 + 0.01, (g0 + g1) / 2.0);
+        assert!(
+            p.path_out > 0.9 * p.path_time,
+            "{} of {}",
+            p.path_out,
+            p.path_time
+        );
+    }
+
+    #[test]
+    fn a_path_that_changes_arc_may_lift_over_the_poles_and_stay_in_range() {
+        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let mut p = Progress::new(&c);
+        // Arc 0 done (gates 0 and 1); gate 2 is alone on arc 1.
+        sweep(
+            &mut p,
+            &c,
+            c.gates[0].radius,
+            1.0,
+            0.0,
+            c.gates[1].angle + 0.05,
+        );
+        assert_eq!(p.next_gate, 2);
+        let r = c.gates[2].radius;
+        sweep(
+            &mut p,
+            &c,
+            r,
+            3.5,
+            c.gates[1].angle + 0.05,
+            c.gates[2].angle + 0.15,
+        );
+        assert_eq!(p.path_out, 0.0);
+        // Above the lift's headroom it is out of range.
+        let top = c.gates.iter().map(|g| g.pole_height).fold(0.0, f64::max);
+        sweep(
+            &mut p,
+            &c,
+            r,
+            top + LIFT_HEADROOM + 0.2,
+            c.gates[2].angle + 0.15,
+            c.gates[2].angle + 0.2,
+        );
+        assert!(p.path_out > 0.0);
     }
 
     #[test]
@@ -290,7 +377,7 @@ mod tests {
         let c = Course::generate(&CourseParams::default(), 3).expect("valid");
         let mut p = Progress::new(&c);
         let r = c.gates[0].radius;
-        let ev = sweep(&mut p, &c, r, 3.0, -1.7, c.gates[0].angle + 0.05);
+        let ev = sweep(&mut p, &c, r, 3.0, 0.0, c.gates[0].angle + 0.05);
         assert!(matches!(
             ev[0],
             ExerciseEvent::ArcRestarted {
@@ -299,14 +386,14 @@ mod tests {
             }
         ));
         assert_eq!(p.restarts, 1);
-        assert_eq!(p.goals_met(), 0);
+        assert_eq!(p.goals_met(), 1);
     }
 
     #[test]
     fn wrong_direction_does_not_pass() {
         let c = Course::generate(&CourseParams::default(), 3).expect("valid");
         let mut p = Progress::new(&c);
-        let ev = sweep(&mut p, &c, c.gates[0].radius, 1.0, 0.1, -1.7);
+        let ev = sweep(&mut p, &c, c.gates[0].radius, 1.0, 0.8, 0.0);
         assert!(ev
             .iter()
             .all(|e| !matches!(e, ExerciseEvent::GatePassed { .. })));

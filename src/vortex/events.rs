@@ -24,8 +24,8 @@ const ARC_RESTARTS: &str = INFRACTION_COUNTERS[5];
 pub enum DerivedEvent {
     /// What the simulator emits for the same happening: an infraction
     /// (no pole or ball index: the file does not say which), or a goal
-    /// met as the gate passed (goals are met in order, so the n-th goal
-    /// is gate n − 1, as the simulator counts distinct gates passed).
+    /// met as the gate passed (goals are met in order and goal 1 is the
+    /// start, so the n-th goal is gate n − 2, as the simulator counts).
     Sim(SimEvent),
     /// An arc restart. The simulator's event names the arc and the gate
     /// expected; the file says neither, so both are stored as `null`.
@@ -93,9 +93,12 @@ fn meaning(counter: &str, goals_after: f64) -> Option<DerivedEvent> {
         "Number of equipment collisions" => infraction(Infraction::EquipmentCollision),
         "Collisions with environment" => infraction(Infraction::EnvironmentCollision),
         ARC_RESTARTS => Some(DerivedEvent::ArcRestarted),
+        // Goal 1 is the start (Vortex counts it from t = 0): the n-th goal
+        // is gate n − 2.
+        GOALS if goals_after < 2.0 => None,
         GOALS => Some(DerivedEvent::Sim(SimEvent::Exercise {
             event: ExerciseEvent::GatePassed {
-                gate: (goals_after.max(1.0) - 1.0) as usize,
+                gate: (goals_after - 2.0) as usize,
             },
         })),
         _ => None,
@@ -104,7 +107,8 @@ fn meaning(counter: &str, goals_after: f64) -> Option<DerivedEvent> {
 
 /// Every event `session`'s counters imply, in row order (within a row,
 /// in the order of [`INFRACTION_COUNTERS`], then goals). A counter counts
-/// from 0 at the session's start; a rise by k whole counts in one row is
+/// from 0 at the session's start (the goals from 1, the start); a rise by
+/// k whole counts in one row is
 /// k events there; a fall (a broken file) implies none and the counter
 /// counts on from its new value.
 pub fn derive_events(session: &VortexSession) -> Result<Vec<RowEvent>, TooManyEvents> {
@@ -113,7 +117,10 @@ pub fn derive_events(session: &VortexSession) -> Result<Vec<RowEvent>, TooManyEv
         .chain(std::iter::once(&GOALS))
         .filter_map(|name| session.column(name).map(|j| (*name, j)))
         .collect();
-    let mut before = vec![0.0_f64; counters.len()];
+    let mut before: Vec<f64> = counters
+        .iter()
+        .map(|(name, _)| if *name == GOALS { 1.0 } else { 0.0 })
+        .collect();
     let mut out = Vec::new();
     for (row, (time, values)) in session.times.iter().zip(&session.rows).enumerate() {
         for ((name, j), prev) in counters.iter().zip(before.iter_mut()) {
@@ -169,10 +176,10 @@ mod tests {
         let s = session(
             &["Number of poles touched", GOALS],
             vec![
-                vec![0.0, 0.0],
-                vec![2.0, 0.0],
+                vec![0.0, 1.0],
                 vec![2.0, 1.0],
-                vec![1.0, 3.0],
+                vec![2.0, 2.0],
+                vec![1.0, 4.0],
             ],
         );
         let got = derive_events(&s).expect("events");

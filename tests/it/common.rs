@@ -28,6 +28,8 @@ pub fn one_gate_config() -> SimConfig {
         course: CourseParams {
             gates: 1,
             arcs: 1,
+            arc_sizes: Vec::new(),
+            heading: 0.0,
             jitter: [0.0, 0.0],
             pole_height: [2.0, 2.0],
             ..CourseParams::default()

@@ -116,13 +116,15 @@ fn partial_hydraulics_and_engine_sections_keep_the_other_defaults() {
     let v = json!({
         "hydraulics": {"max_flow": 6.0e-3},
         "engine": {"power_reference": 100000.0},
-        "course": {"gates": 4}
+        "course": {"gates": 4, "arcs": 2, "arc_sizes": []}
     });
     let config: SimConfig = serde_json::from_value(v).expect("a partial config parses");
     let mut expected = SimConfig::default();
     expected.hydraulics.max_flow = 6.0e-3;
     expected.engine.power_reference = 100_000.0;
     expected.course.gates = 4;
+    expected.course.arcs = 2;
+    expected.course.arc_sizes.clear();
     assert_eq!(config, expected);
     assert!(Sim::new(config, 1).is_ok());
 }
@@ -149,6 +151,17 @@ fn the_population_refuses_an_invalid_config_before_simulating() {
     let e = excaval::operators::population::run(&config, &|_, _| {}).expect_err("refused");
     assert!(e.to_string().contains("servo_lead"), "{e}");
 }
+
+/// An evenly split two-arc course, field by field as JSON.
+const TWO_ARC_COURSE: &[(&str, &str)] = &[
+    ("gates", "11"),
+    ("arcs", "2"),
+    ("arc_sizes", "[]"),
+    ("sweep", "3.0"),
+    ("sector_gap", "0.6"),
+    ("arc_spacing", "1.5"),
+    ("heading", "0.0"),
+];
 
 /// Each field at both ends of its domain (the other fields at their
 /// defaults, so cross-field rules hold): the simulator builds, and full
@@ -181,6 +194,7 @@ fn every_field_at_either_end_of_its_domain_builds_and_steps() {
         ("course.pole_mass", 0.1, 1000.0),
         ("course.ball_radius", 0.005, 0.5),
         ("course.ball_mass", 0.001, 100.0),
+        ("course.heading", -pi2, pi2),
         ("hydraulics.spool_tau", 1e-3, 10.0),
         ("hydraulics.dead_band", 0.0, 0.5),
         ("hydraulics.max_speed[0]", 0.01, 10.0),
@@ -223,7 +237,19 @@ fn every_field_at_either_end_of_its_domain_builds_and_steps() {
             } else {
                 json!(v)
             };
-            configs.push(with(path, value));
+            let mut config = with(path, value);
+            if path.starts_with("course.") {
+                // The course's ends are those of an evenly split two-arc
+                // layout (the default's six arcs bind the cross-field
+                // rules tighter); the field under test wins.
+                let course = config["course"].as_object_mut().expect("a course section");
+                for (k, v) in TWO_ARC_COURSE {
+                    course
+                        .entry(*k)
+                        .or_insert_with(|| serde_json::from_str(v).expect("json"));
+                }
+            }
+            configs.push(config);
         }
     }
     for v in configs {

@@ -251,7 +251,8 @@ fn a_clean_pass_through_a_gate_counts_a_goal_and_nothing_else() {
         }
     }
     assert_eq!(passed, vec![0]);
-    assert_eq!(metric(&sim, "Exercise Number of goals met"), 1.0);
+    // The start (goal 1, as Vortex counts it) and the gate.
+    assert_eq!(metric(&sim, "Exercise Number of goals met"), 2.0);
     for c in COUNTERS {
         assert_eq!(metric(&sim, c), 0.0, "{c}");
     }

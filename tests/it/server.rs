@@ -79,7 +79,8 @@ async fn a_scripted_session_runs_to_its_end_and_its_report_is_stored_and_survive
         .iter()
         .filter(|e| e["detail"]["event"]["kind"] == "gate_passed")
         .count();
-    assert_eq!(passed, 11);
+    // Eleven goals: the start and ten gates.
+    assert_eq!(passed, 10);
     let n = report["series"]["time"].as_array().expect("series").len() as u64;
     let steps = done[0].steps;
     assert!(
