@@ -191,12 +191,19 @@ pub fn markdown(
     s.push_str(&"---|".repeat(results.len()));
     s.push('\n');
     type Col = fn(&EvalSummary) -> f64;
+    // The policy's goals are the course's gates (the start is not one).
+    let gates = crate::sim::Course::generate(
+        &crate::sim::course::CourseParams::default(),
+        c.env.course_seed,
+    )
+    .map_or(0, |course| course.gates.len());
+    let goals_row = format!("Goals reached (of {gates})");
     let rows: [(&str, Col, usize, Option<usize>); 9] = [
         ("Avg. torque (%)", |e| e.torque_avg, 2, Some(0)),
         ("Avg. power (%)", |e| e.power_avg, 2, Some(1)),
         ("Avg. fuel consumption (%)", |e| e.fuel_avg, 2, Some(2)),
         ("Total infractions", |e| e.infractions_total, 1, Some(3)),
-        ("Goals reached (of 11)", |e| e.goals, 2, None),
+        (goals_row.as_str(), |e| e.goals, 2, None),
         ("Rubric score", |e| e.rubric, 1, None),
         (
             "Learned dynamic score",

@@ -10,7 +10,7 @@
 //! the poles.
 //!
 //! The default is the real exercise's structure as its sessions show it
-//! (`docs/SIMULATOR.md`, "The course"): eleven goals — the start, where the
+//! (`docs/SIMULATOR.md`, "The Arc Swipe course"): eleven goals — the start, where the
 //! bucket rests at t = 0 and which Vortex counts as goal 1, then ten gates —
 //! so ten short paths, one from each goal to the next. Arcs of 2, 1, 2, 1,
 //! 2 and 2 gates: the paths that stay on an arc are low sweeps (the real

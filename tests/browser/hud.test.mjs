@@ -103,14 +103,16 @@ test('an enrolled trainee drives with the keyboard, hits a pole, ends, and reads
   // Hold D: swing right. With seed 4 the bucket meets the first pole within a second.
   await page.keyboard.down('d');
   await page.waitForFunction(() => Number(document.querySelector('#poles-touched').textContent) >= 1, null, { timeout: 15000 });
-  await page.keyboard.up('d');
   const after = await page.textContent('#joints');
   const swing1 = Number(after.trim().split(/\s+/)[0]);
   assert.ok(swing1 < swing0 - 0.05, `the machine swung right: ${swing0} → ${swing1}`);
-  // The learned scores arrive once a second; the touch costs safety
-  // points and the HUD says why.
-  await page.waitForFunction(() => document.querySelector('#advice').textContent.includes('poles touched'), null, { timeout: 10000 });
-  assert.ok(Number(await page.textContent('#learned-safety')) < 100, 'the touch cost learned safety points');
+  // The learned scores arrive once a second. A first touch costs nothing
+  // (the experts the safety model learnt from touch a pole now and then):
+  // swinging on through the poles does cost, and the HUD says why, in
+  // learned-score points.
+  await page.waitForFunction(() => Number(document.querySelector('#learned-safety').textContent) < 100, null, { timeout: 20000 });
+  await page.keyboard.up('d');
+  await page.waitForFunction(() => document.querySelector('#advice').textContent.includes('learned safety score'), null, { timeout: 10000 });
   assert.ok(Number.isFinite(Number(await page.textContent('#learned-dynamic'))));
   // The HUD names the models behind the learned scores (welcome.scorer).
   assert.match(await page.textContent('#scorer-models'), /^scored by \w+ features, 32-point window at 1 Hz$/);
