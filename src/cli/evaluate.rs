@@ -106,6 +106,10 @@ pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
                     o.remove("per_session");
                 }
                 o.insert("dynamic_spread".into(), e.dynamic_spread().into());
+                o.insert(
+                    "dynamic_after_first_minute_spread".into(),
+                    e.dynamic_after_first_minute_spread().into(),
+                );
                 o.insert("model".into(), serde_json::to_value(s.config())?);
             }
             Ok(v)

@@ -12,6 +12,11 @@ use crate::stats::{auroc, bootstrap_interval, percentiles, spearman};
 /// Bootstrap draws behind every interval of an [`Evaluation`].
 pub const BOOTSTRAP_DRAWS: usize = 2000;
 
+/// Where a session's first minute ends, s: the session averages settle over
+/// it, so a dynamic score whose deficit lies only there says little about
+/// the rest (issue #14); [`EvaluatedSession::dynamic_after_first_minute`].
+pub const FIRST_MINUTE: f64 = 60.0;
+
 /// A session to evaluate.
 #[derive(Debug, Clone)]
 pub struct LabelledSession {
@@ -44,6 +49,9 @@ pub struct EvaluatedSession {
     pub safety: f64,
     /// Session learned score (mean of the two).
     pub learned: f64,
+    /// Mean dynamic display score of the points after [`FIRST_MINUTE`]
+    /// (`None` for a session that ends before).
+    pub dynamic_after_first_minute: Option<f64>,
 }
 
 /// The figures. `*_ci`: 95 % percentile bootstrap interval over operators
@@ -112,6 +120,14 @@ pub struct Evaluation {
     pub novice_steps_dynamic: [f64; 5],
     /// Per-step safety score of experts, same percentiles.
     pub expert_steps_safety: [f64; 5],
+    /// Spearman ρ of the dynamic score after the first minute
+    /// ([`EvaluatedSession::dynamic_after_first_minute`]) vs the rubric,
+    /// over the sessions that last longer.
+    pub spearman_dynamic_after_first_minute: Option<f64>,
+    /// Per-step KL of the dynamics posterior to the reference over every
+    /// evaluated point, nats: 5th, 50th and 95th percentile (a collapsed
+    /// latent reads ≈ 0 throughout).
+    pub kl_dynamic_steps: [f64; 3],
     /// The same for novices.
     pub novice_steps_safety: [f64; 5],
     /// Every session.
@@ -149,6 +165,7 @@ pub fn evaluate(
     let splits = &scorer.manifest().training.splits;
     let mut per_session = Vec::new();
     let (mut steps_e, mut steps_n) = ((Vec::new(), Vec::new()), (Vec::new(), Vec::new()));
+    let mut kl_dynamic = Vec::new();
     let mut trained_on = 0;
     for s in sessions {
         if splits.seen(&s.operator) {
@@ -160,7 +177,16 @@ pub fn evaluate(
         let into = if expert { &mut steps_e } else { &mut steps_n };
         into.0.extend(score.steps.iter().map(|p| p.dynamic));
         into.1.extend(score.steps.iter().map(|p| p.safety));
+        kl_dynamic.extend(score.steps.iter().map(|p| p.kl_dynamic));
+        let later: Vec<f64> = score
+            .steps
+            .iter()
+            .filter(|p| p.time >= FIRST_MINUTE)
+            .map(|p| p.dynamic)
+            .collect();
         per_session.push(EvaluatedSession {
+            dynamic_after_first_minute: (!later.is_empty())
+                .then(|| later.iter().sum::<f64>() / later.len() as f64),
             session: s.id.clone(),
             operator: s.operator.clone(),
             expert,
@@ -238,6 +264,14 @@ pub fn evaluate(
         novice_steps_dynamic: percentiles(&steps_n.0, Q),
         expert_steps_safety: percentiles(&steps_e.1, Q),
         novice_steps_safety: percentiles(&steps_n.1, Q),
+        spearman_dynamic_after_first_minute: {
+            let (d, r): (Vec<f64>, Vec<f64>) = per_session
+                .iter()
+                .filter_map(|s| s.dynamic_after_first_minute.map(|d| (d, s.rubric)))
+                .unzip();
+            spearman(&d, &r)
+        },
+        kl_dynamic_steps: percentiles(&kl_dynamic, [0.05, 0.5, 0.95]),
         per_session,
     })
 }
@@ -329,7 +363,9 @@ impl Evaluation {
              | expert mean dynamic / safety | {:.1} / {:.1} |\n| novice median learned | {:.1} |\n\n\
              Per-step display scores, 10th / 25th / 50th / 75th / 90th percentile:\n\n\
              | | dynamic | safety |\n|---|---|---|\n| experts | {} | {} |\n| novices | {} | {} |\n\n\
-             | session | operator | expert | rubric | dynamic | safety | learned |\n|---|---|---|---|---|---|---|\n",
+             Dynamic score after the first {:.0} s: Spearman ρ vs rubric {}, sessions spread {:.1} points. \
+             Per-step KL of the dynamics posterior to its reference, 5th / 50th / 95th percentile: {:.2e} / {:.2e} / {:.2e} nats.\n\n\
+             | session | operator | expert | rubric | dynamic | dynamic after {:.0} s | safety | learned |\n|---|---|---|---|---|---|---|---|\n",
             self.bootstrap_draws, self.bootstrap_seed,
             self.note.as_ref().map_or(String::new(), |n| format!(" Note: {n}.")),
             self.n_sessions, self.n_experts, self.n_operators, fc(self.auroc, self.auroc_ci),
@@ -340,16 +376,39 @@ impl Evaluation {
             fs(self.novice_mean_learned, self.novice_mean_learned_ci), self.expert_mean_dynamic, self.expert_mean_safety, self.novice_median_learned,
             q(&self.expert_steps_dynamic), q(&self.expert_steps_safety),
             q(&self.novice_steps_dynamic), q(&self.novice_steps_safety),
+            FIRST_MINUTE, f(self.spearman_dynamic_after_first_minute), self.dynamic_after_first_minute_spread(),
+            self.kl_dynamic_steps[0], self.kl_dynamic_steps[1], self.kl_dynamic_steps[2],
+            FIRST_MINUTE,
         );
         let mut rows: Vec<&EvaluatedSession> = self.per_session.iter().collect();
         rows.sort_by(|a, b| b.learned.total_cmp(&a.learned));
         for s in rows {
             out.push_str(&format!(
-                "| {} | {} | {} | {:.0} | {:.1} | {:.1} | {:.1} |\n",
-                s.session, s.operator, s.expert, s.rubric, s.dynamic, s.safety, s.learned
+                "| {} | {} | {} | {:.0} | {:.1} | {} | {:.1} | {:.1} |\n",
+                s.session,
+                s.operator,
+                s.expert,
+                s.rubric,
+                s.dynamic,
+                s.dynamic_after_first_minute
+                    .map_or("—".to_string(), |d| format!("{d:.1}")),
+                s.safety,
+                s.learned
             ));
         }
         out
+    }
+}
+
+/// Highest − lowest of `values`, 0 when there are none.
+fn spread(values: impl Iterator<Item = f64>) -> f64 {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    if hi >= lo {
+        hi - lo
+    } else {
+        0.0
     }
 }
 
@@ -357,15 +416,17 @@ impl Evaluation {
     /// The spread of the sessions' dynamic scores, points (highest −
     /// lowest): a dynamic score that does not spread does not rank.
     pub fn dynamic_spread(&self) -> f64 {
-        let d = self.per_session.iter().map(|s| s.dynamic);
-        let (lo, hi) = d.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            (lo.min(v), hi.max(v))
-        });
-        if hi >= lo {
-            hi - lo
-        } else {
-            0.0
-        }
+        spread(self.per_session.iter().map(|s| s.dynamic))
+    }
+
+    /// The same spread over the sessions' dynamic scores after the first
+    /// minute ([`FIRST_MINUTE`]).
+    pub fn dynamic_after_first_minute_spread(&self) -> f64 {
+        spread(
+            self.per_session
+                .iter()
+                .filter_map(|s| s.dynamic_after_first_minute),
+        )
     }
 }
 
@@ -379,7 +440,7 @@ pub fn side_by_side(ours: &Evaluation, paper: &Evaluation) -> String {
     };
     let s = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1}"));
     type Cell<'a> = (&'a str, Box<dyn Fn(&Evaluation) -> String + 'a>);
-    let rows: [Cell; 9] = [
+    let rows: [Cell; 10] = [
         ("AUROC learned", Box::new(|e| f(e.auroc, e.auroc_ci))),
         (
             "AUROC dynamic / safety",
@@ -414,6 +475,16 @@ pub fn side_by_side(ours: &Evaluation, paper: &Evaluation) -> String {
         (
             "dynamic session scores, spread (points)",
             Box::new(|e| format!("{:.1}", e.dynamic_spread())),
+        ),
+        (
+            "dynamic after the first minute: ρ vs rubric, spread (points)",
+            Box::new(|e| {
+                format!(
+                    "{}, {:.1}",
+                    f(e.spearman_dynamic_after_first_minute, None),
+                    e.dynamic_after_first_minute_spread()
+                )
+            }),
         ),
         (
             "sessions (experts)",

@@ -190,6 +190,27 @@ fn score_and_evaluate_on_the_command_line() {
     );
     let dyn_rho = v["spearman_dynamic"].as_f64().expect("dynamic rho");
     assert!(dyn_rho > 0.0, "dynamic Spearman {dyn_rho}");
+    // Regression guard (#14 §2): the dynamic score carries skill after the
+    // first minute, when the session averages have settled (measured: ρ
+    // 0.875, spread 94.6 points; the paper's configuration: −0.09, 0.0).
+    let later_rho = v["spearman_dynamic_after_first_minute"]
+        .as_f64()
+        .expect("dynamic rho after the first minute");
+    let later_spread = v["dynamic_after_first_minute_spread"]
+        .as_f64()
+        .expect("spread after the first minute");
+    assert!(
+        later_rho > 0.0 && later_spread >= 20.0,
+        "after the first minute: dynamic Spearman {later_rho}, spread {later_spread}"
+    );
+    // The per-step KL percentiles are reported (p5 ≤ p50 ≤ p95, nats).
+    let kl: Vec<f64> = v["kl_dynamic_steps"]
+        .as_array()
+        .expect("KL percentiles")
+        .iter()
+        .filter_map(Value::as_f64)
+        .collect();
+    assert!(kl.len() == 3 && kl[0] <= kl[1] && kl[1] <= kl[2], "{kl:?}");
     // The paper's configuration on the same sessions, side by side.
     let paper = &v["paper"];
     for key in [
