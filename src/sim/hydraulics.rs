@@ -88,6 +88,18 @@ impl Default for HydraulicSpec {
     }
 }
 
+/// Most pump speed over rated the model honours: a governor overshoot past
+/// the top setting stays inside it (the default `engine.max_rpm`, 2,000
+/// rpm, is 1.11 × the rated 1,800).
+pub const MAX_PUMP_SPEED: f64 = 1.2;
+
+/// The pump's speed over rated for an engine at `flow_ratio` of rated
+/// speed, held to [0, [`MAX_PUMP_SPEED`]]: the pump's flow and its
+/// regulator's power limit scale with it.
+pub fn pump_speed(flow_ratio: f64) -> f64 {
+    flow_ratio.clamp(0.0, MAX_PUMP_SPEED)
+}
+
 impl HydraulicSpec {
     /// Check every field against its domain (`docs/SIMULATOR.md`,
     /// Configuration); fields are named `hydraulics.<field>`.
@@ -122,12 +134,12 @@ impl HydraulicSpec {
     }
 
     /// The most shaft power the pump's regulator lets it draw with the
-    /// engine at `flow_ratio` of rated speed, W: the regulator limits
+    /// engine at `flow_ratio` of rated speed ([`pump_speed`]), W: the regulator limits
     /// pressure × displacement, a torque, so the power falls with the
     /// engine speed (real sessions: working peaks of ≈ 250 N·m above
     /// no-load at 1,800 rpm and at 1,133 alike).
     pub fn torque_limited_power(&self, flow_ratio: f64) -> f64 {
-        self.max_pump_power * flow_ratio.clamp(0.0, 1.2)
+        self.max_pump_power * pump_speed(flow_ratio)
     }
 
     /// Shaft power of the pump at stand-by, W.
@@ -207,7 +219,7 @@ impl Valves {
             demand[i] = self.spool[i] * spec.max_speed[i] * drive.flow_ratio.clamp(0.0, 1.0);
             total += spec.displacement(i) * demand[i].abs();
         }
-        let geometric = spec.max_flow * drive.flow_ratio.clamp(0.0, 1.2);
+        let geometric = spec.max_flow * pump_speed(drive.flow_ratio);
         let pressure = self.pump_pressure.max(spec.standby_pressure);
         let power = spec
             .torque_limited_power(drive.flow_ratio)
@@ -227,7 +239,7 @@ impl Valves {
 
     /// Share of its full flow the pump swings out to for today's spools
     /// (0 with every spool in neutral, 1 from `full_flow_stroke` on).
-    pub fn pump_swing(&self, spec: &HydraulicSpec) -> f64 {
+    fn pump_swing(&self, spec: &HydraulicSpec) -> f64 {
         let stroke = self.spool.iter().fold(0.0_f64, |m, s| m.max(s.abs()));
         (stroke / spec.full_flow_stroke).min(1.0)
     }
@@ -264,11 +276,16 @@ impl Valves {
         // Open centre: the pump makes what the open spools ask of it, and
         // what the actuators leave returns through the centre passage.
         let swing = self.pump_swing(spec);
-        let negative_control = spec.max_flow * flow_ratio.clamp(0.0, 1.2) * swing;
+        let negative_control = spec.max_flow * pump_speed(flow_ratio) * swing;
         flow = flow.max(negative_control);
         let pressure = if moving {
             (max_p + spec.ls_margin).clamp(spec.bypass_pressure, spec.relief_pressure)
         } else if swing > 0.0 && flow_ratio > 0.0 {
+            // A spool open and nothing moving: the swung-out pump's flow
+            // returns through the centre at the bypass pressure. Opening
+            // from neutral, the pressure eases from the stand-by
+            // regulator's down to it as the pump swings out, not in one
+            // step (the real torque shows no jump as a stick is touched).
             spec.bypass_pressure
                 .max(spec.standby_pressure * (1.0 - swing))
         } else {
