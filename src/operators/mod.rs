@@ -98,16 +98,17 @@ const MIN_CLEARANCE: f64 = 0.5;
 /// Angle before the first and after the last gate of an arc, rad.
 const LEAD_ANGLE: f64 = 0.18;
 
+/// Teeth height for moving over the poles, m: the tallest pole top,
+/// [`MIN_CLEARANCE`] and the operator's margin.
+fn safe_height(course: &Course, safety_margin: f64) -> f64 {
+    course.tallest_pole() + MIN_CLEARANCE + safety_margin
+}
+
 /// The plan from the approach of arc `from_arc` to the end of the course;
 /// `lift_in` lifts over the poles into that first arc's approach (an arc
 /// restart), otherwise the bucket goes to it low (the session's start).
 fn plan(course: &Course, safety_margin: f64, from_arc: usize, lift_in: bool) -> Vec<Waypoint> {
-    let top = course
-        .gates
-        .iter()
-        .map(|g| g.pole_height)
-        .fold(0.0, f64::max);
-    let z_safe = top + MIN_CLEARANCE + safety_margin;
+    let z_safe = safe_height(course, safety_margin);
     let mut out = Vec::new();
     for (arc, dir) in course.arc_direction.iter().enumerate().skip(from_arc) {
         let gates = &course.gates[course.arc_gates(arc)];
@@ -173,6 +174,10 @@ pub struct ScriptedOperator {
     gave_up: bool,
     /// Arc restarts already acted on.
     restarts_seen: f64,
+    /// Teeth height for moving over the poles, m ([`safe_height`]).
+    lift_height: f64,
+    /// Polar angle of every gate, rad (what a start must not sweep through).
+    gate_angles: Vec<f64>,
 }
 
 /// An attention lapse in progress.
@@ -203,6 +208,8 @@ impl ScriptedOperator {
     pub fn with_profile(profile: SkillProfile, course: &Course, seed: u64) -> Self {
         Self {
             plan: plan(course, profile.safety_margin, 0, false),
+            lift_height: safe_height(course, profile.safety_margin),
+            gate_angles: course.gates.iter().map(|g| g.angle).collect(),
             profile,
             segment: 0,
             carrot: None,
@@ -233,9 +240,30 @@ impl ScriptedOperator {
     /// Advance the carrot by `dt` along the plan.
     fn advance(&mut self, current: Waypoint, dt: f64) -> Waypoint {
         if self.carrot.is_none() {
+            if let Some(first) = self.plan.first().copied() {
+                // A low start needs no gate between where the bucket rests
+                // and the first arc's approach (the default layout: they
+                // are side by side); with gates between, go over their
+                // poles to it, as between arcs.
+                let (lo, hi) = if current.phi < first.phi {
+                    (current.phi, first.phi)
+                } else {
+                    (first.phi, current.phi)
+                };
+                let blocked = self.gate_angles.iter().any(|&a| a > lo && a < hi);
+                if blocked && first.z < self.lift_height {
+                    self.plan.insert(
+                        0,
+                        Waypoint {
+                            z: self.lift_height,
+                            ..first
+                        },
+                    );
+                }
+            }
             // First bring the bucket where it is up to the plan's first
-            // height: clear of every pole after a restart, the corridor's
-            // at the start.
+            // height: clear of every pole after a restart or a start behind
+            // gates, the corridor's at a clear start.
             let z_safe = self.plan.first().map_or(current.z, |w| w.z.max(current.z));
             self.plan.insert(
                 0,
@@ -444,6 +472,53 @@ impl ScriptedOperator {
 mod tests {
     use super::*;
     use crate::sim::SimConfig;
+
+    #[test]
+    fn a_start_behind_gates_lifts_over_them_and_a_start_beside_the_first_arc_does_not() {
+        let here = Waypoint {
+            phi: 0.0,
+            r: 5.0,
+            z: 0.1,
+        };
+        // The default layout: the first arc's approach beside the bucket.
+        let sim = Sim::new(SimConfig::default(), 7).expect("sim");
+        let mut op = ScriptedOperator::new(Style::Smooth, sim.course());
+        op.advance(here, 0.01);
+        let top = sim.course().tallest_pole();
+        assert!(
+            op.plan[..2].iter().all(|w| w.z < top),
+            "{:?}",
+            &op.plan[..2]
+        );
+        // Two arcs centred on the front: arc 0 runs from −1.5 to −0.3 rad,
+        // its approach at −1.68, its gates between it and the bucket.
+        let course = crate::sim::course::CourseParams {
+            gates: 11,
+            arcs: 2,
+            arc_sizes: Vec::new(),
+            heading: 0.0,
+            sweep: 3.0,
+            sector_gap: 0.6,
+            arc_spacing: 1.5,
+            ..Default::default()
+        };
+        let sim = Sim::new(
+            SimConfig {
+                course,
+                ..SimConfig::default()
+            },
+            7,
+        )
+        .expect("sim");
+        let mut op = ScriptedOperator::new(Style::Smooth, sim.course());
+        op.advance(here, 0.01);
+        let top = sim.course().tallest_pole();
+        assert!(
+            op.plan[..2].iter().all(|w| w.z > top),
+            "{:?}",
+            &op.plan[..2]
+        );
+    }
 
     #[test]
     fn an_arc_restart_sends_the_operator_back_to_the_arcs_approach() {

@@ -358,7 +358,7 @@ impl ExcavatorEnv {
             time: o.time - self.t0,
             goals: self.goals.reached,
             goals_total: self.sim.course().gates.len(),
-            gates_passed: (m.goals_met - 1.0).max(0.0),
+            gates_passed: (m.goals_met - crate::sim::course::START_GOALS as f64).max(0.0),
             torque_avg: m.engine_torque_average,
             power_avg: m.engine_average_power,
             fuel_avg: m.fuel_rate_average,

@@ -191,13 +191,12 @@ pub fn markdown(
     s.push_str(&"---|".repeat(results.len()));
     s.push('\n');
     type Col = fn(&EvalSummary) -> f64;
-    // The policy's goals are the course's gates (the start is not one).
-    let gates = crate::sim::Course::generate(
-        &crate::sim::course::CourseParams::default(),
-        c.env.course_seed,
-    )
-    .map_or(0, |course| course.gates.len());
-    let goals_row = format!("Goals reached (of {gates})");
+    // The policy's goals are the course's gates (the start is not one);
+    // the environment runs the default course.
+    let goals_row = format!(
+        "Goals reached (of {})",
+        crate::sim::course::CourseParams::default().gates
+    );
     let rows: [(&str, Col, usize, Option<usize>); 9] = [
         ("Avg. torque (%)", |e| e.torque_avg, 2, Some(0)),
         ("Avg. power (%)", |e| e.power_avg, 2, Some(1)),

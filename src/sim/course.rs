@@ -114,6 +114,10 @@ impl Default for CourseParams {
 /// an arc, its lifts change arc (module doc).
 pub const DEFAULT_ARC_SIZES: [usize; 6] = [2, 1, 2, 1, 2, 2];
 
+/// Goals a session has met at its start: Vortex counts the start as goal 1
+/// (`Exercise Number of goals met` is 1 at t = 0).
+pub const START_GOALS: usize = 1;
+
 /// Most gates a course may have (a pole bit mask holds 128 poles).
 pub const MAX_GATES: usize = 64;
 /// Distance band from the swing axis every arc must lie in, m.
@@ -148,8 +152,14 @@ impl CourseParams {
         check_count("course.gates", self.gates, 1, MAX_GATES)?;
         check_count("course.arcs", self.arcs, 1, self.gates)?;
         if !self.arc_sizes.is_empty() {
-            let sum: usize = self.arc_sizes.iter().sum();
-            if self.arc_sizes.len() != self.arcs || sum != self.gates || self.arc_sizes.contains(&0)
+            // Checked: a count near usize::MAX must not wrap to `gates`.
+            let sum = self
+                .arc_sizes
+                .iter()
+                .try_fold(0_usize, |acc, &n| acc.checked_add(n));
+            if self.arc_sizes.len() != self.arcs
+                || sum != Some(self.gates)
+                || self.arc_sizes.iter().any(|&n| n == 0 || n > self.gates)
             {
                 return Err(ConfigError::invalid(
                     "course.arc_sizes",
@@ -308,10 +318,15 @@ impl Course {
         })
     }
 
+    /// Height of the tallest pole top, m (0 for a course without gates).
+    pub fn tallest_pole(&self) -> f64 {
+        self.gates.iter().map(|g| g.pole_height).fold(0.0, f64::max)
+    }
+
     /// Goals of the course as Vortex counts them (`Exercise Number of goals
     /// met` at completion): the start, then every gate.
     pub fn goal_count(&self) -> usize {
-        self.gates.len() + 1
+        self.gates.len() + START_GOALS
     }
 
     /// Number of poles (two per gate).
@@ -371,6 +386,12 @@ mod tests {
         p.arc_sizes = vec![2, 1, 2, 1, 2, 0];
         p.gates = 8;
         assert_eq!(field_of(&p), "course.arc_sizes", "an empty arc");
+        // Regression guard: counts that wrap around usize to `gates` (a
+        // sum of 10 in a release build) are refused, not laid out.
+        p.arcs = 2;
+        p.gates = 10;
+        p.arc_sizes = vec![usize::MAX, 11];
+        assert_eq!(field_of(&p), "course.arc_sizes", "a wrapping sum");
         p.arc_sizes.clear();
         p.gates = 4;
         p.arcs = 2;

@@ -21,7 +21,9 @@
 //!   (`gap/2` around its radius) and, in height, `[corridor_low, ceiling]`,
 //!   where the ceiling is the gate's pole top for a path along its arc and
 //!   [`LIFT_HEADROOM`] over the course's tallest pole for a path that
-//!   changes arc (it has to lift over the poles). A completed path scores
+//!   changes arc (it has to lift over the poles; the first path, from the
+//!   start at the first arc's approach, is a low one). Passing a gate met
+//!   before (after an arc restart) is no new goal: the path runs on. A completed path scores
 //!   `100 · (1 − out / path time)`; `Average score per path` is the mean
 //!   over completed paths, 0 while none is complete.
 
@@ -128,7 +130,7 @@ impl Progress {
     /// Goals met as Vortex counts them: the start and the distinct gates
     /// passed.
     pub fn goals_met(&self) -> usize {
-        1 + self.met.iter().filter(|m| **m).count()
+        crate::sim::course::START_GOALS + self.met.iter().filter(|m| **m).count()
     }
 
     /// Mean score of completed paths (0 while none).
@@ -150,20 +152,17 @@ impl Progress {
     }
 
     /// Highest teeth height in range on the path to gate `g`, m: its pole
-    /// top along its arc, [`LIFT_HEADROOM`] over the tallest pole when the
-    /// path comes from another arc (or from the start).
+    /// top along its arc and on the first path (the start lies at the first
+    /// arc's approach: a low path, as the real sessions' first one),
+    /// [`LIFT_HEADROOM`] over the tallest pole when the path comes from
+    /// another arc.
     fn ceiling(&self, course: &Course, g: usize) -> f64 {
         let gate = &course.gates[g];
-        let along_arc = g > course.arc_gates(gate.arc).start;
-        if along_arc {
+        let low_path = g == 0 || g > course.arc_gates(gate.arc).start;
+        if low_path {
             gate.pole_height
         } else {
-            let top = course
-                .gates
-                .iter()
-                .map(|g| g.pole_height)
-                .fold(0.0, f64::max);
-            top + LIFT_HEADROOM
+            course.tallest_pole() + LIFT_HEADROOM
         }
     }
 
@@ -228,17 +227,23 @@ impl Progress {
     }
 
     fn pass(&mut self, course: &Course, g: usize, events: &mut Vec<ExerciseEvent>) {
+        // After an arc restart the next gate may be one already met: passing
+        // it again is no new goal, so the path runs on to the next one
+        // (Vortex: `Average time per path` = total path time / (goals − 1)).
+        let new_goal = !self.met[g];
         self.met[g] = true;
         events.push(ExerciseEvent::GatePassed { gate: g });
-        let path_score = self.current_path_score();
-        self.path_scores.push(path_score);
-        self.completed_path_time += self.path_time;
-        events.push(ExerciseEvent::PathCompleted {
-            gate: g,
-            path_score,
-        });
-        self.path_time = 0.0;
-        self.path_out = 0.0;
+        if new_goal {
+            let path_score = self.current_path_score();
+            self.path_scores.push(path_score);
+            self.completed_path_time += self.path_time;
+            events.push(ExerciseEvent::PathCompleted {
+                gate: g,
+                path_score,
+            });
+            self.path_time = 0.0;
+            self.path_out = 0.0;
+        }
         let arc = course.gates[g].arc;
         self.next_gate = g + 1;
         if self.next_gate == course.arc_gates(arc).end {
@@ -246,7 +251,7 @@ impl Progress {
         }
         if self.complete(course) {
             events.push(ExerciseEvent::ExerciseCompleted);
-        } else {
+        } else if new_goal {
             self.paths_started += 1;
         }
     }
@@ -360,7 +365,7 @@ mod tests {
         );
         assert_eq!(p.path_out, 0.0);
         // Above the lift's headroom it is out of range.
-        let top = c.gates.iter().map(|g| g.pole_height).fold(0.0, f64::max);
+        let top = c.tallest_pole();
         sweep(
             &mut p,
             &c,
@@ -370,6 +375,33 @@ mod tests {
             c.gates[2].angle + 0.2,
         );
         assert!(p.path_out > 0.0);
+    }
+
+    #[test]
+    fn passing_a_gate_met_before_an_arc_restart_is_no_new_goal_and_the_path_runs_on() {
+        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let mut p = Progress::new(&c);
+        let r = c.gates[0].radius;
+        let (g0, g1) = (c.gates[0].angle, c.gates[1].angle);
+        // Gate 0, then over gate 1's poles: a miss restarts arc 0.
+        sweep(&mut p, &c, r, 1.0, 0.0, g0 + 0.02);
+        let ev = sweep(&mut p, &c, r, 3.0, g0 + 0.02, g1 + 0.02);
+        assert!(ev
+            .iter()
+            .any(|e| matches!(e, ExerciseEvent::ArcRestarted { arc: 0, .. })));
+        assert_eq!((p.next_gate, p.goals_met(), p.path_scores.len()), (0, 2, 1));
+        // Back before gate 0 and through both gates: gate 0 again is no
+        // goal, and one path (to gate 1) ends, timed from gate 0's pass.
+        sweep(&mut p, &c, r, 1.0, g1 + 0.02, 0.0);
+        let before = p.path_time;
+        let ev = sweep(&mut p, &c, r, 1.0, 0.0, g1 + 0.02);
+        let paths = ev
+            .iter()
+            .filter(|e| matches!(e, ExerciseEvent::PathCompleted { .. }))
+            .count();
+        assert_eq!(paths, 1, "{ev:?}");
+        assert_eq!((p.goals_met(), p.path_scores.len()), (3, 2));
+        assert!(p.completed_path_time > before, "the path's time ran on");
     }
 
     #[test]

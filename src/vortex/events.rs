@@ -5,6 +5,7 @@
 
 use serde_json::json;
 
+use crate::sim::course::START_GOALS as START;
 use crate::sim::exercise::ExerciseEvent;
 use crate::sim::infractions::Infraction;
 use crate::sim::metrics::INFRACTION_COUNTERS;
@@ -93,12 +94,12 @@ fn meaning(counter: &str, goals_after: f64) -> Option<DerivedEvent> {
         "Number of equipment collisions" => infraction(Infraction::EquipmentCollision),
         "Collisions with environment" => infraction(Infraction::EnvironmentCollision),
         ARC_RESTARTS => Some(DerivedEvent::ArcRestarted),
-        // Goal 1 is the start (Vortex counts it from t = 0): the n-th goal
-        // is gate n − 2.
-        GOALS if goals_after < 2.0 => None,
+        // The start is goal 1 (Vortex counts it from t = 0): the n-th goal
+        // is gate n − 1 − START_GOALS.
+        GOALS if goals_after <= START as f64 => None,
         GOALS => Some(DerivedEvent::Sim(SimEvent::Exercise {
             event: ExerciseEvent::GatePassed {
-                gate: (goals_after - 2.0) as usize,
+                gate: (goals_after - 1.0 - START as f64) as usize,
             },
         })),
         _ => None,
@@ -119,7 +120,7 @@ pub fn derive_events(session: &VortexSession) -> Result<Vec<RowEvent>, TooManyEv
         .collect();
     let mut before: Vec<f64> = counters
         .iter()
-        .map(|(name, _)| if *name == GOALS { 1.0 } else { 0.0 })
+        .map(|(name, _)| if *name == GOALS { START as f64 } else { 0.0 })
         .collect();
     let mut out = Vec::new();
     for (row, (time, values)) in session.times.iter().zip(&session.rows).enumerate() {

@@ -100,7 +100,9 @@ test('an enrolled trainee drives with the keyboard, hits a pole, ends, and reads
   await page.waitForFunction(() => document.querySelector('#dial').textContent === '1356');
   await page.waitForFunction(() => Math.abs(Number(document.querySelector('#rpm').textContent) - 1356) < 30, null, { timeout: 15000 });
 
-  // Hold D: swing right. With seed 4 the bucket meets the first pole within a second.
+  // Hold D: swing right, the long way round to the course (its gates lie
+  // counter-clockwise of the front): with seed 4 the bucket meets a pole
+  // within a few seconds.
   await page.keyboard.down('d');
   await page.waitForFunction(() => Number(document.querySelector('#poles-touched').textContent) >= 1, null, { timeout: 15000 });
   const after = await page.textContent('#joints');

@@ -234,7 +234,17 @@ fn striking_the_ground_is_an_environment_collision_resting_on_it_is_not() {
 #[test]
 fn a_clean_pass_through_a_gate_counts_a_goal_and_nothing_else() {
     let mut sim = sim();
-    place(&mut sim, -0.4, 6.5, 1.0);
+    // To the gate's approach low, as a trainee drives the first path (no
+    // pole stands between): `place`'s lift over the poles would be out of
+    // the first path's range, which ends at the pole tops.
+    drive_to(
+        &mut sim,
+        &joint_targets(ONE_GATE_START_SWING, 6.0, 1.0),
+        0.6,
+        4.0,
+    );
+    drive_to(&mut sim, &joint_targets(-0.4, 6.5, 1.0), 0.6, 5.0);
+    hold(&mut sim, Setpoints::default(), 1.0);
     let mut passed = Vec::new();
     for _ in 0..(12 * 60) {
         let sp = crate::common::toward(&sim, &joint_targets(0.4, 6.5, 1.0), 0.5);

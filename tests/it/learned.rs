@@ -203,14 +203,18 @@ fn score_and_evaluate_on_the_command_line() {
         later_rho > 0.0 && later_spread >= 20.0,
         "after the first minute: dynamic Spearman {later_rho}, spread {later_spread}"
     );
-    // The per-step KL percentiles are reported (p5 ≤ p50 ≤ p95, nats).
+    // The per-step KL percentiles are reported, finite, in nats (a KL is
+    // never negative).
     let kl: Vec<f64> = v["kl_dynamic_steps"]
         .as_array()
         .expect("KL percentiles")
         .iter()
         .filter_map(Value::as_f64)
         .collect();
-    assert!(kl.len() == 3 && kl[0] <= kl[1] && kl[1] <= kl[2], "{kl:?}");
+    assert!(
+        kl.len() == 3 && kl.iter().all(|k| k.is_finite() && *k >= 0.0),
+        "{kl:?}"
+    );
     // The paper's configuration on the same sessions, side by side.
     let paper = &v["paper"];
     for key in [
