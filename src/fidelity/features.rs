@@ -73,7 +73,11 @@ pub const FEATURES: [Feature; 21] = [
         "fraction of the unit rises of the six counters above that have another rise within 2 s (0 with fewer than 2 rises)",
     ),
     f("idle_time", "s", "final `Total time machine was left idling`"),
-    f("engine_speed", "rpm", "median `Engine RPM (%)` while running (> 100 rpm)"),
+    f(
+        "engine_speed",
+        "rpm",
+        "median `Engine RPM (%)` while running (> 100 rpm), to the rpm",
+    ),
     f("power_avg_final", "%", "final `Engine Average Power`"),
     f("torque_avg_final", "%", "final `Engine Torque Average`"),
     f("fuel_avg_final", "%", "final `Fuel Consumption Rate Average`"),
@@ -138,7 +142,10 @@ pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityE
     let power = col("Current Engine Power");
     let running: Vec<usize> = (0..rpm.len()).filter(|&i| rpm[i] > RUNNING_RPM).collect();
     let median = |v: Vec<f64>| (!v.is_empty()).then(|| crate::stats::percentiles(&v, [0.5])[0]);
-    let engine_speed = median(running.iter().map(|&i| rpm[i]).collect());
+    // To the rpm: it names the setting a session ran at, and a real
+    // readout's few hundredths of jitter around it (1,800.06) are not
+    // another setting than the simulator's exact 1,800.
+    let engine_speed = median(running.iter().map(|&i| rpm[i]).collect()).map(f64::round);
     let no_load_torque = (!running.is_empty()).then(|| {
         let v: Vec<f64> = running.iter().map(|&i| torque[i]).collect();
         crate::stats::percentiles(&v, [0.05])[0]

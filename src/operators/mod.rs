@@ -32,7 +32,7 @@ use rand_chacha::ChaCha8Rng;
 pub use skill::{draw_profiles, ControlLaw, SkillProfile, Style};
 
 use crate::sim::kinematics::solve_arm;
-use crate::sim::machine::JOINT_LIMITS;
+use crate::sim::machine::{BUCKET_LENGTH, JOINT_LIMITS};
 use crate::sim::{Course, JointState, Setpoints, Sim};
 
 /// What the operator sees each step.
@@ -168,6 +168,8 @@ pub struct ScriptedOperator {
     lapse: Option<Lapse>,
     /// Whether the engine has run up and the operator has taken the sticks.
     started: bool,
+    /// When the engine had run up, s (the hesitation counts from there).
+    ready_at: Option<f64>,
     /// The next gate at the last progress, and when that was, s.
     progress: (usize, f64),
     /// Whether the operator has given up.
@@ -178,6 +180,10 @@ pub struct ScriptedOperator {
     lift_height: f64,
     /// Polar angle of every gate, rad (what a start must not sweep through).
     gate_angles: Vec<f64>,
+    /// The teeth angle the operator is turning the bucket to, rad from
+    /// horizontal: from where it rests at the start to [`BUCKET_ANGLE`],
+    /// at the operator's pace.
+    teeth_angle: Option<f64>,
 }
 
 /// An attention lapse in progress.
@@ -210,12 +216,14 @@ impl ScriptedOperator {
             plan: plan(course, profile.safety_margin, 0, false),
             lift_height: safe_height(course, profile.safety_margin),
             gate_angles: course.gates.iter().map(|g| g.angle).collect(),
+            teeth_angle: None,
             profile,
             segment: 0,
             carrot: None,
             last_target: None,
             filtered: [0.0; 4],
             started: false,
+            ready_at: None,
             progress: (0, 0.0),
             gave_up: false,
             restarts_seen: 0.0,
@@ -331,8 +339,17 @@ impl ScriptedOperator {
         } else {
             self.advance(here, dt)
         };
-        let arm = solve_arm(Vector2::new(c.r, c.z), BUCKET_ANGLE)
-            .or_else(|| solve_arm(Vector2::new(c.r.min(8.3), c.z), BUCKET_ANGLE));
+        // The bucket turns from its resting angle to the working one at the
+        // operator's pace, the teeth moving no faster than the carrot: a
+        // trainee does not slam the bucket over at full stroke as the
+        // engine comes up (that read as the pump at its limit for the
+        // first seconds of every session, which real starts do not show).
+        let teeth = self.teeth_angle.get_or_insert(q[1] + q[2] + q[3]);
+        let turn = self.profile.speed / BUCKET_LENGTH * dt;
+        *teeth += (BUCKET_ANGLE - *teeth).clamp(-turn, turn);
+        let teeth = *teeth;
+        let arm = solve_arm(Vector2::new(c.r, c.z), teeth)
+            .or_else(|| solve_arm(Vector2::new(c.r.min(8.3), c.z), teeth));
         let Some(arm) = arm else {
             return [0.0; 4];
         };
@@ -435,8 +452,13 @@ impl ScriptedOperator {
         let (q, tip) = self.perceive(obs);
         let dial = self.profile.engine_speed;
         if !self.started {
-            // Hands off the sticks until the engine has run up.
-            if obs.engine_rpm < ENGINE_READY * dial {
+            // Hands off the sticks until the engine has run up, and for
+            // the operator's hesitation after that.
+            if obs.engine_rpm < ENGINE_READY * dial && self.ready_at.is_none() {
+                return Setpoints::new([0.0; 4]).with_engine_speed(dial);
+            }
+            let ready_at = *self.ready_at.get_or_insert(obs.time);
+            if obs.time - ready_at < self.profile.start_hesitation {
                 return Setpoints::new([0.0; 4]).with_engine_speed(dial);
             }
             self.started = true;

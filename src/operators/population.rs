@@ -22,6 +22,11 @@ pub const DEFAULT_SESSIONS: usize = 3;
 /// off for their first 2–11 samples (1 Hz).
 pub const KEY_ON_RANGE: [f64; 2] = [1.5, 11.0];
 
+/// How a session's hesitation before the first stick input varies around
+/// the operator's ([`SkillProfile::start_hesitation`]): a factor uniform
+/// over this range, drawn per session.
+pub const HESITATION_RANGE: [f64; 2] = [0.5, 1.5];
+
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct PopulationConfig {
@@ -182,7 +187,12 @@ fn one(
     // noise as they are.
     let u = (derive_seed(operator_seed, 1) >> 11) as f64 / (1u64 << 53) as f64;
     sim.engine.start_delay = KEY_ON_RANGE[0] + u * (KEY_ON_RANGE[1] - KEY_ON_RANGE[0]);
-    let (summary, recording) = run_profile(sim, &operator, profile, course_seed, operator_seed)?;
+    let v = (derive_seed(operator_seed, 2) >> 11) as f64 / (1u64 << 53) as f64;
+    let mut session_profile = profile.clone();
+    session_profile.start_hesitation *=
+        HESITATION_RANGE[0] + v * (HESITATION_RANGE[1] - HESITATION_RANGE[0]);
+    let (summary, recording) =
+        run_profile(sim, &operator, &session_profile, course_seed, operator_seed)?;
     Ok(SyntheticSession {
         operator,
         operator_index: o,

@@ -60,6 +60,11 @@ pub struct SkillProfile {
     /// of its own, not a skill (real experts run at 1,133 rpm and at
     /// 1,800).
     pub engine_speed: f64,
+    /// Hesitation before the first stick input, s after the engine has run
+    /// up: real trainees sit 3–7 s after the key-on before they move, the
+    /// slowest 13–15 s (long enough for Vortex's idle counter, which starts
+    /// at 10 s).
+    pub start_hesitation: f64,
 }
 
 /// The named profiles.
@@ -124,6 +129,7 @@ impl SkillProfile {
             control: ControlLaw::Proportional,
             // The economy setting (the paper's expert ran at 1,133 rpm).
             engine_speed: 1_133.0,
+            start_hesitation: 3.0,
         }
     }
 
@@ -144,12 +150,13 @@ impl SkillProfile {
             control: ControlLaw::Proportional,
             // The dial as the machine starts: a first-week trainee leaves it.
             engine_speed: TOP_SETTING,
+            start_hesitation: 12.0,
         }
     }
 
     /// Check every field is finite and in its range.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(&str, f64, f64, f64); 12] = [
+        let checks: [(&str, f64, f64, f64); 13] = [
             ("reaction_delay", self.reaction_delay, 0.0, 2.0),
             ("noise_amplitude", self.noise_amplitude, 0.0, 1.0),
             ("noise_bandwidth", self.noise_bandwidth, 0.01, 30.0),
@@ -162,6 +169,7 @@ impl SkillProfile {
             ("speed", self.speed, 0.05, 5.0),
             ("stroke_limit", self.stroke_limit, 0.05, 1.0),
             ("engine_speed", self.engine_speed, 300.0, 1e4),
+            ("start_hesitation", self.start_hesitation, 0.0, 120.0),
         ];
         for (name, v, lo, hi) in checks {
             if !(lo..=hi).contains(&v) {
@@ -218,6 +226,9 @@ impl SkillProfile {
             speed: (n.speed * (e.speed / n.speed).powf(s) * jitter(1.0, 0.2)).max(0.05),
             stroke_limit: jitter(lerp(n.stroke_limit, e.stroke_limit), 0.05).clamp(0.3, 1.0),
             control: ControlLaw::Proportional,
+            // Its own per-session jitter comes with each session
+            // (`population::HESITATION_RANGE`).
+            start_hesitation: lerp(n.start_hesitation, e.start_hesitation),
             engine_speed: dial_habit(rng.random::<f64>()),
         }
     }

@@ -156,9 +156,11 @@ impl RunningMean {
     }
 }
 
-/// Idle detection: the machine is left idling when every setpoint stays
-/// inside the dead band for at least `threshold` seconds; the whole quiet
-/// stretch then counts as idle time.
+/// Idle detection, as Vortex counts it: the machine is left idling when
+/// every setpoint stays inside the dead band for [`IdleTracker::THRESHOLD`]
+/// with the engine running; idle time is the quiet time past that
+/// threshold (the real counters rise to 1 ten seconds into a quiet stretch
+/// after the key-on, and the time from 0 on from there).
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IdleTracker {
     quiet: f64,
@@ -166,14 +168,19 @@ pub struct IdleTracker {
     pub count: u32,
     /// Idle time so far, s.
     pub time: f64,
+    /// Running time so far (every update), s: what the operating ratio is
+    /// a share of.
+    #[serde(default)]
+    pub running: f64,
 }
 
 impl IdleTracker {
     /// Idle threshold, s.
-    pub const THRESHOLD: f64 = 5.0;
+    pub const THRESHOLD: f64 = 10.0;
 
-    /// Advance by `dt` with the operator `active` or not.
+    /// Advance by `dt` of running time with the operator `active` or not.
     pub fn update(&mut self, active: bool, dt: f64) {
+        self.running += dt;
         if active {
             self.quiet = 0.0;
             return;
@@ -182,9 +189,20 @@ impl IdleTracker {
         self.quiet += dt;
         if before < Self::THRESHOLD && self.quiet >= Self::THRESHOLD {
             self.count += 1;
-            self.time += self.quiet;
+            self.time += self.quiet - Self::THRESHOLD;
         } else if before >= Self::THRESHOLD {
             self.time += dt;
+        }
+    }
+
+    /// `Ratio of time that operator runs equipment vs idle time`, %: the
+    /// running time not idle, as a share of the running time (0 before the
+    /// engine runs).
+    pub fn operating_ratio(&self) -> f64 {
+        if self.running > 0.0 {
+            100.0 * (self.running - self.time).max(0.0) / self.running
+        } else {
+            0.0
         }
     }
 }
@@ -206,16 +224,26 @@ mod tests {
     }
 
     #[test]
-    fn idle_counts_episodes_not_steps() {
+    fn idle_counts_episodes_not_steps_and_only_the_time_past_the_threshold() {
         let mut t = IdleTracker::default();
-        for _ in 0..(7 * 60) {
+        // 12 s quiet: one episode, 2 s of idle time (Vortex's counters).
+        for _ in 0..(12 * 60) {
             t.update(false, 1.0 / 60.0);
         }
         t.update(true, 1.0 / 60.0);
-        for _ in 0..(3 * 60) {
+        assert_eq!(t.count, 1);
+        assert!((t.time - 2.0).abs() < 0.05, "{}", t.time);
+        // 9 s quiet: under the threshold, nothing.
+        for _ in 0..(9 * 60) {
             t.update(false, 1.0 / 60.0);
         }
         assert_eq!(t.count, 1);
-        assert!((t.time - 7.0).abs() < 0.05, "{}", t.time);
+        assert!((t.time - 2.0).abs() < 0.05, "{}", t.time);
+        // The operating ratio is a share of the running time.
+        let running = 21.0 + 1.0 / 60.0;
+        assert!((t.running - running).abs() < 1e-9);
+        let want = 100.0 * (running - t.time) / running;
+        assert!((t.operating_ratio() - want).abs() < 1e-9);
+        assert_eq!(IdleTracker::default().operating_ratio(), 0.0);
     }
 }

@@ -213,11 +213,7 @@ impl Sim {
         m.bucket_height = tip.z;
         m.idle_count = f64::from(self.acc.idle.count);
         m.idle_time = self.acc.idle.time;
-        m.operating_ratio = if self.out.time > 0.0 {
-            100.0 * (self.out.time - self.acc.idle.time).max(0.0) / self.out.time
-        } else {
-            0.0
-        };
+        m.operating_ratio = self.acc.idle.operating_ratio();
         m.setpoints_rejected = self.acc.rejected as f64;
         m.engine_speed_setting = self.engine.setting;
     }
