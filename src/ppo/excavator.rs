@@ -58,9 +58,7 @@ impl RewardMode {
 pub enum LearnedReward {
     /// The paper's 1 − KL to the expert reference.
     Kl,
-    /// The calibrated display scores ÷ 100 (0–1): what the trainee sees,
-    /// and the only form of ours whose dynamic part moves (its measure is
-    /// the prediction error; its KL is nearly constant, models/README.md).
+    /// The calibrated display scores ÷ 100 (0–1): what the trainee sees.
     Display,
     /// The display calibration continued beyond its 0 mark on a log scale
     /// of the measure m: 1 − ln(max(m, m₁₀₀)/m₁₀₀) / ln(m₀/m₁₀₀) — 1 at the

@@ -128,6 +128,9 @@ pub struct Evaluation {
     /// evaluated point, nats: 5th, 50th and 95th percentile (a collapsed
     /// latent reads ≈ 0 throughout).
     pub kl_dynamic_steps: [f64; 3],
+    /// KL(p_E ‖ N(0, I)) of the dynamics reference, nats: ≈ 0 when the
+    /// latent has collapsed to the prior (0 with the prior as reference).
+    pub dynamic_reference_divergence: f64,
     /// The same for novices.
     pub novice_steps_safety: [f64; 5],
     /// Every session.
@@ -272,6 +275,7 @@ pub fn evaluate(
             spearman(&d, &r)
         },
         kl_dynamic_steps: percentiles(&kl_dynamic, [0.05, 0.5, 0.95]),
+        dynamic_reference_divergence: scorer.dynamic_reference_divergence(),
         per_session,
     })
 }
@@ -364,7 +368,8 @@ impl Evaluation {
              Per-step display scores, 10th / 25th / 50th / 75th / 90th percentile:\n\n\
              | | dynamic | safety |\n|---|---|---|\n| experts | {} | {} |\n| novices | {} | {} |\n\n\
              Dynamic score after the first {:.0} s: Spearman ρ vs rubric {}, sessions spread {:.1} points. \
-             Per-step KL of the dynamics posterior to its reference, 5th / 50th / 95th percentile: {:.2e} / {:.2e} / {:.2e} nats.\n\n\
+             Per-step KL of the dynamics posterior to its reference, 5th / 50th / 95th percentile: {:.2e} / {:.2e} / {:.2e} nats; \
+             the reference p_E's own KL to N(0, I): {:.2e} nats (≈ 0: a latent collapsed to the prior).\n\n\
              | session | operator | expert | rubric | dynamic | dynamic after {:.0} s | safety | learned |\n|---|---|---|---|---|---|---|---|\n",
             self.bootstrap_draws, self.bootstrap_seed,
             self.note.as_ref().map_or(String::new(), |n| format!(" Note: {n}.")),
@@ -378,6 +383,7 @@ impl Evaluation {
             q(&self.novice_steps_dynamic), q(&self.novice_steps_safety),
             FIRST_MINUTE, f(self.spearman_dynamic_after_first_minute), self.dynamic_after_first_minute_spread(),
             self.kl_dynamic_steps[0], self.kl_dynamic_steps[1], self.kl_dynamic_steps[2],
+            self.dynamic_reference_divergence,
             FIRST_MINUTE,
         );
         let mut rows: Vec<&EvaluatedSession> = self.per_session.iter().collect();

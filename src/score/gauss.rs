@@ -11,6 +11,8 @@ pub struct Reference {
     mean: DVector<f64>,
     inv: DMatrix<f64>,
     logdet: f64,
+    /// Trace of the covariance.
+    trace: f64,
 }
 
 impl Reference {
@@ -22,12 +24,14 @@ impl Reference {
         if (&cov - cov.transpose()).abs().max() > 1e-9 * cov.abs().max().max(1.0) {
             return None;
         }
+        let trace = cov.trace();
         let chol = cov.cholesky()?;
         let logdet = 2.0 * chol.l().diagonal().iter().map(|d| d.ln()).sum::<f64>();
         Some(Self {
             mean: DVector::from_column_slice(&g.mean),
             inv: chol.inverse(),
             logdet,
+            trace,
         })
     }
 
@@ -37,7 +41,17 @@ impl Reference {
             mean: DVector::zeros(k),
             inv: DMatrix::identity(k, k),
             logdet: 0.0,
+            trace: k as f64,
         }
+    }
+
+    /// KL(p_E ‖ N(0, I)), nats: how far the expert reference lies from the
+    /// prior. A latent that has collapsed to the prior reads ≈ 0 (every
+    /// posterior, the experts' too, is N(0, I)); 0 exactly for
+    /// [`Reference::standard`].
+    pub fn divergence_from_prior(&self) -> f64 {
+        let k = self.mean.len() as f64;
+        0.5 * (self.trace + self.mean.norm_squared() - k - self.logdet)
     }
 
     /// KL(N(μ, diag e^logvar) ‖ p_E), nats.
@@ -74,6 +88,20 @@ mod tests {
         let s = Reference::standard(1);
         let kl = s.kl(&[2.0], &[0.0]);
         assert!((kl - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn divergence_from_prior_is_the_kl_of_the_reference_to_n_0_i() {
+        assert_eq!(Reference::standard(3).divergence_from_prior(), 0.0);
+        // 1-d: KL(N(m, v) ‖ N(0, 1)) = 0.5 (v + m² − 1 − ln v); as a
+        // posterior's KL to the prior, the same number.
+        let g = Gaussian {
+            mean: vec![1.5],
+            cov: vec![vec![0.25]],
+        };
+        let r = Reference::new(&g).expect("SPD");
+        let want = Reference::standard(1).kl(&[1.5], &[0.25f32.ln()]);
+        assert!((r.divergence_from_prior() - want).abs() < 1e-6);
     }
 
     #[test]

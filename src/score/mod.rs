@@ -173,7 +173,7 @@ pub struct ModelConfig {
 
 impl ModelConfig {
     /// One line: "pace features (Engine Torque Average, …), window 32 at
-    /// 1 Hz, dynamic score by prediction error, infractions since the
+    /// 1 Hz, dynamic score by KL, infractions since the
     /// session began, KL to the expert reference, trained on
     /// sha256:7292108c…".
     pub fn line(&self) -> String {
@@ -453,6 +453,12 @@ impl Scorer {
             counts.to_vec(),
             vec![batch, m.safety.features.len()],
         )])
+    }
+
+    /// KL(p_E ‖ N(0, I)) of the dynamics reference, nats (≈ 0: the latent
+    /// has collapsed to the prior; 0 with the prior as the reference).
+    pub fn dynamic_reference_divergence(&self) -> f64 {
+        self.0.ref_dynamic.divergence_from_prior()
     }
 
     /// KL to the dynamics and safety references of given encoder outputs.

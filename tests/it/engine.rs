@@ -53,7 +53,7 @@ fn the_idle_engine_reads_the_no_load_torque_at_every_dial_setting() {
         let mut sim = Sim::new(SimConfig::default(), 1).expect("sim");
         sim.step(&Setpoints::default().with_engine_speed(setting));
         start(&mut sim);
-        hold(&mut sim, Setpoints::default(), 6.0);
+        hold(&mut sim, Setpoints::default(), 14.0);
         let m = &sim.output().metrics;
         assert_eq!(m.engine_speed_setting, setting);
         assert!(
@@ -67,12 +67,14 @@ fn the_idle_engine_reads_the_no_load_torque_at_every_dial_setting() {
             "{setting}: {}",
             m.engine_torque
         );
-        // Idling is counted from the key-on, never while the engine is off.
-        let running = m.exercise_time - spec.start_delay;
+        // Idling is counted from the key-on, never while the engine is off,
+        // and only past Vortex's threshold.
+        let past =
+            m.exercise_time - spec.start_delay - excaval::sim::metrics::IdleTracker::THRESHOLD;
         assert_eq!(m.idle_count, 1.0);
         assert!(
-            (m.idle_time - running).abs() < 0.05,
-            "{} vs {running}",
+            (m.idle_time - past).abs() < 0.05,
+            "{} vs {past}",
             m.idle_time
         );
     }

@@ -215,6 +215,15 @@ fn score_and_evaluate_on_the_command_line() {
         kl.len() == 3 && kl.iter().all(|k| k.is_finite() && *k >= 0.0),
         "{kl:?}"
     );
+    // Regression guard (#14 §2, "its latent has not collapsed"): with free
+    // bits the dynamics posterior carries the window, so p_E lies away from
+    // the prior and the steps' KL to it is not ≈ 0 (collapsed, p_E's KL to
+    // N(0, I) read ≈ 1e-4 nats and the median step 1.2e-2).
+    let divergence = v["dynamic_reference_divergence"]
+        .as_f64()
+        .expect("p_E's KL to the prior");
+    assert!(divergence >= 0.5, "p_E's KL to N(0, I): {divergence} nats");
+    assert!(kl[1] >= 0.1, "median per-step dynamics KL {} nats", kl[1]);
     // The paper's configuration on the same sessions, side by side.
     let paper = &v["paper"];
     for key in [
@@ -229,6 +238,7 @@ fn score_and_evaluate_on_the_command_line() {
     }
     assert_eq!(paper["n_sessions"], v["n_sessions"]);
     assert_eq!(paper["model"]["reference"], "prior");
+    assert_eq!(paper["dynamic_reference_divergence"].as_f64(), Some(0.0));
     assert_eq!(paper["model"]["configuration"], "paper");
 }
 

@@ -330,6 +330,9 @@ def load(csv_path: str, settings: TrainSettings) -> TrainingData:
         raise SystemExit(f"unknown safety counts {settings.safety_counts!r}: one of {', '.join(SAFETY_COUNTS)}")
     if settings.dynamic_score not in DYNAMIC_SCORES:
         raise SystemExit(f"unknown dynamic score {settings.dynamic_score!r}: one of {', '.join(DYNAMIC_SCORES)}")
+    if settings.dynamic_score == "prediction_error" and settings.decoder_first_point:
+        # The scorer decodes from zeros (`src/score/prediction.rs`).
+        raise SystemExit("--dynamic-score prediction_error needs --decoder-first-point 0")
     if settings.features not in FEATURE_SETS:
         raise SystemExit(f"unknown features {settings.features!r}: one of {', '.join(FEATURE_SETS)}")
     features = FEATURE_SETS[settings.features]

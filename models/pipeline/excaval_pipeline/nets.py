@@ -95,3 +95,17 @@ class DynamicsDecoder(nn.Module):
 def kl_to_standard(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
     """KL(N(mu, diag e^logvar) ‖ N(0, I)) per row."""
     return 0.5 * torch.sum(mu.pow(2) + logvar.exp() - 1.0 - logvar, dim=1)
+
+
+def kl_per_dimension(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
+    """KL(N(mu, diag e^logvar) ‖ N(0, I)) of each latent dimension, per row."""
+    return 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar)
+
+
+def free_bits_kl(mu: torch.Tensor, logvar: torch.Tensor, free_bits: float) -> torch.Tensor:
+    """The batch's KL term with free bits: each dimension's batch-mean KL,
+    floored at ``free_bits`` nats, summed over dimensions; with 0 the plain
+    batch mean of ``kl_to_standard``."""
+    if free_bits <= 0.0:
+        return kl_to_standard(mu, logvar).mean()
+    return torch.clamp(kl_per_dimension(mu, logvar).mean(dim=0), min=free_bits).sum()

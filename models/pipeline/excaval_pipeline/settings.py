@@ -24,7 +24,12 @@ class TrainSettings:
     # prediction of it; the decoder is trained without its first-point input,
     # so the latent must carry the level) or "kl" (KL of the posterior to the
     # reference, the paper's).
-    dynamic_score: str = "prediction_error"
+    dynamic_score: str = "kl"
+    # 1: the dynamics decoder starts from the window's first point (the
+    # paper's); 0: from zeros, so the latent alone must carry where the next
+    # window lies (what the prediction error needs, and what keeps the
+    # latent informative for the KL score).
+    decoder_first_point: int = 0
     # What the safety input counts (`data.SAFETY_COUNTS`): "session" (the
     # counters as Vortex records them, since the session began) or "window"
     # (their rise over the last window).
@@ -47,6 +52,11 @@ class TrainSettings:
     # Epochs without a better held-out loss before training stops.
     patience: int = 40
     beta_dynamics: float = 0.01
+    # Free bits of the dynamics latent (Kingma et al., 2016), nats per
+    # dimension: the batch-mean KL of each dimension is not penalised below
+    # this, so the latent carries what the decoder can use instead of
+    # collapsing to the prior (0: the plain β-weighted KL).
+    free_bits_dynamics: float = 0.5
     beta_safety: float = 0.01
     # 1: the held-out loss decodes with teacher forcing; 0: free-running, as
     # the display uses the decoder. An int, not a bool, because the manifest

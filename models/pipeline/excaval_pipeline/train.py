@@ -18,7 +18,7 @@ from torch.utils.data import DataLoader, Sampler, TensorDataset
 
 from . import data
 from .data import TrainingData
-from .nets import DynamicsVAE, SafetyVAE, kl_to_standard
+from .nets import DynamicsVAE, SafetyVAE, free_bits_kl, kl_to_standard
 from .settings import TrainSettings
 
 log = logging.getLogger("excaval_pipeline")
@@ -169,9 +169,10 @@ def train_dynamics(
     w = settings.window
     x, first, y = data.dynamic_training_windows(train_s, lo, hi, w)
     vx, vfirst, vy = data.dynamic_training_windows(held_s, lo, hi, w)
-    if settings.dynamic_score == "prediction_error":
+    if not settings.decoder_first_point:
         # No first-point input: the latent alone must carry where the next
-        # window lies, so a window unlike the experts' is predicted badly.
+        # window lies, so a window unlike the experts' is predicted badly
+        # and the posterior tells windows apart.
         first, vfirst = torch.zeros_like(first), torch.zeros_like(vfirst)
     log.info("dynamics: %d training windows, %d held-out", len(x), len(vx))
     model = DynamicsVAE(features=len(lo), hidden=settings.hidden, latent=settings.dyn_latent)
@@ -185,7 +186,7 @@ def train_dynamics(
         # evaluated) on the others.
         forced = float(torch.rand(1, generator=gen)) < settings.teacher_forcing
         pred = m.decode(z, fb, w, teacher=yb if forced else None)
-        return torch.mean((pred - yb) ** 2) + beta * kl_to_standard(mu, logvar).mean()
+        return torch.mean((pred - yb) ** 2) + beta * free_bits_kl(mu, logvar, settings.free_bits_dynamics)
 
     def val_loss(m: DynamicsVAE) -> torch.Tensor:
         # Held-out loss: z = μ; the decoder teacher-forced (the training
@@ -193,7 +194,7 @@ def train_dynamics(
         mu, logvar = m.encode(vx)
         teacher = vy if settings.val_teacher_forcing else None
         pred = m.decode(mu, vfirst, w, teacher=teacher)
-        return torch.mean((pred - vy) ** 2) + beta * kl_to_standard(mu, logvar).mean()
+        return torch.mean((pred - vy) ** 2) + beta * free_bits_kl(mu, logvar, settings.free_bits_dynamics)
 
     return fit(model, loss, epoch_batches((x, first, y), settings.batch, gen), val_loss, settings, "dynamics")
 

@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 import onnxruntime
 import pytest
+import torch
 
-from excaval_pipeline import data, scoring
+from excaval_pipeline import data, nets, scoring
 from excaval_pipeline.calibrate import calibrate
 from excaval_pipeline.evaluate import SessionScore, bootstrap, figures
 from excaval_pipeline.pipeline import run
@@ -129,7 +130,7 @@ def test_the_manifest_is_complete(trained: Trained) -> None:
     d, s = on_disk["dynamics"], on_disk["safety"]
     assert d["features"] == data.FEATURE_SETS["pace"]
     assert d["kinds"] == ["level", "per_minute"]
-    assert d["score"] == "prediction_error"
+    assert d["score"] == "kl"
     assert s["features"] == data.SAFETY_FEATURES
     assert s["counts"] == "session"
     assert on_disk["reference"] == "expert"
@@ -231,7 +232,15 @@ def test_the_paper_configuration_has_the_papers_shapes_features_and_prior_refere
     trained: Trained, tmp_path: Path
 ) -> None:
     csv_path, _, _, settings = trained
-    paper = dataclasses.replace(settings, features="paper", reference="prior", dynamic_score="kl", teacher_forcing=1.0)
+    paper = dataclasses.replace(
+        settings,
+        features="paper",
+        reference="prior",
+        dynamic_score="kl",
+        teacher_forcing=1.0,
+        decoder_first_point=1,
+        free_bits_dynamics=0.0,
+    )
     manifest = run(csv_path, str(tmp_path), paper)
     d, s = manifest["dynamics"], manifest["safety"]
     assert d["features"] == data.FEATURE_SETS["paper"]
@@ -305,3 +314,20 @@ def test_the_expert_rule_agrees_with_the_rusts_on_the_shared_cases() -> None:
         s = data.Session("s", "t", c["rubric"], np.arange(2.0), np.zeros((2, 3)), np.zeros((2, 5)), c["completed"])
         assert s.expert == c["expert"], c
     assert data.EXPERT_RULE == {"requires_completion": True, "expert_above": -25.0}
+
+
+def test_free_bits_floor_each_dimensions_batch_mean_kl_and_zero_is_the_plain_kl() -> None:
+    mu = torch.tensor([[0.1, 2.0], [-0.1, 1.0]])
+    logvar = torch.zeros(2, 2)
+    plain = nets.kl_to_standard(mu, logvar).mean()
+    assert torch.equal(nets.free_bits_kl(mu, logvar, 0.0), plain)
+    # Dimension 0's batch-mean KL is 0.005 nats, floored at 0.5; dimension
+    # 1's is 1.25, above the floor, counted as it is.
+    assert abs(float(nets.free_bits_kl(mu, logvar, 0.5)) - (0.5 + 1.25)) < 1e-6
+
+
+def test_the_prediction_error_needs_a_decoder_that_starts_from_zeros(trained: Trained) -> None:
+    csv_path, _, _, settings = trained
+    bad = dataclasses.replace(settings, dynamic_score="prediction_error", decoder_first_point=1)
+    with pytest.raises(SystemExit, match="decoder-first-point 0"):
+        data.load(csv_path, bad)

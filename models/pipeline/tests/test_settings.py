@@ -26,13 +26,14 @@ def test_paper_settings_then_the_flags_given() -> None:
     assert s == dataclasses.replace(TrainSettings(), lr=1e-4, batch=8, epochs=5, patience=1000, teacher_forcing=1.0)
 
 
-def test_the_manifest_records_the_defaults_as_it_always_has() -> None:
+def test_the_manifest_records_the_defaults_in_their_order() -> None:
     # The dict the pipeline used before the dataclass, key order and JSON
     # types included: the committed manifest has exactly this.
     before = {
         "seed": 7,
         "features": "pace",
-        "dynamic_score": "prediction_error",
+        "dynamic_score": "kl",
+        "decoder_first_point": 0,
         "safety_counts": "session",
         "reference": "expert",
         "sample_rate_hz": 1.0,
@@ -45,6 +46,7 @@ def test_the_manifest_records_the_defaults_as_it_always_has() -> None:
         "epochs": 400,
         "patience": 40,
         "beta_dynamics": 0.01,
+        "free_bits_dynamics": 0.5,
         "beta_safety": 0.01,
         "val_teacher_forcing": 0,
         "teacher_forcing": 0.0,
