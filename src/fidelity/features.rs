@@ -80,10 +80,10 @@ pub const FEATURES: [Feature; 21] = [
     ),
     f("power_avg_final", "%", "final `Engine Average Power`"),
     f("torque_avg_final", "%", "final `Engine Torque Average`"),
-    f("fuel_avg_final", "%", "final `Fuel Consumption Rate Average`"),
+    f("fuel_avg_final", "L/h", "final `Fuel Consumption Rate Average`"),
     f("power_avg_60s", "%", "`Engine Average Power` at 60 s (final when shorter)"),
     f("torque_avg_60s", "%", "`Engine Torque Average` at 60 s (final when shorter)"),
-    f("fuel_avg_60s", "%", "`Fuel Consumption Rate Average` at 60 s (final when shorter)"),
+    f("fuel_avg_60s", "L/h", "`Fuel Consumption Rate Average` at 60 s (final when shorter)"),
     f("no_load_torque", "N·m", "5th percentile of `Engine Torque` while running"),
     f(
         "power_ratio",

@@ -19,8 +19,9 @@
 //! - the engine is off until the key-on time ([`EngineSpec::start_delay`]),
 //!   then runs up to the dial setting on its torque limit, as the data's
 //!   first running seconds do;
-//! - percentages: power over 161 kW, torque over 895 N·m, fuel rate over
-//!   28.2 mL/s and speed over 2,000 rpm (the bases the data's averages imply).
+//! - percentages: power over 161 kW, torque over 895 N·m and speed over
+//!   2,000 rpm (the bases the data's averages imply); the fuel average is
+//!   not a percentage but L/h over the elapsed time (`super::step`).
 
 use serde::{Deserialize, Serialize};
 
@@ -63,8 +64,6 @@ pub struct EngineSpec {
     pub idle_fuel_quadratic: f64,
     /// Marginal fuel rate per watt of engine power, L/s per W.
     pub fuel_per_power: f64,
-    /// Fuel rate that reads as 100 % in `Fuel Consumption Rate Average`, L/s.
-    pub fuel_rate_reference: f64,
 }
 
 impl Default for EngineSpec {
@@ -82,7 +81,6 @@ impl Default for EngineSpec {
             idle_fuel_linear: 0.2015e-3,
             idle_fuel_quadratic: 0.1828e-3,
             fuel_per_power: 0.0226e-6,
-            fuel_rate_reference: 28.2e-3,
         }
     }
 }
@@ -133,8 +131,6 @@ impl EngineSpec {
         fuel.check("engine.idle_fuel_quadratic", self.idle_fuel_quadratic)?;
         Domain::closed(0.0, 1e-3, "L/s per W")
             .check("engine.fuel_per_power", self.fuel_per_power)?;
-        Domain::closed(1e-6, 10.0, "L/s")
-            .check("engine.fuel_rate_reference", self.fuel_rate_reference)?;
         Ok(())
     }
 
@@ -289,10 +285,6 @@ impl EngineOutput {
     pub fn torque_pct(&self, spec: &EngineSpec) -> f64 {
         100.0 * self.torque / spec.peak_torque
     }
-    /// Fuel rate, % of the reference rate.
-    pub fn fuel_pct(&self, spec: &EngineSpec) -> f64 {
-        100.0 * self.fuel_rate / spec.fuel_rate_reference
-    }
     /// Speed, % of maximum.
     pub fn rpm_pct(&self, spec: &EngineSpec) -> f64 {
         100.0 * self.rpm / spec.max_rpm
@@ -319,7 +311,7 @@ mod tests {
     #[test]
     fn out_of_domain_fields_are_named() {
         let d = EngineSpec::default();
-        let cases: [Case; 16] = [
+        let cases: [Case; 15] = [
             (|s| s.speed_settings.clear(), "engine.speed_settings"),
             (
                 |s| s.speed_settings = vec![1800.0; 17],
@@ -341,10 +333,6 @@ mod tests {
                 "engine.idle_fuel_quadratic",
             ),
             (|s| s.fuel_per_power = 1.0, "engine.fuel_per_power"),
-            (
-                |s| s.fuel_rate_reference = 0.0,
-                "engine.fuel_rate_reference",
-            ),
         ];
         for (edit, field) in cases {
             let mut s = d.clone();

@@ -282,7 +282,6 @@ struct Infractions {
 struct Accumulators {
     power: RunningMean,
     torque: RunningMean,
-    fuel: RunningMean,
     rpm: RunningMean,
     fuel_litres: f64,
     idle: IdleTracker,

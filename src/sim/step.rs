@@ -6,6 +6,9 @@ use super::loads::actuator_torques;
 use super::machine::JOINT_LIMITS;
 use super::{EndReason, Setpoints, Sim, SimEvent};
 
+/// s per h: `Fuel Consumption Rate Average` is in L/h.
+const SECONDS_PER_HOUR: f64 = 3_600.0;
+
 impl Sim {
     /// Advance exactly one `dt` with `setpoints`, and return the output.
     /// After the session has ended, further steps change nothing.
@@ -81,17 +84,22 @@ impl Sim {
         let spec = &self.config.engine;
         self.acc.fuel_litres += eng.fuel_rate * dt;
         let m = &mut self.out.metrics;
-        // The averages are means over the running time (zero before the
-        // key-on time), and a machine whose engine is off is not idling: as
-        // Vortex records them.
+        // The power, torque and speed averages are means over the running
+        // time (zero before the key-on time), and a machine whose engine is
+        // off is not idling: as Vortex records them. The fuel average is
+        // another kind of figure in Vortex: the fuel burnt so far over the
+        // whole elapsed time, engine-off seconds included, in L/h (3,600 ×
+        // `Fuel Consumption` / `Exercise Time` on every sample of the real
+        // sessions, docs/SIMULATOR.md).
         if eng.running {
             let active = u.iter().any(|x| x.abs() >= hyd.dead_band);
             self.acc.idle.update(active, dt);
             m.engine_average_power = self.acc.power.push(eng.power_pct(spec));
             m.engine_torque_average = self.acc.torque.push(eng.torque_pct(spec));
-            m.fuel_rate_average = self.acc.fuel.push(eng.fuel_pct(spec));
             m.engine_rpm_average = self.acc.rpm.push(eng.rpm_pct(spec));
         }
+        let elapsed = (self.out.step + 1) as f64 * dt;
+        m.fuel_rate_average = SECONDS_PER_HOUR * self.acc.fuel_litres / elapsed;
         m.current_engine_power = eng.power;
         m.engine_torque = eng.torque;
         m.engine_rpm = eng.rpm;

@@ -220,7 +220,6 @@ fn every_field_at_either_end_of_its_domain_builds_and_steps() {
         ("engine.idle_fuel_linear", 0.0, 1.0),
         ("engine.idle_fuel_quadratic", 0.0, 1.0),
         ("engine.fuel_per_power", 0.0, 1e-3),
-        ("engine.fuel_rate_reference", 1e-6, 10.0),
     ];
     let counts = ["solver_iterations", "course.gates", "course.arcs"];
     let mut gains_ends = Vec::new();

@@ -30,6 +30,35 @@ fn the_engine_is_off_and_nothing_moves_until_the_key_on_time() {
     assert_eq!(sim.output().joints, still.output().joints);
 }
 
+/// Vortex's `Fuel Consumption Rate Average` is no mean of percentages: on
+/// every sample of the real sessions it is 3,600 × `Fuel Consumption` /
+/// `Exercise Time`, the litres burnt per hour of the whole session, the
+/// engine-off seconds included (which is why the real averages climb over
+/// the first minutes while the power average does not).
+#[test]
+fn the_fuel_average_is_litres_per_hour_of_the_whole_session() {
+    let mut sim = Sim::new(SimConfig::default(), 1).expect("sim");
+    let key_on = sim.config().engine.start_delay;
+    for k in 0..1_200 {
+        let s = ((k as f64) / 50.0).sin();
+        let out = sim.step(&Setpoints::new([0.5 * s, 0.8 * s, -0.6 * s, 0.4]));
+        let m = &out.metrics;
+        let expected = 3_600.0 * m.fuel_consumption / out.time;
+        assert!(
+            (m.fuel_rate_average - expected).abs() <= 1e-9 * expected.max(1.0),
+            "step {k}: {} vs {expected}",
+            m.fuel_rate_average
+        );
+        if out.time < key_on - 1e-9 {
+            assert_eq!(m.fuel_rate_average, 0.0, "no fuel before the key-on");
+        }
+    }
+    assert!(
+        sim.output().metrics.fuel_rate_average > 1.0,
+        "the engine burnt fuel"
+    );
+}
+
 #[test]
 fn power_is_torque_times_omega_at_every_step() {
     let mut sim = Sim::new(SimConfig::default(), 1).expect("sim");
