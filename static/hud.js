@@ -20,7 +20,7 @@ fetch('/api/config').then(r => r.json()).then(c => {
   const range = n => c.expert_ranges.find(r => r.metric === n);
   // Only the ranges the scorer has (ours reads torque and pace, not power or fuel).
   const shown = AVERAGES.map(range).map(r => r ? `${r.low.toFixed(0)}–${r.high.toFixed(0)}` : '—');
-  $('averages-label').textContent = `Average torque / power / fuel (%) — experts ${shown.join(' / ')}`;
+  $('averages-label').textContent = `Average torque (%) / power (%) / fuel (L/h) — experts ${shown.join(' / ')}`;
 }).catch(() => {});
 
 // The trained policies a trainee may watch drive a session (GET

@@ -63,6 +63,15 @@ pub struct EnvArgs {
         num_args = 3
     )]
     pub weights: Vec<f64>,
+    /// Added to R_G on the step a goal is reached (0: the paper's R_G,
+    /// which drops as each reached goal moves the target further off).
+    #[arg(long, env = "EXCAVAL_PPO_GOAL_BONUS", default_value_t = 0.0)]
+    pub goal_bonus: f64,
+    /// On completing the course, credit R_G = 1 for every step left to
+    /// --max-steps, so finishing early is never worth less than standing at
+    /// the last goal (off: the paper's reward).
+    #[arg(long, env = "EXCAVAL_PPO_COMPLETION_CREDIT")]
+    pub completion_credit: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -205,6 +214,23 @@ fn scorer(
     Ok(Some((scorer, hex)))
 }
 
+/// The command-line flags of the reward's options off their defaults (the
+/// paper's reward), for a command written into a report.
+fn reward_flags(e: &ExcavatorConfig) -> String {
+    let mut flags = String::new();
+    if e.weights != [1.0; 3] {
+        let w: Vec<String> = e.weights.iter().map(|w| w.to_string()).collect();
+        flags += &format!(" --weights {}", w.join(","));
+    }
+    if e.goal_bonus != 0.0 {
+        flags += &format!(" --goal-bonus {}", e.goal_bonus);
+    }
+    if e.completion_credit {
+        flags += " --completion-credit";
+    }
+    flags
+}
+
 fn env_config(reward: RewardMode, a: &EnvArgs) -> anyhow::Result<ExcavatorConfig> {
     let weights: [f64; 3] = a
         .weights
@@ -219,6 +245,8 @@ fn env_config(reward: RewardMode, a: &EnvArgs) -> anyhow::Result<ExcavatorConfig
         max_steps: a.max_steps,
         engine_speed: a.engine_speed,
         course_seed: a.course_seed,
+        goal_bonus: a.goal_bonus,
+        completion_credit: a.completion_credit,
         ..ExcavatorConfig::default()
     };
     c.validate()?;
@@ -370,7 +398,7 @@ fn table5(a: Table5Args) -> anyhow::Result<()> {
         e.course_seed,
         config.hyper.envs,
         a.out.display()
-    );
+    ) + &reward_flags(e);
     let md = table5::markdown(
         &results,
         &config,

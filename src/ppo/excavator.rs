@@ -105,6 +105,16 @@ pub struct ExcavatorConfig {
     pub goal_radius: f64,
     /// R_G's distance scale, m (the paper's 10).
     pub goal_scale: f64,
+    /// Added to R_G on the step a goal is reached (0: the paper's R_G).
+    /// The paper's R_G alone pays for standing near a goal: each goal
+    /// reached moves the target further off, so R_G drops (docs/PPO.md).
+    pub goal_bonus: f64,
+    /// On completing the course, credit R_G for every step left to
+    /// `max_steps` as if the teeth rested on the last goal (R_G = 1 each):
+    /// finishing early then pays at least what standing still would have
+    /// (false: the paper's, where completing ends the stream of positive
+    /// rewards and so costs return).
+    pub completion_credit: bool,
 }
 
 impl Default for ExcavatorConfig {
@@ -120,6 +130,8 @@ impl Default for ExcavatorConfig {
             course_seed: 1,
             goal_radius: 1.0,
             goal_scale: 10.0,
+            goal_bonus: 0.0,
+            completion_credit: false,
         }
     }
 }
@@ -140,10 +152,24 @@ impl ExcavatorConfig {
         if !(self.goal_radius > 0.0 && self.goal_scale > 0.0) {
             return bad("goal_radius and goal_scale must be positive");
         }
+        if !(self.goal_bonus.is_finite() && (0.0..=1e4).contains(&self.goal_bonus)) {
+            return bad("goal_bonus must be in [0, 10000]");
+        }
         if !(self.engine_speed.is_finite() && self.engine_speed > 0.0) {
             return bad("engine_speed must be a positive rpm");
         }
         Ok(())
+    }
+
+    /// R_G of one action: `d` the teeth's distance to the goal, m (before a
+    /// reached goal moves on), `reached` goals reached by this action, and
+    /// `completed_at` the action count when it completed the course.
+    pub fn goal_reward(&self, d: f64, reached: usize, completed_at: Option<usize>) -> f64 {
+        let mut r = 1.0 - d / self.goal_scale + self.goal_bonus * reached as f64;
+        if let (Some(steps), true) = (completed_at, self.completion_credit) {
+            r += self.max_steps.saturating_sub(steps) as f64;
+        }
+        r
     }
 
     /// The weights the mode leaves on (R_G always).
@@ -427,17 +453,23 @@ impl Env for ExcavatorEnv {
         self.advance(&Setpoints::new(a))?;
         self.steps += 1;
         let tip = self.sim.output().tip;
+        let before = self.goals.reached;
         let d = self
             .goals
             .update(self.sim.course(), &tip, self.config.goal_radius);
-        let r_goal = 1.0 - d / self.config.goal_scale;
+        let completed = self.goals.done(self.sim.course());
+        let r_goal = self.config.goal_reward(
+            d,
+            self.goals.reached - before,
+            completed.then_some(self.steps),
+        );
         let parts = vec![r_goal, self.learned[0], self.learned[1]];
         let w = self.config.effective_weights();
         let reward = parts.iter().zip(w).map(|(p, w)| p * w).sum();
         for (r, p) in self.returns.iter_mut().zip(&parts) {
             *r += p;
         }
-        let terminated = self.goals.done(self.sim.course()) || self.sim.output().done;
+        let terminated = completed || self.sim.output().done;
         Ok(Transition {
             obs: self.observation(),
             reward,
@@ -451,6 +483,31 @@ impl Env for ExcavatorEnv {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_goal_bonus_and_the_completion_credit_are_off_by_default_and_pay_as_documented() {
+        let close = |a: f64, b: f64| assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        // The paper's R_G.
+        let paper = ExcavatorConfig::default();
+        close(paper.goal_reward(2.0, 0, None), 0.8);
+        close(paper.goal_reward(0.5, 1, Some(300)), 0.95);
+        let shaped = ExcavatorConfig {
+            goal_bonus: 5.0,
+            completion_credit: true,
+            max_steps: 1_000,
+            ..ExcavatorConfig::default()
+        };
+        close(shaped.goal_reward(2.0, 0, None), 0.8);
+        close(shaped.goal_reward(0.5, 1, None), 5.95);
+        // Completing at action 300 of 1,000: 700 steps at R_G = 1.
+        close(shaped.goal_reward(0.5, 1, Some(300)), 705.95);
+        close(shaped.goal_reward(0.5, 1, Some(1_200)), 5.95);
+        let bad = ExcavatorConfig {
+            goal_bonus: f64::NAN,
+            ..ExcavatorConfig::default()
+        };
+        assert!(bad.validate().is_err());
+    }
 
     #[test]
     fn the_dense_reward_meets_the_display_at_its_marks_and_goes_on_below() {
