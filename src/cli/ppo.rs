@@ -2,7 +2,7 @@
 //! as reward (`train`), and run (`eval`).
 
 use anyhow::Context;
-use excaval::ppo::excavator::{ExcavatorConfig, LearnedReward, ObsKind, RewardMode};
+use excaval::ppo::excavator::{ExcavatorConfig, GoalRule, LearnedReward, ObsKind, RewardMode};
 
 use super::choice;
 
@@ -63,6 +63,11 @@ pub struct EnvArgs {
         num_args = 3
     )]
     pub weights: Vec<f64>,
+    /// When a goal counts as reached: the paper's `ball` (the teeth within
+    /// 1 m of the gate's centre, from any side) or the exercise's `gates`
+    /// (the session passes the gate through its corridor, in order).
+    #[arg(long, env = "EXCAVAL_PPO_GOAL_RULE", default_value = "ball", value_parser = choice::<GoalRule>(GoalRule::NAMES))]
+    pub goal_rule: GoalRule,
     /// Added to R_G on the step a goal is reached (0: the paper's R_G,
     /// which drops as each reached goal moves the target further off).
     #[arg(long, env = "EXCAVAL_PPO_GOAL_BONUS", default_value_t = 0.0)]
@@ -222,6 +227,9 @@ fn reward_flags(e: &ExcavatorConfig) -> String {
         let w: Vec<String> = e.weights.iter().map(|w| w.to_string()).collect();
         flags += &format!(" --weights {}", w.join(","));
     }
+    if e.goal_rule != GoalRule::Ball {
+        flags += &format!(" --goal-rule {}", e.goal_rule.name());
+    }
     if e.goal_bonus != 0.0 {
         flags += &format!(" --goal-bonus {}", e.goal_bonus);
     }
@@ -245,6 +253,7 @@ fn env_config(reward: RewardMode, a: &EnvArgs) -> anyhow::Result<ExcavatorConfig
         max_steps: a.max_steps,
         engine_speed: a.engine_speed,
         course_seed: a.course_seed,
+        goal_rule: a.goal_rule,
         goal_bonus: a.goal_bonus,
         completion_credit: a.completion_credit,
         ..ExcavatorConfig::default()

@@ -17,8 +17,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::env::{Env, Transition};
+pub use super::observe::GoalRule;
 pub use super::observe::ObsKind;
-use super::observe::{observation, tracked_points, GoalTracker, ObsInput};
+use super::observe::{dist, gate_centre, observation, tracked_points, GoalTracker, ObsInput};
 use super::PpoError;
 use crate::score::{ScoreStream, Scorer};
 use crate::sim::{Setpoints, Sim, SimConfig, Snapshot};
@@ -101,7 +102,10 @@ pub struct ExcavatorConfig {
     /// Course layout seed; the same course every episode, as the paper's
     /// fixed goal.
     pub course_seed: u64,
-    /// A goal is reached within this distance of the teeth, m.
+    /// When a goal counts as reached.
+    pub goal_rule: GoalRule,
+    /// A goal is reached within this distance of the teeth, m (the
+    /// `ball` rule).
     pub goal_radius: f64,
     /// R_G's distance scale, m (the paper's 10).
     pub goal_scale: f64,
@@ -128,6 +132,7 @@ impl Default for ExcavatorConfig {
             max_steps: 1_200,
             engine_speed: 1_800.0,
             course_seed: 1,
+            goal_rule: GoalRule::Ball,
             goal_radius: 1.0,
             goal_scale: 10.0,
             goal_bonus: 0.0,
@@ -227,6 +232,10 @@ pub struct ExcavatorEnv {
     stream: Option<ScoreStream>,
     scorer: Option<Scorer>,
     goals: GoalTracker,
+    /// `Exercise Number of goals met` when the episode began.
+    gates_at_start: f64,
+    /// Gates passed in the episode at the last action (the `gates` rule).
+    passed: usize,
     steps: usize,
     learned: [f64; 2],
     prev: [[f64; 3]; 3],
@@ -255,6 +264,8 @@ impl ExcavatorEnv {
             stream: None,
             scorer,
             goals: GoalTracker::default(),
+            gates_at_start: 0.0,
+            passed: 0,
             steps: 0,
             learned: [0.0; 2],
             prev: [[0.0; 3]; 3],
@@ -353,9 +364,29 @@ impl ExcavatorEnv {
                 tip: o.tip,
                 prev: self.prev,
                 dt: self.config.control_every as f64 * self.sim.config().dt,
-                goal: self.goals.goal(self.sim.course()),
+                goal: self.goal(),
             },
         )
+    }
+
+    /// The current goal, world, m.
+    fn goal(&self) -> [f64; 3] {
+        let course = self.sim.course();
+        match self.config.goal_rule {
+            GoalRule::Ball => self.goals.goal(course),
+            GoalRule::Gates => gate_centre(
+                course,
+                self.sim
+                    .next_gate()
+                    .min(course.gates.len().saturating_sub(1)),
+            ),
+        }
+    }
+
+    /// Gates the session has passed in this episode.
+    fn gates_passed(&self) -> usize {
+        let met = self.sim.output().metrics.goals_met;
+        (met - self.gates_at_start).max(0.0) as usize
     }
 
     fn points(&self) -> [[f64; 3]; 3] {
@@ -380,7 +411,10 @@ impl ExcavatorEnv {
         EpisodeReport {
             steps: self.steps,
             time: o.time - self.t0,
-            goals: self.goals.reached,
+            goals: match self.config.goal_rule {
+                GoalRule::Ball => self.goals.reached,
+                GoalRule::Gates => self.gates_passed(),
+            },
             goals_total: self.sim.course().gates.len(),
             gates_passed: (m.goals_met - crate::sim::course::START_GOALS as f64).max(0.0),
             torque_avg: m.engine_torque_average,
@@ -431,6 +465,8 @@ impl Env for ExcavatorEnv {
             }
         }
         self.goals = GoalTracker::default();
+        self.gates_at_start = self.sim.output().metrics.goals_met;
+        self.passed = 0;
         self.steps = 0;
         self.scores = (0.0, 0.0, 0);
         self.returns = [0.0; 3];
@@ -450,19 +486,36 @@ impl Env for ExcavatorEnv {
             };
         }
         self.prev = self.points();
+        let goal_before = self.goal();
         self.advance(&Setpoints::new(a))?;
         self.steps += 1;
         let tip = self.sim.output().tip;
-        let before = self.goals.reached;
-        let d = self
-            .goals
-            .update(self.sim.course(), &tip, self.config.goal_radius);
-        let completed = self.goals.done(self.sim.course());
-        let r_goal = self.config.goal_reward(
-            d,
-            self.goals.reached - before,
-            completed.then_some(self.steps),
-        );
+        let (d, reached, completed) = match self.config.goal_rule {
+            GoalRule::Ball => {
+                let before = self.goals.reached;
+                let d = self
+                    .goals
+                    .update(self.sim.course(), &tip, self.config.goal_radius);
+                let done = self.goals.done(self.sim.course());
+                (d, self.goals.reached - before, done)
+            }
+            GoalRule::Gates => {
+                // R_G's distance to the gate aimed at before this action
+                // (as `ball` measures before a reached goal moves on).
+                let d = dist(&goal_before, &tip);
+                let passed = self.gates_passed();
+                let reached = passed.saturating_sub(self.passed);
+                self.passed = passed;
+                (
+                    d,
+                    reached,
+                    self.sim.next_gate() >= self.sim.course().gates.len(),
+                )
+            }
+        };
+        let r_goal = self
+            .config
+            .goal_reward(d, reached, completed.then_some(self.steps));
         let parts = vec![r_goal, self.learned[0], self.learned[1]];
         let w = self.config.effective_weights();
         let reward = parts.iter().zip(w).map(|(p, w)| p * w).sum();

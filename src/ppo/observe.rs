@@ -22,6 +22,23 @@ pub enum ObsKind {
 
 crate::choices::named_choices!(ObsKind { Paper => "paper", Goal => "goal" });
 
+/// When a goal counts as reached.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalRule {
+    /// The paper's: the teeth come within `goal_radius` of the gate's
+    /// centre, from any side ([`GoalTracker`]).
+    #[default]
+    Ball,
+    /// The exercise's: the session passes the gate (through the corridor
+    /// between its poles, in order, as `Exercise Number of goals met`
+    /// counts); the goal is the session's next gate, which an arc restart
+    /// sends back to the arc's first.
+    Gates,
+}
+
+crate::choices::named_choices!(GoalRule { Ball => "ball", Gates => "gates" });
+
 /// Gate `g`'s centre, world, m: between its poles, halfway up the corridor.
 pub fn gate_centre(course: &Course, g: usize) -> [f64; 3] {
     let gate = &course.gates[g];
@@ -122,7 +139,7 @@ impl GoalTracker {
 }
 
 /// Euclidean distance, m.
-fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+pub(crate) fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 

@@ -29,6 +29,14 @@ impl PolicyPilot {
     /// `observation`, four actions). Returns those settings.
     pub fn check(file: &PolicyFile) -> Result<ExcavatorConfig, PpoError> {
         let config = file.env_config()?;
+        if config.goal_rule != super::observe::GoalRule::Ball {
+            // A `state` frame does not say which gate is next; following
+            // the session's gates would need its exercise events.
+            return Err(PpoError::Config(format!(
+                "the policy was trained with the `{}` goal rule; a pilot follows the `ball` rule only",
+                config.goal_rule.name()
+            )));
+        }
         let policy = file.policy()?;
         let width = observation(
             config.observation,

@@ -383,3 +383,44 @@ fn the_committed_table5_was_made_with_the_committed_scorer() {
         table["command"].as_str().unwrap_or("excaval ppo table5 …")
     );
 }
+
+/// The paper's goal rule counts a goal when the teeth come within a metre of
+/// the gate's centre from any side, so a policy can "reach" goals without
+/// passing a gate (measured: 10 of 10 in 7 s with 2 gates passed). Under
+/// the `gates` rule a goal is the session's own gate passed: driven by the
+/// scripted expert, the episode's goals are the session's gates, each pays
+/// the bonus once, and the observation aims at the session's next gate.
+#[test]
+fn the_gates_goal_rule_counts_the_sessions_own_gates_and_pays_each_once() {
+    use excaval::operators::{Observation, ScriptedOperator, Style};
+    use excaval::ppo::env::Env;
+    use excaval::ppo::excavator::{ExcavatorEnv, GoalRule, ObsKind};
+
+    let config = ExcavatorConfig {
+        goal_rule: GoalRule::Gates,
+        goal_bonus: 5.0,
+        observation: ObsKind::Goal,
+        max_steps: 900,
+        ..ExcavatorConfig::default()
+    };
+    let mut env = ExcavatorEnv::new(config, None).expect("env");
+    env.reset(0).expect("reset");
+    let mut operator = ScriptedOperator::new(Style::Smooth, env.sim().course());
+    let mut bonuses = 0;
+    for _ in 0..900 {
+        // One decision per action, at the action's period (0.1 s).
+        let sp = operator.act(&Observation::of(env.sim()), 0.1);
+        let t = env
+            .step(&[sp.swing, sp.boom, sp.stick, sp.bucket])
+            .expect("step");
+        // R_G without a bonus is at most 1.
+        bonuses += usize::from(t.parts[0] > 1.0);
+        if t.terminated || t.truncated {
+            break;
+        }
+    }
+    let report = env.report();
+    assert!(report.goals >= 2, "the expert passed gates: {report:?}");
+    assert_eq!(report.goals as f64, report.gates_passed, "goals are gates");
+    assert_eq!(bonuses, report.goals, "one bonus per gate");
+}
