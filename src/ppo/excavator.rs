@@ -232,10 +232,6 @@ pub struct ExcavatorEnv {
     stream: Option<ScoreStream>,
     scorer: Option<Scorer>,
     goals: GoalTracker,
-    /// `Exercise Number of goals met` when the episode began.
-    gates_at_start: f64,
-    /// Gates passed in the episode at the last action (the `gates` rule).
-    passed: usize,
     steps: usize,
     learned: [f64; 2],
     prev: [[f64; 3]; 3],
@@ -264,8 +260,6 @@ impl ExcavatorEnv {
             stream: None,
             scorer,
             goals: GoalTracker::default(),
-            gates_at_start: 0.0,
-            passed: 0,
             steps: 0,
             learned: [0.0; 2],
             prev: [[0.0; 3]; 3],
@@ -383,10 +377,11 @@ impl ExcavatorEnv {
         }
     }
 
-    /// Gates the session has passed in this episode.
+    /// Gates the session has passed (`Exercise Number of goals met` less
+    /// the start; the warm-up, sticks at rest, passes none).
     fn gates_passed(&self) -> usize {
         let met = self.sim.output().metrics.goals_met;
-        (met - self.gates_at_start).max(0.0) as usize
+        (met - crate::sim::course::START_GOALS as f64).max(0.0) as usize
     }
 
     fn points(&self) -> [[f64; 3]; 3] {
@@ -416,7 +411,7 @@ impl ExcavatorEnv {
                 GoalRule::Gates => self.gates_passed(),
             },
             goals_total: self.sim.course().gates.len(),
-            gates_passed: (m.goals_met - crate::sim::course::START_GOALS as f64).max(0.0),
+            gates_passed: self.gates_passed() as f64,
             torque_avg: m.engine_torque_average,
             power_avg: m.engine_average_power,
             fuel_avg: m.fuel_rate_average,
@@ -465,8 +460,6 @@ impl Env for ExcavatorEnv {
             }
         }
         self.goals = GoalTracker::default();
-        self.gates_at_start = self.sim.output().metrics.goals_met;
-        self.passed = 0;
         self.steps = 0;
         self.scores = (0.0, 0.0, 0);
         self.returns = [0.0; 3];
@@ -486,7 +479,7 @@ impl Env for ExcavatorEnv {
             };
         }
         self.prev = self.points();
-        let goal_before = self.goal();
+        let (goal_before, gates_before) = (self.goal(), self.gates_passed());
         self.advance(&Setpoints::new(a))?;
         self.steps += 1;
         let tip = self.sim.output().tip;
@@ -503,9 +496,7 @@ impl Env for ExcavatorEnv {
                 // R_G's distance to the gate aimed at before this action
                 // (as `ball` measures before a reached goal moves on).
                 let d = dist(&goal_before, &tip);
-                let passed = self.gates_passed();
-                let reached = passed.saturating_sub(self.passed);
-                self.passed = passed;
+                let reached = self.gates_passed().saturating_sub(gates_before);
                 (
                     d,
                     reached,
