@@ -92,6 +92,11 @@ struct Waypoint {
 /// Teeth angle held through the course: pointing nearly straight down, so
 /// the bucket is narrow radially between the poles.
 const BUCKET_ANGLE: f64 = -1.45;
+
+/// The dial setting at which a profile's `speed` is the bucket's speed, rpm:
+/// the economy setting the named profiles were calibrated at (the real
+/// expert's, 1,133 rpm).
+pub const PACE_REFERENCE_SETTING: f64 = 1_133.0;
 /// Least height over every pole top for moving between arcs, m; the
 /// profile's safety margin comes on top.
 const MIN_CLEARANCE: f64 = 0.5;
@@ -282,7 +287,7 @@ impl ScriptedOperator {
             );
         }
         let mut c = *self.carrot.get_or_insert(current);
-        let mut budget = self.profile.speed * dt;
+        let mut budget = self.pace() * dt;
         while budget > 0.0 && self.segment < self.plan.len() {
             let w = self.plan[self.segment];
             let r_mid = 0.5 * (c.r + w.r);
@@ -304,6 +309,16 @@ impl ScriptedOperator {
         }
         self.carrot = Some(c);
         c
+    }
+
+    /// The bucket speed this operator drives at, m/s: the profile's speed
+    /// at the economy setting, scaled with the pump flow of the operator's
+    /// dial (flow ∝ engine speed, `sim::hydraulics`). A trainee's hands
+    /// hold the sticks where habit puts them; at a higher setting the same
+    /// stroke moves the functions faster, so the session goes faster — the
+    /// trade-off of the dial (issue #13 §1).
+    fn pace(&self) -> f64 {
+        self.profile.speed * self.profile.engine_speed / PACE_REFERENCE_SETTING
     }
 
     /// Setpoints for the next step of `sim`.
@@ -344,8 +359,8 @@ impl ScriptedOperator {
         // trainee does not slam the bucket over at full stroke as the
         // engine comes up (that read as the pump at its limit for the
         // first seconds of every session, which real starts do not show).
+        let turn = self.pace() / BUCKET_LENGTH * dt;
         let teeth = self.teeth_angle.get_or_insert(q[1] + q[2] + q[3]);
-        let turn = self.profile.speed / BUCKET_LENGTH * dt;
         *teeth += (BUCKET_ANGLE - *teeth).clamp(-turn, turn);
         let teeth = *teeth;
         let arm = solve_arm(Vector2::new(c.r, c.z), teeth)

@@ -19,8 +19,11 @@ pub const DEFAULT_SESSIONS: usize = 3;
 
 /// When operators turn the key, s after the session starts: uniform over
 /// this range, drawn per session. Real Vortex sessions record the engine
-/// off for their first 2–11 samples (1 Hz).
-pub const KEY_ON_RANGE: [f64; 2] = [1.5, 11.0];
+/// off for their first 2–11 samples (1 Hz, n = 8). A sample's extremes lie
+/// inside the range it was drawn from, so the range is the unbiased
+/// estimate of a uniform's bounds from them, min − (max − min)/(n − 1) to
+/// max + (max − min)/(n − 1) — not the observed 2–11 themselves.
+pub const KEY_ON_RANGE: [f64; 2] = [0.7, 12.3];
 
 /// How a session's hesitation before the first stick input varies around
 /// the operator's ([`SkillProfile::start_hesitation`]): a factor uniform

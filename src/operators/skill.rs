@@ -50,7 +50,10 @@ pub struct SkillProfile {
     /// Mean length of a lapse, s (exponentially distributed); what a lapse
     /// does is in [`super::ScriptedOperator`].
     pub lapse_duration: f64,
-    /// Preferred bucket speed along the path, m/s.
+    /// Preferred bucket speed along the path at the economy setting
+    /// ([`super::PACE_REFERENCE_SETTING`]), m/s; at another dial setting the
+    /// operator moves faster or slower in proportion to the pump flow
+    /// (`ScriptedOperator`'s pace).
     pub speed: f64,
     /// Largest command used, stroke.
     pub stroke_limit: f64,
@@ -90,14 +93,7 @@ impl Style {
     /// The profile of this style.
     pub fn profile(self) -> SkillProfile {
         match self {
-            // The expert end at the real expert's pace: on the course of
-            // ten paths the expert end's 0.3 m/s finishes in 211 s, faster
-            // than the real session at the same dial (1,133 rpm, 264 s);
-            // 0.25 m/s takes 253–262 s (docs/SIMULATOR.md).
-            Style::Smooth => SkillProfile {
-                speed: 0.25,
-                ..SkillProfile::expert()
-            },
+            Style::Smooth => SkillProfile::expert(),
             Style::Aggressive => SkillProfile {
                 speed: 2.5,
                 stroke_limit: 1.0,
@@ -124,7 +120,11 @@ impl SkillProfile {
             safety_margin: 1.0,
             lapse_rate: 0.0,
             lapse_duration: 0.0,
-            speed: 0.3,
+            // The real expert's pace at the real expert's dial: on the
+            // course of ten paths 0.25 m/s at 1,133 rpm takes 253–262 s
+            // (the real session: 264 s); at 1,800 rpm the same hands move
+            // 1.59 times as fast (the real 1,800-rpm expert: 193 s).
+            speed: 0.25,
             stroke_limit: 0.85,
             control: ControlLaw::Proportional,
             // The economy setting (the paper's expert ran at 1,133 rpm).
@@ -145,7 +145,9 @@ impl SkillProfile {
             safety_margin: -0.3,
             lapse_rate: 0.05,
             lapse_duration: 1.2,
-            speed: 0.06,
+            // 0.06 m/s at the novice's own dial (the top setting), where
+            // the named novice was calibrated.
+            speed: 0.06 * super::PACE_REFERENCE_SETTING / TOP_SETTING,
             stroke_limit: 0.45,
             control: ControlLaw::Proportional,
             // The dial as the machine starts: a first-week trainee leaves it.
@@ -166,7 +168,7 @@ impl SkillProfile {
             ("safety_margin", self.safety_margin, -0.5, 3.0),
             ("lapse_rate", self.lapse_rate, 0.0, 5.0),
             ("lapse_duration", self.lapse_duration, 0.0, 10.0),
-            ("speed", self.speed, 0.05, 5.0),
+            ("speed", self.speed, 0.02, 5.0),
             ("stroke_limit", self.stroke_limit, 0.05, 1.0),
             ("engine_speed", self.engine_speed, 300.0, 1e4),
             ("start_hesitation", self.start_hesitation, 0.0, 120.0),
@@ -223,7 +225,7 @@ impl SkillProfile {
             safety_margin: jitter(care(n.safety_margin, e.safety_margin), 0.1).clamp(-0.5, 3.0),
             lapse_rate: jitter(care(n.lapse_rate, BEST_LAPSE_RATE), 0.005).max(0.0),
             lapse_duration: jitter(lerp(n.lapse_duration, 0.4), 0.2).max(0.0),
-            speed: (n.speed * (e.speed / n.speed).powf(s) * jitter(1.0, 0.2)).max(0.05),
+            speed: (n.speed * (e.speed / n.speed).powf(s) * jitter(1.0, 0.2)).max(0.02),
             stroke_limit: jitter(lerp(n.stroke_limit, e.stroke_limit), 0.05).clamp(0.3, 1.0),
             control: ControlLaw::Proportional,
             // Its own per-session jitter comes with each session

@@ -12,6 +12,7 @@ fn short(name: &str) -> &str {
         "Current Engine Power" => "engine power",
         "Engine Torque" => "engine torque",
         "Engine RPM (%)" => "engine speed",
+        "Engine RPM Average" => "average engine speed",
         "Number of poles touched" => "poles touched",
         "Number of poles that fell over" => "poles knocked over",
         "Number of tennis balls knocked over by operator" => "balls knocked off",
@@ -22,11 +23,24 @@ fn short(name: &str) -> &str {
     }
 }
 
+/// Dynamics features the model reads as context, never advised on: the
+/// session's average engine speed is the dial, a habit (the training
+/// experts may all have used one setting), and the model reads it only to
+/// judge pace and torque against the experts' at the same setting.
+const CONTEXT_FEATURES: [&str; 1] = ["Engine RPM Average"];
+
 /// The dynamics feature furthest outside its expert range, relative to the
-/// range's width.
+/// range's width (context features left out).
 pub(super) fn dynamic_advice(m: &Manifest, latest: &[f64]) -> Option<String> {
     let mut worst: Option<(f64, usize)> = None;
     for (j, (v, [lo, hi])) in latest.iter().zip(&m.dynamics.expert_range).enumerate() {
+        if m.dynamics
+            .features
+            .get(j)
+            .is_some_and(|f| CONTEXT_FEATURES.contains(&f.as_str()))
+        {
+            continue;
+        }
         let width = (hi - lo).max(1e-9);
         let out = if v > hi {
             (v - hi) / width

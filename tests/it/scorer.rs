@@ -227,6 +227,35 @@ fn an_expert_scores_high_and_a_novice_clearly_lower() {
     assert!(novice.steps.iter().any(|p| p.safety_advice.is_some()));
 }
 
+/// The dial is context for the dynamics model, not advice: a session at the
+/// economy setting (1,133 rpm, the real expert's) is never told to turn it,
+/// however far it lies from the training experts' settings.
+#[test]
+fn the_advice_never_asks_to_turn_the_dial() {
+    let s = scorer();
+    for style in [
+        excaval::operators::Style::Smooth,
+        excaval::operators::Style::Novice,
+    ] {
+        let mut profile = style.profile();
+        profile.engine_speed = 1_133.0;
+        let scored = s.score_session(&sampled(&profile, 5, 1.0)).expect("scores");
+        let advised: Vec<&str> = scored
+            .steps
+            .iter()
+            .filter_map(|p| p.dynamic_advice.as_deref())
+            .collect();
+        assert!(
+            advised.iter().all(|a| !a.contains("engine speed")),
+            "{:?}",
+            advised.iter().find(|a| a.contains("engine speed"))
+        );
+        if style == excaval::operators::Style::Novice {
+            assert!(!advised.is_empty(), "the novice is still advised");
+        }
+    }
+}
+
 /// A copy of the models folder to break.
 fn copy_models() -> tempfile::TempDir {
     let dir = tempfile::tempdir().expect("tmp");
@@ -291,16 +320,25 @@ fn missing_or_mismatched_models_fail_at_load_naming_the_file() {
     let d = copy_models();
     edit_manifest(d.path(), |v| v["window"] = 16.into());
     let e = load_error(d.path());
+    let manifest: Value = serde_json::from_str(
+        &std::fs::read_to_string(models().join("manifest.json")).expect("read"),
+    )
+    .expect("json");
+    let features = manifest["dynamics"]["features"]
+        .as_array()
+        .map_or(0, Vec::len);
     assert!(
-        e.contains("dynamics_encoder.onnx") && e.contains("shape [batch, 32, 2]"),
+        e.contains("dynamics_encoder.onnx")
+            && e.contains(&format!("shape [batch, 32, {features}]")),
         "{e}"
     );
     // Inconsistent manifest values.
+    let too_few = format!("dynamics.min has 1 values for {features} features");
     for (edit, says) in [
         (
             Box::new(|v: &mut Value| v["dynamics"]["min"] = serde_json::json!([0.0]))
                 as Box<dyn FnOnce(&mut Value)>,
-            "dynamics.min has 1 values for 2 features",
+            too_few.as_str(),
         ),
         (Box::new(|v: &mut Value| v["format"] = 9.into()), "format 9"),
         (
@@ -385,15 +423,22 @@ fn the_same_session_at_10_hz_and_at_1_hz_scores_within_5_points() {
 }
 
 /// Issue #14 §2: the engine-speed dial is a habit, not a skill: the same
-/// operator at the economy setting and at the top one scores within 5
-/// points (the functions are slower at 1,133 rpm, so the driving is not
-/// identical, only the operator).
+/// driving at the economy setting and at the top one scores within 5
+/// points. An operator's hands move the functions faster at a higher
+/// setting (`ScriptedOperator`'s pace follows the pump's flow), so the
+/// operator at 1,800 rpm is given the stroke that moves the bucket as fast
+/// as at 1,133: the same path speed, only the dial (and with it the
+/// engine's load) differs.
 #[test]
-fn the_same_operator_at_two_dial_settings_scores_within_5_points() {
+fn the_same_driving_at_two_dial_settings_scores_within_5_points() {
     let s = scorer();
-    let mut profile = excaval::operators::Style::Smooth.profile();
-    let mut score = |rpm: f64| {
-        profile.engine_speed = rpm;
+    let expert = excaval::operators::Style::Smooth.profile();
+    let score = |rpm: f64| {
+        let profile = excaval::operators::SkillProfile {
+            engine_speed: rpm,
+            speed: expert.speed * expert.engine_speed / rpm,
+            ..expert.clone()
+        };
         s.score_session(&sampled(&profile, 3, 1.0)).expect("scores")
     };
     let (low, top) = (score(1_133.0), score(1_800.0));

@@ -36,10 +36,18 @@ SCORE = "Current trainee score at that time"
 # it, unlike power and fuel, which follow the engine-speed setting, a
 # habit rather than a skill) and its pace, the goals met per minute so far
 # (real experts finish in 3–4 minutes, real novices take 14–24).
+# ``pace_dial`` — ``pace`` and the session's average engine speed (% of
+# the rated speed, as Vortex records it): the dial is a habit, and the
+# same hands move the functions faster at a higher setting (the pump's
+# flow follows the engine speed), so pace and torque are compared with
+# the experts' at the operator's own setting. Chosen on the tune split of
+# session 13's population (tune AUROC 0.809 → 0.949, ρ 0.838 → 0.874,
+# dynamic AUROC 0.54 → 0.86 against ``pace``; models/README.md).
 FEATURE_SETS = {
     "paper": ["Engine Average Power", "Engine Torque Average", "Fuel Consumption Rate Average"],
     "instant": ["Current Engine Power", "Engine Torque", "Engine RPM (%)"],
     "pace": ["Engine Torque Average", "Exercise Number of goals met"],
+    "pace_dial": ["Engine Torque Average", "Exercise Number of goals met", "Engine RPM Average"],
 }
 # How a dynamics feature is read from its metric (the manifest's
 # ``dynamics.kinds``; `derive`): ``level`` — the metric's value;

@@ -17,8 +17,9 @@ class TrainSettings:
     # Seeds the operator splits, the bootstrap intervals, PyTorch (weights, batch order, the
     # reparameterisation noise) and the draw of the golden vectors.
     seed: int = 7
-    # The dynamics features (`data.FEATURE_SETS`): "pace", "paper" or "instant".
-    features: str = "pace"
+    # The dynamics features (`data.FEATURE_SETS`): "pace_dial", "pace",
+    # "paper" or "instant".
+    features: str = "pace_dial"
     # What the dynamic score measures (`scoring.DYNAMIC_SCORES`):
     # "prediction_error" (how far the next window is from the expert model's
     # prediction of it; the decoder is trained without its first-point input,

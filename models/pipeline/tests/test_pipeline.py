@@ -31,6 +31,7 @@ COLUMNS = [
     data.SCORE,
     *data.DYNAMIC_FEATURES,
     *data.FEATURE_SETS["instant"],
+    "Engine RPM Average",
     *data.SAFETY_FEATURES,
     "Number of times user had to restart an arc",
     "Exercise Number of goals met",
@@ -58,8 +59,25 @@ def write_dataset(path: str, rng: np.random.Generator) -> None:
                 delta = 0.0 if expert or i == 0 else -float(i % 40 == 39) * 10
                 # The instantaneous quantities (W, N·m, rpm) of the same load.
                 instant = [power * 1.6e3, 180.0 + 8.0 * power, 1800.0]
+                # The session's average engine speed, % of the rated speed:
+                # the experts at the economy setting, the novices at the top.
+                rpm_average = (56.6 if expert else 89.9) + rng.normal(0, 0.2)
                 w.writerow(
-                    [f"s{k}", t, delta, power, power * 1.8 + 2, power / 4, *instant, *counters, 0, i // 20, t, f"op{k}"]
+                    [
+                        f"s{k}",
+                        t,
+                        delta,
+                        power,
+                        power * 1.8 + 2,
+                        power / 4,
+                        *instant,
+                        rpm_average,
+                        *counters,
+                        0,
+                        i // 20,
+                        t,
+                        f"op{k}",
+                    ]
                 )
 
 
@@ -128,13 +146,13 @@ def test_the_manifest_is_complete(trained: Trained) -> None:
     for key in ("format", "sample_rate_hz", "window", "dynamics", "safety", "training", "versions", "validation"):
         assert key in on_disk, key
     d, s = on_disk["dynamics"], on_disk["safety"]
-    assert d["features"] == data.FEATURE_SETS["pace"]
-    assert d["kinds"] == ["level", "per_minute"]
+    assert d["features"] == data.FEATURE_SETS["pace_dial"]
+    assert d["kinds"] == ["level", "per_minute", "level"]
     assert d["score"] == "kl"
     assert s["features"] == data.SAFETY_FEATURES
     assert s["counts"] == "session"
     assert on_disk["reference"] == "expert"
-    assert len(d["min"]) == len(d["max"]) == len(d["expert_range"]) == 2
+    assert len(d["min"]) == len(d["max"]) == len(d["expert_range"]) == len(d["features"]) == 3
     for spec, k in ((d, d["latent"]), (s, s["latent"])):
         assert len(spec["expert"]["mean"]) == k
         cov = np.array(spec["expert"]["cov"])
@@ -217,8 +235,8 @@ def test_the_instant_configuration_trains_on_the_instantaneous_engine_quantities
     trained: Trained, tmp_path: Path
 ) -> None:
     csv_path, _, ours, settings = trained
-    assert ours["dynamics"]["features"] == data.FEATURE_SETS["pace"]
-    assert ours["training"]["settings"]["features"] == "pace"
+    assert ours["dynamics"]["features"] == data.FEATURE_SETS["pace_dial"]
+    assert ours["training"]["settings"]["features"] == "pace_dial"
     manifest = run(csv_path, str(tmp_path), dataclasses.replace(settings, features="instant"))
     assert manifest["dynamics"]["features"] == data.FEATURE_SETS["instant"]
     assert manifest["training"]["settings"]["features"] == "instant"

@@ -31,7 +31,7 @@ def test_the_manifest_records_the_defaults_in_their_order() -> None:
     # types included: the committed manifest has exactly this.
     before = {
         "seed": 7,
-        "features": "pace",
+        "features": "pace_dial",
         "dynamic_score": "kl",
         "decoder_first_point": 0,
         "safety_counts": "session",
