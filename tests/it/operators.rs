@@ -95,3 +95,33 @@ fn an_operator_turns_the_dial_and_waits_for_the_engine_before_touching_the_stick
     assert!(waited > key_on, "waited {waited} steps");
     assert_eq!(sim.output().metrics.engine_speed_setting, dial);
 }
+
+/// Issue #13 §1 and "Pace follows the dial" (docs/SIMULATOR.md): an
+/// operator's hands move the functions faster at a higher setting, as the
+/// pump's flow does, so the same operator finishes sooner at 1,800 rpm
+/// than at 1,133 — by about the flow ratio (1.59), less the session's
+/// fixed parts (key-on, run-up, hesitation) — and still completes the
+/// course without an infraction.
+#[test]
+fn the_same_operator_finishes_sooner_at_a_higher_dial_setting() {
+    let expert = Style::Smooth.profile();
+    let duration = |rpm: f64| {
+        let profile = excaval::operators::SkillProfile {
+            engine_speed: rpm,
+            ..expert.clone()
+        };
+        let (s, _) =
+            headless::run_profile(SimConfig::default(), "smooth", &profile, 1, 1).expect("session");
+        assert_eq!(s.status, "completed", "{rpm} rpm");
+        for name in COUNTERS {
+            assert_eq!(s.summary.get(name), Some(0.0), "{rpm} rpm: {name}");
+        }
+        s.summary.exercise_time
+    };
+    let (economy, top) = (duration(1_133.0), duration(1_800.0));
+    let ratio = economy / top;
+    assert!(
+        (1.3..=1.7).contains(&ratio),
+        "{economy} s at 1,133 rpm vs {top} s at 1,800: ratio {ratio}"
+    );
+}
