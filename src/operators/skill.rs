@@ -127,8 +127,9 @@ impl SkillProfile {
             speed: 0.25,
             stroke_limit: 0.85,
             control: ControlLaw::Proportional,
-            // The economy setting (the paper's expert ran at 1,133 rpm).
-            engine_speed: 1_133.0,
+            // The economy setting (the paper's expert ran at 1,133 rpm),
+            // where a profile's `speed` is the bucket's speed.
+            engine_speed: super::PACE_REFERENCE_SETTING,
             start_hesitation: 3.0,
         }
     }

@@ -12,7 +12,6 @@ fn short(name: &str) -> &str {
         "Current Engine Power" => "engine power",
         "Engine Torque" => "engine torque",
         "Engine RPM (%)" => "engine speed",
-        "Engine RPM Average" => "average engine speed",
         "Number of poles touched" => "poles touched",
         "Number of poles that fell over" => "poles knocked over",
         "Number of tennis balls knocked over by operator" => "balls knocked off",
