@@ -77,6 +77,12 @@ pub struct EnvArgs {
     /// the last goal (off: the paper's reward).
     #[arg(long, env = "EXCAVAL_PPO_COMPLETION_CREDIT")]
     pub completion_credit: bool,
+    /// Share of training episodes (0–1) that start along the course, at a
+    /// moment of the scripted expert's drive of it (one every 5 s), instead
+    /// of at its beginning (0: the paper's). Evaluation always starts at
+    /// the beginning.
+    #[arg(long, env = "EXCAVAL_PPO_START_ALONG", default_value_t = 0.0)]
+    pub start_along: f64,
 }
 
 #[derive(clap::Args, Debug)]
@@ -236,6 +242,9 @@ fn reward_flags(e: &ExcavatorConfig) -> String {
     if e.completion_credit {
         flags += " --completion-credit";
     }
+    if e.start_along != 0.0 {
+        flags += &format!(" --start-along {}", e.start_along);
+    }
     flags
 }
 
@@ -256,6 +265,7 @@ fn env_config(reward: RewardMode, a: &EnvArgs) -> anyhow::Result<ExcavatorConfig
         goal_rule: a.goal_rule,
         goal_bonus: a.goal_bonus,
         completion_credit: a.completion_credit,
+        start_along: a.start_along,
         ..ExcavatorConfig::default()
     };
     c.validate()?;

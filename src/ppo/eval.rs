@@ -30,7 +30,13 @@ pub fn episodes(
     episodes: usize,
     seed: u64,
 ) -> Result<Vec<EpisodeReport>, PpoError> {
-    let mut env = ExcavatorEnv::new(config.clone(), scorer.cloned())?;
+    // A trainee's session starts at the course's beginning, and so does
+    // every evaluated episode, whatever the policy trained from.
+    let config = ExcavatorConfig {
+        start_along: 0.0,
+        ..config.clone()
+    };
+    let mut env = ExcavatorEnv::new(config, scorer.cloned())?;
     if let Some(p) = policy {
         if p.obs_dim() != env.obs_dim() {
             return Err(PpoError::Config(format!(

@@ -13,181 +13,25 @@
 //!   held between its points (it scores at 1 Hz); reset runs the machine
 //!   with the sticks at rest until the engine is at its setting and the
 //!   scorer has given its first point, so every step has all three.
+//! - Starts along the course (`start_along`, off by default): a share of the
+//!   training episodes begins at a moment of the scripted expert's drive of
+//!   the same course instead of at its beginning, so the parts of the
+//!   course a policy reaches late (the lift to the next arc) are met early
+//!   and often; evaluation always starts at the beginning.
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::env::{Env, Transition};
 pub use super::observe::GoalRule;
 pub use super::observe::ObsKind;
 use super::observe::{dist, gate_centre, observation, tracked_points, GoalTracker, ObsInput};
+pub use super::settings::{
+    dense_reward, ExcavatorConfig, LearnedReward, RewardMode, START_SPACING,
+};
 use super::PpoError;
+use crate::operators::{ScriptedOperator, SkillProfile};
 use crate::score::{ScoreStream, Scorer};
 use crate::sim::{Setpoints, Sim, SimConfig, Snapshot};
-
-/// Which reward parts the policy learns from (the paper's Table 5 columns).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RewardMode {
-    /// R_G alone.
-    Task,
-    /// R_G + R_D.
-    Dynamic,
-    /// R_G + R_S.
-    Safety,
-    /// R_G + R_D + R_S.
-    #[serde(rename = "dynamic+safety")]
-    DynamicSafety,
-}
-
-crate::choices::named_choices!(RewardMode {
-    Task => "task",
-    Dynamic => "dynamic",
-    Safety => "safety",
-    DynamicSafety => "dynamic+safety",
-});
-
-impl RewardMode {
-    /// Whether the mode needs the learned scorer.
-    pub fn needs_scorer(self) -> bool {
-        self != RewardMode::Task
-    }
-}
-
-/// What R_D and R_S are made of.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LearnedReward {
-    /// The paper's 1 − KL to the expert reference.
-    Kl,
-    /// The calibrated display scores ÷ 100 (0–1): what the trainee sees.
-    Display,
-    /// The display calibration continued beyond its 0 mark on a log scale
-    /// of the measure m: 1 − ln(max(m, m₁₀₀)/m₁₀₀) / ln(m₀/m₁₀₀) — 1 at the
-    /// 100 mark, 0 at the 0 mark as the display, then negative without a
-    /// floor, so a policy far from the experts still sees which way is
-    /// better (the display is flat at 0 there).
-    Dense,
-}
-
-crate::choices::named_choices!(LearnedReward { Kl => "kl", Display => "display", Dense => "dense" });
-
-/// [`LearnedReward::Dense`] of measure `m` under `c`.
-pub fn dense_reward(c: &crate::score::manifest::Calibration, m: f64) -> f64 {
-    let (full, zero) = (
-        c.kl_full.max(1e-12),
-        c.kl_zero.max(c.kl_full * (1.0 + 1e-9)),
-    );
-    let span = (zero / full).ln().max(1e-12);
-    1.0 - (m.max(full) / full).ln() / span
-}
-
-/// The environment's settings; recorded in every policy file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ExcavatorConfig {
-    /// Reward parts learned from.
-    pub reward: RewardMode,
-    /// Weights of R_G, R_D, R_S (parts outside the mode weigh 0).
-    pub weights: [f64; 3],
-    /// Observation vector.
-    pub observation: ObsKind,
-    /// Form of the learned parts.
-    pub learned: LearnedReward,
-    /// Physics steps per action.
-    pub control_every: u64,
-    /// Actions per episode before it is truncated.
-    pub max_steps: usize,
-    /// The engine-speed dial, rpm (snapped to a detent).
-    pub engine_speed: f64,
-    /// Course layout seed; the same course every episode, as the paper's
-    /// fixed goal.
-    pub course_seed: u64,
-    /// When a goal counts as reached.
-    pub goal_rule: GoalRule,
-    /// A goal is reached within this distance of the teeth, m (the
-    /// `ball` rule).
-    pub goal_radius: f64,
-    /// R_G's distance scale, m (the paper's 10).
-    pub goal_scale: f64,
-    /// Added to R_G on the step a goal is reached (0: the paper's R_G).
-    /// The paper's R_G alone pays for standing near a goal: each goal
-    /// reached moves the target further off, so R_G drops (docs/PPO.md).
-    pub goal_bonus: f64,
-    /// On completing the course, credit R_G for every step left to
-    /// `max_steps` as if the teeth rested on the last goal (R_G = 1 each):
-    /// finishing early then pays at least what standing still would have
-    /// (false: the paper's, where completing ends the stream of positive
-    /// rewards and so costs return).
-    pub completion_credit: bool,
-}
-
-impl Default for ExcavatorConfig {
-    fn default() -> Self {
-        Self {
-            reward: RewardMode::Task,
-            weights: [1.0; 3],
-            observation: ObsKind::Paper,
-            learned: LearnedReward::Dense,
-            control_every: crate::sim::RECORD_EVERY,
-            max_steps: 1_200,
-            engine_speed: 1_800.0,
-            course_seed: 1,
-            goal_rule: GoalRule::Ball,
-            goal_radius: 1.0,
-            goal_scale: 10.0,
-            goal_bonus: 0.0,
-            completion_credit: false,
-        }
-    }
-}
-
-impl ExcavatorConfig {
-    /// Check every field's domain.
-    pub fn validate(&self) -> Result<(), PpoError> {
-        let bad = |what: &str| Err(PpoError::Config(what.to_string()));
-        if self.weights.iter().any(|w| !w.is_finite()) {
-            return bad("reward weights must be finite");
-        }
-        if !(1..=600).contains(&self.control_every) {
-            return bad("control_every must be 1…600 physics steps");
-        }
-        if self.max_steps == 0 {
-            return bad("max_steps must be at least 1");
-        }
-        if !(self.goal_radius > 0.0 && self.goal_scale > 0.0) {
-            return bad("goal_radius and goal_scale must be positive");
-        }
-        if !(self.goal_bonus.is_finite() && (0.0..=1e4).contains(&self.goal_bonus)) {
-            return bad("goal_bonus must be in [0, 10000]");
-        }
-        if !(self.engine_speed.is_finite() && self.engine_speed > 0.0) {
-            return bad("engine_speed must be a positive rpm");
-        }
-        Ok(())
-    }
-
-    /// R_G of one action: `d` the teeth's distance to the goal, m (before a
-    /// reached goal moves on), `reached` goals reached by this action, and
-    /// `completed_at` the action count when it completed the course.
-    pub fn goal_reward(&self, d: f64, reached: usize, completed_at: Option<usize>) -> f64 {
-        let mut r = 1.0 - d / self.goal_scale + self.goal_bonus * reached as f64;
-        if let (Some(steps), true) = (completed_at, self.completion_credit) {
-            r += self.max_steps.saturating_sub(steps) as f64;
-        }
-        r
-    }
-
-    /// The weights the mode leaves on (R_G always).
-    pub fn effective_weights(&self) -> [f64; 3] {
-        let [t, d, s] = self.weights;
-        match self.reward {
-            RewardMode::Task => [t, 0.0, 0.0],
-            RewardMode::Dynamic => [t, d, 0.0],
-            RewardMode::Safety => [t, 0.0, s],
-            RewardMode::DynamicSafety => [t, d, s],
-        }
-    }
-}
 
 /// An episode's figures (the columns of the paper's Table 5 and more).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
@@ -223,11 +67,22 @@ pub struct EpisodeReport {
     pub returns: [f64; 3],
 }
 
+/// A state an episode can start from: the simulator, the scorer's stream
+/// and its held reward parts, and the goals the ball rule counts reached.
+#[derive(Clone)]
+struct Start {
+    sim: Snapshot,
+    stream: Option<ScoreStream>,
+    learned: [f64; 2],
+    goals_reached: usize,
+}
+
 /// The excavator environment.
 pub struct ExcavatorEnv {
     config: ExcavatorConfig,
-    /// After the warm-up: where every episode starts.
-    start: Option<(Snapshot, Option<ScoreStream>, [f64; 2])>,
+    /// Built at the first reset: the course's beginning after the warm-up
+    /// (first), then the starts along the course (when `start_along` > 0).
+    starts: Vec<Start>,
     sim: Sim,
     stream: Option<ScoreStream>,
     scorer: Option<Scorer>,
@@ -255,7 +110,7 @@ impl ExcavatorEnv {
             .map_err(|e| PpoError::Env(e.to_string()))?;
         Ok(Self {
             config,
-            start: None,
+            starts: Vec::new(),
             sim,
             stream: None,
             scorer,
@@ -346,6 +201,68 @@ impl ExcavatorEnv {
         Err(PpoError::Env(
             "the engine did not reach its setting within 60 s".into(),
         ))
+    }
+
+    /// The state to keep as a start.
+    fn start_here(&self, goals_reached: usize) -> Start {
+        Start {
+            sim: self.sim.snapshot(),
+            stream: self.stream.clone(),
+            learned: self.learned,
+            goals_reached,
+        }
+    }
+
+    /// From the warm-up on, let the scripted expert (`smooth` at this run's
+    /// dial) drive the course, stepping the scorer as an episode does, and
+    /// keep a start every [`START_SPACING`] s until it has passed the last
+    /// gate (or the session ends, or it gives up).
+    fn expert_starts(&mut self) -> Result<Vec<Start>, PpoError> {
+        let profile = SkillProfile {
+            engine_speed: self.sim.output().metrics.engine_speed_setting,
+            ..SkillProfile::expert()
+        };
+        let mut expert = ScriptedOperator::with_profile(profile, self.sim.course(), 0);
+        let mut goals = GoalTracker::default();
+        let mut starts = Vec::new();
+        let mut next = self.sim.output().time + START_SPACING;
+        let gates = self.sim.course().gates.len();
+        let mut steps = 0;
+        while !self.sim.output().done && self.sim.next_gate() < gates && !expert.gave_up() {
+            let sp = expert.act_in(&self.sim);
+            self.sim.step(&sp);
+            steps += 1;
+            if steps % self.config.control_every != 0 {
+                continue;
+            }
+            self.score()?;
+            goals.update(
+                self.sim.course(),
+                &self.sim.output().tip,
+                self.config.goal_radius,
+            );
+            if self.sim.output().time >= next {
+                starts.push(self.start_here(goals.reached));
+                next += START_SPACING;
+            }
+        }
+        Ok(starts)
+    }
+
+    /// Which start the reset `seed` draws: 0 (the beginning) or, with
+    /// probability `start_along`, one along the course, uniformly.
+    fn pick_start(&self, seed: u64) -> usize {
+        use rand::{Rng, SeedableRng};
+        let along = self.starts.len().saturating_sub(1);
+        if along == 0 || self.config.start_along <= 0.0 {
+            return 0;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        if rng.random::<f64>() < self.config.start_along {
+            1 + rng.random_range(0..along)
+        } else {
+            0
+        }
     }
 
     fn observation(&self) -> Vec<f64> {
@@ -441,25 +358,29 @@ impl Env for ExcavatorEnv {
         vec!["task", "dynamic", "safety"]
     }
 
-    fn reset(&mut self, _seed: u64) -> Result<Vec<f64>, PpoError> {
+    fn reset(&mut self, seed: u64) -> Result<Vec<f64>, PpoError> {
         // The course and the warm-up are the same every episode: warm up
-        // once, then start each episode from a snapshot.
-        match &self.start {
-            Some((snap, stream, learned)) => {
-                self.sim.restore(snap);
-                self.stream = stream.clone();
-                self.learned = *learned;
-            }
-            None => {
-                self.sim
-                    .reset(self.config.course_seed)
-                    .map_err(|e| PpoError::Env(e.to_string()))?;
-                self.scores = (0.0, 0.0, 0);
-                self.warm_up()?;
-                self.start = Some((self.sim.snapshot(), self.stream.clone(), self.learned));
+        // once (and drive the expert once), then start each episode from a
+        // snapshot.
+        if self.starts.is_empty() {
+            self.sim
+                .reset(self.config.course_seed)
+                .map_err(|e| PpoError::Env(e.to_string()))?;
+            self.scores = (0.0, 0.0, 0);
+            self.warm_up()?;
+            self.starts.push(self.start_here(0));
+            if self.config.start_along > 0.0 {
+                let along = self.expert_starts()?;
+                self.starts.extend(along);
             }
         }
-        self.goals = GoalTracker::default();
+        let start = &self.starts[self.pick_start(seed)];
+        self.sim.restore(&start.sim);
+        self.stream = start.stream.clone();
+        self.learned = start.learned;
+        self.goals = GoalTracker {
+            reached: start.goals_reached,
+        };
         self.steps = 0;
         self.scores = (0.0, 0.0, 0);
         self.returns = [0.0; 3];
@@ -504,10 +425,10 @@ impl Env for ExcavatorEnv {
                 )
             }
         };
-        let r_goal = self
+        let parts = self
             .config
-            .goal_reward(d, reached, completed.then_some(self.steps));
-        let parts = vec![r_goal, self.learned[0], self.learned[1]];
+            .reward_parts(d, reached, completed.then_some(self.steps), self.learned)
+            .to_vec();
         let w = self.config.effective_weights();
         let reward = parts.iter().zip(w).map(|(p, w)| p * w).sum();
         for (r, p) in self.returns.iter_mut().zip(&parts) {
@@ -528,41 +449,72 @@ impl Env for ExcavatorEnv {
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_goal_bonus_and_the_completion_credit_are_off_by_default_and_pay_as_documented() {
-        let close = |a: f64, b: f64| assert!((a - b).abs() < 1e-12, "{a} vs {b}");
-        // The paper's R_G.
-        let paper = ExcavatorConfig::default();
-        close(paper.goal_reward(2.0, 0, None), 0.8);
-        close(paper.goal_reward(0.5, 1, Some(300)), 0.95);
-        let shaped = ExcavatorConfig {
-            goal_bonus: 5.0,
-            completion_credit: true,
-            max_steps: 1_000,
+    fn along(share: f64) -> ExcavatorEnv {
+        let config = ExcavatorConfig {
+            goal_rule: GoalRule::Gates,
+            max_steps: 5,
+            start_along: share,
             ..ExcavatorConfig::default()
         };
-        close(shaped.goal_reward(2.0, 0, None), 0.8);
-        close(shaped.goal_reward(0.5, 1, None), 5.95);
-        // Completing at action 300 of 1,000: 700 steps at R_G = 1.
-        close(shaped.goal_reward(0.5, 1, Some(300)), 705.95);
-        close(shaped.goal_reward(0.5, 1, Some(1_200)), 5.95);
-        let bad = ExcavatorConfig {
-            goal_bonus: f64::NAN,
-            ..ExcavatorConfig::default()
-        };
-        assert!(bad.validate().is_err());
+        ExcavatorEnv::new(config, None).expect("environment")
     }
 
     #[test]
-    fn the_dense_reward_meets_the_display_at_its_marks_and_goes_on_below() {
-        let c = crate::score::manifest::Calibration {
-            kl_full: 0.02,
-            kl_zero: 0.04,
-        };
-        assert!((dense_reward(&c, 0.01) - 1.0).abs() < 1e-12);
-        assert!((dense_reward(&c, 0.02) - 1.0).abs() < 1e-12);
-        assert!(dense_reward(&c, 0.04).abs() < 1e-12);
-        // Twice the 0 mark is as far below 0 as the band is wide.
-        assert!((dense_reward(&c, 0.08) + 1.0).abs() < 1e-12);
+    fn starts_along_the_course_follow_the_experts_drive_and_the_reset_seed() {
+        let mut env = along(1.0);
+        let first = env.reset(0).expect("reset");
+        let gates = env.sim().course().gates.len();
+        // The expert drove the whole course: a start every 5 s of it, the
+        // last one past the course's second-to-last gate.
+        assert!(env.starts.len() > 20, "{} starts", env.starts.len());
+        let last = env.starts.last().map(|s| s.sim.clone());
+        let mut probe = env.sim().clone();
+        probe.restore(&last.expect("a start"));
+        assert!(probe.next_gate() >= gates - 1, "{}", probe.next_gate());
+        // Each seed draws its start: the same seed the same state bit for
+        // bit, different seeds different places along the course.
+        let mut next_gates = std::collections::BTreeSet::new();
+        for seed in 0..24 {
+            env.reset(seed).expect("reset");
+            next_gates.insert(env.sim().next_gate());
+        }
+        assert!(next_gates.len() >= 4, "{next_gates:?}");
+        assert_eq!(env.reset(0).expect("reset"), first);
+        // Off (the paper's), every episode starts at the beginning.
+        let mut paper = along(0.0);
+        let begin = paper.reset(0).expect("reset");
+        for seed in 0..8 {
+            assert_eq!(paper.reset(seed).expect("reset"), begin);
+            assert_eq!(paper.sim().next_gate(), 0);
+        }
+        assert_eq!(paper.starts.len(), 1, "no expert drive when off");
+    }
+
+    #[test]
+    fn evaluation_starts_at_the_beginning_whatever_the_policy_trained_from() {
+        let config = along(1.0).config().clone();
+        let mut env = along(1.0);
+        let mut passed_at_start = 0;
+        for seed in 0..4 {
+            env.reset(seed).expect("reset");
+            passed_at_start += env.gates_passed();
+        }
+        assert!(
+            passed_at_start > 0,
+            "the training starts are along the course"
+        );
+        let reports = super::super::eval::episodes(
+            None,
+            &config,
+            None,
+            super::super::eval::Acting::Random,
+            4,
+            0,
+        )
+        .expect("episodes");
+        for r in reports {
+            assert_eq!(r.gates_passed, 0.0);
+            assert!(r.time <= 0.5 + 1e-9, "{}", r.time);
+        }
     }
 }

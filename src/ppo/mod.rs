@@ -8,7 +8,7 @@
 //! - [`env`](mod@env): the environment interface, a parallel vector of
 //!   them, the toy task;
 //! - [`excavator`]: the excavator task over `Sim` and the live
-//!   `ScoreStream`; [`pilot`]: the same policy fed from `state` frames;
+//!   `ScoreStream`, with its [`settings`]; [`pilot`]: the same policy fed from `state` frames;
 //! - [`train`]: the PPO loop; [`run`](mod@run): a run's folder (log,
 //!   checkpoints, policy files); [`checkpoint`], [`onnx`]: the policy file
 //!   and its ONNX export; [`eval`], [`table5`]: evaluating policies and the
@@ -26,6 +26,7 @@ pub mod onnx;
 pub mod pilot;
 pub mod policy;
 pub mod run;
+pub mod settings;
 pub mod table5;
 pub mod train;
 
