@@ -101,11 +101,12 @@ pub struct ExcavatorConfig {
     /// The paper's R_G alone pays for standing near a goal: each goal
     /// reached moves the target further off, so R_G drops (docs/PPO.md).
     pub goal_bonus: f64,
-    /// On completing the course, credit R_G for every step left to
-    /// `max_steps` as if the teeth rested on the last goal (R_G = 1 each):
-    /// finishing early then pays at least what standing still would have
-    /// (false: the paper's, where completing ends the stream of positive
-    /// rewards and so costs return).
+    /// On completing the course, credit every reward part for each step
+    /// left to `max_steps` as if the teeth rested on the last goal (R_G = 1,
+    /// R_D and R_S held at their last values; [`Self::reward_parts`]):
+    /// finishing early then pays what standing still would have (false: the
+    /// paper's, where completing ends the stream of positive rewards and so
+    /// costs return).
     pub completion_credit: bool,
     /// Share of training episodes, in [0, 1], that start along the course
     /// — at a moment of the scripted expert's drive of it, one of every
