@@ -105,8 +105,9 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
             "fidelity",
             &["sim", "score", "stats", "operators", "vortex", "svg"][..],
         ),
-        // PPO trains in the simulator with the live scorer as reward.
-        ("ppo", &["sim", "score", "choices", "svg"][..]),
+        // PPO trains in the simulator with the live scorer as reward, and
+        // starts episodes along the course from the scripted expert's drive.
+        ("ppo", &["sim", "score", "choices", "svg", "operators"][..]),
         // The tick threads build protocol frames once and share them (Arc);
         // a piloted session runs a trained policy (`ppo::pilot`).
         (
