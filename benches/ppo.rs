@@ -7,6 +7,11 @@
 //!   32 × 10 times);
 //! - environment: excavator steps per second, task reward without the
 //!   scorer and with the learned rewards (one thread);
+//! - the whole loop (#11 §5): PPO training — rollouts of 8 environments on
+//!   both cores and the updates (10 epochs of 32 minibatches) — in
+//!   environment steps per second, and beside it, in the same round, the
+//!   same 8 environments stepped bare on both cores with random actions:
+//!   the ratio is what PPO's own work costs the environment's rate;
 //! - PyTorch eager (`models/pipeline/excaval_pipeline/bench_ppo.py`, one
 //!   thread, float64, the same shapes): act and update, run between our
 //!   rounds.
@@ -22,6 +27,8 @@ use excaval::ppo::adam::{clip_grad_norm, Adam};
 use excaval::ppo::env::Env;
 use excaval::ppo::excavator::{ExcavatorConfig, ExcavatorEnv, RewardMode};
 use excaval::ppo::policy::{ActorCritic, LossCoefs, Minibatch};
+use excaval::ppo::run::environments;
+use excaval::ppo::train::{Hyper, Learner};
 use nalgebra::DMatrix;
 use rand::SeedableRng;
 
@@ -63,14 +70,72 @@ fn env_rate(reward: RewardMode, scorer: Option<excaval::score::Scorer>, steps: u
     steps as f64 / t0.elapsed().as_secs_f64()
 }
 
+/// The loop's settings: Table 5's (8 environments, 280-step episodes) on
+/// both cores.
+fn loop_config(reward: RewardMode) -> ExcavatorConfig {
+    ExcavatorConfig {
+        reward,
+        max_steps: 280,
+        ..Default::default()
+    }
+}
+
+/// Environment steps per second of PPO training (`updates` updates of the
+/// default hyperparameters: 8 × 256 steps each), and of the same 8
+/// environments stepped bare for as many steps, random actions, both on
+/// `threads` threads. The environments are built and reset before either
+/// clock starts.
+fn loop_rates(
+    reward: RewardMode,
+    scorer: Option<&excaval::score::Scorer>,
+    updates: usize,
+    threads: usize,
+) -> (f64, f64) {
+    let hyper = Hyper::default();
+    let config = loop_config(reward);
+    let fail = |e: excaval::ppo::PpoError| -> ! { panic!("{e}") };
+    let mut envs = environments(&config, hyper.envs, threads, scorer).unwrap_or_else(|e| fail(e));
+    let (obs, act) = envs
+        .first()
+        .map(|e| (e.obs_dim(), e.act_dim()))
+        .unwrap_or_else(|| panic!("no environments"));
+    let mut learner = Learner::new(obs, act, hyper.clone(), 1);
+    let mut state = learner.start(&mut envs).unwrap_or_else(|e| fail(e));
+    let t0 = Instant::now();
+    learner
+        .train(&mut envs, &mut state, updates, updates, |_| {})
+        .unwrap_or_else(|e| fail(e));
+    let steps = (updates * hyper.envs * hyper.rollout) as f64;
+    let trained = steps / t0.elapsed().as_secs_f64();
+
+    let mut bare = environments(&config, hyper.envs, threads, scorer).unwrap_or_else(|e| fail(e));
+    let seeds: Vec<u64> = (0..hyper.envs as u64).collect();
+    bare.reset(&seeds).unwrap_or_else(|e| fail(e));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let t0 = Instant::now();
+    for _ in 0..updates * hyper.rollout {
+        use rand::Rng;
+        let actions: Vec<Vec<f64>> = (0..hyper.envs)
+            .map(|_| (0..act).map(|_| rng.random_range(-1.0..1.0)).collect())
+            .collect();
+        let out = bare.step(&actions).unwrap_or_else(|e| fail(e));
+        for (i, t) in out.iter().enumerate() {
+            if t.terminated || t.truncated {
+                bare.reset_one(i, i as u64).unwrap_or_else(|e| fail(e));
+            }
+        }
+    }
+    (trained, steps / t0.elapsed().as_secs_f64())
+}
+
 fn main() {
     // `cargo test --all-targets` runs this binary too, without `--bench`:
     // then one quick round checks it works, and times nothing.
     let benching = std::env::args().any(|a| a == "--bench");
-    let (rounds, calls, env_steps) = if benching {
-        (ROUNDS, 2_000, 3_000)
+    let (rounds, calls, env_steps, loop_updates) = if benching {
+        (ROUNDS, 2_000, 3_000, 3)
     } else {
-        (1, 5, 20)
+        (1, 5, 20, 0)
     };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let models = root.join("models");
@@ -104,6 +169,7 @@ fn main() {
     println!("19 → 64 → 64 actor and critic; act on 8 observations, update on a minibatch of {n}; {rounds} rounds");
     let (mut acts, mut updates, mut t_acts, mut t_updates, mut plain, mut scored) =
         (vec![], vec![], vec![], vec![], vec![], vec![]);
+    let mut loops: std::collections::BTreeMap<&str, Vec<(f64, f64)>> = Default::default();
     for round in 0..rounds {
         let act = time(calls, || {
             std::hint::black_box(net.act(&obs8, &mut rng));
@@ -129,6 +195,22 @@ fn main() {
             rate,
             rate_scored.map_or("—".into(), |r| format!("{r:.0} steps/s"))
         );
+        if loop_updates > 0 {
+            for (name, reward, s) in [
+                ("task", RewardMode::Task, None),
+                ("learned", RewardMode::DynamicSafety, scorer.as_ref()),
+            ] {
+                if reward != RewardMode::Task && s.is_none() {
+                    continue;
+                }
+                let (trained, bare) = loop_rates(reward, s, loop_updates, 2);
+                print!(
+                    "; loop ({name}) {trained:.0} steps/s vs bare {bare:.0} ({:.2})",
+                    trained / bare
+                );
+                loops.entry(name).or_default().push((trained, bare));
+            }
+        }
         acts.push(act);
         updates.push(update);
         plain.push(rate);
@@ -173,6 +255,15 @@ fn main() {
             format!(", {:.0} steps/s (learned rewards)", median(scored))
         }
     );
+    for (name, rates) in &loops {
+        let ratios: Vec<f64> = rates.iter().map(|(t, b)| t / b).collect();
+        println!(
+            "whole loop ({name}, 8 environments on 2 threads): {:.0} env steps/s training, {:.0} bare; ratio {:.2} (median of the rounds' side-by-side ratios)",
+            median(rates.iter().map(|r| r.0).collect()),
+            median(rates.iter().map(|r| r.1).collect()),
+            median(ratios)
+        );
+    }
     if !t_acts.is_empty() {
         let (ta, tu) = (median(t_acts), median(t_updates));
         println!(

@@ -122,6 +122,10 @@ pub struct TrainArgs {
     /// Critic learning rate.
     #[arg(long, env = "EXCAVAL_PPO_LR_CRITIC", default_value_t = 1e-3)]
     pub lr_critic: f64,
+    /// The policy's initial σ in action units (actions span [−1, 1]; 1 is
+    /// CleanRL's, 0.5 the paper's code's fixed σ); learnt from there.
+    #[arg(long, env = "EXCAVAL_PPO_INIT_STD", default_value_t = 1.0)]
+    pub init_std: f64,
     /// Threads stepping the environments (default: one per core; the
     /// results do not depend on it).
     #[arg(long, env = "EXCAVAL_PPO_THREADS", default_value_t = 0)]
@@ -282,6 +286,7 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         epochs: a.epochs,
         lr_actor: a.lr_actor,
         lr_critic: a.lr_critic,
+        init_std: a.init_std,
         ..Default::default()
     };
     let threads = threads(a.threads);

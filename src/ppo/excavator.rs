@@ -19,6 +19,8 @@
 //!   course a policy reaches late (the lift to the next arc) are met early
 //!   and often; evaluation always starts at the beginning.
 
+use std::sync::Arc;
+
 use serde::Serialize;
 
 use super::env::{Env, Transition};
@@ -80,9 +82,11 @@ struct Start {
 /// The excavator environment.
 pub struct ExcavatorEnv {
     config: ExcavatorConfig,
-    /// Built at the first reset: the course's beginning after the warm-up
-    /// (first), then the starts along the course (when `start_along` > 0).
-    starts: Vec<Start>,
+    /// Built at the first reset (or shared by [`ExcavatorEnv::share_starts`]):
+    /// the course's beginning after the warm-up (first), then the starts
+    /// along the course (when `start_along` > 0). The same for every
+    /// environment of a run, so they share one copy.
+    starts: Arc<[Start]>,
     sim: Sim,
     stream: Option<ScoreStream>,
     scorer: Option<Scorer>,
@@ -110,7 +114,7 @@ impl ExcavatorEnv {
             .map_err(|e| PpoError::Env(e.to_string()))?;
         Ok(Self {
             config,
-            starts: Vec::new(),
+            starts: Arc::from([]),
             sim,
             stream: None,
             scorer,
@@ -249,6 +253,43 @@ impl ExcavatorEnv {
         Ok(starts)
     }
 
+    /// Build the starts if this environment has none yet: warm up once
+    /// (and drive the expert once); every episode then begins from a
+    /// snapshot, since the course and the warm-up are the same each time.
+    fn prepare_starts(&mut self) -> Result<(), PpoError> {
+        if !self.starts.is_empty() {
+            return Ok(());
+        }
+        self.sim
+            .reset(self.config.course_seed)
+            .map_err(|e| PpoError::Env(e.to_string()))?;
+        self.scores = (0.0, 0.0, 0);
+        self.warm_up()?;
+        let mut starts = vec![self.start_here(0)];
+        if self.config.start_along > 0.0 {
+            starts.extend(self.expert_starts()?);
+        }
+        self.starts = starts.into();
+        Ok(())
+    }
+
+    /// Give `others` (environments of the same settings, built with the
+    /// same scorer) this one's starts, building them first if needed: a
+    /// run's N environments then warm up and drive the expert once, not N
+    /// times, and hold one copy. One of other settings keeps its own.
+    pub fn share_starts<'a>(
+        &mut self,
+        others: impl IntoIterator<Item = &'a mut ExcavatorEnv>,
+    ) -> Result<(), PpoError> {
+        self.prepare_starts()?;
+        for other in others {
+            if other.config == self.config {
+                other.starts = Arc::clone(&self.starts);
+            }
+        }
+        Ok(())
+    }
+
     /// Which start the reset `seed` draws: 0 (the beginning) or, with
     /// probability `start_along`, one along the course, uniformly.
     fn pick_start(&self, seed: u64) -> usize {
@@ -362,19 +403,9 @@ impl Env for ExcavatorEnv {
         // The course and the warm-up are the same every episode: warm up
         // once (and drive the expert once), then start each episode from a
         // snapshot.
-        if self.starts.is_empty() {
-            self.sim
-                .reset(self.config.course_seed)
-                .map_err(|e| PpoError::Env(e.to_string()))?;
-            self.scores = (0.0, 0.0, 0);
-            self.warm_up()?;
-            self.starts.push(self.start_here(0));
-            if self.config.start_along > 0.0 {
-                let along = self.expert_starts()?;
-                self.starts.extend(along);
-            }
-        }
-        let start = &self.starts[self.pick_start(seed)];
+        self.prepare_starts()?;
+        let starts = Arc::clone(&self.starts);
+        let start = &starts[self.pick_start(seed)];
         self.sim.restore(&start.sim);
         self.stream = start.stream.clone();
         self.learned = start.learned;
@@ -488,6 +519,27 @@ mod tests {
             assert_eq!(paper.sim().next_gate(), 0);
         }
         assert_eq!(paper.starts.len(), 1, "no expert drive when off");
+    }
+
+    #[test]
+    fn shared_starts_are_the_ones_each_environment_would_build_bit_for_bit() {
+        let mut own = along(0.5);
+        let (mut first, mut second) = (along(0.5), along(0.5));
+        first.share_starts([&mut second]).expect("share");
+        assert!(Arc::ptr_eq(&first.starts, &second.starts), "one copy");
+        let mut other = along(0.0);
+        first.share_starts([&mut other]).expect("share");
+        assert_eq!(other.starts.len(), 0, "other settings build their own");
+        for seed in 0..6 {
+            let a = own.reset(seed).expect("reset");
+            let b = second.reset(seed).expect("reset");
+            assert_eq!(a, b, "seed {seed}");
+            let step = [0.3, -0.5, 0.8, -0.2];
+            let (ta, tb) = (own.step(&step), second.step(&step));
+            let (ta, tb) = (ta.expect("step"), tb.expect("step"));
+            assert_eq!(ta.obs, tb.obs, "seed {seed}");
+            assert_eq!(ta.parts, tb.parts, "seed {seed}");
+        }
     }
 
     #[test]

@@ -134,16 +134,20 @@ pub fn load_checkpoint(dir: &Path) -> Result<Checkpoint, PpoError> {
     serde_json::from_str(&text).map_err(|e| io(&path, e))
 }
 
-/// Build the run's environments.
+/// Build the run's environments; the first builds the starts (the warm-up
+/// and the scripted expert's drive) and the others share them.
 pub fn environments(
     config: &ExcavatorConfig,
     envs: usize,
     threads: usize,
     scorer: Option<&Scorer>,
 ) -> Result<VecEnv<ExcavatorEnv>, PpoError> {
-    let list = (0..envs)
+    let mut list = (0..envs)
         .map(|_| ExcavatorEnv::new(config.clone(), scorer.cloned()))
         .collect::<Result<Vec<_>, _>>()?;
+    if let Some((first, rest)) = list.split_first_mut() {
+        first.share_starts(rest.iter_mut())?;
+    }
     Ok(VecEnv::new(list, threads))
 }
 
@@ -166,6 +170,12 @@ pub fn run(
         return Err(PpoError::Config(
             "envs, rollout and minibatches must be at least 1".into(),
         ));
+    }
+    let init_std = config.hyper.init_std;
+    if !(init_std.is_finite() && init_std > 0.0) {
+        return Err(PpoError::Config(format!(
+            "the initial σ must be a positive number, got {init_std}"
+        )));
     }
     std::fs::create_dir_all(&config.out).map_err(|e| io(&config.out, e))?;
     let mut envs = environments(&config.env, config.hyper.envs, config.threads, scorer)?;

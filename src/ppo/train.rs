@@ -46,6 +46,10 @@ pub struct Hyper {
     pub adam_eps: f64,
     /// Hidden layer widths.
     pub hidden: Vec<usize>,
+    /// The policy's σ at the start, in action units (actions span [−1, 1]):
+    /// 1 (log σ = 0) is CleanRL's; the paper's code explores with a fixed
+    /// σ of 0.5. Learnt from there (log σ is a parameter).
+    pub init_std: f64,
     /// The loss coefficients.
     pub loss: LossCoefs,
 }
@@ -65,6 +69,7 @@ impl Default for Hyper {
             max_grad_norm: 0.5,
             adam_eps: 1e-5,
             hidden: vec![64, 64],
+            init_std: 1.0,
             loss: LossCoefs {
                 clip: 0.2,
                 clip_value: true,
@@ -145,7 +150,8 @@ impl Learner {
     /// A fresh learner for `obs` × `act`, seeded.
     pub fn new(obs: usize, act: usize, hyper: Hyper, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 0, 0));
-        let net = ActorCritic::new(obs, act, &hyper.hidden, &mut rng);
+        let mut net = ActorCritic::new(obs, act, &hyper.hidden, &mut rng);
+        net.log_std.fill(hyper.init_std.ln());
         let sizes = |p: &[&[f64]]| p.iter().map(|t| t.len()).collect::<Vec<_>>();
         let params = net.params();
         let (actor, critic) = params.split_at(net.actor_tensors());
@@ -505,6 +511,21 @@ mod tests {
             "final distance {after} (standing still: {before})"
         );
         assert!(last > first);
+    }
+
+    #[test]
+    fn the_initial_sigma_is_the_hyperparameters_and_cleanrls_by_default() {
+        let fresh = |std| {
+            let hyper = Hyper {
+                init_std: std,
+                ..toy_hyper()
+            };
+            Learner::new(4, 2, hyper, 5).net.log_std
+        };
+        assert!(fresh(1.0).iter().all(|&l| l == 0.0), "CleanRL's log σ = 0");
+        for l in fresh(0.5).iter() {
+            assert!((l.exp() - 0.5).abs() < 1e-15, "{l}");
+        }
     }
 
     #[test]

@@ -136,6 +136,28 @@ fn a_resumed_run_goes_on_from_its_checkpoint_and_refuses_other_settings() {
 }
 
 #[test]
+fn a_run_refuses_an_initial_sigma_that_is_not_a_positive_number() {
+    let dir = tempfile::tempdir().expect("tmp");
+    for bad in [0.0, -0.5, f64::NAN, f64::INFINITY] {
+        let c = config(
+            dir.path(),
+            Hyper {
+                init_std: bad,
+                ..small_hyper()
+            },
+            128,
+            1,
+        );
+        let err = run(&c, None, None, |_, _| {}).expect_err("refused");
+        assert!(err.to_string().contains("initial σ"), "{bad}: {err}");
+    }
+    assert!(
+        !dir.path().join("checkpoint.json").exists(),
+        "nothing written"
+    );
+}
+
+#[test]
 fn the_learned_rewards_come_from_the_live_scorer_and_need_it() {
     let env = ExcavatorConfig {
         learned: excaval::ppo::excavator::LearnedReward::Display,
