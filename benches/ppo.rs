@@ -4,7 +4,8 @@
 //!   (what every rollout step runs);
 //! - update: one minibatch of 64 — loss and gradient, gradient-norm clip,
 //!   two Adam steps — on the 19 → 64 → 64 networks (what every update runs
-//!   32 × 10 times);
+//!   32 × 10 times), on one thread (as PyTorch's side) and on two (the
+//!   actor's and the critic's halves side by side, as training runs it);
 //! - environment: excavator steps per second, task reward without the
 //!   scorer and with the learned rewards (one thread);
 //! - the whole loop (#11 §5): PPO training — rollouts of 8 environments on
@@ -166,32 +167,49 @@ fn main() {
     let sizes: Vec<usize> = net.params().iter().map(|p| p.len()).collect();
     let mut adam_a = Adam::new(3e-4, 1e-5, &sizes[..split]);
     let mut adam_c = Adam::new(1e-3, 1e-5, &sizes[split..]);
+    let pool = |n| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap_or_else(|e| panic!("{e}"))
+    };
+    let (one_thread, two_threads) = (pool(1), pool(2));
     println!("19 → 64 → 64 actor and critic; act on 8 observations, update on a minibatch of {n}; {rounds} rounds");
     let (mut acts, mut updates, mut t_acts, mut t_updates, mut plain, mut scored) =
         (vec![], vec![], vec![], vec![], vec![], vec![]);
+    let mut updates_two = vec![];
     let mut loops: std::collections::BTreeMap<&str, Vec<(f64, f64)>> = Default::default();
     for round in 0..rounds {
         let act = time(calls, || {
             std::hint::black_box(net.act(&obs8, &mut rng));
         });
-        let update = time(calls, || {
-            let (_, mut g) = net.loss_and_grad(&mb, &coefs);
-            clip_grad_norm(&mut g.params_mut(), 0.5);
-            let grads = g.params();
-            let (ga, gc) = grads.split_at(split);
-            let mut params = net.params_mut();
-            let (pa, pc) = params.split_at_mut(split);
-            adam_a.step(pa, ga);
-            adam_c.step(pc, gc);
-        });
+        let mut update_on = |pool: &rayon::ThreadPool| {
+            pool.install(|| {
+                time(calls, || {
+                    let (_, mut g) = net.loss_and_grad(&mb, &coefs);
+                    clip_grad_norm(&mut g.params_mut(), 0.5);
+                    let grads = g.params();
+                    let (ga, gc) = grads.split_at(split);
+                    let mut params = net.params_mut();
+                    let (pa, pc) = params.split_at_mut(split);
+                    adam_a.step(pa, ga);
+                    adam_c.step(pc, gc);
+                })
+            })
+        };
+        // One thread, as PyTorch's side; and on two (the actor and critic
+        // halves side by side, as training runs it).
+        let update = update_on(&one_thread);
+        let update_two = update_on(&two_threads);
         let rate = env_rate(RewardMode::Task, None, env_steps);
         let rate_scored = scorer
             .clone()
             .map(|s| env_rate(RewardMode::DynamicSafety, Some(s), env_steps));
         print!(
-            "round {round}: act {:.1} µs, update {:.1} µs; environment {:.0} steps/s (task), {} (learned rewards)",
+            "round {round}: act {:.1} µs, update {:.1} µs (two threads {:.1} µs); environment {:.0} steps/s (task), {} (learned rewards)",
             act * 1e6,
             update * 1e6,
+            update_two * 1e6,
             rate,
             rate_scored.map_or("—".into(), |r| format!("{r:.0} steps/s"))
         );
@@ -213,6 +231,7 @@ fn main() {
         }
         acts.push(act);
         updates.push(update);
+        updates_two.push(update_two);
         plain.push(rate);
         if let Some(r) = rate_scored {
             scored.push(r);
@@ -245,9 +264,10 @@ fn main() {
     }
     let (a, u) = (median(acts), median(updates));
     println!(
-        "median: act {:.1} µs, update {:.1} µs; environment {:.0} steps/s (task){}",
+        "median: act {:.1} µs, update {:.1} µs (two threads {:.1} µs); environment {:.0} steps/s (task){}",
         a * 1e6,
         u * 1e6,
+        median(updates_two) * 1e6,
         median(plain),
         if scored.is_empty() {
             String::new()

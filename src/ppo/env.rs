@@ -34,19 +34,42 @@ pub trait Env: Send {
     fn step(&mut self, action: &[f64]) -> Result<Transition, super::PpoError>;
 }
 
-/// Environments stepped together, on up to `threads` threads; each keeps
-/// its own state, so the results do not depend on the thread count.
+/// Environments stepped together, on `threads` persistent worker threads;
+/// each keeps its own state, so the results do not depend on the thread
+/// count.
 pub struct VecEnv<E: Env> {
     envs: Vec<E>,
-    threads: usize,
+    /// The workers, which also run PPO's updates ([`VecEnv::install`]);
+    /// none if the pool could not be built: then the environments step in
+    /// turn, with the same results.
+    pool: Option<rayon::ThreadPool>,
 }
 
 impl<E: Env> VecEnv<E> {
     /// Wrap `envs`; `threads` ≥ 1.
     pub fn new(envs: Vec<E>, threads: usize) -> Self {
-        Self {
-            envs,
-            threads: threads.max(1),
+        let threads = threads.max(1);
+        let pool = match rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("ppo-{i}"))
+            .build()
+        {
+            Ok(pool) => Some(pool),
+            Err(e) => {
+                tracing::warn!("PPO environments step on the calling thread: {e}");
+                None
+            }
+        };
+        Self { envs, pool }
+    }
+
+    /// Run `f` on this vector's worker threads: work `f` splits with
+    /// `rayon::join` (the update's actor and critic halves) then uses the
+    /// same `threads` as the environments, no more.
+    pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(pool) => pool.install(f),
+            None => f(),
         }
     }
 
@@ -83,49 +106,29 @@ impl<E: Env> VecEnv<E> {
         self.par_map(|e, i| e.step(&actions[i]))
     }
 
-    /// Run `f` on every environment, in contiguous chunks per thread; the
-    /// results in environment order.
+    /// Run `f` on every environment on the workers, one environment per
+    /// task (an idle worker takes the next: steps differ in cost with the
+    /// contacts they meet); the results in environment order.
     fn par_map<T: Send>(
         &mut self,
         f: impl Fn(&mut E, usize) -> Result<T, super::PpoError> + Sync,
     ) -> Result<Vec<T>, super::PpoError> {
-        let chunk = self.envs.len().div_ceil(self.threads).max(1);
-        if self.threads == 1 || self.envs.len() <= 1 {
+        use rayon::prelude::*;
+        let Some(pool) = &self.pool else {
             return self
                 .envs
                 .iter_mut()
                 .enumerate()
                 .map(|(i, e)| f(e, i))
                 .collect();
-        }
-        let f = &f;
-        let total = self.envs.len();
-        std::thread::scope(|s| {
-            let handles: Vec<_> = self
-                .envs
-                .chunks_mut(chunk)
+        };
+        let envs = &mut self.envs;
+        pool.install(|| {
+            envs.par_iter_mut()
+                .with_max_len(1)
                 .enumerate()
-                .map(|(c, envs)| {
-                    s.spawn(move || {
-                        envs.iter_mut()
-                            .enumerate()
-                            .map(|(k, e)| f(e, c * chunk + k))
-                            .collect::<Result<Vec<T>, _>>()
-                    })
-                })
-                .collect();
-            let mut out = Vec::with_capacity(total);
-            for h in handles {
-                match h.join() {
-                    Ok(r) => out.extend(r?),
-                    Err(_) => {
-                        return Err(super::PpoError::Env(
-                            "an environment thread panicked".into(),
-                        ))
-                    }
-                }
-            }
-            Ok(out)
+                .map(|(i, e)| f(e, i))
+                .collect()
         })
     }
 }

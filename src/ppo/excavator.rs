@@ -49,11 +49,12 @@ pub struct EpisodeReport {
     /// The session's own gates passed (`Exercise Number of goals met` less
     /// the start, which Vortex counts as goal 1).
     pub gates_passed: f64,
-    /// Session averages at the end, %: torque, power, fuel rate.
+    /// Session averages at the end: torque, % of the maximum.
     pub torque_avg: f64,
-    /// See `torque_avg`.
+    /// Power, % of the maximum.
     pub power_avg: f64,
-    /// See `torque_avg`.
+    /// Fuel rate, L/h over the session (Vortex's `Fuel Consumption Rate
+    /// Average`; the paper's Table 5 labels it %).
     pub fuel_avg: f64,
     /// Infraction counters at the end, in [`crate::sim::metrics::INFRACTION_COUNTERS`] order.
     pub infractions: [f64; 6],

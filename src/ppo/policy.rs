@@ -165,12 +165,36 @@ impl ActorCritic {
     }
 
     /// The PPO loss of a minibatch and its gradient with respect to every
-    /// parameter (CleanRL's `ppo_continuous_action` loss).
+    /// parameter (CleanRL's `ppo_continuous_action` loss). The actor's part
+    /// (surrogate, log σ) and the critic's (value loss) share no
+    /// intermediate, so they run side by side (`rayon::join`, on the pool
+    /// the call is made from — one thread if that pool has one); each sums
+    /// in its own fixed order, so the result is the same bit for bit on
+    /// any number of threads.
     pub fn loss_and_grad(&self, mb: &Minibatch, c: &LossCoefs) -> (LossParts, Grad) {
+        let ((mut parts, actor, log_std), (value, critic)) = rayon::join(
+            || self.actor_loss_and_grad(mb, c),
+            || self.critic_loss_and_grad(mb, c),
+        );
+        parts.value = value;
+        parts.entropy = self.entropy();
+        parts.loss = parts.policy - c.ent_coef * parts.entropy + c.vf_coef * parts.value;
+        (
+            parts,
+            Grad {
+                actor,
+                log_std,
+                critic,
+            },
+        )
+    }
+
+    /// The clipped surrogate's part: its loss figures (policy, approx KL,
+    /// clip fraction) and the gradients of the actor and log σ.
+    fn actor_loss_and_grad(&self, mb: &Minibatch, c: &LossCoefs) -> (LossParts, Mlp, DVector<f64>) {
         let n = mb.obs.ncols();
         let nf = n as f64;
         let (mean, actor_trace) = self.actor.forward_traced(&mb.obs);
-        let (value, critic_trace) = self.critic.forward_traced(&mb.obs);
         let logp = self.log_prob(&mean, &mb.actions);
         let adv = if c.norm_adv {
             normalise(&mb.adv)
@@ -180,7 +204,6 @@ impl ActorCritic {
         let mut parts = LossParts::default();
         // dLoss/dlogp per sample.
         let mut dlogp = vec![0.0; n];
-        let mut dvalue = DMatrix::zeros(1, n);
         for j in 0..n {
             let log_ratio = logp[j] - mb.logp[j];
             let ratio = log_ratio.exp();
@@ -196,16 +219,46 @@ impl ActorCritic {
             if unclipped >= clipped {
                 dlogp[j] = -adv[j] * ratio / nf;
             }
+        }
+        let mut grad_actor = self.actor.zeros_like();
+        let mut grad_log_std = DVector::zeros(self.log_std.len());
+        // logp = −½ Σ (a − μ)² / σ² − Σ (log σ + ½ log 2π).
+        let inv_var = self.log_std.map(|l| (-2.0 * l).exp());
+        let mut dmean = DMatrix::zeros(mean.nrows(), n);
+        for j in 0..n {
+            for i in 0..mean.nrows() {
+                let d = mb.actions[(i, j)] - mean[(i, j)];
+                dmean[(i, j)] = dlogp[j] * d * inv_var[i];
+                grad_log_std[i] += dlogp[j] * (d * d * inv_var[i] - 1.0);
+            }
+        }
+        // The entropy term: d(−ent_coef · Σ log σ)/d log σ.
+        for g in grad_log_std.iter_mut() {
+            *g -= c.ent_coef;
+        }
+        self.actor.backward(&actor_trace, dmean, &mut grad_actor);
+        (parts, grad_actor, grad_log_std)
+    }
+
+    /// The value loss (½ squared error, clipped around the old values when
+    /// asked) and the critic's gradient.
+    fn critic_loss_and_grad(&self, mb: &Minibatch, c: &LossCoefs) -> (f64, Mlp) {
+        let n = mb.obs.ncols();
+        let nf = n as f64;
+        let (value, critic_trace) = self.critic.forward_traced(&mb.obs);
+        let mut loss = 0.0;
+        let mut dvalue = DMatrix::zeros(1, n);
+        for j in 0..n {
             let v = value[(0, j)];
             let err = v - mb.returns[j];
             if c.clip_value {
                 let vc = mb.values[j] + (v - mb.values[j]).clamp(-c.clip, c.clip);
                 let err_c = vc - mb.returns[j];
                 if err * err >= err_c * err_c {
-                    parts.value += 0.5 * err * err / nf;
+                    loss += 0.5 * err * err / nf;
                     dvalue[(0, j)] = c.vf_coef * err / nf;
                 } else {
-                    parts.value += 0.5 * err_c * err_c / nf;
+                    loss += 0.5 * err_c * err_c / nf;
                     // The clipped branch: its clamp is flat outside
                     // [−ε, ε] (no gradient) but passes it inside, bounds
                     // included as torch's, where v_old + (v − v_old) can
@@ -215,31 +268,14 @@ impl ActorCritic {
                     }
                 }
             } else {
-                parts.value += 0.5 * err * err / nf;
+                loss += 0.5 * err * err / nf;
                 dvalue[(0, j)] = c.vf_coef * err / nf;
             }
         }
-        parts.entropy = self.entropy();
-        parts.loss = parts.policy - c.ent_coef * parts.entropy + c.vf_coef * parts.value;
-        let mut grad = self.zeros_like();
-        // logp = −½ Σ (a − μ)² / σ² − Σ (log σ + ½ log 2π).
-        let inv_var = self.log_std.map(|l| (-2.0 * l).exp());
-        let mut dmean = DMatrix::zeros(mean.nrows(), n);
-        for j in 0..n {
-            for i in 0..mean.nrows() {
-                let d = mb.actions[(i, j)] - mean[(i, j)];
-                dmean[(i, j)] = dlogp[j] * d * inv_var[i];
-                grad.log_std[i] += dlogp[j] * (d * d * inv_var[i] - 1.0);
-            }
-        }
-        // The entropy term: d(−ent_coef · Σ log σ)/d log σ.
-        for g in grad.log_std.iter_mut() {
-            *g -= c.ent_coef;
-        }
-        self.actor.backward(&actor_trace, dmean, &mut grad.actor);
+        let mut grad_critic = self.critic.zeros_like();
         self.critic
-            .backward(&critic_trace, dvalue, &mut grad.critic);
-        (parts, grad)
+            .backward(&critic_trace, dvalue, &mut grad_critic);
+        (loss, grad_critic)
     }
 
     /// Every parameter: the actor's tensors, log σ, then the critic's.

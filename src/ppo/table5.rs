@@ -23,8 +23,9 @@ pub const MODES: [RewardMode; 4] = [
     RewardMode::DynamicSafety,
 ];
 
-/// The paper's Table 5: torque %, power %, fuel %, total infractions per
-/// mode, in [`MODES`] order.
+/// The paper's Table 5: torque %, power %, fuel (its "%"; Vortex's
+/// `Fuel Consumption Rate Average`, L/h), total infractions per mode, in
+/// [`MODES`] order.
 pub const PAPER: [[f64; 4]; 4] = [
     [51.73, 26.77, 5.77, 35.0],
     [45.61, 22.63, 5.01, 18.0],
@@ -200,7 +201,12 @@ pub fn markdown(
     let rows: [(&str, Col, usize, Option<usize>); 9] = [
         ("Avg. torque (%)", |e| e.torque_avg, 2, Some(0)),
         ("Avg. power (%)", |e| e.power_avg, 2, Some(1)),
-        ("Avg. fuel consumption (%)", |e| e.fuel_avg, 2, Some(2)),
+        (
+            "Avg. fuel consumption (L/h; the paper's \"%\")",
+            |e| e.fuel_avg,
+            2,
+            Some(2),
+        ),
         ("Total infractions", |e| e.infractions_total, 1, Some(3)),
         (goals_row.as_str(), |e| e.goals, 2, None),
         ("Rubric score", |e| e.rubric, 1, None),

@@ -363,37 +363,42 @@ impl Learner {
             }
             let mb_size = (batch / h.minibatches.max(1)).max(1);
             let mut order: Vec<usize> = (0..batch).collect();
-            let mut sum = LossParts::default();
-            let mut count = 0.0;
             let split = self.net.actor_tensors();
-            for _ in 0..h.epochs {
-                order.shuffle(&mut rng);
-                for idx in order.chunks(mb_size) {
-                    let mb = Minibatch {
-                        obs: b_obs.select_columns(idx),
-                        actions: b_act.select_columns(idx),
-                        logp: idx.iter().map(|&k| b_logp[k]).collect(),
-                        adv: idx.iter().map(|&k| b_adv[k]).collect(),
-                        returns: idx.iter().map(|&k| b_ret[k]).collect(),
-                        values: idx.iter().map(|&k| b_val[k]).collect(),
-                    };
-                    let (parts, mut grad) = self.net.loss_and_grad(&mb, &h.loss);
-                    clip_grad_norm(&mut grad.params_mut(), h.max_grad_norm);
-                    let grads = grad.params();
-                    let (g_actor, g_critic) = grads.split_at(split);
-                    let mut params = self.net.params_mut();
-                    let (p_actor, p_critic) = params.split_at_mut(split);
-                    self.adam_actor.step(p_actor, g_actor);
-                    self.adam_critic.step(p_critic, g_critic);
-                    sum.loss += parts.loss;
-                    sum.policy += parts.policy;
-                    sum.value += parts.value;
-                    sum.entropy += parts.entropy;
-                    sum.approx_kl += parts.approx_kl;
-                    sum.clip_frac += parts.clip_frac;
-                    count += 1.0;
+            // On the environments' threads: each minibatch's actor and
+            // critic halves run side by side (ActorCritic::loss_and_grad).
+            let (sum, count) = envs.install(|| {
+                let mut sum = LossParts::default();
+                let mut count = 0.0;
+                for _ in 0..h.epochs {
+                    order.shuffle(&mut rng);
+                    for idx in order.chunks(mb_size) {
+                        let mb = Minibatch {
+                            obs: b_obs.select_columns(idx),
+                            actions: b_act.select_columns(idx),
+                            logp: idx.iter().map(|&k| b_logp[k]).collect(),
+                            adv: idx.iter().map(|&k| b_adv[k]).collect(),
+                            returns: idx.iter().map(|&k| b_ret[k]).collect(),
+                            values: idx.iter().map(|&k| b_val[k]).collect(),
+                        };
+                        let (parts, mut grad) = self.net.loss_and_grad(&mb, &h.loss);
+                        clip_grad_norm(&mut grad.params_mut(), h.max_grad_norm);
+                        let grads = grad.params();
+                        let (g_actor, g_critic) = grads.split_at(split);
+                        let mut params = self.net.params_mut();
+                        let (p_actor, p_critic) = params.split_at_mut(split);
+                        self.adam_actor.step(p_actor, g_actor);
+                        self.adam_critic.step(p_critic, g_critic);
+                        sum.loss += parts.loss;
+                        sum.policy += parts.policy;
+                        sum.value += parts.value;
+                        sum.entropy += parts.entropy;
+                        sum.approx_kl += parts.approx_kl;
+                        sum.clip_frac += parts.clip_frac;
+                        count += 1.0;
+                    }
                 }
-            }
+                (sum, count)
+            });
             let c = if count > 0.0 { count } else { 1.0 };
             let mean_loss = LossParts {
                 loss: sum.loss / c,
