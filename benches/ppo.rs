@@ -51,12 +51,7 @@ fn time(n: usize, mut f: impl FnMut()) -> f64 {
 
 /// Environment steps per second, random actions, `steps` steps.
 fn env_rate(reward: RewardMode, scorer: Option<excaval::score::Scorer>, steps: usize) -> f64 {
-    let config = ExcavatorConfig {
-        reward,
-        max_steps: 280,
-        ..Default::default()
-    };
-    let mut env = ExcavatorEnv::new(config, scorer).unwrap_or_else(|e| panic!("{e}"));
+    let mut env = ExcavatorEnv::new(loop_config(reward), scorer).unwrap_or_else(|e| panic!("{e}"));
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     env.reset(0).unwrap_or_else(|e| panic!("{e}"));
     let t0 = Instant::now();
@@ -71,8 +66,7 @@ fn env_rate(reward: RewardMode, scorer: Option<excaval::score::Scorer>, steps: u
     steps as f64 / t0.elapsed().as_secs_f64()
 }
 
-/// The loop's settings: Table 5's (8 environments, 280-step episodes) on
-/// both cores.
+/// The environment's settings: Table 5's (280-step episodes).
 fn loop_config(reward: RewardMode) -> ExcavatorConfig {
     ExcavatorConfig {
         reward,

@@ -126,8 +126,8 @@ pub struct TrainArgs {
     /// CleanRL's, 0.5 the paper's code's fixed σ); learnt from there.
     #[arg(long, env = "EXCAVAL_PPO_INIT_STD", default_value_t = 1.0)]
     pub init_std: f64,
-    /// Threads stepping the environments (default: one per core; the
-    /// results do not depend on it).
+    /// Threads stepping the environments and running the updates
+    /// (default: one per core; the results do not depend on it).
     #[arg(long, env = "EXCAVAL_PPO_THREADS", default_value_t = 0)]
     pub threads: usize,
     /// Checkpoint every this many updates.

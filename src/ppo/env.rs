@@ -39,38 +39,27 @@ pub trait Env: Send {
 /// count.
 pub struct VecEnv<E: Env> {
     envs: Vec<E>,
-    /// The workers, which also run PPO's updates ([`VecEnv::install`]);
-    /// none if the pool could not be built: then the environments step in
-    /// turn, with the same results.
-    pool: Option<rayon::ThreadPool>,
+    /// The workers, which also run PPO's updates ([`VecEnv::install`]).
+    pool: rayon::ThreadPool,
 }
 
 impl<E: Env> VecEnv<E> {
-    /// Wrap `envs`; `threads` ≥ 1.
-    pub fn new(envs: Vec<E>, threads: usize) -> Self {
-        let threads = threads.max(1);
-        let pool = match rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
+    /// Wrap `envs`, with a pool of `threads` (≥ 1) workers; an error if the
+    /// threads cannot be started.
+    pub fn new(envs: Vec<E>, threads: usize) -> Result<Self, super::PpoError> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.max(1))
             .thread_name(|i| format!("ppo-{i}"))
             .build()
-        {
-            Ok(pool) => Some(pool),
-            Err(e) => {
-                tracing::warn!("PPO environments step on the calling thread: {e}");
-                None
-            }
-        };
-        Self { envs, pool }
+            .map_err(|e| super::PpoError::Env(format!("cannot start PPO's threads: {e}")))?;
+        Ok(Self { envs, pool })
     }
 
     /// Run `f` on this vector's worker threads: work `f` splits with
     /// `rayon::join` (the update's actor and critic halves) then uses the
     /// same `threads` as the environments, no more.
     pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
-        match &self.pool {
-            Some(pool) => pool.install(f),
-            None => f(),
-        }
+        self.pool.install(f)
     }
 
     /// Number of environments.
@@ -101,7 +90,8 @@ impl<E: Env> VecEnv<E> {
         }
     }
 
-    /// Step environment `i` with `actions[i]`.
+    /// Step environment `i` with `actions[i]`. An environment that panics
+    /// panics the caller (rayon passes the panic on).
     pub fn step(&mut self, actions: &[Vec<f64>]) -> Result<Vec<Transition>, super::PpoError> {
         self.par_map(|e, i| e.step(&actions[i]))
     }
@@ -114,22 +104,17 @@ impl<E: Env> VecEnv<E> {
         f: impl Fn(&mut E, usize) -> Result<T, super::PpoError> + Sync,
     ) -> Result<Vec<T>, super::PpoError> {
         use rayon::prelude::*;
-        let Some(pool) = &self.pool else {
-            return self
-                .envs
-                .iter_mut()
-                .enumerate()
-                .map(|(i, e)| f(e, i))
-                .collect();
-        };
         let envs = &mut self.envs;
-        pool.install(|| {
+        let results: Vec<Result<T, _>> = self.pool.install(|| {
             envs.par_iter_mut()
                 .with_max_len(1)
                 .enumerate()
                 .map(|(i, e)| f(e, i))
                 .collect()
-        })
+        });
+        // Every environment stepped; the first failure in environment
+        // order is the one reported, whichever thread met it first.
+        results.into_iter().collect()
     }
 }
 

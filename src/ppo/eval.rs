@@ -86,7 +86,7 @@ pub struct EvalSummary {
     pub torque_avg: f64,
     /// Mean session power average, %.
     pub power_avg: f64,
-    /// Mean session fuel-rate average, %.
+    /// Mean session fuel-rate average, L/h (the paper's Table 5: "%").
     pub fuel_avg: f64,
     /// Mean total infractions.
     pub infractions_total: f64,
@@ -131,7 +131,7 @@ pub fn summarise(reports: &[EpisodeReport]) -> EvalSummary {
 pub fn markdown(reports: &[EpisodeReport], s: &EvalSummary) -> String {
     let opt = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.1}"));
     let mut out = String::from(
-        "| episode | goals | time s | torque % | power % | fuel % | infractions | rubric | dynamic | safety | R_G | R_D | R_S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| episode | goals | time s | torque % | power % | fuel L/h | infractions | rubric | dynamic | safety | R_G | R_D | R_S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for (k, r) in reports.iter().enumerate() {
         out.push_str(&format!(

@@ -274,17 +274,24 @@ impl ExcavatorEnv {
         Ok(())
     }
 
-    /// Give `others` (environments of the same settings, built with the
-    /// same scorer) this one's starts, building them first if needed: a
+    /// Give `others` this one's starts, building them first if needed: a
     /// run's N environments then warm up and drive the expert once, not N
-    /// times, and hold one copy. One of other settings keeps its own.
+    /// times, and hold one copy. Only environments of the same settings and
+    /// the same [`Scorer`] take them; any other keeps building its own.
     pub fn share_starts<'a>(
         &mut self,
         others: impl IntoIterator<Item = &'a mut ExcavatorEnv>,
     ) -> Result<(), PpoError> {
         self.prepare_starts()?;
         for other in others {
-            if other.config == self.config {
+            let same_scorer = match (&self.scorer, &other.scorer) {
+                (None, None) => true,
+                (Some(a), Some(b)) => a.same(b),
+                _ => false,
+            };
+            // A start holds the scorer's stream: only an environment of
+            // the same settings and the same scorer may begin from it.
+            if other.config == self.config && same_scorer {
                 other.starts = Arc::clone(&self.starts);
             }
         }
@@ -405,8 +412,8 @@ impl Env for ExcavatorEnv {
         // once (and drive the expert once), then start each episode from a
         // snapshot.
         self.prepare_starts()?;
-        let starts = Arc::clone(&self.starts);
-        let start = &starts[self.pick_start(seed)];
+        let i = self.pick_start(seed);
+        let start = &self.starts[i];
         self.sim.restore(&start.sim);
         self.stream = start.stream.clone();
         self.learned = start.learned;
@@ -531,16 +538,18 @@ mod tests {
         let mut other = along(0.0);
         first.share_starts([&mut other]).expect("share");
         assert_eq!(other.starts.len(), 0, "other settings build their own");
+        let mut along = 0;
         for seed in 0..6 {
             let a = own.reset(seed).expect("reset");
             let b = second.reset(seed).expect("reset");
             assert_eq!(a, b, "seed {seed}");
+            along += usize::from(own.sim().next_gate() > 0);
             let step = [0.3, -0.5, 0.8, -0.2];
             let (ta, tb) = (own.step(&step), second.step(&step));
-            let (ta, tb) = (ta.expect("step"), tb.expect("step"));
-            assert_eq!(ta.obs, tb.obs, "seed {seed}");
-            assert_eq!(ta.parts, tb.parts, "seed {seed}");
+            assert_eq!(ta.expect("step"), tb.expect("step"), "seed {seed}");
         }
+        assert_eq!(own.starts.len(), second.starts.len());
+        assert!(along > 0, "some seeds start along the course");
     }
 
     #[test]

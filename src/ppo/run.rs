@@ -148,7 +148,7 @@ pub fn environments(
     if let Some((first, rest)) = list.split_first_mut() {
         first.share_starts(rest.iter_mut())?;
     }
-    Ok(VecEnv::new(list, threads))
+    VecEnv::new(list, threads)
 }
 
 /// Updates a run of `total_steps` makes.
@@ -166,17 +166,7 @@ pub fn run(
     scorer: Option<&Scorer>,
     mut on_update: impl FnMut(&UpdateLog, f64),
 ) -> Result<TrainOutcome, PpoError> {
-    if config.hyper.envs == 0 || config.hyper.rollout == 0 || config.hyper.minibatches == 0 {
-        return Err(PpoError::Config(
-            "envs, rollout and minibatches must be at least 1".into(),
-        ));
-    }
-    let init_std = config.hyper.init_std;
-    if !(init_std.is_finite() && init_std > 0.0) {
-        return Err(PpoError::Config(format!(
-            "the initial σ must be a positive number, got {init_std}"
-        )));
-    }
+    config.hyper.validate()?;
     std::fs::create_dir_all(&config.out).map_err(|e| io(&config.out, e))?;
     let mut envs = environments(&config.env, config.hyper.envs, config.threads, scorer)?;
     let (obs, act) = match envs.first() {

@@ -33,8 +33,8 @@ pub const PAPER: [[f64; 4]; 4] = [
     [46.44, 23.72, 5.12, 1.0],
 ];
 
-/// The paper's expert ranges for torque, power and fuel (%), and its
-/// expert infractions.
+/// The paper's expert ranges for torque and power (%), fuel (its "%": L/h
+/// as Vortex records it), and its expert infractions.
 pub const EXPERT: [&str; 4] = ["24–34", "10–20", "3–5", "0"];
 
 /// A Table 5 run's settings.

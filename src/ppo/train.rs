@@ -54,6 +54,24 @@ pub struct Hyper {
     pub loss: LossCoefs,
 }
 
+impl Hyper {
+    /// Check what a run cannot start with.
+    pub fn validate(&self) -> Result<(), PpoError> {
+        if self.envs == 0 || self.rollout == 0 || self.minibatches == 0 {
+            return Err(PpoError::Config(
+                "envs, rollout and minibatches must be at least 1".into(),
+            ));
+        }
+        if !(self.init_std.is_finite() && self.init_std > 0.0) {
+            return Err(PpoError::Config(format!(
+                "the initial σ must be a positive number, got {}",
+                self.init_std
+            )));
+        }
+        Ok(())
+    }
+}
+
 impl Default for Hyper {
     fn default() -> Self {
         Self {
@@ -147,7 +165,8 @@ pub fn mix(seed: u64, a: u64, b: u64) -> u64 {
 }
 
 impl Learner {
-    /// A fresh learner for `obs` × `act`, seeded.
+    /// A fresh learner for `obs` × `act`, seeded; log σ starts at
+    /// ln `hyper.init_std` (check `hyper` first: [`Hyper::validate`]).
     pub fn new(obs: usize, act: usize, hyper: Hyper, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 0, 0));
         let mut net = ActorCritic::new(obs, act, &hyper.hidden, &mut rng);
@@ -493,7 +512,8 @@ mod tests {
     fn ppo_solves_the_point_reaching_toy_task() {
         let hyper = toy_hyper();
         let mut learner = Learner::new(4, 2, hyper.clone(), 5);
-        let mut envs = VecEnv::new((0..hyper.envs).map(|_| PointReach::new(30)).collect(), 2);
+        let mut envs = VecEnv::new((0..hyper.envs).map(|_| PointReach::new(30)).collect(), 2)
+            .expect("threads");
         let updates = 60;
         let mut state = learner.start(&mut envs).expect("start");
         let logs = learner
@@ -541,7 +561,8 @@ mod tests {
             let mut envs = VecEnv::new(
                 (0..hyper.envs).map(|_| PointReach::new(30)).collect(),
                 threads,
-            );
+            )
+            .expect("threads");
             let mut state = learner.start(&mut envs).expect("start");
             let logs = learner
                 .train(&mut envs, &mut state, 3, 3, |_| {})

@@ -312,6 +312,12 @@ impl Scorer {
         }
     }
 
+    /// Whether `other` is this scorer (the same loaded models, shared), not
+    /// only one loaded from equal files.
+    pub fn same(&self, other: &Scorer) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
+
     /// A new stream for one session.
     pub fn stream(&self) -> Result<ScoreStream, ScoreError> {
         Ok(ScoreStream {
