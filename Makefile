@@ -114,7 +114,7 @@ bench: setup
 bench-scorer: setup
 	$(CARGO) bench --bench scorer
 
-# PPO's actor-critic against PyTorch eager on the same shapes, and the environment's steps per second.
+# PPO's actor-critic against PyTorch eager on the same shapes, the environment's steps per second, and the whole PPO loop against the same environments stepped bare (#11 §5).
 bench-ppo: setup
 	$(CARGO) bench --bench ppo
 
