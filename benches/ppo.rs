@@ -24,12 +24,12 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use excaval::ppo::adam::{clip_grad_norm, Adam};
+use excaval::ppo::adam::Adam;
 use excaval::ppo::env::Env;
 use excaval::ppo::excavator::{ExcavatorConfig, ExcavatorEnv, RewardMode};
 use excaval::ppo::policy::{ActorCritic, LossCoefs, Minibatch};
 use excaval::ppo::run::environments;
-use excaval::ppo::train::{Hyper, Learner};
+use excaval::ppo::train::{minibatch_step, Hyper, Learner};
 use nalgebra::DMatrix;
 use rand::SeedableRng;
 
@@ -180,14 +180,7 @@ fn main() {
         let mut update_on = |pool: &rayon::ThreadPool| {
             pool.install(|| {
                 time(calls, || {
-                    let (_, mut g) = net.loss_and_grad(&mb, &coefs);
-                    clip_grad_norm(&mut g.params_mut(), 0.5);
-                    let grads = g.params();
-                    let (ga, gc) = grads.split_at(split);
-                    let mut params = net.params_mut();
-                    let (pa, pc) = params.split_at_mut(split);
-                    adam_a.step(pa, ga);
-                    adam_c.step(pc, gc);
+                    minibatch_step(&mut net, [&mut adam_a, &mut adam_c], &mb, &coefs, 0.5);
                 })
             })
         };

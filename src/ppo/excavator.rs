@@ -408,9 +408,6 @@ impl Env for ExcavatorEnv {
     }
 
     fn reset(&mut self, seed: u64) -> Result<Vec<f64>, PpoError> {
-        // The course and the warm-up are the same every episode: warm up
-        // once (and drive the expert once), then start each episode from a
-        // snapshot.
         self.prepare_starts()?;
         let i = self.pick_start(seed);
         let start = &self.starts[i];

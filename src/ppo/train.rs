@@ -164,6 +164,30 @@ pub fn mix(seed: u64, a: u64, b: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// One minibatch's optimisation step: the loss and its gradient, the
+/// gradient-norm clip over every parameter, then Adam on the actor's
+/// tensors (log σ included) and on the critic's, each with its own
+/// optimiser (`adams`: actor, critic). Returns the loss figures.
+pub fn minibatch_step(
+    net: &mut ActorCritic,
+    adams: [&mut Adam; 2],
+    mb: &Minibatch,
+    coefs: &LossCoefs,
+    max_grad_norm: f64,
+) -> LossParts {
+    let (parts, mut grad) = net.loss_and_grad(mb, coefs);
+    clip_grad_norm(&mut grad.params_mut(), max_grad_norm);
+    let split = net.actor_tensors();
+    let grads = grad.params();
+    let (g_actor, g_critic) = grads.split_at(split);
+    let mut params = net.params_mut();
+    let (p_actor, p_critic) = params.split_at_mut(split);
+    let [adam_actor, adam_critic] = adams;
+    adam_actor.step(p_actor, g_actor);
+    adam_critic.step(p_critic, g_critic);
+    parts
+}
+
 impl Learner {
     /// A fresh learner for `obs` × `act`, seeded; log σ starts at
     /// ln `hyper.init_std` (check `hyper` first: [`Hyper::validate`]).
@@ -382,7 +406,6 @@ impl Learner {
             }
             let mb_size = (batch / h.minibatches.max(1)).max(1);
             let mut order: Vec<usize> = (0..batch).collect();
-            let split = self.net.actor_tensors();
             // On the environments' threads: each minibatch's actor and
             // critic halves run side by side (ActorCritic::loss_and_grad).
             let (sum, count) = envs.install(|| {
@@ -399,14 +422,13 @@ impl Learner {
                             returns: idx.iter().map(|&k| b_ret[k]).collect(),
                             values: idx.iter().map(|&k| b_val[k]).collect(),
                         };
-                        let (parts, mut grad) = self.net.loss_and_grad(&mb, &h.loss);
-                        clip_grad_norm(&mut grad.params_mut(), h.max_grad_norm);
-                        let grads = grad.params();
-                        let (g_actor, g_critic) = grads.split_at(split);
-                        let mut params = self.net.params_mut();
-                        let (p_actor, p_critic) = params.split_at_mut(split);
-                        self.adam_actor.step(p_actor, g_actor);
-                        self.adam_critic.step(p_critic, g_critic);
+                        let parts = minibatch_step(
+                            &mut self.net,
+                            [&mut self.adam_actor, &mut self.adam_critic],
+                            &mb,
+                            &h.loss,
+                            h.max_grad_norm,
+                        );
                         sum.loss += parts.loss;
                         sum.policy += parts.policy;
                         sum.value += parts.value;
