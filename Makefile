@@ -103,8 +103,11 @@ test: setup fmt lint test-rust test-models test-browser
 test-rust:
 	$(CARGO) test --all-targets
 
+# `--all-targets` resolves features as `cargo test --all-targets` does (the
+# dev-dependencies turn on e.g. tokio's test-util), so after test-rust this
+# is a link, not a second full compile of the dependency tree (~7 min).
 test-browser: setup $(CHROMIUM)
-	$(CARGO) build
+	$(CARGO) build --all-targets
 	CHROMIUM=$(CHROMIUM) node --test tests/browser/
 
 bench: setup
