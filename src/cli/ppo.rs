@@ -3,6 +3,7 @@
 
 use anyhow::Context;
 use excaval::ppo::excavator::{ExcavatorConfig, GoalRule, LearnedReward, ObsKind, RewardMode};
+use excaval::ppo::run::Start;
 
 use super::choice;
 
@@ -100,8 +101,14 @@ pub struct TrainArgs {
     #[arg(long, env = "EXCAVAL_PPO_OUT")]
     pub out: std::path::PathBuf,
     /// Go on from the checkpoint in this run folder (same settings).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "warm_start")]
     pub resume: Option<std::path::PathBuf>,
+    /// Begin from the policy of the run in this folder (its actor, log σ
+    /// and observation statistics; e.g. a `task` run), with a fresh critic,
+    /// optimisers, reward scaling and learning-rate schedule. Its
+    /// observation must be this run's.
+    #[arg(long)]
+    pub warm_start: Option<std::path::PathBuf>,
     #[command(flatten)]
     pub env: EnvArgs,
     /// Environments stepped together.
@@ -300,25 +307,21 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         checkpoint_every: a.checkpoint_every,
         scorer_fingerprint: scorer.as_ref().map(|(_, f)| f.clone()),
     };
-    let resume = match &a.resume {
-        Some(dir) => Some(excaval::ppo::run::load_checkpoint(dir)?),
-        None => None,
+    let start = match (&a.resume, &a.warm_start) {
+        (Some(dir), _) => Start::Resume(Box::new(excaval::ppo::run::load_checkpoint(dir)?)),
+        (None, Some(dir)) => Start::WarmStart(Box::new(excaval::ppo::run::load_checkpoint(dir)?)),
+        (None, None) => Start::Fresh,
     };
     let total = excaval::ppo::run::total_updates(&config.hyper, config.total_steps);
     let bar = super::progress::bar("training", total);
     let started = std::time::Instant::now();
-    let outcome = excaval::ppo::run(
-        &config,
-        resume,
-        scorer.as_ref().map(|(s, _)| s),
-        |l, sps| {
-            bar.set_position(l.update as u64);
-            let ret = l
-                .episodic_return
-                .map_or("—".to_string(), |r| format!("{r:.1}"));
-            bar.set_message(format!("training: {sps:.0} steps/s, return {ret}"));
-        },
-    )?;
+    let outcome = excaval::ppo::run(&config, start, scorer.as_ref().map(|(s, _)| s), |l, sps| {
+        bar.set_position(l.update as u64);
+        let ret = l
+            .episodic_return
+            .map_or("—".to_string(), |r| format!("{r:.1}"));
+        bar.set_message(format!("training: {sps:.0} steps/s, return {ret}"));
+    })?;
     bar.finish_and_clear();
     let last = outcome.logs.iter().rev().find_map(|l| l.episodic_return);
     println!(

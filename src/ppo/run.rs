@@ -151,18 +151,70 @@ pub fn environments(
     VecEnv::new(list, threads)
 }
 
+impl Learner {
+    /// A new learner (seeded as [`Learner::new`]) whose actor, log σ and
+    /// observation statistics are `source`'s: the policy acts as the
+    /// source's did, while the critic, both optimisers, the reward scaling
+    /// and the step counters start fresh — the source's critic and return
+    /// scale belong to its own reward. Fails when the source's actor does
+    /// not have this run's shape (observation and action widths, hidden
+    /// layers).
+    pub fn warm_started(
+        obs: usize,
+        act: usize,
+        hyper: Hyper,
+        seed: u64,
+        source: &Learner,
+    ) -> Result<Self, PpoError> {
+        let shape = |h: &[usize], o: usize, a: usize| (h.to_vec(), o, a);
+        let theirs = shape(
+            &source.hyper.hidden,
+            source.net.actor.inputs(),
+            source.net.actor.outputs(),
+        );
+        if theirs != shape(&hyper.hidden, obs, act) {
+            return Err(PpoError::Config(format!(
+                "--warm-start: the source's actor is {} → {:?} → {}, this run's {obs} → {:?} → {act}",
+                theirs.1, theirs.0, theirs.2, hyper.hidden
+            )));
+        }
+        let mut l = Self::new(obs, act, hyper, seed);
+        l.net.actor = source.net.actor.clone();
+        l.net.log_std = source.net.log_std.clone();
+        l.obs_norm = source.obs_norm.clone();
+        Ok(l)
+    }
+}
+
 /// Updates a run of `total_steps` makes.
 pub fn total_updates(h: &Hyper, total_steps: u64) -> usize {
     let per = (h.envs * h.rollout).max(1) as u64;
     total_steps.div_ceil(per).max(1) as usize
 }
 
-/// Train (or go on training from `resume`, a run folder), writing the log,
-/// checkpoints and the policy into `config.out`; `on_update` sees each log
-/// line and the steps per second of its update.
+/// Where a run's learner comes from.
+#[derive(Debug, Clone, Default)]
+pub enum Start {
+    /// New networks from the run's seed.
+    #[default]
+    Fresh,
+    /// Go on from a checkpoint of the same run (same environment,
+    /// hyperparameters and scorer): `--resume`.
+    Resume(Box<Checkpoint>),
+    /// Begin from another run's policy — its actor, log σ and observation
+    /// statistics — with a fresh critic, optimisers, reward scaling and
+    /// schedule (`Learner::warm_started`): `--warm-start`, e.g. a
+    /// `dynamic+safety` run begun from a `task` policy that already drives
+    /// the course. The source must observe what this run observes.
+    WarmStart(Box<Checkpoint>),
+}
+
+/// Train (fresh, resumed or warm-started, as `start` says), writing the
+/// log, checkpoints and the policy into `config.out`; `on_update` sees each
+/// log line and the steps per second of its update.
 pub fn run(
     config: &TrainConfig,
-    resume: Option<Checkpoint>,
+    start: Start,
     scorer: Option<&Scorer>,
     mut on_update: impl FnMut(&UpdateLog, f64),
 ) -> Result<TrainOutcome, PpoError> {
@@ -174,8 +226,8 @@ pub fn run(
         None => return Err(PpoError::Config("no environments".into())),
     };
     let parts = envs.first().map(|e| e.reward_parts()).unwrap_or_default();
-    let mut learner = match resume {
-        Some(c) => {
+    let mut learner = match start {
+        Start::Resume(c) => {
             if c.config.env != config.env || c.config.hyper != config.hyper {
                 return Err(PpoError::Config(
                     "--resume: the checkpoint's environment or hyperparameters differ from these"
@@ -189,7 +241,16 @@ pub fn run(
             }
             c.learner
         }
-        None => Learner::new(obs, act, config.hyper.clone(), config.seed),
+        Start::WarmStart(c) => {
+            if c.config.env.observation != config.env.observation {
+                return Err(PpoError::Config(format!(
+                    "--warm-start: the source observes {:?}, this run {:?}",
+                    c.config.env.observation, config.env.observation
+                )));
+            }
+            Learner::warm_started(obs, act, config.hyper.clone(), config.seed, &c.learner)?
+        }
+        Start::Fresh => Learner::new(obs, act, config.hyper.clone(), config.seed),
     };
     let total = total_updates(&config.hyper, config.total_steps);
     let log_path = config.out.join("log.csv");

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::eval::{episodes, summarise, Acting, EvalSummary};
 use super::excavator::{ExcavatorConfig, RewardMode};
-use super::run::{run, TrainConfig};
+use super::run::{run, Start, TrainConfig};
 use super::train::Hyper;
 use super::PpoError;
 use crate::score::Scorer;
@@ -102,7 +102,7 @@ pub fn run_table5(
                 checkpoint_every: 10,
                 scorer_fingerprint: c.scorer_fingerprint.clone(),
             };
-            let outcome = run(&config, None, Some(scorer), |_, _| {})?;
+            let outcome = run(&config, Start::Fresh, Some(scorer), |_, _| {})?;
             let policy = outcome.learner.policy();
             let reports = episodes(
                 Some(&policy),

@@ -3,8 +3,9 @@
 //! from the live scorer, and the command line trains and evaluates.
 
 use excaval::ppo::eval::{episodes, summarise, Acting};
-use excaval::ppo::excavator::{ExcavatorConfig, RewardMode};
-use excaval::ppo::{run, Hyper, PolicyFile, TrainConfig};
+use excaval::ppo::excavator::{ExcavatorConfig, ObsKind, RewardMode};
+use excaval::ppo::run::{load_checkpoint, Start};
+use excaval::ppo::{run, Hyper, Learner, PolicyFile, TrainConfig};
 
 use crate::common::{excaval, scorer, succeeded};
 
@@ -46,7 +47,7 @@ fn a_short_ppo_run_beats_a_random_policy_on_the_task() {
     // 20 updates of 8 × 256 steps: about 20 s on two cores.
     let outcome = run(
         &config(dir.path(), Hyper::default(), 40_960, 2),
-        None,
+        Start::Fresh,
         None,
         |_, _| {},
     )
@@ -90,14 +91,14 @@ fn ppo_runs_are_bit_identical_for_a_seed_whatever_the_threads() {
     );
     run(
         &config(a.path(), small_hyper(), 128, 1),
-        None,
+        Start::Fresh,
         None,
         |_, _| {},
     )
     .expect("trains");
     run(
         &config(b.path(), small_hyper(), 128, 2),
-        None,
+        Start::Fresh,
         None,
         |_, _| {},
     )
@@ -112,14 +113,20 @@ fn ppo_runs_are_bit_identical_for_a_seed_whatever_the_threads() {
 fn a_resumed_run_goes_on_from_its_checkpoint_and_refuses_other_settings() {
     let dir = tempfile::tempdir().expect("tmp");
     let first = config(dir.path(), small_hyper(), 128, 2);
-    run(&first, None, None, |_, _| {}).expect("trains");
-    let checkpoint = excaval::ppo::run::load_checkpoint(dir.path()).expect("checkpoint");
+    run(&first, Start::Fresh, None, |_, _| {}).expect("trains");
+    let checkpoint = load_checkpoint(dir.path()).expect("checkpoint");
     assert_eq!(checkpoint.learner.updates_done, 2);
     let longer = TrainConfig {
         total_steps: 256,
         ..first.clone()
     };
-    let outcome = run(&longer, Some(checkpoint.clone()), None, |_, _| {}).expect("resumes");
+    let outcome = run(
+        &longer,
+        Start::Resume(Box::new(checkpoint.clone())),
+        None,
+        |_, _| {},
+    )
+    .expect("resumes");
     assert_eq!(outcome.learner.updates_done, 4);
     assert_eq!(outcome.logs.first().map(|l| l.update), Some(3));
     let log = std::fs::read_to_string(dir.path().join("log.csv")).expect("log");
@@ -131,8 +138,69 @@ fn a_resumed_run_goes_on_from_its_checkpoint_and_refuses_other_settings() {
         },
         ..longer
     };
-    let err = run(&other, Some(checkpoint), None, |_, _| {}).expect_err("refused");
+    let err =
+        run(&other, Start::Resume(Box::new(checkpoint)), None, |_, _| {}).expect_err("refused");
     assert!(err.to_string().contains("--resume"), "{err}");
+}
+
+#[test]
+fn a_warm_started_run_takes_the_sources_policy_and_refuses_another_observation() {
+    let src = tempfile::tempdir().expect("tmp");
+    run(
+        &config(src.path(), small_hyper(), 128, 1),
+        Start::Fresh,
+        None,
+        |_, _| {},
+    )
+    .expect("trains");
+    let source = load_checkpoint(src.path()).expect("checkpoint");
+    let (obs, act) = (
+        source.learner.net.actor.inputs(),
+        source.learner.net.actor.outputs(),
+    );
+    let w = Learner::warm_started(obs, act, small_hyper(), 2, &source.learner).expect("same shape");
+    assert_eq!(w.net.actor, source.learner.net.actor);
+    assert_eq!(w.net.log_std, source.learner.net.log_std);
+    assert_eq!(w.obs_norm, source.learner.obs_norm);
+    let fresh = Learner::new(obs, act, small_hyper(), 2);
+    assert_eq!(w.net.critic, fresh.net.critic, "a fresh critic");
+    assert_eq!(w.reward_scale, fresh.reward_scale, "fresh reward scaling");
+    assert_eq!((w.updates_done, w.global_step), (0, 0));
+    let wider = Hyper {
+        hidden: vec![32, 32],
+        ..small_hyper()
+    };
+    let err = Learner::warm_started(obs, act, wider, 2, &source.learner).expect_err("refused");
+    assert!(err.to_string().contains("--warm-start"), "{err}");
+    // Another reward weighting and seed, the same observation.
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut warm = TrainConfig {
+        seed: 2,
+        total_steps: 64,
+        ..config(dir.path(), small_hyper(), 64, 1)
+    };
+    warm.env.weights = [2.0, 0.0, 0.0];
+    let outcome = run(
+        &warm,
+        Start::WarmStart(Box::new(source.clone())),
+        None,
+        |_, _| {},
+    )
+    .expect("warm-starts");
+    assert_eq!(outcome.learner.updates_done, 1, "its own schedule");
+    assert_eq!(outcome.learner.global_step, 64, "its own step count");
+    assert!(
+        outcome.learner.obs_norm.rms.count > source.learner.obs_norm.rms.count,
+        "the source's observation statistics, updated on"
+    );
+    let mut other = warm.clone();
+    other.env.observation = match warm.env.observation {
+        ObsKind::Paper => ObsKind::Goal,
+        ObsKind::Goal => ObsKind::Paper,
+    };
+    let err =
+        run(&other, Start::WarmStart(Box::new(source)), None, |_, _| {}).expect_err("refused");
+    assert!(err.to_string().contains("--warm-start"), "{err}");
 }
 
 #[test]
@@ -148,7 +216,7 @@ fn a_run_refuses_an_initial_sigma_that_is_not_a_positive_number() {
             128,
             1,
         );
-        let err = run(&c, None, None, |_, _| {}).expect_err("refused");
+        let err = run(&c, Start::Fresh, None, |_, _| {}).expect_err("refused");
         assert!(err.to_string().contains("initial σ"), "{bad}: {err}");
     }
     assert!(
