@@ -166,16 +166,15 @@ impl Learner {
         seed: u64,
         source: &Learner,
     ) -> Result<Self, PpoError> {
-        let shape = |h: &[usize], o: usize, a: usize| (h.to_vec(), o, a);
-        let theirs = shape(
-            &source.hyper.hidden,
+        let (ins, hidden, outs) = (
             source.net.actor.inputs(),
+            &source.hyper.hidden,
             source.net.actor.outputs(),
         );
-        if theirs != shape(&hyper.hidden, obs, act) {
+        if (ins, hidden, outs) != (obs, &hyper.hidden, act) {
             return Err(PpoError::Config(format!(
-                "--warm-start: the source's actor is {} → {:?} → {}, this run's {obs} → {:?} → {act}",
-                theirs.1, theirs.0, theirs.2, hyper.hidden
+                "--warm-start: the source's actor is {ins} → {hidden:?} → {outs}, this run's {obs} → {:?} → {act}",
+                hyper.hidden
             )));
         }
         let mut l = Self::new(obs, act, hyper, seed);
