@@ -78,6 +78,10 @@ pub struct EnvArgs {
     /// the last goal (off: the paper's reward).
     #[arg(long, env = "EXCAVAL_PPO_COMPLETION_CREDIT")]
     pub completion_credit: bool,
+    /// Discount per step of the completion credit (1: every step left at
+    /// full value).
+    #[arg(long, env = "EXCAVAL_PPO_CREDIT_DISCOUNT", default_value_t = 1.0)]
+    pub credit_discount: f64,
     /// Share of training episodes (0–1) that start along the course, at a
     /// moment of the scripted expert's drive of it (one every 5 s), instead
     /// of at its beginning (0: the paper's). Evaluation always starts at
@@ -276,6 +280,7 @@ fn env_config(reward: RewardMode, a: &EnvArgs) -> anyhow::Result<ExcavatorConfig
         goal_rule: a.goal_rule,
         goal_bonus: a.goal_bonus,
         completion_credit: a.completion_credit,
+        credit_discount: a.credit_discount,
         start_along: a.start_along,
         ..ExcavatorConfig::default()
     };
@@ -309,7 +314,7 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
     };
     let start = match (&a.resume, &a.warm_start) {
         (Some(dir), _) => Start::Resume(Box::new(excaval::ppo::run::load_checkpoint(dir)?)),
-        (None, Some(dir)) => Start::WarmStart(Box::new(excaval::ppo::run::load_checkpoint(dir)?)),
+        (None, Some(dir)) => excaval::ppo::run::warm_start_from(dir)?,
         (None, None) => Start::Fresh,
     };
     let total = excaval::ppo::run::total_updates(&config.hyper, config.total_steps);

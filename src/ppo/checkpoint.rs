@@ -24,6 +24,28 @@ pub struct LayerFile {
     pub b: Vec<f64>,
 }
 
+/// Where a warm-started run's policy came from (`--warm-start`): recorded
+/// in the run's checkpoint and policy file, so a policy says what it was
+/// fine-tuned from, and so on back to a run begun from scratch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BegunFrom {
+    /// The source run's folder, as it was given.
+    pub dir: String,
+    /// SHA-256 (hex) of the source's `checkpoint.json` as read.
+    pub checkpoint_sha256: String,
+    /// The source's reward mode (`task`, `dynamic`, `safety`,
+    /// `dynamic+safety`).
+    pub reward: String,
+    /// The source run's seed.
+    pub seed: u64,
+    /// Environment steps the source had trained.
+    pub global_step: u64,
+    /// SHA-256 of the scorer manifest the source trained with, if any.
+    pub scorer_fingerprint: Option<String>,
+    /// What the source itself was begun from (none: from scratch).
+    pub begun_from: Option<Box<BegunFrom>>,
+}
+
 /// A trained policy: normalisation, actor and critic, and what it was
 /// trained on. `action = clip(actor((clip((obs − mean)/√(var + eps), ±obs_clip))), ±1)`;
 /// every hidden layer is followed by ELU (α = 1), the last by nothing.
@@ -56,8 +78,13 @@ pub struct PolicyFile {
     pub env: serde_json::Value,
     /// The run's seed.
     pub seed: u64,
-    /// Environment steps it was trained for.
+    /// Environment steps it was trained for (since its warm start, if it
+    /// had one).
     pub global_step: u64,
+    /// The run its training began from (`--warm-start`); absent for a run
+    /// from scratch.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub begun_from: Option<BegunFrom>,
 }
 
 fn layers_out(m: &Mlp) -> Vec<LayerFile> {
@@ -121,6 +148,7 @@ impl PolicyFile {
             env,
             seed: l.seed,
             global_step: l.global_step,
+            begun_from: None,
         }
     }
 

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::PolicyFile;
+use super::checkpoint::{BegunFrom, PolicyFile};
 use super::env::{Env, VecEnv};
 use super::excavator::{ExcavatorConfig, ExcavatorEnv};
 use super::train::{Hyper, Learner, UpdateLog};
@@ -46,6 +46,10 @@ pub struct Checkpoint {
     pub config: TrainConfig,
     /// The learner.
     pub learner: Learner,
+    /// The run the learner was begun from (`--warm-start`); none from
+    /// scratch. Kept across `--resume`.
+    #[serde(default)]
+    pub begun_from: Option<BegunFrom>,
 }
 
 /// What a finished run returns.
@@ -129,9 +133,36 @@ fn write_json(path: &Path, value: &impl Serialize) -> Result<(), PpoError> {
 
 /// Read a run's checkpoint.
 pub fn load_checkpoint(dir: &Path) -> Result<Checkpoint, PpoError> {
+    read_checkpoint(dir).map(|(c, _)| c)
+}
+
+/// The checkpoint and the SHA-256 (hex) of its file's bytes.
+fn read_checkpoint(dir: &Path) -> Result<(Checkpoint, String), PpoError> {
+    use sha2::Digest;
     let path = dir.join("checkpoint.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| io(&path, e))?;
-    serde_json::from_str(&text).map_err(|e| io(&path, e))
+    let bytes = std::fs::read(&path).map_err(|e| io(&path, e))?;
+    let hash = sha2::Sha256::digest(&bytes);
+    let hex = hash.iter().map(|b| format!("{b:02x}")).collect();
+    let checkpoint = serde_json::from_slice(&bytes).map_err(|e| io(&path, e))?;
+    Ok((checkpoint, hex))
+}
+
+/// A [`Start::WarmStart`] from the run in `dir`, with its provenance.
+pub fn warm_start_from(dir: &Path) -> Result<Start, PpoError> {
+    let (source, checkpoint_sha256) = read_checkpoint(dir)?;
+    let from = BegunFrom {
+        dir: dir.display().to_string(),
+        checkpoint_sha256,
+        reward: source.config.env.reward.name().to_string(),
+        seed: source.config.seed,
+        global_step: source.learner.global_step,
+        scorer_fingerprint: source.config.scorer_fingerprint.clone(),
+        begun_from: source.begun_from.clone().map(Box::new),
+    };
+    Ok(Start::WarmStart {
+        source: Box::new(source),
+        from,
+    })
 }
 
 /// Build the run's environments; the first builds the starts (the warm-up
@@ -204,8 +235,15 @@ pub enum Start {
     /// statistics — with a fresh critic, optimisers, reward scaling and
     /// schedule (`Learner::warm_started`): `--warm-start`, e.g. a
     /// `dynamic+safety` run begun from a `task` policy that already drives
-    /// the course. The source must observe what this run observes.
-    WarmStart(Box<Checkpoint>),
+    /// the course. The source must observe what this run observes; `from`
+    /// is recorded in the run's checkpoint and policy file
+    /// ([`warm_start_from`] builds both).
+    WarmStart {
+        /// The source run's checkpoint.
+        source: Box<Checkpoint>,
+        /// Where it came from.
+        from: BegunFrom,
+    },
 }
 
 /// Train (fresh, resumed or warm-started, as `start` says), writing the
@@ -225,7 +263,7 @@ pub fn run(
         None => return Err(PpoError::Config("no environments".into())),
     };
     let parts = envs.first().map(|e| e.reward_parts()).unwrap_or_default();
-    let mut learner = match start {
+    let (mut learner, begun_from) = match start {
         Start::Resume(c) => {
             if c.config.env != config.env || c.config.hyper != config.hyper {
                 return Err(PpoError::Config(
@@ -238,18 +276,28 @@ pub fn run(
                     "--resume: the checkpoint was trained with another scorer (manifest fingerprint differs)".into(),
                 ));
             }
-            c.learner
+            (c.learner, c.begun_from)
         }
-        Start::WarmStart(c) => {
-            if c.config.env.observation != config.env.observation {
+        Start::WarmStart { source, from } => {
+            if source.config.env.observation != config.env.observation {
                 return Err(PpoError::Config(format!(
                     "--warm-start: the source observes {:?}, this run {:?}",
-                    c.config.env.observation, config.env.observation
+                    source.config.env.observation, config.env.observation
                 )));
             }
-            Learner::warm_started(obs, act, config.hyper.clone(), config.seed, &c.learner)?
+            let learner = Learner::warm_started(
+                obs,
+                act,
+                config.hyper.clone(),
+                config.seed,
+                &source.learner,
+            )?;
+            (learner, Some(from))
         }
-        Start::Fresh => Learner::new(obs, act, config.hyper.clone(), config.seed),
+        Start::Fresh => (
+            Learner::new(obs, act, config.hyper.clone(), config.seed),
+            None,
+        ),
     };
     let total = total_updates(&config.hyper, config.total_steps);
     let log_path = config.out.join("log.csv");
@@ -292,9 +340,13 @@ pub fn run(
             &Checkpoint {
                 config: config.clone(),
                 learner: learner.clone(),
+                begun_from: begun_from.clone(),
             },
         )?;
-        let policy = PolicyFile::from_learner(&learner, env_json.clone());
+        let policy = PolicyFile {
+            begun_from: begun_from.clone(),
+            ..PolicyFile::from_learner(&learner, env_json.clone())
+        };
         policy.save(&config.out.join("policy.json"))?;
         super::onnx::save_policy_onnx(&policy, &config.out.join("policy.onnx"))?;
     }

@@ -69,6 +69,16 @@ pub fn dense_reward(c: &crate::score::manifest::Calibration, m: f64) -> f64 {
     1.0 - (m.max(full) / full).ln() / span
 }
 
+/// Σ_{k=1}^{n} γᵏ: the weight of n steps after this one, each discounted
+/// by γ per step (n when γ = 1).
+fn discounted_steps(n: usize, gamma: f64) -> f64 {
+    if gamma >= 1.0 {
+        n as f64
+    } else {
+        gamma * (1.0 - gamma.powi(n.min(i32::MAX as usize) as i32)) / (1.0 - gamma)
+    }
+}
+
 /// The environment's settings; recorded in every policy file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -108,6 +118,14 @@ pub struct ExcavatorConfig {
     /// paper's, where completing ends the stream of positive rewards and so
     /// costs return).
     pub completion_credit: bool,
+    /// Per-step discount of the completion credit, in (0, 1]: the step k
+    /// after completing is credited γᵏ times its part, so the credit is the
+    /// discounted return of the steps it replaces, as the learner values
+    /// them (1: every step left at full value, sessions 12–16 — for a
+    /// learner with γ < 1 that pays finishing far more than standing at the
+    /// last goal would, up to (max_steps − steps)·(1 − γ) times, a premium
+    /// on haste; docs/PPO.md).
+    pub credit_discount: f64,
     /// Share of training episodes, in [0, 1], that start along the course
     /// — at a moment of the scripted expert's drive of it, one of every
     /// [`START_SPACING`] s, drawn from the reset seed — instead of at its
@@ -133,6 +151,7 @@ impl Default for ExcavatorConfig {
             goal_scale: 10.0,
             goal_bonus: 0.0,
             completion_credit: false,
+            credit_discount: 1.0,
             start_along: 0.0,
         }
     }
@@ -160,6 +179,9 @@ impl ExcavatorConfig {
         if !(self.engine_speed.is_finite() && self.engine_speed > 0.0) {
             return bad("engine_speed must be a positive rpm");
         }
+        if !(self.credit_discount > 0.0 && self.credit_discount <= 1.0) {
+            return bad("credit_discount must be in (0, 1]");
+        }
         if !(0.0..=1.0).contains(&self.start_along) {
             return bad("start_along must be a share in [0, 1]");
         }
@@ -185,7 +207,9 @@ impl ExcavatorConfig {
         learned: [f64; 2],
     ) -> [f64; 3] {
         let left = match (completed_at, self.completion_credit) {
-            (Some(steps), true) => self.max_steps.saturating_sub(steps) as f64,
+            (Some(steps), true) => {
+                discounted_steps(self.max_steps.saturating_sub(steps), self.credit_discount)
+            }
             _ => 0.0,
         };
         let goal = 1.0 - d / self.goal_scale + self.goal_bonus * reached as f64;
@@ -251,11 +275,47 @@ mod tests {
             shaped.reward_parts(0.5, 1, Some(1_200), learned),
             [5.95, 0.5, -0.25],
         );
-        let bad = ExcavatorConfig {
-            goal_bonus: f64::NAN,
-            ..ExcavatorConfig::default()
+        // Discounted: the step k after completing weighs γᵏ, so 3 steps left
+        // at γ = 0.5 weigh 0.5 + 0.25 + 0.125.
+        let discounted = ExcavatorConfig {
+            credit_discount: 0.5,
+            ..shaped.clone()
         };
-        assert!(bad.validate().is_err());
+        close(
+            discounted.reward_parts(0.5, 1, Some(997), learned),
+            [5.95 + 0.875, 0.5 * 1.875, -0.25 * 1.875],
+        );
+        // At the learner's γ the credit is the discounted return of standing
+        // at the last goal: R_G = 1 a step for 700 steps, summed step by step.
+        let at_gamma = ExcavatorConfig {
+            credit_discount: 0.99,
+            ..shaped.clone()
+        };
+        let standing: f64 = (1..=700).map(|k| 0.99f64.powi(k)).sum();
+        close(
+            at_gamma.reward_parts(0.0, 0, Some(300), [0.0; 2]),
+            [1.0 + standing, 0.0, 0.0],
+        );
+        for bad in [
+            ExcavatorConfig {
+                goal_bonus: f64::NAN,
+                ..ExcavatorConfig::default()
+            },
+            ExcavatorConfig {
+                credit_discount: 0.0,
+                ..ExcavatorConfig::default()
+            },
+            ExcavatorConfig {
+                credit_discount: f64::NAN,
+                ..ExcavatorConfig::default()
+            },
+            ExcavatorConfig {
+                credit_discount: 1.5,
+                ..ExcavatorConfig::default()
+            },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
     }
 
     #[test]

@@ -4,7 +4,7 @@
 
 use excaval::ppo::eval::{episodes, summarise, Acting};
 use excaval::ppo::excavator::{ExcavatorConfig, ObsKind, RewardMode};
-use excaval::ppo::run::{load_checkpoint, Start};
+use excaval::ppo::run::{load_checkpoint, warm_start_from, Start};
 use excaval::ppo::{run, Hyper, Learner, PolicyFile, TrainConfig};
 
 use crate::common::{excaval, scorer, succeeded};
@@ -182,7 +182,7 @@ fn a_warm_started_run_takes_the_sources_policy_and_refuses_another_observation()
     warm.env.weights = [2.0, 0.0, 0.0];
     let outcome = run(
         &warm,
-        Start::WarmStart(Box::new(source.clone())),
+        warm_start_from(src.path()).expect("source"),
         None,
         |_, _| {},
     )
@@ -198,9 +198,76 @@ fn a_warm_started_run_takes_the_sources_policy_and_refuses_another_observation()
         ObsKind::Paper => ObsKind::Goal,
         ObsKind::Goal => ObsKind::Paper,
     };
-    let err =
-        run(&other, Start::WarmStart(Box::new(source)), None, |_, _| {}).expect_err("refused");
+    let err = run(
+        &other,
+        warm_start_from(src.path()).expect("source"),
+        None,
+        |_, _| {},
+    )
+    .expect_err("refused");
     assert!(err.to_string().contains("--warm-start"), "{err}");
+}
+
+#[test]
+fn a_warm_started_policy_records_its_source_and_keeps_it_when_resumed() {
+    use sha2::Digest;
+    let src = tempfile::tempdir().expect("tmp");
+    run(
+        &config(src.path(), small_hyper(), 64, 1),
+        Start::Fresh,
+        None,
+        |_, _| {},
+    )
+    .expect("trains");
+    let bytes = std::fs::read(src.path().join("checkpoint.json")).expect("checkpoint");
+    let hex: String = sha2::Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    let fresh = PolicyFile::load(&src.path().join("policy.json")).expect("policy");
+    assert_eq!(fresh.begun_from, None, "a run from scratch names no source");
+    let dir = tempfile::tempdir().expect("tmp");
+    let warm = TrainConfig {
+        seed: 2,
+        ..config(dir.path(), small_hyper(), 64, 1)
+    };
+    let start = warm_start_from(src.path()).expect("source");
+    run(&warm, start, None, |_, _| {}).expect("warm-starts");
+    let policy = PolicyFile::load(&dir.path().join("policy.json")).expect("policy");
+    let from = policy.begun_from.clone().expect("the source is recorded");
+    assert_eq!(
+        from.checkpoint_sha256, hex,
+        "the source's checkpoint as read"
+    );
+    assert_eq!(
+        (from.reward.as_str(), from.seed, from.global_step),
+        ("task", 1, 64)
+    );
+    assert_eq!(from.begun_from, None);
+    // Resumed to more steps, the run still says where it began.
+    let longer = TrainConfig {
+        total_steps: 128,
+        ..warm.clone()
+    };
+    let resumed = load_checkpoint(dir.path()).expect("checkpoint");
+    run(&longer, Start::Resume(Box::new(resumed)), None, |_, _| {}).expect("resumes");
+    let again = PolicyFile::load(&dir.path().join("policy.json")).expect("policy");
+    assert_eq!(again.global_step, 128);
+    assert_eq!(again.begun_from, Some(from.clone()));
+    // A third generation names the chain.
+    let third = tempfile::tempdir().expect("tmp");
+    let start = warm_start_from(dir.path()).expect("source");
+    run(
+        &config(third.path(), small_hyper(), 64, 1),
+        start,
+        None,
+        |_, _| {},
+    )
+    .expect("warm-starts");
+    let chain = PolicyFile::load(&third.path().join("policy.json")).expect("policy");
+    let first = chain.begun_from.expect("source");
+    assert_eq!(first.global_step, 128);
+    assert_eq!(first.begun_from.as_deref(), Some(&from));
 }
 
 #[test]
