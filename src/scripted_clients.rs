@@ -236,10 +236,18 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                 event: SimEvent::Exercise { event },
                 ..
             } => match event {
-                ExerciseEvent::GatePassed { gate } => next_gate = gate + 1,
+                ExerciseEvent::GatePassed { gate } => {
+                    next_gate = gate + 1;
+                    if let Some(p) = pilot.as_mut() {
+                        p.on_exercise_event(&event);
+                    }
+                }
                 ExerciseEvent::ArcRestarted { expected_gate, .. } => {
                     next_gate = expected_gate;
                     restarts += 1.0;
+                    if let Some(p) = pilot.as_mut() {
+                        p.on_exercise_event(&event);
+                    }
                 }
                 _ => {}
             },

@@ -13,7 +13,7 @@
 use super::policies::OfferedPolicy;
 use crate::ppo::pilot::PolicyPilot;
 use crate::ppo::PpoError;
-use crate::sim::{Course, Setpoints, StepOutput};
+use crate::sim::{Course, Setpoints, SimEvent, StepOutput};
 
 /// A policy driving one session attempt.
 #[derive(Debug, Clone)]
@@ -48,6 +48,13 @@ impl Autopilot {
 
     /// The setpoints of the step after `o` (the simulator's latest output).
     pub(crate) fn setpoints(&mut self, o: &StepOutput) -> Setpoints {
+        // The step's exercise events first: they move a `gates` policy's
+        // goal (idempotent, should the same output come twice).
+        for e in &o.events {
+            if let SimEvent::Exercise { event } = e {
+                self.pilot.on_exercise_event(event);
+            }
+        }
         if let Some(sp) =
             self.pilot
                 .on_state(o.time, &o.joints, o.tip, &o.bodies, o.metrics.engine_rpm)
@@ -125,5 +132,39 @@ mod tests {
         assert!((acted - 5.0 * 6.0 * dt).abs() < 1.5 * dt, "{acted}");
         let swung = sim.output().joints[0].angle - swing;
         assert!(swung > 1e-3, "the policy swung left: {swung}");
+    }
+
+    /// The committed `dynamic+safety` policy (trained under the exercise's
+    /// `gates` rule) drives its course to the end as a live pilot: its goal
+    /// follows the session's gates through the exercise events, as in
+    /// training, and the session's own start (the dial turned, the engine
+    /// waited for) does not throw it off.
+    #[test]
+    fn the_committed_policy_completes_its_course_as_a_pilot() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models/policies/dynamic-safety.json");
+        let file = crate::ppo::PolicyFile::load(&path).expect("the committed policy");
+        let offered = OfferedPolicy::new("dynamic-safety", file).expect("it can pilot");
+        let mut sim = Sim::new(SimConfig::default(), offered.config.course_seed).expect("sim");
+        let mut ap =
+            Autopilot::new(&offered, sim.course().clone(), sim.config().dt).expect("pilot");
+        while !ap.done(sim.output().time) && !sim.output().done {
+            let sp = ap.setpoints(sim.output());
+            sim.step(&sp);
+        }
+        let gates = sim.course().gates.len();
+        assert_eq!(sim.next_gate(), gates, "the course completed");
+        assert!(sim.output().done, "the session ended with it");
+        // The last step's events (the last gate) reach the pilot too.
+        ap.setpoints(sim.output());
+        assert_eq!(ap.pilot.goals(), gates);
+        assert!(ap.pilot.finished());
+        let m = &sim.output().metrics;
+        let infractions = m.poles_touched
+            + m.poles_fell
+            + m.balls_knocked
+            + m.equipment_collisions
+            + m.environment_collisions;
+        assert_eq!(infractions, 0.0, "{m:?}");
     }
 }

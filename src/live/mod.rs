@@ -323,8 +323,8 @@ impl Hub {
         &self.config
     }
 
-    /// Open a session for `trainee_id` on the course from `seed` (random
-    /// when `None`), driven by the policy named `pilot` when given (its
+    /// Open a session for `trainee_id` on the course from `seed` (when
+    /// `None`: the pilot's training course, else random), driven by the policy named `pilot` when given (its
     /// setpoints are then ignored). The `welcome` is the first message on
     /// `reliable`.
     pub fn open(
@@ -350,7 +350,11 @@ impl Hub {
             self.stats.refused_capacity.fetch_add(1, Ordering::Relaxed);
             return Err(LiveError::Capacity { max });
         }
-        let seed = seed.unwrap_or_else(|| rand::rng().random_range(0..1u64 << 53));
+        // A policy is trained on one course (its `course_seed`, the paper's
+        // fixed goal): a piloted session without a seed runs on that one.
+        let seed = seed
+            .or(pilot.as_ref().map(|p| p.config.course_seed))
+            .unwrap_or_else(|| rand::rng().random_range(0..1u64 << 53));
         let input = Arc::new(Mutex::new(Input::default()));
         let (state_tx, state_rx) = state_slot();
         let (rel_tx, rel_rx) = mpsc::channel(self.config.reliable_capacity);

@@ -6,9 +6,9 @@
 
 use super::checkpoint::{Policy, PolicyFile};
 use super::excavator::ExcavatorConfig;
-use super::observe::{observation, tracked_points, GoalTracker, ObsInput};
+use super::observe::{gate_centre, observation, tracked_points, GoalRule, GoalTracker, ObsInput};
 use super::PpoError;
-use crate::sim::{BodyPose, Course, JointState, Setpoints};
+use crate::sim::{BodyPose, Course, ExerciseEvent, JointState, Setpoints};
 
 /// The policy and where its episode stands.
 #[derive(Debug, Clone)]
@@ -16,7 +16,13 @@ pub struct PolicyPilot {
     policy: Policy,
     config: ExcavatorConfig,
     course: Course,
+    /// The `ball` rule's goals.
     goals: GoalTracker,
+    /// The `gates` rule's: the session's next gate, as its exercise events
+    /// move it ([`PolicyPilot::on_exercise_event`]).
+    next_gate: usize,
+    /// The `gates` rule's: which gates the session has passed.
+    met: Vec<bool>,
     /// Tracked points and time at the last action.
     last: Option<([[f64; 3]; 3], f64)>,
     actions: usize,
@@ -29,14 +35,6 @@ impl PolicyPilot {
     /// `observation`, four actions). Returns those settings.
     pub fn check(file: &PolicyFile) -> Result<ExcavatorConfig, PpoError> {
         let config = file.env_config()?;
-        if config.goal_rule != super::observe::GoalRule::Ball {
-            // A `state` frame does not say which gate is next; following
-            // the session's gates would need its exercise events.
-            return Err(PpoError::Config(format!(
-                "the policy was trained with the `{}` goal rule; a pilot follows the `ball` rule only",
-                config.goal_rule.name()
-            )));
-        }
         let policy = file.policy()?;
         let width = observation(
             config.observation,
@@ -67,8 +65,10 @@ impl PolicyPilot {
         Ok(Self {
             policy: file.policy()?,
             config,
+            met: vec![false; course.gates.len()],
             course,
             goals: GoalTracker::default(),
+            next_gate: 0,
             last: None,
             actions: 0,
             running: false,
@@ -80,9 +80,45 @@ impl PolicyPilot {
         &self.config
     }
 
-    /// Goals reached.
+    /// Goals reached: under the `ball` rule the gate centres come within
+    /// its radius, under `gates` the gates the session has passed.
     pub fn goals(&self) -> usize {
-        self.goals.reached
+        match self.config.goal_rule {
+            GoalRule::Ball => self.goals.reached,
+            GoalRule::Gates => self.met.iter().filter(|m| **m).count(),
+        }
+    }
+
+    /// One of the session's exercise events (a `state` frame does not say
+    /// which gate is next; the events do, and are never dropped): a gate
+    /// passed makes the one after it the `gates` rule's goal, an arc
+    /// restart sends it back to the arc's first gate, as the simulator's
+    /// exercise does. The `ball` rule ignores them.
+    pub fn on_exercise_event(&mut self, event: &ExerciseEvent) {
+        match *event {
+            ExerciseEvent::GatePassed { gate } => {
+                if let Some(m) = self.met.get_mut(gate) {
+                    *m = true;
+                }
+                self.next_gate = gate + 1;
+            }
+            ExerciseEvent::ArcRestarted { arc, .. } => {
+                self.next_gate = self.course.arc_gates(arc).start;
+            }
+            _ => {}
+        }
+    }
+
+    /// The current goal, world, m (the last gate once all are reached).
+    pub fn goal(&self) -> [f64; 3] {
+        match self.config.goal_rule {
+            GoalRule::Ball => self.goals.goal(&self.course),
+            GoalRule::Gates => gate_centre(
+                &self.course,
+                self.next_gate
+                    .min(self.course.gates.len().saturating_sub(1)),
+            ),
+        }
     }
 
     /// Actions taken.
@@ -90,9 +126,14 @@ impl PolicyPilot {
         self.actions
     }
 
-    /// Every goal reached, or the episode's step limit used up.
+    /// Every goal reached (the `gates` rule: the course completed), or the
+    /// episode's step limit used up.
     pub fn finished(&self) -> bool {
-        self.goals.done(&self.course) || self.actions >= self.config.max_steps
+        let done = match self.config.goal_rule {
+            GoalRule::Ball => self.goals.done(&self.course),
+            GoalRule::Gates => self.next_gate >= self.course.gates.len(),
+        };
+        done || self.actions >= self.config.max_steps
     }
 
     /// One `state` frame (and the engine speed of the latest `score`
@@ -124,8 +165,10 @@ impl PolicyPilot {
         if time + 1e-9 < at + period || self.finished() {
             return None;
         }
-        self.goals
-            .update(&self.course, &tip, self.config.goal_radius);
+        if self.config.goal_rule == GoalRule::Ball {
+            self.goals
+                .update(&self.course, &tip, self.config.goal_radius);
+        }
         let obs = observation(
             self.config.observation,
             &ObsInput {
@@ -134,7 +177,7 @@ impl PolicyPilot {
                 tip,
                 prev,
                 dt: time - at,
-                goal: self.goals.goal(&self.course),
+                goal: self.goal(),
             },
         );
         self.last = Some((now, time));
@@ -145,5 +188,72 @@ impl PolicyPilot {
     fn policy_action(&self, obs: &[f64]) -> [f64; 4] {
         let a = self.policy.act(obs);
         std::array::from_fn(|k| a.get(k).copied().unwrap_or(0.0))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ppo::excavator::ExcavatorConfig;
+    use crate::ppo::observe::gate_centre;
+    use crate::ppo::{Hyper, Learner};
+
+    fn pilot(goal_rule: GoalRule) -> PolicyPilot {
+        let hyper = Hyper {
+            hidden: vec![4],
+            ..Hyper::default()
+        };
+        let env = ExcavatorConfig {
+            goal_rule,
+            ..ExcavatorConfig::default()
+        };
+        let file = PolicyFile::from_learner(
+            &Learner::new(19, 4, hyper, 1),
+            serde_json::to_value(&env).expect("json"),
+        );
+        let course = Course::generate(&crate::sim::CourseParams::default(), 1).expect("course");
+        PolicyPilot::new(&file, course).expect("a pilot")
+    }
+
+    #[test]
+    fn a_gates_pilot_aims_at_the_sessions_next_gate_as_its_events_move_it() {
+        let mut p = pilot(GoalRule::Gates);
+        let course = p.course.clone();
+        let centre = |g| gate_centre(&course, g);
+        assert_eq!(p.goal(), centre(0));
+        p.on_exercise_event(&ExerciseEvent::GatePassed { gate: 0 });
+        assert_eq!((p.goal(), p.goals()), (centre(1), 1));
+        // Into the second gate of a two-gate arc, then a restart of it.
+        let arc = (0..course.params.arcs)
+            .find(|&a| course.arc_gates(a).len() >= 2 && course.arc_gates(a).start > 0)
+            .expect("an arc of two gates after the first");
+        let gates = course.arc_gates(arc);
+        p.on_exercise_event(&ExerciseEvent::GatePassed { gate: gates.start });
+        assert_eq!(p.goal(), centre(gates.start + 1));
+        p.on_exercise_event(&ExerciseEvent::ArcRestarted {
+            arc,
+            expected_gate: gates.start + 1,
+        });
+        assert_eq!(
+            p.goal(),
+            centre(gates.start),
+            "back to the arc's first gate"
+        );
+        assert_eq!(p.goals(), 2, "a gate once passed stays passed");
+        assert!(!p.finished());
+        for g in 0..course.gates.len() {
+            p.on_exercise_event(&ExerciseEvent::GatePassed { gate: g });
+        }
+        assert!(p.finished(), "the course completed");
+        assert_eq!(p.goals(), course.gates.len());
+        assert_eq!(p.goal(), centre(course.gates.len() - 1), "the last gate");
+    }
+
+    #[test]
+    fn a_ball_pilot_ignores_the_exercise_events() {
+        let mut p = pilot(GoalRule::Ball);
+        let first = p.goal();
+        p.on_exercise_event(&ExerciseEvent::GatePassed { gate: 0 });
+        assert_eq!((p.goal(), p.goals()), (first, 0));
     }
 }

@@ -218,21 +218,27 @@ async fn without_a_policies_folder_nothing_is_offered_and_every_pilot_is_unknown
     server.stop().await.expect("stops");
 }
 
-/// A live pilot follows the ball rule only (a `state` frame does not say
-/// which gate is next): a policy trained under the `gates` rule is refused
-/// with the reason, not driven by a rule it was not trained for.
+/// A policy trained under the exercise's `gates` rule can pilot (its goal
+/// follows the session's exercise events, `ppo::pilot`), and one whose
+/// settings do not validate cannot.
 #[test]
-fn a_policy_of_the_gates_goal_rule_is_refused_as_a_pilot() {
+fn a_policy_of_the_gates_goal_rule_can_pilot_and_a_bad_one_cannot() {
     use excaval::ppo::excavator::GoalRule;
     use excaval::ppo::pilot::PolicyPilot;
     let mut file = fixture();
-    assert!(PolicyPilot::check(&file).is_ok());
     let env = ExcavatorConfig {
         max_steps: MAX_STEPS,
         goal_rule: GoalRule::Gates,
         ..Default::default()
     };
     file.env = serde_json::to_value(&env).expect("json");
+    let config = PolicyPilot::check(&file).expect("a gates policy pilots");
+    assert_eq!(config.goal_rule, GoalRule::Gates);
+    let bad = ExcavatorConfig {
+        max_steps: 0,
+        ..env
+    };
+    file.env = serde_json::to_value(&bad).expect("json");
     let err = PolicyPilot::check(&file).expect_err("refused");
-    assert!(err.to_string().contains("`gates` goal rule"), "{err}");
+    assert!(err.to_string().contains("max_steps"), "{err}");
 }

@@ -513,7 +513,10 @@ fn the_committed_policy_loads_runs_and_its_onnx_is_its_export() {
     let scorer = scorer();
     let r =
         &episodes(Some(&policy), &env, Some(&scorer), Acting::Mean, 1, 0).expect("an episode")[0];
-    assert_eq!(r.steps, env.max_steps, "{r:?}");
+    // What docs/PPO.md says of it: the course completed, no infraction.
+    assert_eq!((r.goals, r.goals_total), (10, 10), "{r:?}");
+    assert!(r.steps < env.max_steps, "{r:?}");
+    assert_eq!(r.infractions_total, 0.0, "{r:?}");
 }
 
 /// Table 5 and the committed policy are the committed scorer's: when the
