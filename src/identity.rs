@@ -83,8 +83,16 @@ pub fn credential_hash(credential: &str) -> String {
         .filter(|c| c.is_ascii_alphanumeric())
         .map(|c| c.to_ascii_uppercase())
         .collect();
-    let digest = Sha256::digest(normal.as_bytes());
-    digest.iter().map(|b| format!("{b:02x}")).collect()
+    sha256_hex(normal.as_bytes())
+}
+
+/// SHA-256 of `bytes`, lower-case hex (64 characters): credentials' stored
+/// form and the fingerprints of files (a scorer manifest, a checkpoint).
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 /// Constant-time equality of two secrets (tokens, hashes): the time taken

@@ -234,10 +234,7 @@ fn scorer(
         .with_context(|| format!("loading the learned scorer from {}", models.display()))?;
     let bytes =
         std::fs::read(&manifest).with_context(|| format!("reading {}", manifest.display()))?;
-    use sha2::Digest;
-    let hash = sha2::Sha256::digest(&bytes);
-    let hex: String = hash.iter().map(|b| format!("{b:02x}")).collect();
-    Ok(Some((scorer, hex)))
+    Ok(Some((scorer, excaval::identity::sha256_hex(&bytes))))
 }
 
 /// The command-line flags of the reward's options off their defaults (the

@@ -138,13 +138,10 @@ pub fn load_checkpoint(dir: &Path) -> Result<Checkpoint, PpoError> {
 
 /// The checkpoint and the SHA-256 (hex) of its file's bytes.
 fn read_checkpoint(dir: &Path) -> Result<(Checkpoint, String), PpoError> {
-    use sha2::Digest;
     let path = dir.join("checkpoint.json");
     let bytes = std::fs::read(&path).map_err(|e| io(&path, e))?;
-    let hash = sha2::Sha256::digest(&bytes);
-    let hex = hash.iter().map(|b| format!("{b:02x}")).collect();
     let checkpoint = serde_json::from_slice(&bytes).map_err(|e| io(&path, e))?;
-    Ok((checkpoint, hex))
+    Ok((checkpoint, crate::identity::sha256_hex(&bytes)))
 }
 
 /// A [`Start::WarmStart`] from the run in `dir`, with its provenance.

@@ -210,7 +210,6 @@ fn a_warm_started_run_takes_the_sources_policy_and_refuses_another_observation()
 
 #[test]
 fn a_warm_started_policy_records_its_source_and_keeps_it_when_resumed() {
-    use sha2::Digest;
     let src = tempfile::tempdir().expect("tmp");
     run(
         &config(src.path(), small_hyper(), 64, 1),
@@ -220,10 +219,7 @@ fn a_warm_started_policy_records_its_source_and_keeps_it_when_resumed() {
     )
     .expect("trains");
     let bytes = std::fs::read(src.path().join("checkpoint.json")).expect("checkpoint");
-    let hex: String = sha2::Sha256::digest(&bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
+    let hex = excaval::identity::sha256_hex(&bytes);
     let fresh = PolicyFile::load(&src.path().join("policy.json")).expect("policy");
     assert_eq!(fresh.begun_from, None, "a run from scratch names no source");
     let dir = tempfile::tempdir().expect("tmp");
