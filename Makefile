@@ -70,7 +70,7 @@ models: setup $(MODELS_VENV)/.installed
 	./target/release/excaval simulate --operators 40 --sessions 3 --seed 7 --db models/build/population.db
 	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
 	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ..
-	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ../paper --features paper --reference prior --dynamic-score kl --teacher-forcing 1 --decoder-first-point 1 --free-bits-dynamics 0
+	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ../paper --features paper --reference prior --dynamic-score kl --teacher-forcing 1 --decoder-first-point 1 --free-bits-dynamics 0 --normalisation minmax
 
 # The fidelity report (issue #13 §4): the default synthetic population (40
 # operators, seed 7) side by side with the real Vortex sessions, into

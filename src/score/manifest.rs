@@ -73,9 +73,13 @@ pub struct DynamicsSpec {
     pub kinds: Vec<FeatureKind>,
     /// What the dynamic score measures; the calibration is in its unit.
     pub score: DynamicScore,
-    /// Min–max normalisation: training minimum per feature (%).
+    /// Normalisation, per feature, in the feature's unit: the value that
+    /// maps to 0 (x' = (x − min) / (max − min)). With the pipeline's
+    /// `standard` scaling (ours since session 17) the training experts'
+    /// mean; with `minmax` (the paper's configuration) their minimum.
     pub min: Vec<f64>,
-    /// Training maximum per feature (%).
+    /// The value that maps to 1: the training experts' mean + one standard
+    /// deviation (`standard`) or their maximum (`minmax`).
     pub max: Vec<f64>,
     /// Latent size.
     pub latent: usize,

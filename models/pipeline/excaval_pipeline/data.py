@@ -140,8 +140,8 @@ class TrainingData:
     train_sessions: list[ResampledSession]  # the train operators' expert sessions: fit, p_E, normalisation
     tune_sessions: list[ResampledSession]  # every tune session: early stopping (experts), calibration
     test_sessions: list[ResampledSession]  # every test session: every reported figure
-    feature_min: FloatArray  # min–max normalisation of the dynamics features,
-    feature_max: FloatArray  # from the training experts' points
+    feature_min: FloatArray  # the values the dynamics features map to 0 and to 1
+    feature_max: FloatArray  # (`feature_scale`), from the training experts' points
     expert_range: list[list[float]]  # per dynamics feature: training experts' 5th–95th percentile
 
 
@@ -262,7 +262,8 @@ def safety_at(counters: FloatArray, end: int, window: int, counts: str = "sessio
 
 
 def normalise(x: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
-    """Min–max with the training statistics (a constant feature maps to 0)."""
+    """(x − lo) / (hi − lo) with the training statistics (`feature_scale`;
+    a constant feature maps to 0)."""
     span = np.where(hi > lo, hi - lo, 1.0)
     scaled: FloatArray = (x - lo) / span
     return scaled
@@ -325,6 +326,23 @@ def split_operators(sessions: Sequence[Session], seed: int) -> Splits:
     return Splits(seed, sorted(e[0] + o[0]), sorted(e[1] + o[1]), sorted(e[2] + o[2]))
 
 
+# How the dynamics features are scaled (`TrainSettings.normalisation`).
+NORMALISATIONS = ("standard", "minmax")
+
+
+def feature_scale(pts: FloatArray, normalisation: str) -> tuple[FloatArray, FloatArray]:
+    """The values each dynamics feature maps to 0 and to 1 (`normalise`,
+    the manifest's ``dynamics.min`` and ``dynamics.max``), from the training
+    experts' points: their mean and mean + one standard deviation
+    (``standard``), or their minimum and maximum (``minmax``)."""
+    if normalisation == "standard":
+        mean: FloatArray = pts.mean(axis=0)
+        return mean, mean + pts.std(axis=0)
+    if normalisation == "minmax":
+        return pts.min(axis=0), pts.max(axis=0)
+    raise ValueError(f"unknown normalisation {normalisation!r}: one of {', '.join(NORMALISATIONS)}")
+
+
 # What the test split should hold for its figures to mean something
 # (issue #14): fewer is reported, not refused (small test data).
 MIN_TEST_EXPERT_SESSIONS = 8
@@ -368,6 +386,9 @@ def load(csv_path: str, settings: TrainSettings) -> TrainingData:
     w = settings.window
     late = np.concatenate([s.dynamic[w:] if len(s.dynamic) > w else s.dynamic for s in train])
     ranges = [[float(np.percentile(late[:, j], 5)), float(np.percentile(late[:, j], 95))] for j in range(late.shape[1])]
+    if settings.normalisation not in NORMALISATIONS:
+        raise SystemExit(f"unknown normalisation {settings.normalisation!r}: one of {', '.join(NORMALISATIONS)}")
+    lo, hi = feature_scale(pts, settings.normalisation)
     return TrainingData(
         source=os.path.basename(csv_path),
         fingerprint=fingerprint,
@@ -377,8 +398,8 @@ def load(csv_path: str, settings: TrainSettings) -> TrainingData:
         train_sessions=train,
         tune_sessions=tune,
         test_sessions=test,
-        feature_min=pts.min(axis=0),
-        feature_max=pts.max(axis=0),
+        feature_min=lo,
+        feature_max=hi,
         expert_range=ranges,
     )
 

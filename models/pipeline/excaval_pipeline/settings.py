@@ -66,6 +66,14 @@ class TrainSettings:
     # The share of training batches decoded with teacher forcing (the rest
     # free-running).
     teacher_forcing: float = 0.0
+    # How the dynamics features are scaled (`data.NORMALISATIONS`):
+    # "standard" (by the train split's experts' mean and standard deviation
+    # over all their points) or "minmax" (by their minimum and maximum, the
+    # paper's configuration and ours until session 17: the engine-off start
+    # and the averages' first seconds set the range, so the torque average's
+    # running level, 26–31 % for the experts, was 5 % of its scale and the
+    # score could not see a heavy load; models/README.md).
+    normalisation: str = "standard"
 
     def paper(self) -> TrainSettings:
         """The paper's optimiser settings: Adam lr 1e-4, batch 8, 1,000

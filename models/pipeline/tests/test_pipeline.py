@@ -285,6 +285,25 @@ def test_pace_is_goals_per_minute_since_the_session_began_floored_at_a_minute() 
     assert out[:, 1].tolist() == [1.0, 2.0, 1.5]
 
 
+def test_standard_scaling_maps_the_training_points_to_mean_0_and_deviation_1() -> None:
+    rng = np.random.default_rng(3)
+    # A feature whose first points are a start transient (0, then 100) and
+    # that runs at 26–31 after it, as the torque average does.
+    pts = np.column_stack([np.r_[0.0, 100.0, rng.uniform(26, 31, 200)], rng.uniform(1, 4, 202)])
+    lo, hi = data.feature_scale(pts, "standard")
+    scaled = data.normalise(pts, lo, hi)
+    assert np.allclose(scaled.mean(axis=0), 0.0) and np.allclose(scaled.std(axis=0), 1.0)
+    mlo, mhi = data.feature_scale(pts, "minmax")
+    assert (mlo.tolist(), mhi[0]) == ([0.0, pts[:, 1].min()], 100.0)
+    # A heavy running load (47 %) lies well outside the experts' running
+    # level under the standard scale, barely under min–max.
+    heavy = np.array([[47.0, 2.5]])
+    assert data.normalise(heavy, lo, hi)[0, 0] > 2.0
+    assert data.normalise(heavy, mlo, mhi)[0, 0] < 0.5
+    with pytest.raises(ValueError):
+        data.feature_scale(pts, "robust")
+
+
 def test_the_prediction_error_compares_each_window_with_the_prediction_made_before_it() -> None:
     windows = np.array([[[0.0], [0.0]], [[0.0], [1.0]], [[1.0], [3.0]], [[3.0], [3.0]]])
     # The prediction at p covers points p+1 … p+w; point t's window ends at t.

@@ -50,5 +50,6 @@ def test_the_manifest_records_the_defaults_in_their_order() -> None:
         "beta_safety": 0.01,
         "val_teacher_forcing": 0,
         "teacher_forcing": 0.0,
+        "normalisation": "standard",
     }
     assert json.dumps(dataclasses.asdict(TrainSettings()), indent=1) == json.dumps(before, indent=1)
