@@ -292,7 +292,8 @@ def test_standard_scaling_maps_the_training_points_to_mean_0_and_deviation_1() -
     pts = np.column_stack([np.r_[0.0, 100.0, rng.uniform(26, 31, 200)], rng.uniform(1, 4, 202)])
     lo, hi = data.feature_scale(pts, "standard")
     scaled = data.normalise(pts, lo, hi)
-    assert np.allclose(scaled.mean(axis=0), 0.0) and np.allclose(scaled.std(axis=0), 1.0)
+    assert np.allclose(scaled.mean(axis=0), 0.0)
+    assert np.allclose(scaled.std(axis=0), 1.0)
     mlo, mhi = data.feature_scale(pts, "minmax")
     assert (mlo.tolist(), mhi[0]) == ([0.0, pts[:, 1].min()], 100.0)
     # A heavy running load (47 %) lies well outside the experts' running
@@ -300,7 +301,7 @@ def test_standard_scaling_maps_the_training_points_to_mean_0_and_deviation_1() -
     heavy = np.array([[47.0, 2.5]])
     assert data.normalise(heavy, lo, hi)[0, 0] > 2.0
     assert data.normalise(heavy, mlo, mhi)[0, 0] < 0.5
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="unknown normalisation"):
         data.feature_scale(pts, "robust")
 
 
