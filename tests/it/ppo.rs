@@ -534,8 +534,9 @@ fn the_committed_table5_was_made_with_the_committed_scorer() {
     assert_eq!(
         table["scorer_fingerprint"].as_str(),
         Some(ours.as_str()),
-        "the models changed since Table 5 was made: run `{}` (about 11 min) and copy the best \
-         dynamic+safety policy to models/policies (docs/PPO.md)",
+        "the models changed since Table 5 was made: run `{}` (about 8 min), and retrain the \
+         committed dynamic+safety policy by the procedure docs/PPO.md gives (its \"The committed \
+         policy\")",
         table["command"].as_str().unwrap_or("excaval ppo table5 …")
     );
 }
