@@ -8,8 +8,10 @@
 //!   value / max(k / rate, 60 s) at the k-th point;
 //! - the dynamics input at a point is the last `window` points of the
 //!   dynamics features (the first point repeated in front while the
-//!   session is shorter than a window), min–max normalised with the
-//!   training statistics;
+//!   session is shorter than a window), each scaled as (x − min) / (max −
+//!   min) with the manifest's training statistics (the experts' mean and
+//!   mean + one standard deviation for our models, their minimum and
+//!   maximum for the paper's configuration);
 //! - the safety input is, per infraction counter, either its value — the
 //!   infractions since the session began, as Vortex records them (the
 //!   manifest's `safety.counts: session`, the default: an infraction is
