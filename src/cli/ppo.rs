@@ -73,13 +73,15 @@ pub struct EnvArgs {
     /// which drops as each reached goal moves the target further off).
     #[arg(long, env = "EXCAVAL_PPO_GOAL_BONUS", default_value_t = 0.0)]
     pub goal_bonus: f64,
-    /// On completing the course, credit R_G = 1 for every step left to
-    /// --max-steps, so finishing early is never worth less than standing at
-    /// the last goal (off: the paper's reward).
+    /// On completing the course, credit every reward part for each step
+    /// left to --max-steps as standing at the last goal would pay (R_G = 1,
+    /// the learned parts held), so finishing early is never worth less
+    /// (off: the paper's reward).
     #[arg(long, env = "EXCAVAL_PPO_COMPLETION_CREDIT")]
     pub completion_credit: bool,
-    /// Discount per step of the completion credit (1: every step left at
-    /// full value).
+    /// Discount per step of the completion credit, in (0, 1]: 1 credits
+    /// every step left at full value; PPO's γ (0.99) the discounted return
+    /// of the steps the credit replaces (docs/PPO.md, session 17).
     #[arg(long, env = "EXCAVAL_PPO_CREDIT_DISCOUNT", default_value_t = 1.0)]
     pub credit_discount: f64,
     /// Share of training episodes (0–1) that start along the course, at a
@@ -253,6 +255,9 @@ fn reward_flags(e: &ExcavatorConfig) -> String {
     }
     if e.completion_credit {
         flags += " --completion-credit";
+    }
+    if e.credit_discount != 1.0 {
+        flags += &format!(" --credit-discount {}", e.credit_discount);
     }
     if e.start_along != 0.0 {
         flags += &format!(" --start-along {}", e.start_along);
