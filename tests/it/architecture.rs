@@ -106,8 +106,12 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
             &["sim", "score", "stats", "operators", "vortex", "svg"][..],
         ),
         // PPO trains in the simulator with the live scorer as reward, and
-        // starts episodes along the course from the scripted expert's drive.
-        ("ppo", &["sim", "score", "choices", "svg", "operators"][..]),
+        // starts episodes along the course from the scripted expert's drive;
+        // a warm start fingerprints its source (`identity::sha256_hex`).
+        (
+            "ppo",
+            &["sim", "score", "choices", "svg", "operators", "identity"][..],
+        ),
         // The tick threads build protocol frames once and share them (Arc);
         // a piloted session runs a trained policy (`ppo::pilot`).
         (
