@@ -324,9 +324,9 @@ impl Hub {
     }
 
     /// Open a session for `trainee_id` on the course from `seed` (when
-    /// `None`: the pilot's training course, else random), driven by the policy named `pilot` when given (its
-    /// setpoints are then ignored). The `welcome` is the first message on
-    /// `reliable`.
+    /// `None`: the pilot's training course, else random), driven by the
+    /// policy named `pilot` when given (its setpoints are then ignored).
+    /// The `welcome` is the first message on `reliable`.
     pub fn open(
         &self,
         trainee_id: &str,

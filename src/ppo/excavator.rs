@@ -26,7 +26,7 @@ use serde::Serialize;
 use super::env::{Env, Transition};
 pub use super::observe::GoalRule;
 pub use super::observe::ObsKind;
-use super::observe::{dist, gate_centre, observation, tracked_points, GoalTracker, ObsInput};
+use super::observe::{dist, next_gate_centre, observation, tracked_points, GoalTracker, ObsInput};
 pub use super::settings::{
     dense_reward, ExcavatorConfig, LearnedReward, RewardMode, START_SPACING,
 };
@@ -334,12 +334,7 @@ impl ExcavatorEnv {
         let course = self.sim.course();
         match self.config.goal_rule {
             GoalRule::Ball => self.goals.goal(course),
-            GoalRule::Gates => gate_centre(
-                course,
-                self.sim
-                    .next_gate()
-                    .min(course.gates.len().saturating_sub(1)),
-            ),
+            GoalRule::Gates => next_gate_centre(course, self.sim.next_gate()),
         }
     }
 

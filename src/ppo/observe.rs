@@ -49,6 +49,12 @@ pub fn gate_centre(course: &Course, g: usize) -> [f64; 3] {
     ]
 }
 
+/// The `gates` rule's goal: the centre of the session's `next_gate` (the
+/// last gate's once the course is complete), world, m.
+pub fn next_gate_centre(course: &Course, next_gate: usize) -> [f64; 3] {
+    gate_centre(course, next_gate.min(course.gates.len().saturating_sub(1)))
+}
+
 /// The boom and stick frame origins and the teeth, world, m: the points
 /// whose speeds the observation carries.
 pub fn tracked_points(bodies: &[BodyPose], tip: [f64; 3]) -> [[f64; 3]; 3] {

@@ -6,7 +6,9 @@
 
 use super::checkpoint::{Policy, PolicyFile};
 use super::excavator::ExcavatorConfig;
-use super::observe::{gate_centre, observation, tracked_points, GoalRule, GoalTracker, ObsInput};
+use super::observe::{
+    next_gate_centre, observation, tracked_points, GoalRule, GoalTracker, ObsInput,
+};
 use super::PpoError;
 use crate::sim::{BodyPose, Course, ExerciseEvent, JointState, Setpoints};
 
@@ -113,11 +115,7 @@ impl PolicyPilot {
     pub fn goal(&self) -> [f64; 3] {
         match self.config.goal_rule {
             GoalRule::Ball => self.goals.goal(&self.course),
-            GoalRule::Gates => gate_centre(
-                &self.course,
-                self.next_gate
-                    .min(self.course.gates.len().saturating_sub(1)),
-            ),
+            GoalRule::Gates => next_gate_centre(&self.course, self.next_gate),
         }
     }
 
