@@ -241,6 +241,10 @@ pub struct SessionInside {
     pub id: String,
     /// Fraction of the features inside, 0–1.
     pub inside: f64,
+    /// The features outside the synthetic range (or undefined), in the
+    /// order of [`FEATURES`]: what the population does not yet make for
+    /// this session.
+    pub outside: Vec<&'static str>,
 }
 
 /// The whole comparison (`excaval fidelity --json`).
@@ -360,10 +364,15 @@ pub fn compare(real: &[Measured], synthetic: &[Measured]) -> Result<Comparison, 
         .iter()
         .enumerate()
         .map(|(i, s)| {
-            let n = features.iter().filter(|f| f.contains(f.real[i])).count();
+            let outside: Vec<&'static str> = features
+                .iter()
+                .filter(|f| !f.contains(f.real[i]))
+                .map(|f| f.name)
+                .collect();
             SessionInside {
                 id: s.id.clone(),
-                inside: n as f64 / features.len() as f64,
+                inside: (features.len() - outside.len()) as f64 / features.len() as f64,
+                outside,
             }
         })
         .collect();
@@ -417,6 +426,20 @@ impl Comparison {
                 100.0 * f.real_inside,
                 fmt_num(f.ks),
                 real.join(" ")
+            );
+        }
+        let _ = writeln!(out, "\n{:<26} {:>7}  outside", "real session", "inside");
+        for x in &self.sessions {
+            let _ = writeln!(
+                out,
+                "{:<26} {:>6.0}%  {}",
+                x.id,
+                100.0 * x.inside,
+                if x.outside.is_empty() {
+                    "—".to_string()
+                } else {
+                    x.outside.join(", ")
+                }
             );
         }
         let _ = writeln!(
@@ -484,6 +507,18 @@ mod tests {
         let c = compare(&real, &syn).expect("compares");
         assert_eq!(c.inside, 0.5);
         assert_eq!(c.sessions[0].inside, 1.0);
+        assert!(c.sessions[0].outside.is_empty());
+        // Every feature of the far session is above the range, named in
+        // the order of the features, and the table says which.
+        let names: Vec<&str> = FEATURES.iter().map(|f| f.name).collect();
+        assert_eq!(c.sessions[1].outside, names);
+        let table = c.table();
+        assert!(
+            table
+                .lines()
+                .any(|l| l.starts_with("out ") && l.ends_with(&names.join(", "))),
+            "{table}"
+        );
         assert_eq!(c.sessions_meeting_goal, 1);
         assert!(matches!(compare(&[], &syn), Err(FidelityError::Empty(_))));
     }

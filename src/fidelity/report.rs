@@ -98,6 +98,28 @@ pub fn render(c: &Comparison, p: &Provenance, plot_dir: &str) -> Report {
     }
 }
 
+/// The features real session `i` misses, each with its value and the
+/// synthetic range: "`duration` 140 (188.6–1061)"; "—" when none.
+fn outside_cell(c: &Comparison, i: usize, outside: &[&str]) -> String {
+    if outside.is_empty() {
+        return "—".into();
+    }
+    outside
+        .iter()
+        .filter_map(|name| c.features.iter().find(|f| f.name == *name))
+        .map(|f| {
+            format!(
+                "`{}` {} ({}–{})",
+                f.name,
+                fmt_num(f.real.get(i).copied().flatten()),
+                fmt_num(Some(f.synthetic_p5)),
+                fmt_num(Some(f.synthetic_p95))
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 fn pct(v: f64) -> String {
     format!("{:.0} %", 100.0 * v)
 }
@@ -210,11 +232,21 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
         "\n![Real sessions (red) over the synthetic sessions (blue ticks) and their \
          5–95 % range (band)]({plot_dir}/features.svg)\n"
     );
-    let _ = writeln!(s, "Per real session, the share of features inside:\n");
-    let _ = writeln!(s, "| session | inside |");
-    let _ = writeln!(s, "|---|---|");
-    for x in &c.sessions {
-        let _ = writeln!(s, "| `{}` | {} |", x.id, pct(x.inside));
+    let _ = writeln!(
+        s,
+        "Per real session, the share of features inside and the features \
+         outside (the session's value; the synthetic 5–95 % range):\n"
+    );
+    let _ = writeln!(s, "| session | inside | outside |");
+    let _ = writeln!(s, "|---|---|---|");
+    for (i, x) in c.sessions.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "| `{}` | {} | {} |",
+            x.id,
+            pct(x.inside),
+            outside_cell(c, i, &x.outside)
+        );
     }
 
     let _ = writeln!(s, "\n## Relations\n");

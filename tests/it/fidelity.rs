@@ -149,7 +149,23 @@ fn fidelity_json_has_the_documented_shape_and_writes_the_report() {
     for r in relations {
         assert!(r["name"].is_string() && r.get("real").is_some() && r.get("synthetic").is_some());
     }
+    // Per session, the features it misses agree with its share inside.
+    let sessions = v["sessions"].as_array().expect("sessions");
+    assert_eq!(sessions.len(), 2);
+    for s in sessions {
+        let outside = s["outside"].as_array().expect("outside");
+        let share = 1.0 - outside.len() as f64 / fidelity::FEATURES.len() as f64;
+        assert!(
+            (s["inside"].as_f64().expect("inside") - share).abs() < 1e-12,
+            "{s}"
+        );
+        for name in outside {
+            let name = name.as_str().expect("a name");
+            assert!(fidelity::FEATURES.iter().any(|f| f.name == name), "{name}");
+        }
+    }
     let md = std::fs::read_to_string(&report).expect("the report");
+    assert!(md.contains("| session | inside | outside |"), "{md}");
     assert!(md.contains("## Features") && md.contains("fidelity/features.svg"));
     let plots = dir.path().join("fidelity");
     for name in ["features.svg", "fuel_avg_vs_power_avg.svg"] {
