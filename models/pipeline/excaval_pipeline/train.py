@@ -229,17 +229,30 @@ def train_safety(
     return fit(model, loss, epoch_batches((x,), settings.batch, gen), val_loss, settings, "safety")
 
 
+SAFETY_SEED_OFFSET = 1_000
+"""The safety VAE's streams are seeded from ``settings.seed`` plus this, so
+that nothing the dynamics VAE does (its length of training, its settings)
+moves the safety VAE. Until session 18 both drew from one generator and
+the global RNG in turn, so a dynamics change that stopped its training at
+another epoch retrained the safety VAE too."""
+
+
 def train(training: TrainingData, settings: TrainSettings) -> TrainedModels:
     """The train job: seeded from ``settings.seed`` alone, so two runs on the
-    same data give the same weights. One generator, in this order, drives
-    the dynamics VAE's batches and noise, then the safety VAE's; the global
-    RNG gives each model's initial weights."""
+    same data give the same weights. The dynamics VAE's initial weights
+    come from the global RNG seeded with ``settings.seed`` and its batches
+    and noise from a generator of the same seed; the safety VAE's from both
+    reseeded with ``settings.seed + SAFETY_SEED_OFFSET``, so each model
+    depends on its own settings and the data alone."""
     seed_everything(settings.seed)
     gen = torch.Generator().manual_seed(settings.seed)
     lo, hi = training.feature_min, training.feature_max
     tune_experts = [s for s in training.tune_sessions if s.expert]
     dyn, dyn_rec = train_dynamics(training.train_sessions, tune_experts, lo, hi, settings, gen)
-    safe, safe_rec = train_safety(training.train_sessions, tune_experts, settings, gen)
+    safety_seed = settings.seed + SAFETY_SEED_OFFSET
+    torch.manual_seed(safety_seed)
+    safety_gen = torch.Generator().manual_seed(safety_seed)
+    safe, safe_rec = train_safety(training.train_sessions, tune_experts, settings, safety_gen)
     dyn.eval()
     safe.eval()
     return TrainedModels(dyn, safe, dyn_rec, safe_rec)

@@ -342,6 +342,24 @@ def test_training_is_reproducible(trained: Trained, tmp_path: Path) -> None:
             assert a.read() == b.read(), f
 
 
+def test_the_safety_vae_does_not_move_with_the_dynamics_vaes_settings(trained: Trained) -> None:
+    # A dynamics-only setting that changes how many numbers the dynamics
+    # VAE draws (its latent's size: initial weights and noise) leaves the
+    # safety VAE's weights bit for bit: each model draws from streams of
+    # its own. (With one shared stream this failed; so did any dynamics
+    # change that stopped its training at another epoch.)
+    csv_path, _, _, settings = trained
+    other = dataclasses.replace(settings, dyn_latent=settings.dyn_latent // 2)
+    a = train(data.load(csv_path, settings), settings)
+    b = train(data.load(csv_path, other), other)
+    dyn_a, dyn_b = a.dynamics.state_dict(), b.dynamics.state_dict()
+    assert any(not torch.equal(dyn_a[k], dyn_b[k]) for k in dyn_a), "the dynamics setting had no effect"
+    safe_a, safe_b = a.safety.state_dict(), b.safety.state_dict()
+    assert safe_a.keys() == safe_b.keys()
+    for name, x in safe_a.items():
+        assert torch.equal(x, safe_b[name]), name
+
+
 def test_the_expert_rule_agrees_with_the_rusts_on_the_shared_cases() -> None:
     # The cases tests/it/rubric.rs evaluates with `Rubric::is_expert_session`.
     path = Path(__file__).resolve().parents[3] / "tests" / "data" / "expert_rule.json"
