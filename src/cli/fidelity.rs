@@ -27,6 +27,12 @@ pub struct FidelityArgs {
     /// default, 7).
     #[arg(long, env = "EXCAVAL_SEED")]
     pub seed: Option<u64>,
+    /// Scale of the synthetic operators' arc-radius misjudgement: 1 as
+    /// the skill profiles define it (0.15 of the radius at the novice end),
+    /// 0 none (the default population's, which the committed models were
+    /// trained on).
+    #[arg(long, env = "EXCAVAL_MISJUDGEMENT", default_value_t = 0.0)]
+    pub misjudgement: f64,
     /// Worker threads for the population (default: one per core).
     #[arg(long, env = "EXCAVAL_THREADS", default_value_t = 0)]
     pub threads: usize,
@@ -60,6 +66,7 @@ pub fn fidelity(args: FidelityArgs) -> anyhow::Result<()> {
         seed: args.seed.unwrap_or(defaults.seed),
         sim,
         threads: args.threads,
+        misjudgement: args.misjudgement,
     };
     anyhow::ensure!(config.operators > 0, "--operators must be at least 1");
     anyhow::ensure!(config.sessions > 0, "--sessions must be at least 1");
@@ -97,8 +104,15 @@ pub fn fidelity(args: FidelityArgs) -> anyhow::Result<()> {
 
 /// The command that regenerates this report, for its header.
 fn command_line(real: &str, c: &PopulationConfig, report: &std::path::Path) -> String {
+    // The default population's command stays as it was; a misjudging one
+    // names its scale.
+    let misjudgement = if c.misjudgement == 0.0 {
+        String::new()
+    } else {
+        format!(" --misjudgement {}", c.misjudgement)
+    };
     format!(
-        "excaval fidelity --real {real} --operators {} --sessions {} --seed {} --report {}",
+        "excaval fidelity --real {real} --operators {} --sessions {} --seed {}{misjudgement} --report {}",
         c.operators,
         c.sessions,
         c.seed,

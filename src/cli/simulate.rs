@@ -23,6 +23,12 @@ pub struct SimulateArgs {
     /// Store every session (source `synthetic`) in this SQLite database.
     #[arg(long, env = "EXCAVAL_DB")]
     pub db: Option<std::path::PathBuf>,
+    /// Scale of the synthetic operators' arc-radius misjudgement: 1 as
+    /// the skill profiles define it (0.15 of the radius at the novice end),
+    /// 0 none (the default population's, which the committed models were
+    /// trained on).
+    #[arg(long, env = "EXCAVAL_MISJUDGEMENT", default_value_t = 0.0)]
+    pub misjudgement: f64,
     /// Worker threads for a population (default: one per core).
     #[arg(long, env = "EXCAVAL_THREADS", default_value_t = 0)]
     pub threads: usize,
@@ -100,6 +106,7 @@ fn simulate_population(
         seed: args.seed.unwrap_or(7),
         sim,
         threads: args.threads,
+        misjudgement: args.misjudgement,
     };
     let bar = super::progress::bar("simulating", operators * args.sessions);
     let sessions =

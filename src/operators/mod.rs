@@ -19,6 +19,7 @@
 //! at full stroke, a fast carrot) and `novice`.
 
 pub mod headless;
+mod plan;
 pub mod population;
 pub mod skill;
 
@@ -34,6 +35,7 @@ pub use skill::{draw_profiles, ControlLaw, SkillProfile, Style};
 use crate::sim::kinematics::solve_arm;
 use crate::sim::machine::{BUCKET_LENGTH, JOINT_LIMITS};
 use crate::sim::{Course, JointState, Setpoints, Sim};
+use plan::{judge_radii, plan, safe_height, PlanStart, Waypoint};
 
 /// What the operator sees each step.
 #[derive(Debug, Clone, Copy)]
@@ -80,15 +82,6 @@ pub const PATIENCE: f64 = 450.0;
 /// Share of its setting the engine must reach before an operator starts.
 pub const ENGINE_READY: f64 = 0.9;
 
-/// A point on the plan in cylindrical coordinates: polar angle (rad),
-/// radius (m), teeth height (m).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Waypoint {
-    phi: f64,
-    r: f64,
-    z: f64,
-}
-
 /// Teeth angle held through the course: pointing nearly straight down, so
 /// the bucket is narrow radially between the poles.
 const BUCKET_ANGLE: f64 = -1.45;
@@ -97,64 +90,9 @@ const BUCKET_ANGLE: f64 = -1.45;
 /// the economy setting the named profiles were calibrated at (the real
 /// expert's, 1,133 rpm).
 pub const PACE_REFERENCE_SETTING: f64 = 1_133.0;
-/// Least height over every pole top for moving between arcs, m; the
-/// profile's safety margin comes on top.
-const MIN_CLEARANCE: f64 = 0.5;
-/// Angle before the first and after the last gate of an arc, rad.
-const LEAD_ANGLE: f64 = 0.18;
-
-/// Teeth height for moving over the poles, m: the tallest pole top,
-/// [`MIN_CLEARANCE`] and the operator's margin.
-fn safe_height(course: &Course, safety_margin: f64) -> f64 {
-    course.tallest_pole() + MIN_CLEARANCE + safety_margin
-}
-
-/// The plan from the approach of arc `from_arc` to the end of the course;
-/// `lift_in` lifts over the poles into that first arc's approach (an arc
-/// restart), otherwise the bucket goes to it low (the session's start).
-fn plan(course: &Course, safety_margin: f64, from_arc: usize, lift_in: bool) -> Vec<Waypoint> {
-    let z_safe = safe_height(course, safety_margin);
-    let mut out = Vec::new();
-    for (arc, dir) in course.arc_direction.iter().enumerate().skip(from_arc) {
-        let gates = &course.gates[course.arc_gates(arc)];
-        let (Some(first), Some(last)) = (gates.first(), gates.last()) else {
-            continue;
-        };
-        let z_of = |g: &crate::sim::course::Gate| (g.corridor_low + g.pole_height) / 2.0 - 0.1;
-        let start = first.angle - dir * LEAD_ANGLE;
-        if lift_in || arc > from_arc {
-            out.push(Waypoint {
-                phi: start,
-                r: first.radius,
-                z: z_safe,
-            });
-        }
-        out.push(Waypoint {
-            phi: start,
-            r: first.radius,
-            z: z_of(first),
-        });
-        for g in gates {
-            out.push(Waypoint {
-                phi: g.angle,
-                r: g.radius,
-                z: z_of(g),
-            });
-        }
-        let end = last.angle + dir * LEAD_ANGLE;
-        out.push(Waypoint {
-            phi: end,
-            r: last.radius,
-            z: z_of(last),
-        });
-        out.push(Waypoint {
-            phi: end,
-            r: last.radius,
-            z: z_safe,
-        });
-    }
-    out
-}
+/// Mixed into an operator's seed for its judgement stream
+/// ([`ScriptedOperator`]'s `judgement`).
+const JUDGEMENT_STREAM: u64 = 0x6a75_6467_6521;
 
 /// A scripted operator.
 #[derive(Debug, Clone)]
@@ -185,6 +123,10 @@ pub struct ScriptedOperator {
     lift_height: f64,
     /// Polar angle of every gate, rad (what a start must not sweep through).
     gate_angles: Vec<f64>,
+    /// The operator's judgement of the arcs' radii: its own stream, so a
+    /// profile without misjudgement drives exactly as before it existed
+    /// and the hand noise and lapses draw the same numbers either way.
+    judgement: ChaCha8Rng,
     /// The teeth angle the operator is turning the bucket to, rad from
     /// horizontal: from where it rests at the start to [`BUCKET_ANGLE`],
     /// at the operator's pace.
@@ -215,10 +157,19 @@ impl ScriptedOperator {
     }
 
     /// An operator with `profile` for `course`; `seed` seeds its hand noise
-    /// and lapses.
+    /// and lapses, and (through a stream of its own) its judgement of the
+    /// arcs' radii.
     pub fn with_profile(profile: SkillProfile, course: &Course, seed: u64) -> Self {
+        let mut judgement = ChaCha8Rng::seed_from_u64(seed ^ JUDGEMENT_STREAM);
+        let radial_errors = judge_radii(course, profile.misjudgement, &mut judgement);
         Self {
-            plan: plan(course, profile.safety_margin, 0, false),
+            plan: plan(
+                course,
+                profile.safety_margin,
+                PlanStart::Session,
+                &radial_errors,
+            ),
+            judgement,
             lift_height: safe_height(course, profile.safety_margin),
             gate_angles: course.gates.iter().map(|g| g.angle).collect(),
             teeth_angle: None,
@@ -452,8 +403,16 @@ impl ScriptedOperator {
             // told so does, lift clear where the bucket is and go back to
             // the arc's approach, instead of sweeping on through gates that
             // no longer count.
+            // Planning the arc again, the operator judges its radius again.
             let arc = obs.course.gates.get(obs.next_gate).map_or(0, |g| g.arc);
-            self.plan = plan(obs.course, self.profile.safety_margin, arc, true);
+            let p = &self.profile;
+            let radial_errors = judge_radii(obs.course, p.misjudgement, &mut self.judgement);
+            self.plan = plan(
+                obs.course,
+                p.safety_margin,
+                PlanStart::Restart(arc),
+                &radial_errors,
+            );
             self.segment = 0;
             self.carrot = None;
             self.last_target = None;
@@ -562,7 +521,7 @@ mod tests {
         let sim = Sim::new(SimConfig::default(), 7).expect("sim");
         let course = sim.course();
         let mut op = ScriptedOperator::new(Style::Smooth, course);
-        let full = plan(course, op.profile.safety_margin, 0, false);
+        let full = plan(course, op.profile.safety_margin, PlanStart::Session, &[]);
         assert_eq!(op.plan, full);
         // The session starts low: no lift into the first arc's approach.
         assert!(full[0].z < course.gates[0].pole_height, "{:?}", full[0]);
@@ -580,7 +539,12 @@ mod tests {
         obs.next_gate = first;
         obs.restarts = 1.0;
         let _ = op.act(&obs, 0.01);
-        let again = plan(course, op.profile.safety_margin, arc, true);
+        let again = plan(
+            course,
+            op.profile.safety_margin,
+            PlanStart::Restart(arc),
+            &[],
+        );
         // Back over the poles into the arc's approach.
         assert!(again[0].z > course.gates[first].pole_height);
         assert_eq!(op.plan, again);
@@ -589,5 +553,46 @@ mod tests {
         // A restart is acted on once.
         let _ = op.act(&obs, 0.01);
         assert_eq!(op.plan, again);
+    }
+
+    #[test]
+    fn a_misjudging_operator_plans_off_the_gates_and_judges_again_after_a_restart() {
+        let sim = Sim::new(SimConfig::default(), 7).expect("sim");
+        let course = sim.course();
+        let novice = SkillProfile::novice();
+        assert!(novice.misjudgement > 0.0);
+        let exact = plan(course, novice.safety_margin, PlanStart::Session, &[]);
+        let mut op = ScriptedOperator::with_profile(novice.clone(), course, 11);
+        assert_eq!(op.plan.len(), exact.len());
+        assert!(op.plan.iter().zip(&exact).any(|(a, b)| a.r != b.r));
+        // Seeded: the same seed judges alike, another seed otherwise.
+        let same = ScriptedOperator::with_profile(novice.clone(), course, 11);
+        assert_eq!(op.plan, same.plan);
+        let other = ScriptedOperator::with_profile(novice.clone(), course, 12);
+        assert_ne!(op.plan, other.plan);
+        // The judgement stream's first draw planned the session; an arc
+        // restart re-plans from that arc with its second draw.
+        let mut judgement = ChaCha8Rng::seed_from_u64(11 ^ JUDGEMENT_STREAM);
+        let m = novice.misjudgement;
+        let first_draw = judge_radii(course, m, &mut judgement);
+        let second_draw = judge_radii(course, m, &mut judgement);
+        let margin = novice.safety_margin;
+        assert_eq!(
+            op.plan,
+            plan(course, margin, PlanStart::Session, &first_draw)
+        );
+        let mut obs = Observation::of(&sim);
+        obs.next_gate = course.arc_gates(2).start;
+        obs.restarts = 1.0;
+        let _ = op.act(&obs, 0.01);
+        assert_eq!(
+            op.plan,
+            plan(course, margin, PlanStart::Restart(2), &second_draw)
+        );
+        assert_ne!(
+            op.plan,
+            plan(course, margin, PlanStart::Restart(2), &first_draw),
+            "a new draw after the restart"
+        );
     }
 }

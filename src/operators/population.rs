@@ -43,6 +43,14 @@ pub struct PopulationConfig {
     pub sim: SimConfig,
     /// Worker threads (0: one per core).
     pub threads: usize,
+    /// Scale of the operators' arc-radius misjudgement
+    /// ([`SkillProfile::misjudgement`](super::SkillProfile)): 1 draws it as
+    /// the skill profiles define it (0.15 of the radius at the novice end,
+    /// none at the expert end), 0 leaves every operator judging the arcs
+    /// exactly. The default is 0 until the learned scorer passes its
+    /// checks retrained on a misjudging population (docs/SIMULATOR.md,
+    /// "A novice misjudges each arc's radius").
+    pub misjudgement: f64,
 }
 
 impl Default for PopulationConfig {
@@ -53,6 +61,7 @@ impl Default for PopulationConfig {
             seed: 7,
             sim: SimConfig::default(),
             threads: 0,
+            misjudgement: 0.0,
         }
     }
 }
@@ -140,7 +149,21 @@ pub fn run(
     config: &PopulationConfig,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<SyntheticSession>, SimError> {
-    let profiles = draw_profiles(config.operators, config.seed);
+    // Refused before anything runs; every profile drawn is checked too, so
+    // a scale that puts the novices past the parameter's range is as well.
+    if !(config.misjudgement.is_finite() && config.misjudgement >= 0.0) {
+        return Err(SimError::Config(format!(
+            "misjudgement scale = {} is not a finite number ≥ 0",
+            config.misjudgement
+        )));
+    }
+    let profiles = draw_profiles(config.operators, config.seed, config.misjudgement);
+    if let Some(e) = profiles.iter().find_map(|p| p.validate().err()) {
+        return Err(SimError::Config(format!(
+            "misjudgement scale = {}: {e}",
+            config.misjudgement
+        )));
+    }
     let jobs: Vec<(usize, usize)> = (0..config.operators)
         .flat_map(|o| (0..config.sessions).map(move |s| (o, s)))
         .collect();

@@ -68,6 +68,15 @@ pub struct SkillProfile {
     /// slowest 13–15 s (long enough for Vortex's idle counter, which starts
     /// at 10 s).
     pub start_hesitation: f64,
+    /// How far the operator misjudges where each arc lies: the standard
+    /// deviation of one radial error per arc, as a fraction of the arc's
+    /// radius (0: the gates' radii exactly). A fresh error is drawn each
+    /// time the arc is planned (the start, every restart), so a novice
+    /// sweeps an arc a little inside or outside its gates and strikes a
+    /// pole or misses the gate — the bursts of touches, falls and restarts
+    /// of real novices' first minutes. Absent in a stored profile: 0.
+    #[serde(default)]
+    pub misjudgement: f64,
 }
 
 /// The named profiles.
@@ -102,7 +111,13 @@ impl Style {
                 engine_speed: TOP_SETTING,
                 ..SkillProfile::expert()
             },
-            Style::Novice => SkillProfile::novice(),
+            // The novice end as the default population draws it: judging
+            // the arcs exactly (`PopulationConfig::misjudgement` is 0 by
+            // default), so `--operator novice` drives as it always has.
+            Style::Novice => SkillProfile {
+                misjudgement: 0.0,
+                ..SkillProfile::novice()
+            },
         }
     }
 }
@@ -131,6 +146,7 @@ impl SkillProfile {
             // where a profile's `speed` is the bucket's speed.
             engine_speed: super::PACE_REFERENCE_SETTING,
             start_hesitation: 3.0,
+            misjudgement: 0.0,
         }
     }
 
@@ -154,12 +170,17 @@ impl SkillProfile {
             // The dial as the machine starts: a first-week trainee leaves it.
             engine_speed: TOP_SETTING,
             start_hesitation: 12.0,
+            // One arc in three planned a metre or more off at a 7 m
+            // radius: the size of error session 19 measured to bring the
+            // population's touches, falls and sessions inside the real
+            // ranges (docs/SIMULATOR.md "Arc-radius misjudgement").
+            misjudgement: 0.15,
         }
     }
 
     /// Check every field is finite and in its range.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(&str, f64, f64, f64); 13] = [
+        let checks: [(&str, f64, f64, f64); 14] = [
             ("reaction_delay", self.reaction_delay, 0.0, 2.0),
             ("noise_amplitude", self.noise_amplitude, 0.0, 1.0),
             ("noise_bandwidth", self.noise_bandwidth, 0.01, 30.0),
@@ -173,6 +194,7 @@ impl SkillProfile {
             ("stroke_limit", self.stroke_limit, 0.05, 1.0),
             ("engine_speed", self.engine_speed, 300.0, 1e4),
             ("start_hesitation", self.start_hesitation, 0.0, 120.0),
+            ("misjudgement", self.misjudgement, 0.0, 0.5),
         ];
         for (name, v, lo, hi) in checks {
             if !(lo..=hi).contains(&v) {
@@ -198,6 +220,7 @@ impl SkillProfile {
             pos(self.safety_margin, n.safety_margin, e.safety_margin),
             pos(self.lapse_rate, n.lapse_rate, e.lapse_rate),
             pos(self.smoothing, n.smoothing, e.smoothing),
+            pos(self.misjudgement, n.misjudgement, e.misjudgement),
         ];
         parts.iter().sum::<f64>() / parts.len() as f64
     }
@@ -233,6 +256,10 @@ impl SkillProfile {
             // (`population::HESITATION_RANGE`).
             start_hesitation: lerp(n.start_hesitation, e.start_hesitation),
             engine_speed: dial_habit(rng.random::<f64>()),
+            // No jitter of its own: the profile stream is shared by every
+            // operator of a population, and a new draw here would change
+            // every later operator's other parameters.
+            misjudgement: lerp(n.misjudgement, e.misjudgement),
         }
     }
 }
@@ -281,7 +308,10 @@ pub const SKILL_SKEW: f64 = 1.35;
 /// A seeded population of `n` operator profiles. The latent skills are
 /// stratified over [0, 1] (one per `1/n` band, jittered inside it, then
 /// raised to [`SKILL_SKEW`]) so every population spans novice to expert; returned in operator order.
-pub fn draw_profiles(n: usize, seed: u64) -> Vec<SkillProfile> {
+/// Each operator's [`SkillProfile::misjudgement`] is scaled by
+/// `misjudgement` (1: as [`SkillProfile::at_skill`] gives it; 0: none),
+/// which draws nothing, so every other parameter is the same at any scale.
+pub fn draw_profiles(n: usize, seed: u64, misjudgement: f64) -> Vec<SkillProfile> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
         .map(|i| {
@@ -290,7 +320,9 @@ pub fn draw_profiles(n: usize, seed: u64) -> Vec<SkillProfile> {
             // default profiles about one operator in five is an expert
             // (the paper's 7 of 40).
             let s = band.powf(SKILL_SKEW);
-            SkillProfile::at_skill(s, &mut rng)
+            let mut profile = SkillProfile::at_skill(s, &mut rng);
+            profile.misjudgement *= misjudgement;
+            profile
         })
         .collect()
 }
@@ -323,7 +355,7 @@ mod tests {
         assert_eq!(dial_habit(0.51), TOP_SETTING);
         assert_eq!(dial_habit(0.999_999), TOP_SETTING);
         // A population draws habits apart from skill: every detent occurs.
-        let drawn: Vec<f64> = draw_profiles(40, 7)
+        let drawn: Vec<f64> = draw_profiles(40, 7, 1.0)
             .iter()
             .map(|p| p.engine_speed)
             .collect();
@@ -334,9 +366,9 @@ mod tests {
 
     #[test]
     fn population_is_seeded_and_spans_the_skill_range() {
-        let a = draw_profiles(40, 7);
-        assert_eq!(a, draw_profiles(40, 7));
-        assert_ne!(a, draw_profiles(40, 8));
+        let a = draw_profiles(40, 7, 1.0);
+        assert_eq!(a, draw_profiles(40, 7, 1.0));
+        assert_ne!(a, draw_profiles(40, 8, 1.0));
         for p in &a {
             p.validate().expect("valid");
         }
@@ -346,5 +378,40 @@ mod tests {
         // The best operators still lapse now and then (`BEST_LAPSE_RATE`),
         // so the top of a population is a little below the flawless 1.
         assert!(lo < 0.15 && hi > 0.8, "{lo} … {hi}");
+    }
+
+    #[test]
+    fn misjudgement_runs_from_the_novices_to_none_at_the_expert_end_without_a_draw() {
+        let (e, n) = (SkillProfile::expert(), SkillProfile::novice());
+        assert_eq!(e.misjudgement, 0.0);
+        assert!(n.misjudgement > 0.0);
+        for s in [0.0, 0.3, 1.0] {
+            // Two generators in the same state: the draws the profile makes
+            // do not depend on its misjudgement (it takes none of its own).
+            let mut a = ChaCha8Rng::seed_from_u64(5);
+            let p = SkillProfile::at_skill(s, &mut a);
+            assert!((p.misjudgement - n.misjudgement * (1.0 - s)).abs() < 1e-15);
+            let mut b = ChaCha8Rng::seed_from_u64(5);
+            let _ = SkillProfile::at_skill(1.0 - s, &mut b);
+            assert_eq!(a, b, "same number of draws at any skill");
+        }
+        // A population's scale moves the misjudgement and nothing else.
+        let (off, on) = (draw_profiles(40, 7, 0.0), draw_profiles(40, 7, 1.0));
+        for (a, b) in off.iter().zip(&on) {
+            assert_eq!(a.misjudgement, 0.0);
+            assert_eq!(
+                *a,
+                SkillProfile {
+                    misjudgement: 0.0,
+                    ..b.clone()
+                }
+            );
+        }
+        assert!(on.iter().any(|p| p.misjudgement > 0.1));
+        // Stored profiles from before the parameter read as 0.
+        let mut old = serde_json::to_value(&e).expect("json");
+        old.as_object_mut().expect("object").remove("misjudgement");
+        let back: SkillProfile = serde_json::from_value(old).expect("reads");
+        assert_eq!(back, e);
     }
 }

@@ -147,9 +147,21 @@ fn the_population_refuses_an_invalid_config_before_simulating() {
             ..SimConfig::default()
         },
         threads: 1,
+        ..Default::default()
     };
     let e = excaval::operators::population::run(&config, &|_, _| {}).expect_err("refused");
     assert!(e.to_string().contains("servo_lead"), "{e}");
+    // A misjudgement scale that is no number, negative, or past the
+    // profiles' range is refused before a session runs.
+    for scale in [f64::NAN, -1.0, 10.0] {
+        let bad = excaval::operators::population::PopulationConfig {
+            misjudgement: scale,
+            sim: SimConfig::default(),
+            ..config.clone()
+        };
+        let e = excaval::operators::population::run(&bad, &|_, _| {}).expect_err("refused");
+        assert!(e.to_string().contains("misjudgement"), "{scale}: {e}");
+    }
 }
 
 /// An evenly split two-arc course, field by field as JSON.
