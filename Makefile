@@ -50,7 +50,10 @@ simulate: setup
 	$(CARGO) run --release -- simulate --operator smooth --seed 1
 
 # The learned scorer's models, trained from scratch on the default
-# synthetic population (40 operators, seed 7) and exported into models/;
+# synthetic population (40 operators, seed 7) without its arc-radius
+# misjudgement (the population the scorer ranks held-out populations best
+# from: models/README.md, "Which population trains the scorer") and
+# exported into models/;
 # the paper's configuration (its features, the prior as reference) beside
 # them in models/paper/, for `excaval evaluate` to show side by side.
 # The pipeline's source is models/pipeline/ (package excaval_pipeline, run
@@ -67,7 +70,7 @@ $(MODELS_VENV)/.installed: $(PIPELINE)/requirements.txt $(PIPELINE)/requirements
 models: setup $(MODELS_VENV)/.installed
 	$(CARGO) build --release
 	rm -rf models/build && mkdir -p models/build
-	./target/release/excaval simulate --operators 40 --sessions 3 --seed 7 --db models/build/population.db
+	./target/release/excaval simulate --operators 40 --sessions 3 --seed 7 --misjudgement 0 --db models/build/population.db
 	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
 	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ..
 	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ../paper --features paper --reference prior --dynamic-score kl --teacher-forcing 1 --decoder-first-point 1 --free-bits-dynamics 0 --normalisation minmax

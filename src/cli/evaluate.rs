@@ -2,13 +2,14 @@
 
 use anyhow::Context;
 
-use super::score::{read_wide_file, MODEL_POPULATION};
+use super::score::read_wide_file;
 
 #[derive(clap::Args, Debug)]
 pub struct EvaluateArgs {
     /// Sessions to evaluate (Vortex wide CSV); default: the synthetic
-    /// population the models were trained on (40 operators, seed 7),
-    /// regenerated, of which only the test split's operators count.
+    /// population the models were trained on (40 operators, seed 7, no
+    /// misjudgement), regenerated, of which only the test split's
+    /// operators count.
     #[arg(long)]
     pub data: Option<std::path::PathBuf>,
     #[command(flatten)]
@@ -49,12 +50,8 @@ pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<()> {
             (sessions, format!("Evaluation on {}", path.display()))
         }
         None => {
-            let (operators, seed) = MODEL_POPULATION;
-            let config = excaval::operators::population::PopulationConfig {
-                operators,
-                seed,
-                ..Default::default()
-            };
+            let config = excaval::operators::population::PopulationConfig::scorer_training();
+            let (operators, seed) = (config.operators, config.seed);
             let bar = super::progress::bar("simulating", operators);
             let pop = excaval::operators::population::run(&config, &|done, _| {
                 bar.set_position(done as u64)

@@ -28,10 +28,10 @@ pub struct FidelityArgs {
     #[arg(long, env = "EXCAVAL_SEED")]
     pub seed: Option<u64>,
     /// Scale of the synthetic operators' arc-radius misjudgement: 1 as
-    /// the skill profiles define it (0.15 of the radius at the novice end),
-    /// 0 none (the default population's, which the committed models were
-    /// trained on).
-    #[arg(long, env = "EXCAVAL_MISJUDGEMENT", default_value_t = 0.0)]
+    /// the skill profiles define it (0.15 of the radius at the novice end;
+    /// the default), 0 none (the population `make models` trains the
+    /// committed models on).
+    #[arg(long, env = "EXCAVAL_MISJUDGEMENT", default_value_t = 1.0)]
     pub misjudgement: f64,
     /// Worker threads for the population (default: one per core).
     #[arg(long, env = "EXCAVAL_THREADS", default_value_t = 0)]
@@ -104,18 +104,14 @@ pub fn fidelity(args: FidelityArgs) -> anyhow::Result<()> {
 
 /// The command that regenerates this report, for its header.
 fn command_line(real: &str, c: &PopulationConfig, report: &std::path::Path) -> String {
-    // The default population's command stays as it was; a misjudging one
-    // names its scale.
-    let misjudgement = if c.misjudgement == 0.0 {
-        String::new()
-    } else {
-        format!(" --misjudgement {}", c.misjudgement)
-    };
+    // Every population parameter named, so the header regenerates the
+    // report whatever the defaults become.
     format!(
-        "excaval fidelity --real {real} --operators {} --sessions {} --seed {}{misjudgement} --report {}",
+        "excaval fidelity --real {real} --operators {} --sessions {} --seed {} --misjudgement {} --report {}",
         c.operators,
         c.sessions,
         c.seed,
+        c.misjudgement,
         report.display()
     )
 }

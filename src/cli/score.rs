@@ -45,9 +45,6 @@ pub fn score(args: ScoreArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The population `make models` trains on.
-pub(crate) const MODEL_POPULATION: (usize, u64) = (40, 7);
-
 pub(crate) fn read_wide_file(path: &std::path::Path) -> anyhow::Result<excaval::vortex::ReadFile> {
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {name}"))?;

@@ -24,10 +24,10 @@ pub struct SimulateArgs {
     #[arg(long, env = "EXCAVAL_DB")]
     pub db: Option<std::path::PathBuf>,
     /// Scale of the synthetic operators' arc-radius misjudgement: 1 as
-    /// the skill profiles define it (0.15 of the radius at the novice end),
-    /// 0 none (the default population's, which the committed models were
-    /// trained on).
-    #[arg(long, env = "EXCAVAL_MISJUDGEMENT", default_value_t = 0.0)]
+    /// the skill profiles define it (0.15 of the radius at the novice end;
+    /// the default), 0 none (the population `make models` trains the
+    /// committed models on).
+    #[arg(long, env = "EXCAVAL_MISJUDGEMENT", default_value_t = 1.0)]
     pub misjudgement: f64,
     /// Worker threads for a population (default: one per core).
     #[arg(long, env = "EXCAVAL_THREADS", default_value_t = 0)]

@@ -46,9 +46,10 @@ pub struct PopulationConfig {
     /// Scale of the operators' arc-radius misjudgement
     /// ([`SkillProfile::misjudgement`](super::SkillProfile)): 1 draws it as
     /// the skill profiles define it (0.15 of the radius at the novice end,
-    /// none at the expert end), 0 leaves every operator judging the arcs
-    /// exactly. The default is 0 until the learned scorer passes its
-    /// checks retrained on a misjudging population (docs/SIMULATOR.md,
+    /// none at the expert end; the default, the population
+    /// docs/FIDELITY.md compares with real sessions), 0 leaves every
+    /// operator judging the arcs exactly ([`PopulationConfig::scorer_training`],
+    /// the population the committed models are trained on: docs/SIMULATOR.md,
     /// "A novice misjudges each arc's radius").
     pub misjudgement: f64,
 }
@@ -61,7 +62,22 @@ impl Default for PopulationConfig {
             seed: 7,
             sim: SimConfig::default(),
             threads: 0,
+            misjudgement: 1.0,
+        }
+    }
+}
+
+impl PopulationConfig {
+    /// The population `make models` trains the learned scorer on: the
+    /// default's 40 operators × 3 sessions of seed 7, judging the arcs
+    /// exactly (misjudgement scale 0). Trained on it, the scorer ranks
+    /// held-out misjudging populations better than retrained on one
+    /// (session 21, models/README.md "Which population trains the
+    /// scorer").
+    pub fn scorer_training() -> Self {
+        Self {
             misjudgement: 0.0,
+            ..Self::default()
         }
     }
 }

@@ -111,9 +111,11 @@ impl Style {
                 engine_speed: TOP_SETTING,
                 ..SkillProfile::expert()
             },
-            // The novice end as the default population draws it: judging
-            // the arcs exactly (`PopulationConfig::misjudgement` is 0 by
-            // default), so `--operator novice` drives as it always has.
+            // The novice end judging the arcs exactly (as the scorer's
+            // training population draws it, `PopulationConfig::
+            // scorer_training`), so `--operator novice` drives as it always
+            // has and the tests and tables that read it stay comparable;
+            // the default population's novices misjudge.
             Style::Novice => SkillProfile {
                 misjudgement: 0.0,
                 ..SkillProfile::novice()

@@ -262,6 +262,8 @@ fn the_committed_models_were_trained_on_the_population_the_simulator_makes_today
         "3",
         "--seed",
         "7",
+        "--misjudgement",
+        "0",
     ];
     succeeded(&excaval(&[&simulate[..], &["--db", db_arg]].concat()));
     succeeded(&excaval(&[

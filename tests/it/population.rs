@@ -64,7 +64,8 @@ fn the_default_population_spans_the_scale_and_follows_skill() {
     let experts = pop.iter().filter(|s| s.summary.expert).count();
     let share = experts as f64 / pop.len() as f64;
     assert!(
-        // Issue #13 §3: 15–25 % expert sessions (seed 7 measures 23 %).
+        // Issue #13 §3: 15–25 % expert sessions (seed 7 measures 22 %,
+        // seeds 1–4 21–24 %; README).
         (0.15..=0.25).contains(&share),
         "{experts} expert sessions of 120"
     );
@@ -80,7 +81,7 @@ fn the_default_population_spans_the_scale_and_follows_skill() {
     let skill: Vec<f64> = pop.iter().map(|s| s.skill).collect();
     let score: Vec<f64> = pop.iter().map(|s| s.summary.score).collect();
     let rho = spearman(&skill, &score).expect("defined");
-    // Issue #13 §3: ρ ≥ 0.8 (seed 7 measures 0.843; seeds 1–4 0.81–0.86).
+    // Issue #13 §3: ρ ≥ 0.8 (seed 7 measures 0.868; seeds 1–4 0.845–0.874).
     assert!(rho >= 0.8, "Spearman {rho}");
     // Every session is recorded at the scoring rate up to its end.
     for s in &pop {

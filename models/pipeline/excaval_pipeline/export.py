@@ -246,6 +246,7 @@ def export(
         "versions": {
             "python": platform.python_version(),
             "torch": torch.__version__,
+            "torch_threads": torch.get_num_threads(),
             "onnx": onnx.__version__,
             "onnxruntime": onnxruntime.__version__,
             "numpy": np.__version__,

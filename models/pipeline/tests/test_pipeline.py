@@ -19,7 +19,7 @@ import torch
 from excaval_pipeline import data, nets, scoring
 from excaval_pipeline.calibrate import calibrate
 from excaval_pipeline.evaluate import SessionScore, bootstrap, figures
-from excaval_pipeline.pipeline import run
+from excaval_pipeline.pipeline import TRAINING_THREADS, run
 from excaval_pipeline.settings import TrainSettings
 from excaval_pipeline.train import train
 
@@ -336,6 +336,17 @@ def test_bootstrap_intervals_are_reproducible_from_their_seed() -> None:
 def test_training_is_reproducible(trained: Trained, tmp_path: Path) -> None:
     csv_path, out, manifest, settings = trained
     again = run(csv_path, str(tmp_path), settings)
+    assert json.dumps(again) == json.dumps(manifest)
+    for f in ("dynamics_encoder.onnx", "safety_encoder.onnx"):
+        with open(os.path.join(out, f), "rb") as a, open(os.path.join(tmp_path, f), "rb") as b:
+            assert a.read() == b.read(), f
+
+
+def test_training_does_not_depend_on_the_hosts_thread_count(trained: Trained, tmp_path: Path) -> None:
+    csv_path, out, manifest, settings = trained
+    torch.set_num_threads(1)  # a host that would train on one thread
+    again = run(csv_path, str(tmp_path), settings)
+    assert again["versions"]["torch_threads"] == TRAINING_THREADS
     assert json.dumps(again) == json.dumps(manifest)
     for f in ("dynamics_encoder.onnx", "safety_encoder.onnx"):
         with open(os.path.join(out, f), "rb") as a, open(os.path.join(tmp_path, f), "rb") as b:
