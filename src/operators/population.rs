@@ -374,4 +374,26 @@ mod tests {
         let s: std::collections::HashSet<u64> = (0..1000).map(|k| derive_seed(7, k)).collect();
         assert_eq!(s.len(), 1000);
     }
+
+    #[test]
+    fn the_scorers_training_population_is_the_default_without_misjudgement() {
+        // `make models` runs `simulate --operators 40 --sessions 3 --seed 7
+        // --misjudgement 0` and `excaval evaluate` regenerates this config:
+        // they must be one population (the fingerprint test hashes the
+        // Makefile's), and the default must be the misjudging one.
+        let (training, default) = (
+            PopulationConfig::scorer_training(),
+            PopulationConfig::default(),
+        );
+        assert_eq!(training.misjudgement, 0.0);
+        assert_eq!(default.misjudgement, 1.0);
+        assert_eq!(
+            (training.operators, training.sessions, training.seed),
+            (40, 3, 7)
+        );
+        assert_eq!(
+            (default.operators, default.sessions, default.seed),
+            (training.operators, training.sessions, training.seed)
+        );
+    }
 }
