@@ -57,7 +57,7 @@ const fn f(name: &'static str, unit: &'static str, about: &'static str) -> Featu
 }
 
 /// Every feature, in the order [`features`] returns them.
-pub const FEATURES: [Feature; 21] = [
+pub const FEATURES: [Feature; 22] = [
     f("duration", "s", "final `Exercise Time`"),
     f("goals", "", "final `Exercise Number of goals met`"),
     f("goals_per_min", "1/min", "goals ÷ duration"),
@@ -85,6 +85,11 @@ pub const FEATURES: [Feature; 21] = [
     f("torque_avg_60s", "%", "`Engine Torque Average` at 60 s (final when shorter)"),
     f("fuel_avg_60s", "L/h", "`Fuel Consumption Rate Average` at 60 s (final when shorter)"),
     f("no_load_torque", "N·m", "5th percentile of `Engine Torque` while running"),
+    f(
+        "working_torque",
+        "N·m",
+        "90th percentile of `Engine Torque` while running (how hard the working load is, which the averages hide)",
+    ),
     f(
         "power_ratio",
         "",
@@ -146,10 +151,13 @@ pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityE
     // readout's few hundredths of jitter around it (1,800.06) are not
     // another setting than the simulator's exact 1,800.
     let engine_speed = median(running.iter().map(|&i| rpm[i]).collect()).map(f64::round);
-    let no_load_torque = (!running.is_empty()).then(|| {
-        let v: Vec<f64> = running.iter().map(|&i| torque[i]).collect();
-        crate::stats::percentiles(&v, [0.05])[0]
-    });
+    let [no_load_torque, working_torque] = match running.is_empty() {
+        true => [None, None],
+        false => {
+            let v: Vec<f64> = running.iter().map(|&i| torque[i]).collect();
+            crate::stats::percentiles(&v, [0.05, 0.9]).map(Some)
+        }
+    };
     let power_ratio = median(
         running
             .iter()
@@ -173,7 +181,12 @@ pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityE
     for name in AVERAGES {
         out.push(at_settled(name));
     }
-    out.extend([no_load_torque, power_ratio, engine_off_start]);
+    out.extend([
+        no_load_torque,
+        working_torque,
+        power_ratio,
+        engine_off_start,
+    ]);
     debug_assert_eq!(out.len(), FEATURES.len());
     Ok(out)
 }

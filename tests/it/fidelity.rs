@@ -48,6 +48,8 @@ fn features_of_the_fixture_are_the_ones_computed_by_hand() {
         ("power_avg_60s", 20.0),
         ("fuel_avg_60s", 4.5),
         ("no_load_torque", 180.0),
+        // Running torques 180 … 500: the 90th percentile's rank is 8 of 0–9.
+        ("working_torque", 400.0),
         ("power_ratio", 1.0),
         ("engine_off_start", 3.0),
     ];
@@ -62,6 +64,7 @@ fn features_of_the_fixture_are_the_ones_computed_by_hand() {
         ("idle_time", 2.0),
         ("engine_speed", 1800.0),
         ("no_load_torque", 190.0),
+        ("working_torque", 450.0),
         ("engine_off_start", 1.0),
     ] {
         let got = feature(b, name);
