@@ -35,7 +35,7 @@ pub use skill::{draw_profiles, ControlLaw, SkillProfile, Style};
 use crate::sim::kinematics::solve_arm;
 use crate::sim::machine::{BUCKET_LENGTH, JOINT_LIMITS};
 use crate::sim::{Course, JointState, Setpoints, Sim};
-use plan::{judge_radii, plan, safe_height, PlanStart, Waypoint};
+use plan::{judged_plan, safe_height, PlanStart, Waypoint};
 
 /// What the operator sees each step.
 #[derive(Debug, Clone, Copy)]
@@ -161,14 +161,8 @@ impl ScriptedOperator {
     /// arcs' radii.
     pub fn with_profile(profile: SkillProfile, course: &Course, seed: u64) -> Self {
         let mut judgement = ChaCha8Rng::seed_from_u64(seed ^ JUDGEMENT_STREAM);
-        let radial_errors = judge_radii(course, profile.misjudgement, &mut judgement);
         Self {
-            plan: plan(
-                course,
-                profile.safety_margin,
-                PlanStart::Session,
-                &radial_errors,
-            ),
+            plan: judged_plan(course, &profile, PlanStart::Session, &mut judgement),
             judgement,
             lift_height: safe_height(course, profile.safety_margin),
             gate_angles: course.gates.iter().map(|g| g.angle).collect(),
@@ -405,13 +399,11 @@ impl ScriptedOperator {
             // no longer count.
             // Planning the arc again, the operator judges its radius again.
             let arc = obs.course.gates.get(obs.next_gate).map_or(0, |g| g.arc);
-            let p = &self.profile;
-            let radial_errors = judge_radii(obs.course, p.misjudgement, &mut self.judgement);
-            self.plan = plan(
+            self.plan = judged_plan(
                 obs.course,
-                p.safety_margin,
+                &self.profile,
                 PlanStart::Restart(arc),
-                &radial_errors,
+                &mut self.judgement,
             );
             self.segment = 0;
             self.carrot = None;
@@ -466,6 +458,7 @@ impl ScriptedOperator {
 
 #[cfg(test)]
 mod tests {
+    use super::plan::{judge_radii, plan};
     use super::*;
     use crate::sim::SimConfig;
 

@@ -69,6 +69,19 @@ pub(super) fn judge_radii(
         .collect()
 }
 
+/// The plan an operator of `profile` makes from `start`: it judges every
+/// arc's radius afresh ([`judge_radii`], from its `judgement` stream) and
+/// plans by that judgement — what it does at the start and at each restart.
+pub(super) fn judged_plan(
+    course: &Course,
+    profile: &super::SkillProfile,
+    start: PlanStart,
+    judgement: &mut ChaCha8Rng,
+) -> Vec<Waypoint> {
+    let radial_errors = judge_radii(course, profile.misjudgement, judgement);
+    plan(course, profile.safety_margin, start, &radial_errors)
+}
+
 /// The plan from `start` to the end of the course, for an operator keeping
 /// `safety_margin` over the poles (m) and misjudging the arcs' radii by
 /// `radial_errors`.
