@@ -66,6 +66,27 @@ pub struct HydraulicSpec {
     /// Pressure of the centre passage at the pump's flow, Pa: the least
     /// pressure the pump runs at while a spool is open.
     pub bypass_pressure: f64,
+    /// At what pressure the flow the actuators leave returns through the
+    /// centre while a function works (`docs/SIMULATOR.md`, Hydraulics).
+    pub centre_return: CentreReturn,
+}
+
+/// Where the pump's surplus over the actuators' flow is throttled while a
+/// function moves: it sets how much of the pump's full flow a working
+/// machine pays for at the load's pressure.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CentreReturn {
+    /// At the pump's pressure (the highest resisting load plus the
+    /// metering drop): an open centre throttles the surplus over the
+    /// partly closed centre gap. The default.
+    #[default]
+    LoadPressure,
+    /// At the bypass pressure: the negative-control limit, where the pump
+    /// stays swung out only while oil reaches the foot orifice at low
+    /// pressure, so the actuators' flow alone is paid at the load's
+    /// pressure (tried in session 22, not the default: docs/SIMULATOR.md).
+    BypassPressure,
 }
 
 impl Default for HydraulicSpec {
@@ -84,6 +105,7 @@ impl Default for HydraulicSpec {
             pump_efficiency: 0.8,
             full_flow_stroke: 0.35,
             bypass_pressure: 1.7e6,
+            centre_return: CentreReturn::LoadPressure,
         }
     }
 }
@@ -277,6 +299,7 @@ impl Valves {
         // what the actuators leave returns through the centre passage.
         let swing = self.pump_swing(spec);
         let negative_control = spec.max_flow * pump_speed(flow_ratio) * swing;
+        let actuator_flow = flow;
         flow = flow.max(negative_control);
         let pressure = if moving {
             (max_p + spec.ls_margin).clamp(spec.bypass_pressure, spec.relief_pressure)
@@ -292,7 +315,14 @@ impl Valves {
             spec.standby_pressure
         };
         self.pump_pressure = pressure;
-        let shaft_power = (pressure * flow / spec.pump_efficiency).min(
+        let hydraulic_power = match spec.centre_return {
+            CentreReturn::BypassPressure if moving => {
+                pressure * actuator_flow
+                    + spec.bypass_pressure.min(pressure) * (flow - actuator_flow)
+            }
+            _ => pressure * flow,
+        };
+        let shaft_power = (hydraulic_power / spec.pump_efficiency).min(
             spec.torque_limited_power(flow_ratio)
                 .max(spec.standby_power())
                 * 1.05,
@@ -522,6 +552,61 @@ mod tests {
         assert!((idle.shaft_power - standby).abs() < 1e-9, "{idle:?}");
         // An engine that is off drives no pump.
         assert!(creeping_swing_power(1.0, 0.0) < standby * 1.5);
+    }
+
+    #[test]
+    fn a_negative_control_centre_charges_the_load_pressure_to_the_actuators_flow_only() {
+        let mut spec = HydraulicSpec::default();
+        // Boom raising 30 kN·m at 0.1 rad/s with its spool open: the pump
+        // makes its full flow, the boom takes a sixth of it.
+        let run = |spec: &HydraulicSpec| {
+            let mut v = Valves {
+                spool: [0.0, 1.0, 0.0, 0.0],
+                ..Valves::default()
+            };
+            v.load(spec, &[0.0, 30_000.0, 0.0, 0.0], &[0.0, 0.1, 0.0, 0.0], 1.0)
+        };
+        let throttled = run(&spec);
+        let whole = throttled.pressure * throttled.flow / spec.pump_efficiency;
+        assert!(
+            (throttled.shaft_power - whole).abs() < 1e-6 * whole,
+            "{throttled:?}"
+        );
+        spec.centre_return = CentreReturn::BypassPressure;
+        let negative = run(&spec);
+        assert_eq!(throttled.pressure, negative.pressure);
+        assert_eq!(throttled.flow, negative.flow);
+        let actuator_flow = spec.standby_flow + spec.displacement(1) * 0.1;
+        let expected = (negative.pressure * actuator_flow
+            + spec.bypass_pressure * (negative.flow - actuator_flow))
+            / spec.pump_efficiency;
+        assert!(
+            (negative.shaft_power - expected).abs() < 1e-6 * expected,
+            "{negative:?}"
+        );
+        assert!(
+            negative.shaft_power < 0.5 * throttled.shaft_power,
+            "{negative:?} vs {throttled:?}"
+        );
+        // Nothing moving: the two agree (the surplus is the whole flow).
+        let idle = |spec: &HydraulicSpec| {
+            let mut v = Valves {
+                spool: [0.5, 0.0, 0.0, 0.0],
+                ..Valves::default()
+            };
+            v.load(spec, &[0.0; 4], &[0.0; 4], 1.0).shaft_power
+        };
+        let negative_idle = idle(&spec);
+        spec.centre_return = CentreReturn::LoadPressure;
+        assert_eq!(negative_idle, idle(&spec));
+    }
+
+    #[test]
+    fn the_centre_return_is_read_from_a_configuration() {
+        let s: HydraulicSpec =
+            serde_json::from_str(r#"{"centre_return": "bypass_pressure"}"#).expect("parsed");
+        assert_eq!(s.centre_return, CentreReturn::BypassPressure);
+        assert!(serde_json::from_str::<HydraulicSpec>(r#"{"centre_return": "ideal"}"#).is_err());
     }
 
     #[test]
