@@ -5,6 +5,8 @@
 //! per call than the arithmetic costs (docs/PPO.md).
 
 use nalgebra::{DMatrix, DVector};
+
+use super::elu::{elu, elu_slope};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -37,24 +39,6 @@ pub struct Trace {
 /// Gradients of a loss with respect to every parameter of an [`Mlp`], in
 /// the same shapes.
 pub type MlpGrad = Mlp;
-
-/// ELU with α = 1.
-fn elu(x: f64) -> f64 {
-    if x > 0.0 {
-        x
-    } else {
-        x.exp_m1()
-    }
-}
-
-/// d ELU / dx.
-fn elu_slope(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else {
-        x.exp()
-    }
-}
 
 /// An orthogonal matrix (rows × cols) times `gain`, as
 /// `torch.nn.init.orthogonal_`: QR of a standard Gaussian matrix with the
@@ -175,7 +159,9 @@ impl Mlp {
         for i in (0..self.layers.len()).rev() {
             if i + 1 < self.layers.len() {
                 // d is dLoss/d(ELU output) of layer i: through the slope.
-                d.zip_apply(&trace.pre[i], |di, z| *di *= elu_slope(z));
+                d.zip_zip_apply(&trace.pre[i], &trace.inputs[i + 1], |di, z, y| {
+                    *di *= elu_slope(z, y)
+                });
             }
             let g = &mut grad.layers[i];
             g.w += &d * trace.inputs[i].transpose();
