@@ -534,3 +534,35 @@ proptest! {
         }
     }
 }
+
+/// `hydraulics.centre_return` reaches the engine: a boom raised and
+/// lowered at a fifth of its stroke, 2 s each way (the pump swung out, the
+/// boom taking part of its flow), loads the engine less when the surplus
+/// returns at the bypass pressure than at the boom's — and both load it
+/// above no-load.
+#[test]
+fn the_centre_return_option_changes_the_engine_load_of_a_working_boom() {
+    let mean_torque = |v: Value| {
+        let mut sim = build(&v).unwrap_or_else(|e| panic!("{v} refused: {e}"));
+        let steps = (20.0 / sim.config().dt).round() as usize;
+        let (mut sum, mut n) = (0.0, 0);
+        for k in 0..steps {
+            let t = k as f64 * sim.config().dt;
+            let boom = if t % 4.0 < 2.0 { 0.2 } else { -0.2 };
+            let out = sim.step(&Setpoints::new([0.0, boom, 0.0, 0.0]));
+            // The last 8 s: the engine has started and run up.
+            if k >= steps * 12 / 20 {
+                sum += out.metrics.engine_torque;
+                n += 1;
+            }
+        }
+        sum / f64::from(n)
+    };
+    let throttled = mean_torque(json!({}));
+    let negative = mean_torque(json!({"hydraulics": {"centre_return": "bypass_pressure"}}));
+    let no_load = SimConfig::default().engine.no_load_torque;
+    assert!(
+        no_load < negative && negative < throttled - 20.0,
+        "no-load {no_load}, bypass_pressure {negative}, load_pressure {throttled} N·m"
+    );
+}
