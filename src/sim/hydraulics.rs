@@ -18,7 +18,8 @@
 //!   it closes the centre bypass and the pump swings out, reaching its full
 //!   flow (at today's engine speed) at `full_flow_stroke`. What the
 //!   actuators do not take returns through the centre passage, at no less
-//!   than `bypass_pressure`. So a working machine draws a load whether it
+//!   than `bypass_pressure` (throttled at the pump's pressure by default;
+//!   `centre_return` can pay it at `bypass_pressure` instead). So a working machine draws a load whether it
 //!   moves fast or creeps (the real sessions' plateau of ≈ 80 N·m above
 //!   no-load at every engine speed), and it works whenever a stick is
 //!   deflected: the engine load follows the time spent working, the pace;
