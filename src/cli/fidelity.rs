@@ -31,7 +31,7 @@ pub struct FidelityArgs {
     /// the skill profiles define it (0.15 of the radius at the novice end;
     /// the default), 0 none (the population `make models` trains the
     /// committed models on).
-    #[arg(long, env = "EXCAVAL_MISJUDGEMENT", default_value_t = 1.0)]
+    #[arg(long, env = "EXCAVAL_MISJUDGEMENT", default_value_t = excaval::operators::population::PopulationConfig::default().misjudgement)]
     pub misjudgement: f64,
     /// Worker threads for the population (default: one per core).
     #[arg(long, env = "EXCAVAL_THREADS", default_value_t = 0)]

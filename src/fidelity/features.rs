@@ -151,12 +151,11 @@ pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityE
     // readout's few hundredths of jitter around it (1,800.06) are not
     // another setting than the simulator's exact 1,800.
     let engine_speed = median(running.iter().map(|&i| rpm[i]).collect()).map(f64::round);
-    let [no_load_torque, working_torque] = match running.is_empty() {
-        true => [None, None],
-        false => {
-            let v: Vec<f64> = running.iter().map(|&i| torque[i]).collect();
-            crate::stats::percentiles(&v, [0.05, 0.9]).map(Some)
-        }
+    let [no_load_torque, working_torque] = if running.is_empty() {
+        [None, None]
+    } else {
+        let v: Vec<f64> = running.iter().map(|&i| torque[i]).collect();
+        crate::stats::percentiles(&v, [0.05, 0.9]).map(Some)
     };
     let power_ratio = median(
         running
