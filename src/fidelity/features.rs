@@ -111,18 +111,8 @@ pub type SessionFeatures = Vec<Option<f64>>;
 /// The features of one session from its samples `(time s, metrics)` in
 /// time order. Errors: no samples, or times that are not increasing.
 pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityError> {
-    if samples.is_empty() {
-        return Err(FidelityError::NoSamples);
-    }
-    let times: Vec<f64> = samples.iter().map(|(t, _)| *t).collect();
-    let rows: Vec<Vec<f64>> = samples.iter().map(|(_, m)| m.values()).collect();
-    let (t, rows) = crate::score::resample::resample(&times, &rows, 1.0)?;
-    let col = |name: &str| -> Vec<f64> {
-        let j = Metrics::NAMES.iter().position(|n| *n == name);
-        rows.iter()
-            .map(|r| j.and_then(|j| r.get(j).copied()).unwrap_or(0.0))
-            .collect()
-    };
+    let grid = Grid::new(samples)?;
+    let (t, col) = (&grid.t, |name: &str| grid.col(name));
     // Final values from the last recorded sample, not the 1 Hz grid: a
     // session that ends between two grid points (the simulator's last goal
     // falls on any step) would otherwise lose its final second.
@@ -145,7 +135,7 @@ pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityE
     let rpm = col("Engine RPM (%)");
     let torque = col("Engine Torque");
     let power = col("Current Engine Power");
-    let running: Vec<usize> = (0..rpm.len()).filter(|&i| rpm[i] > RUNNING_RPM).collect();
+    let running = grid.running();
     let median = |v: Vec<f64>| (!v.is_empty()).then(|| crate::stats::percentiles(&v, [0.5])[0]);
     // To the rpm: it names the setting a session ran at, and a real
     // readout's few hundredths of jitter around it (1,800.06) are not
@@ -171,7 +161,7 @@ pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityE
 
     let mut out: SessionFeatures = vec![duration, goals, goals_per_min];
     out.extend(INFRACTION_COUNTERS.iter().map(|c| last(c)));
-    out.push(Some(burstiness(&t, &INFRACTION_COUNTERS.map(col))));
+    out.push(Some(burstiness(t, &INFRACTION_COUNTERS.map(col))));
     out.push(last("Total time machine was left idling"));
     out.push(engine_speed);
     for name in AVERAGES {
@@ -188,6 +178,120 @@ pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityE
     ]);
     debug_assert_eq!(out.len(), FEATURES.len());
     Ok(out)
+}
+
+/// A session resampled to the 1 Hz grid every feature is computed on.
+struct Grid {
+    /// Grid times, s.
+    t: Vec<f64>,
+    /// Every metric at each grid time, in the order of [`Metrics::NAMES`].
+    rows: Vec<Vec<f64>>,
+}
+
+impl Grid {
+    fn new(samples: &[(f64, Metrics)]) -> Result<Self, FidelityError> {
+        if samples.is_empty() {
+            return Err(FidelityError::NoSamples);
+        }
+        let times: Vec<f64> = samples.iter().map(|(t, _)| *t).collect();
+        let rows: Vec<Vec<f64>> = samples.iter().map(|(_, m)| m.values()).collect();
+        let (t, rows) = crate::score::resample::resample(&times, &rows, 1.0)?;
+        Ok(Self { t, rows })
+    }
+
+    /// The metric `name` at every grid time (0 for a name we do not know).
+    fn col(&self, name: &str) -> Vec<f64> {
+        let j = Metrics::NAMES.iter().position(|n| *n == name);
+        self.rows
+            .iter()
+            .map(|r| j.and_then(|j| r.get(j).copied()).unwrap_or(0.0))
+            .collect()
+    }
+
+    /// Grid indices with the engine running.
+    fn running(&self) -> Vec<usize> {
+        let rpm = self.col("Engine RPM (%)");
+        (0..rpm.len()).filter(|&i| rpm[i] > RUNNING_RPM).collect()
+    }
+}
+
+/// The bucket's height changing by more than this in one second, m, counts
+/// as moving it ([`DIAGNOSTICS`]' `moving_share`): well above a held
+/// bucket's servo jitter, well below a lift's 0.3–0.6 m/s.
+pub const MOVING_HEIGHT_STEP_M: f64 = 0.1;
+
+/// Diagnostics: how a session moves the bucket and loads the engine,
+/// compared like [`FEATURES`] but not counted in the goal's shares. Issue
+/// #13 §4 names the features the goal counts; these show what the averages
+/// and the 90th percentile hide — where the load sits between no-load and
+/// the regulator's limit, how much of the time the bucket moves, how low
+/// the sweeps run and how high the lifts go (docs/SIMULATOR.md, "Read in
+/// session 23").
+pub const DIAGNOSTICS: [Feature; 5] = [
+    f("torque_median", "N·m", "median `Engine Torque` while running"),
+    f(
+        "torque_p99",
+        "N·m",
+        "99th percentile of `Engine Torque` while running (how often the pump's regulator limit is reached)",
+    ),
+    f(
+        "moving_share",
+        "",
+        "share of the running seconds in which `Bucket Height` changes by more than 0.1 m",
+    ),
+    f(
+        "bucket_low",
+        "m",
+        "5th percentile of `Bucket Height` while running (how low the sweeps run)",
+    ),
+    f(
+        "bucket_high",
+        "m",
+        "95th percentile of `Bucket Height` while running (how high the lifts go)",
+    ),
+];
+
+/// The diagnostics of one session, in the order of [`DIAGNOSTICS`], on
+/// the same 1 Hz grid as [`features`]. `has_height`: whether the session
+/// records `Bucket Height` (a Vortex file need not); without it the
+/// bucket's diagnostics are undefined, not zero. Errors as [`features`].
+pub fn diagnostics(
+    samples: &[(f64, Metrics)],
+    has_height: bool,
+) -> Result<SessionFeatures, FidelityError> {
+    let grid = Grid::new(samples)?;
+    let running = grid.running();
+    let torque = grid.col("Engine Torque");
+    let [torque_median, torque_p99] = if running.is_empty() {
+        [None, None]
+    } else {
+        let v: Vec<f64> = running.iter().map(|&i| torque[i]).collect();
+        crate::stats::percentiles(&v, [0.5, 0.99]).map(Some)
+    };
+    let (mut moving_share, mut bucket_low, mut bucket_high) = (None, None, None);
+    if has_height && !running.is_empty() {
+        let h = grid.col("Bucket Height");
+        let held: Vec<f64> = running.iter().map(|&i| h[i]).collect();
+        let [low, high] = crate::stats::percentiles(&held, [0.05, 0.95]);
+        (bucket_low, bucket_high) = (Some(low), Some(high));
+        // Seconds whose both ends have the engine running.
+        let steps: Vec<f64> = running
+            .windows(2)
+            .filter(|w| w[1] == w[0] + 1)
+            .map(|w| (h[w[1]] - h[w[0]]).abs())
+            .collect();
+        if !steps.is_empty() {
+            let moving = steps.iter().filter(|d| **d > MOVING_HEIGHT_STEP_M).count();
+            moving_share = Some(moving as f64 / steps.len() as f64);
+        }
+    }
+    Ok(vec![
+        torque_median,
+        torque_p99,
+        moving_share,
+        bucket_low,
+        bucket_high,
+    ])
 }
 
 /// The three running averages, in the order of the features.
@@ -238,7 +342,10 @@ mod tests {
     #[test]
     fn feature_names_are_unique_and_match_the_output() {
         let mut seen = std::collections::HashSet::new();
-        assert!(FEATURES.iter().all(|f| seen.insert(f.name)));
+        assert!(FEATURES
+            .iter()
+            .chain(&DIAGNOSTICS)
+            .all(|f| seen.insert(f.name)));
         let s = vec![(0.0, Metrics::default()), (1.0, Metrics::default())];
         assert_eq!(features(&s).expect("features").len(), FEATURES.len());
     }
@@ -258,5 +365,70 @@ mod tests {
     #[test]
     fn no_samples_is_an_error() {
         assert!(matches!(features(&[]), Err(FidelityError::NoSamples)));
+        assert!(matches!(
+            diagnostics(&[], true),
+            Err(FidelityError::NoSamples)
+        ));
+    }
+
+    /// A session at 1 Hz: engine off for the first 2 s, then running with
+    /// the torque and the bucket's height given per running second.
+    fn session(torque: &[f64], height: &[f64]) -> Vec<(f64, Metrics)> {
+        let mut out = Vec::new();
+        for k in 0..2 {
+            let m = Metrics {
+                bucket_height: 9.0,
+                ..Metrics::default()
+            };
+            out.push((f64::from(k), m));
+        }
+        for (k, (t, h)) in torque.iter().zip(height).enumerate() {
+            let m = Metrics {
+                engine_rpm: 1800.0,
+                engine_torque: *t,
+                bucket_height: *h,
+                ..Metrics::default()
+            };
+            out.push((2.0 + k as f64, m));
+        }
+        out
+    }
+
+    #[test]
+    fn diagnostics_read_the_running_seconds_only() {
+        // 21 running seconds: torque 200…400 N·m in steps of 10; the
+        // bucket at 1 m, lifted by 0.5 m a second from second 10 to 14
+        // (four moving seconds), then held at 3 m; the engine-off samples'
+        // 9 m never counts.
+        let torque: Vec<f64> = (0..21).map(|k| 200.0 + 10.0 * f64::from(k)).collect();
+        let height: Vec<f64> = (0..21)
+            .map(|k| match k {
+                0..=10 => 1.0,
+                11..=14 => 1.0 + 0.5 * f64::from(k - 10),
+                _ => 3.0,
+            })
+            .collect();
+        let d = diagnostics(&session(&torque, &height), true).expect("diagnostics");
+        assert_eq!(d.len(), DIAGNOSTICS.len());
+        let get = |name: &str| {
+            d[DIAGNOSTICS
+                .iter()
+                .position(|f| f.name == name)
+                .expect("name")]
+        };
+        assert_eq!(get("torque_median"), Some(300.0));
+        assert_eq!(get("torque_p99"), Some(400.0));
+        assert_eq!(get("moving_share"), Some(4.0 / 20.0));
+        assert_eq!(get("bucket_low"), Some(1.0));
+        assert_eq!(get("bucket_high"), Some(3.0));
+        // Without the height column the bucket's diagnostics are
+        // undefined, the engine's still read.
+        let d = diagnostics(&session(&torque, &height), false).expect("diagnostics");
+        assert_eq!(d[0], Some(300.0));
+        assert!(d[2..].iter().all(Option::is_none), "{d:?}");
+        // An engine that never runs defines none of them.
+        let off = vec![(0.0, Metrics::default()), (1.0, Metrics::default())];
+        let d = diagnostics(&off, true).expect("diagnostics");
+        assert!(d.iter().all(Option::is_none), "{d:?}");
     }
 }

@@ -11,6 +11,7 @@
 
 pub mod features;
 pub mod report;
+mod table;
 
 use serde::Serialize;
 
@@ -18,7 +19,8 @@ use crate::operators::population::SyntheticSession;
 use crate::stats::{ks_statistic, line_fit, percentiles};
 use crate::vortex::VortexSession;
 
-pub use features::{features, Feature, SessionFeatures, FEATURES};
+pub use features::{diagnostics, features, Feature, SessionFeatures, DIAGNOSTICS, FEATURES};
+pub use table::fmt_num;
 
 /// The goal of issue #13 §4: each real session inside the synthetic
 /// 5–95 % range on at least this fraction of the features.
@@ -67,11 +69,25 @@ pub struct Measured {
     pub id: String,
     /// Its features, in the order of [`FEATURES`].
     pub features: SessionFeatures,
+    /// Its diagnostics, in the order of [`DIAGNOSTICS`].
+    pub diagnostics: SessionFeatures,
 }
 
-fn measured(id: String, samples: &[(f64, crate::sim::Metrics)]) -> Result<Measured, FidelityError> {
-    match features(samples) {
-        Ok(features) => Ok(Measured { id, features }),
+/// The column [`diagnostics`] reads the bucket from, which a Vortex file
+/// need not have.
+const HEIGHT_COLUMN: &str = "Bucket Height";
+
+fn measured(
+    id: String,
+    samples: &[(f64, crate::sim::Metrics)],
+    has_height: bool,
+) -> Result<Measured, FidelityError> {
+    match features(samples).and_then(|f| Ok((f, diagnostics(samples, has_height)?))) {
+        Ok((features, diagnostics)) => Ok(Measured {
+            id,
+            features,
+            diagnostics,
+        }),
         Err(e) => Err(FidelityError::Session {
             session: id,
             source: Box::new(e),
@@ -99,7 +115,11 @@ pub fn real_sessions(
                     column: (*c).into(),
                 });
             }
-            measured(s.id.clone(), &s.samples())
+            measured(
+                s.id.clone(),
+                &s.samples(),
+                s.column(HEIGHT_COLUMN).is_some(),
+            )
         })
         .collect()
 }
@@ -119,7 +139,7 @@ pub fn synthetic_sessions(
                 .iter()
                 .map(|x| (x.time, x.metrics.clone()))
                 .collect();
-            measured(s.session_id(population_seed), &samples)
+            measured(s.session_id(population_seed), &samples, true)
         })
         .collect()
 }
@@ -127,7 +147,7 @@ pub fn synthetic_sessions(
 /// One feature compared.
 #[derive(Debug, Clone, Serialize)]
 pub struct FeatureComparison {
-    /// Feature name ([`FEATURES`]).
+    /// Feature name ([`FEATURES`] or [`DIAGNOSTICS`]).
     pub name: &'static str,
     /// Its unit.
     pub unit: &'static str,
@@ -256,6 +276,9 @@ pub struct Comparison {
     pub synthetic_sessions: usize,
     /// Every feature, in the order of [`FEATURES`].
     pub features: Vec<FeatureComparison>,
+    /// Every diagnostic, in the order of [`DIAGNOSTICS`]: compared as the
+    /// features are, not counted in `inside` or the goal.
+    pub diagnostics: Vec<FeatureComparison>,
     /// Every relation, in the order of [`RELATIONS`].
     pub relations: Vec<RelationComparison>,
     /// Per real session, the fraction of its features inside.
@@ -268,12 +291,55 @@ pub struct Comparison {
     pub relations_meeting_goal: usize,
 }
 
-/// The values of feature `k` of `sessions` that are defined.
-fn column(sessions: &[Measured], k: usize) -> Vec<f64> {
+/// Which of a session's lists a comparison reads.
+type List = fn(&Measured) -> &SessionFeatures;
+
+/// The values of entry `k` of `list` of `sessions` that are defined.
+fn column(sessions: &[Measured], list: List, k: usize) -> Vec<f64> {
     sessions
         .iter()
-        .filter_map(|s| s.features.get(k).copied().flatten())
+        .filter_map(|s| list(s).get(k).copied().flatten())
         .filter(|v| v.is_finite())
+        .collect()
+}
+
+/// Compare every entry of `names` (the features or the diagnostics, read
+/// from each session by `list`).
+fn compare_list(
+    names: &[Feature],
+    list: List,
+    real: &[Measured],
+    synthetic: &[Measured],
+) -> Vec<FeatureComparison> {
+    names
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let syn = column(synthetic, list, k);
+            let [p5, median, p95] = if syn.is_empty() {
+                [f64::NAN; 3]
+            } else {
+                percentiles(&syn, [0.05, 0.5, 0.95])
+            };
+            let real_values: Vec<Option<f64>> = real
+                .iter()
+                .map(|s| list(s).get(k).copied().flatten())
+                .collect();
+            let mut c = FeatureComparison {
+                name: f.name,
+                unit: f.unit,
+                ks: ks_statistic(&column(real, list, k), &syn),
+                real: real_values,
+                synthetic: syn,
+                synthetic_p5: p5,
+                synthetic_median: median,
+                synthetic_p95: p95,
+                real_inside: 0.0,
+            };
+            let inside = c.real.iter().filter(|v| c.contains(**v)).count();
+            c.real_inside = inside as f64 / real.len() as f64;
+            c
+        })
         .collect()
 }
 
@@ -303,36 +369,8 @@ pub fn compare(real: &[Measured], synthetic: &[Measured]) -> Result<Comparison, 
     if synthetic.is_empty() {
         return Err(FidelityError::Empty("synthetic"));
     }
-    let features: Vec<FeatureComparison> = FEATURES
-        .iter()
-        .enumerate()
-        .map(|(k, f)| {
-            let syn = column(synthetic, k);
-            let [p5, median, p95] = if syn.is_empty() {
-                [f64::NAN; 3]
-            } else {
-                percentiles(&syn, [0.05, 0.5, 0.95])
-            };
-            let real_values: Vec<Option<f64>> = real
-                .iter()
-                .map(|s| s.features.get(k).copied().flatten())
-                .collect();
-            let mut c = FeatureComparison {
-                name: f.name,
-                unit: f.unit,
-                ks: ks_statistic(&column(real, k), &syn),
-                real: real_values,
-                synthetic: syn,
-                synthetic_p5: p5,
-                synthetic_median: median,
-                synthetic_p95: p95,
-                real_inside: 0.0,
-            };
-            let inside = c.real.iter().filter(|v| c.contains(**v)).count();
-            c.real_inside = inside as f64 / real.len() as f64;
-            c
-        })
-        .collect();
+    let features = compare_list(&FEATURES, |m| &m.features, real, synthetic);
+    let diagnostics = compare_list(&DIAGNOSTICS, |m| &m.diagnostics, real, synthetic);
     let relations = RELATIONS
         .iter()
         .map(|r| {
@@ -383,100 +421,11 @@ pub fn compare(real: &[Measured], synthetic: &[Measured]) -> Result<Comparison, 
         sessions_meeting_goal: sessions.iter().filter(|s| s.inside >= GOAL_INSIDE).count(),
         relations_meeting_goal: relations.iter().filter(|r| r.meets_goal()).count(),
         features,
+        diagnostics,
         relations,
         sessions,
         inside,
     })
-}
-
-/// A number for tables: `—` when undefined, a whole number as one,
-/// otherwise 4 significant digits at most.
-pub fn fmt_num(v: Option<f64>) -> String {
-    match v {
-        None => "—".into(),
-        Some(v) if !v.is_finite() => "—".into(),
-        // Counts and whole settings print as whole numbers.
-        Some(v) if v.fract() == 0.0 && v.abs() < 1e9 => format!("{v:.0}"),
-        Some(v) => {
-            let digits = (3 - v.abs().log10().floor() as i32).clamp(0, 4) as usize;
-            format!("{v:.digits$}")
-        }
-    }
-}
-
-impl Comparison {
-    /// The human table the command prints.
-    pub fn table(&self) -> String {
-        use std::fmt::Write as _;
-        let mut out = String::new();
-        let _ = writeln!(
-            out,
-            "{:<24} {:>9} {:>9} {:>9} {:>7} {:>6}  real values",
-            "feature", "unit", "syn p5", "syn p95", "inside", "KS"
-        );
-        for f in &self.features {
-            let real: Vec<String> = f.real.iter().map(|v| fmt_num(*v)).collect();
-            let _ = writeln!(
-                out,
-                "{:<24} {:>9} {:>9} {:>9} {:>6.0}% {:>6}  {}",
-                f.name,
-                f.unit,
-                fmt_num(Some(f.synthetic_p5)),
-                fmt_num(Some(f.synthetic_p95)),
-                100.0 * f.real_inside,
-                fmt_num(f.ks),
-                real.join(" ")
-            );
-        }
-        let _ = writeln!(out, "\n{:<26} {:>7}  outside", "real session", "inside");
-        for x in &self.sessions {
-            let _ = writeln!(
-                out,
-                "{:<26} {:>6.0}%  {}",
-                x.id,
-                100.0 * x.inside,
-                if x.outside.is_empty() {
-                    "—".to_string()
-                } else {
-                    x.outside.join(", ")
-                }
-            );
-        }
-        let _ = writeln!(
-            out,
-            "\n{:<28} {:>10} {:>10} {:>5} {:>9}",
-            "relation (slope)", "real", "synthetic", "sign", "rel diff"
-        );
-        for r in &self.relations {
-            let sign = match r.sign_agrees {
-                Some(true) => "ok",
-                Some(false) => "WRONG",
-                None => "—",
-            };
-            let _ = writeln!(
-                out,
-                "{:<28} {:>10} {:>10} {:>5} {:>9}",
-                r.name,
-                fmt_num(r.real),
-                fmt_num(r.synthetic),
-                sign,
-                r.relative_difference
-                    .map_or("—".into(), |d| format!("{:.0}%", 100.0 * d))
-            );
-        }
-        let _ = writeln!(
-            out,
-            "\ninside {:.1}% of (feature, session) pairs; {} of {} real sessions inside on ≥ {:.0}% of the features; {} of {} relations with the right sign and within {:.0}%",
-            100.0 * self.inside,
-            self.sessions_meeting_goal,
-            self.real_sessions,
-            100.0 * GOAL_INSIDE,
-            self.relations_meeting_goal,
-            self.relations.len(),
-            100.0 * GOAL_RELATIVE_DIFFERENCE
-        );
-        out
-    }
 }
 
 #[cfg(test)]
@@ -487,6 +436,7 @@ mod tests {
         Measured {
             id: id.into(),
             features: (0..FEATURES.len()).map(|k| Some(v + k as f64)).collect(),
+            diagnostics: (0..DIAGNOSTICS.len()).map(|k| Some(v + k as f64)).collect(),
         }
     }
 
@@ -521,6 +471,19 @@ mod tests {
         );
         assert_eq!(c.sessions_meeting_goal, 1);
         assert!(matches!(compare(&[], &syn), Err(FidelityError::Empty(_))));
+    }
+
+    #[test]
+    fn diagnostics_are_compared_but_not_counted_in_the_goal() {
+        let syn: Vec<Measured> = (0..20).map(|k| m("s", f64::from(k))).collect();
+        let mut far = m("far", 10.0);
+        far.diagnostics = vec![Some(1e6); DIAGNOSTICS.len()];
+        let c = compare(&[far], &syn).expect("compares");
+        assert_eq!(c.diagnostics.len(), DIAGNOSTICS.len());
+        assert!(c.diagnostics.iter().all(|d| d.real_inside == 0.0), "{c:?}");
+        assert_eq!((c.inside, c.sessions_meeting_goal), (1.0, 1));
+        assert!(c.sessions[0].outside.is_empty());
+        assert!(c.table().contains("diagnostics (not counted in the goal)"));
     }
 
     #[test]

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::{
-    fmt_num, Comparison, FeatureComparison, RelationComparison, FEATURES, GOAL_INSIDE,
+    fmt_num, Comparison, FeatureComparison, RelationComparison, DIAGNOSTICS, FEATURES, GOAL_INSIDE,
     GOAL_RELATIVE_DIFFERENCE,
 };
 use crate::svg::{Axis, Svg, REAL, SYNTHETIC};
@@ -120,6 +120,30 @@ fn outside_cell(c: &Comparison, i: usize, outside: &[&str]) -> String {
         .join(", ")
 }
 
+/// The Markdown table of compared features (or diagnostics).
+fn feature_table(s: &mut String, features: &[FeatureComparison]) {
+    let _ = writeln!(
+        s,
+        "| feature | unit | real | synthetic p5 | median | p95 | real inside | KS |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for f in features {
+        let real: Vec<String> = f.real.iter().map(|v| fmt_num(*v)).collect();
+        let _ = writeln!(
+            s,
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} |",
+            f.name,
+            f.unit,
+            real.join(", "),
+            fmt_num(Some(f.synthetic_p5)),
+            fmt_num(Some(f.synthetic_median)),
+            fmt_num(Some(f.synthetic_p95)),
+            pct(f.real_inside),
+            fmt_num(f.ks)
+        );
+    }
+}
+
 fn pct(v: f64) -> String {
     format!("{:.0} %", 100.0 * v)
 }
@@ -207,26 +231,7 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
         "Real values in file order; the synthetic percentiles are nearest-rank; \
          KS is the two-sample Kolmogorov–Smirnov statistic (0 alike … 1 apart).\n"
     );
-    let _ = writeln!(
-        s,
-        "| feature | unit | real | synthetic p5 | median | p95 | real inside | KS |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    for f in &c.features {
-        let real: Vec<String> = f.real.iter().map(|v| fmt_num(*v)).collect();
-        let _ = writeln!(
-            s,
-            "| `{}` | {} | {} | {} | {} | {} | {} | {} |",
-            f.name,
-            f.unit,
-            real.join(", "),
-            fmt_num(Some(f.synthetic_p5)),
-            fmt_num(Some(f.synthetic_median)),
-            fmt_num(Some(f.synthetic_p95)),
-            pct(f.real_inside),
-            fmt_num(f.ks)
-        );
-    }
+    feature_table(&mut s, &c.features);
     let _ = writeln!(
         s,
         "\n![Real sessions (red) over the synthetic sessions (blue ticks) and their \
@@ -248,6 +253,17 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
             outside_cell(c, i, &x.outside)
         );
     }
+
+    let _ = writeln!(s, "\n## Diagnostics\n");
+    let _ = writeln!(
+        s,
+        "How the sessions move the bucket and load the engine, compared as the \
+         features are but not counted in the shares above (the goal counts the \
+         features issue #13 names): where the load sits between no-load and the \
+         regulator's limit, how much of the time the bucket moves, how low the \
+         sweeps run and how high the lifts go.\n"
+    );
+    feature_table(&mut s, &c.diagnostics);
 
     let _ = writeln!(s, "\n## Relations\n");
     let _ = writeln!(
@@ -292,7 +308,7 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
          each session resampled to 1 Hz (sample-and-hold), real and synthetic alike; \
          running means rpm > 100.\n"
     );
-    for f in &FEATURES {
+    for f in FEATURES.iter().chain(&DIAGNOSTICS) {
         let unit = if f.unit.is_empty() {
             String::new()
         } else {

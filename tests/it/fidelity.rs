@@ -147,6 +147,23 @@ fn fidelity_json_has_the_documented_shape_and_writes_the_report() {
         let ks = f["ks"].as_f64().expect("ks");
         assert!((0.0..=1.0).contains(&ks), "{f}");
     }
+    // The diagnostics come beside the features, in their order; the
+    // fixture records no `Bucket Height`, so its bucket diagnostics are
+    // undefined (null), not zero, while the engine's are read.
+    let diagnostics = v["diagnostics"].as_array().expect("diagnostics");
+    let names: Vec<&str> = diagnostics
+        .iter()
+        .filter_map(|d| d["name"].as_str())
+        .collect();
+    let expected: Vec<&str> = fidelity::DIAGNOSTICS.iter().map(|d| d.name).collect();
+    assert_eq!(names, expected);
+    for d in diagnostics {
+        let real = d["real"].as_array().expect("real");
+        let bucket = d["name"]
+            .as_str()
+            .is_some_and(|n| n.starts_with("bucket_") || n == "moving_share");
+        assert!(real.iter().all(|x| x.is_null() == bucket), "{d}");
+    }
     let relations = v["relations"].as_array().expect("relations");
     assert_eq!(relations.len(), fidelity::RELATIONS.len());
     for r in relations {
@@ -170,6 +187,10 @@ fn fidelity_json_has_the_documented_shape_and_writes_the_report() {
     let md = std::fs::read_to_string(&report).expect("the report");
     assert!(md.contains("| session | inside | outside |"), "{md}");
     assert!(md.contains("## Features") && md.contains("fidelity/features.svg"));
+    assert!(
+        md.contains("## Diagnostics") && md.contains("| `torque_p99` |"),
+        "{md}"
+    );
     let plots = dir.path().join("fidelity");
     for name in ["features.svg", "fuel_avg_vs_power_avg.svg"] {
         let svg = std::fs::read_to_string(plots.join(name)).expect("a plot");
