@@ -20,9 +20,12 @@
 //! Prints each round and the medians; the ratios are the figures to quote.
 //! Run: `make bench-ppo`.
 
+mod common;
+
 use std::path::Path;
-use std::process::Command;
 use std::time::Instant;
+
+use common::median;
 
 use excaval::ppo::adam::Adam;
 use excaval::ppo::env::Env;
@@ -34,11 +37,6 @@ use nalgebra::DMatrix;
 use rand::SeedableRng;
 
 const ROUNDS: usize = 5;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 /// Seconds per call of `f`, over `n` calls.
 fn time(n: usize, mut f: impl FnMut()) -> f64 {
@@ -134,7 +132,7 @@ fn main() {
     };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let models = root.join("models");
-    let python = models.join(".venv").join("bin").join("python");
+    let python = common::venv_python(&models);
     let scorer = excaval::score::Scorer::load(&models).ok();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let mut net = ActorCritic::new(19, 4, &[64, 64], &mut rng);
@@ -223,15 +221,13 @@ fn main() {
         if let Some(r) = rate_scored {
             scored.push(r);
         }
-        if benching && python.is_file() {
-            let out = Command::new(&python)
-                .args(["-m", "excaval_pipeline.bench_ppo", &calls.to_string()])
-                .current_dir(models.join("pipeline"))
-                .output();
-            match out
-                .ok()
-                .and_then(|o| serde_json::from_slice::<serde_json::Value>(&o.stdout).ok())
-            {
+        if common::pytorch_available(benching, &python) {
+            match common::run_pytorch(
+                &python,
+                &models,
+                "excaval_pipeline.bench_ppo",
+                [calls.to_string()],
+            ) {
                 Some(v) => {
                     let a = v["act"].as_f64().unwrap_or(f64::NAN);
                     let u = v["update"].as_f64().unwrap_or(f64::NAN);
@@ -246,7 +242,7 @@ fn main() {
                 None => println!("; PyTorch run failed"),
             }
         } else {
-            println!("; PyTorch side skipped (needs `make models`'s venv and `cargo bench`)");
+            println!("{}", common::PYTORCH_SKIPPED);
         }
     }
     let (a, u) = (median(acts), median(updates));

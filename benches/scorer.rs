@@ -15,19 +15,17 @@
 //! Prints each round and the medians; the ratios are the figures to quote.
 //! Run: `make bench-scorer`.
 
+mod common;
+
 use std::path::Path;
-use std::process::Command;
 use std::time::Instant;
+
+use common::median;
 
 use excaval::operators::Style;
 use excaval::score::{FeatureStream, Scorer};
 
 const ROUNDS: usize = 5;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn quantile(v: &[f64], q: f64) -> f64 {
     let mut s = v.to_vec();
@@ -81,7 +79,7 @@ fn main() {
         serde_json::json!({ "windows": windows, "counts": counts }).to_string(),
     )
     .unwrap_or_else(|e| panic!("writing {}: {e}", windows_file.display()));
-    let python = models.join(".venv").join("bin").join("python");
+    let python = common::venv_python(&models);
     println!(
         "{} samples (10 Hz), {} model points (1 Hz); {rounds} rounds",
         samples.len(),
@@ -131,17 +129,13 @@ fn main() {
         p99s.push(p99);
         point_p50s.push(pp);
         batch_pp.push(batch);
-        if benching && python.is_file() {
-            let out = Command::new(&python)
-                .args(["-m", "excaval_pipeline.bench"])
-                .arg(&windows_file)
-                .arg(&models)
-                .current_dir(models.join("pipeline"))
-                .output();
-            match out
-                .ok()
-                .and_then(|o| serde_json::from_slice::<serde_json::Value>(&o.stdout).ok())
-            {
+        if common::pytorch_available(benching, &python) {
+            match common::run_pytorch(
+                &python,
+                &models,
+                "excaval_pipeline.bench",
+                [windows_file.as_os_str(), models.as_os_str()],
+            ) {
                 Some(v) => {
                     let one = v["per_point_single"].as_f64().unwrap_or(f64::NAN);
                     let b = v["per_point_batched"].as_f64().unwrap_or(f64::NAN);
@@ -156,7 +150,7 @@ fn main() {
                 None => println!("; PyTorch run failed"),
             }
         } else {
-            println!("; PyTorch side skipped (needs `make models`'s venv and `cargo bench`)");
+            println!("{}", common::PYTORCH_SKIPPED);
         }
     }
     let (pp, b) = (median(point_means), median(batch_pp));
