@@ -87,7 +87,10 @@ pub fn plot_dir(path: &Path) -> String {
 
 /// Render the report of `c` with its plots in `plot_dir`.
 pub fn render(c: &Comparison, p: &Provenance, plot_dir: &str) -> Report {
-    let mut plots = vec![("features.svg".to_string(), strips(&c.features))];
+    let mut plots = vec![
+        ("features.svg".to_string(), strips(&c.features)),
+        ("diagnostics.svg".to_string(), strips(&c.diagnostics)),
+    ];
     for r in &c.relations {
         plots.push((format!("{}.svg", r.name), scatter(r)));
     }
@@ -264,6 +267,11 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
          sweeps run and how high the lifts go.\n"
     );
     feature_table(&mut s, &c.diagnostics);
+    let _ = writeln!(
+        s,
+        "\n![Diagnostics: real sessions (red) over the synthetic sessions (blue ticks) \
+         and their 5–95 % range (band)]({plot_dir}/diagnostics.svg)"
+    );
 
     let _ = writeln!(s, "\n## Relations\n");
     let _ = writeln!(

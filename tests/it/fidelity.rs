@@ -192,7 +192,11 @@ fn fidelity_json_has_the_documented_shape_and_writes_the_report() {
         "{md}"
     );
     let plots = dir.path().join("fidelity");
-    for name in ["features.svg", "fuel_avg_vs_power_avg.svg"] {
+    for name in [
+        "features.svg",
+        "diagnostics.svg",
+        "fuel_avg_vs_power_avg.svg",
+    ] {
         let svg = std::fs::read_to_string(plots.join(name)).expect("a plot");
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
     }
