@@ -221,7 +221,7 @@ fn main() {
         if let Some(r) = rate_scored {
             scored.push(r);
         }
-        if common::pytorch_available(benching, &python) {
+        if benching && python.is_file() {
             match common::run_pytorch(
                 &python,
                 &models,

@@ -129,7 +129,7 @@ fn main() {
         p99s.push(p99);
         point_p50s.push(pp);
         batch_pp.push(batch);
-        if common::pytorch_available(benching, &python) {
+        if benching && python.is_file() {
             match common::run_pytorch(
                 &python,
                 &models,

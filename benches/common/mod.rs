@@ -16,12 +16,6 @@ pub fn venv_python(models: &Path) -> PathBuf {
     models.join(".venv").join("bin").join("python")
 }
 
-/// Whether a run should time the PyTorch side: only under `cargo bench`
-/// and with the venv present.
-pub fn pytorch_available(benching: bool, python: &Path) -> bool {
-    benching && python.is_file()
-}
-
 /// Run `python -m <module> <args…>` from `models/pipeline` and read the one
 /// JSON object it prints; `None` when it did not run or printed something
 /// else (the bench says so and goes on without the PyTorch figure).

@@ -111,7 +111,25 @@ pub type SessionFeatures = Vec<Option<f64>>;
 /// The features of one session from its samples `(time s, metrics)` in
 /// time order. Errors: no samples, or times that are not increasing.
 pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityError> {
+    Ok(features_on(&Grid::new(samples)?, samples))
+}
+
+/// A session's features and its diagnostics, from one resampling: what the
+/// fidelity comparison measures of every session. `has_height` as for
+/// [`diagnostics`]; errors as [`features`].
+pub fn measure(
+    samples: &[(f64, Metrics)],
+    has_height: bool,
+) -> Result<(SessionFeatures, SessionFeatures), FidelityError> {
     let grid = Grid::new(samples)?;
+    Ok((
+        features_on(&grid, samples),
+        diagnostics_on(&grid, has_height),
+    ))
+}
+
+/// [`features`] on `grid`, the 1 Hz resampling of `samples` (not empty).
+fn features_on(grid: &Grid, samples: &[(f64, Metrics)]) -> SessionFeatures {
     let (t, col) = (&grid.t, |name: &str| grid.col(name));
     // Final values from the last recorded sample, not the 1 Hz grid: a
     // session that ends between two grid points (the simulator's last goal
@@ -177,7 +195,7 @@ pub fn features(samples: &[(f64, Metrics)]) -> Result<SessionFeatures, FidelityE
         engine_off_start,
     ]);
     debug_assert_eq!(out.len(), FEATURES.len());
-    Ok(out)
+    out
 }
 
 /// A session resampled to the 1 Hz grid every feature is computed on.
@@ -259,7 +277,11 @@ pub fn diagnostics(
     samples: &[(f64, Metrics)],
     has_height: bool,
 ) -> Result<SessionFeatures, FidelityError> {
-    let grid = Grid::new(samples)?;
+    Ok(diagnostics_on(&Grid::new(samples)?, has_height))
+}
+
+/// [`diagnostics`] on a session's 1 Hz grid.
+fn diagnostics_on(grid: &Grid, has_height: bool) -> SessionFeatures {
     let running = grid.running();
     let torque = grid.col("Engine Torque");
     let [torque_median, torque_p99] = if running.is_empty() {
@@ -285,13 +307,13 @@ pub fn diagnostics(
             moving_share = Some(moving as f64 / steps.len() as f64);
         }
     }
-    Ok(vec![
+    vec![
         torque_median,
         torque_p99,
         moving_share,
         bucket_low,
         bucket_high,
-    ])
+    ]
 }
 
 /// The three running averages, in the order of the features.

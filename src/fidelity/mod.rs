@@ -82,7 +82,7 @@ fn measured(
     samples: &[(f64, crate::sim::Metrics)],
     has_height: bool,
 ) -> Result<Measured, FidelityError> {
-    match features(samples).and_then(|f| Ok((f, diagnostics(samples, has_height)?))) {
+    match features::measure(samples, has_height) {
         Ok((features, diagnostics)) => Ok(Measured {
             id,
             features,
