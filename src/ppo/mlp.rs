@@ -7,6 +7,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::elu::{elu, elu_slope};
+use super::matmul::{product, Operand};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -137,7 +138,7 @@ impl Mlp {
         };
         let mut h = x.clone();
         for (i, l) in self.layers.iter().enumerate() {
-            let mut z = &l.w * &h;
+            let mut z = product(Operand::Plain(&l.w), Operand::Plain(&h));
             for mut col in z.column_iter_mut() {
                 col += &l.b;
             }
@@ -155,6 +156,25 @@ impl Mlp {
     /// Backward pass: `dy` is dLoss/dOutput (outputs × batch); adds each
     /// parameter's gradient into `grad` and returns dLoss/dInput.
     pub fn backward(&self, trace: &Trace, dy: DMatrix<f64>, grad: &mut MlpGrad) -> DMatrix<f64> {
+        self.backward_with(trace, dy, grad, true)
+    }
+
+    /// [`Mlp::backward`] for the parameters alone: the gradient with
+    /// respect to the network's input, which training never uses, is not
+    /// computed (the first layer's `Wᵀ · d`, a tenth of the backward pass).
+    pub fn backward_params(&self, trace: &Trace, dy: DMatrix<f64>, grad: &mut MlpGrad) {
+        self.backward_with(trace, dy, grad, false);
+    }
+
+    /// The backward pass; returns dLoss/dInput when `input_grad`, an empty
+    /// matrix otherwise.
+    fn backward_with(
+        &self,
+        trace: &Trace,
+        dy: DMatrix<f64>,
+        grad: &mut MlpGrad,
+        input_grad: bool,
+    ) -> DMatrix<f64> {
         let mut d = dy;
         for i in (0..self.layers.len()).rev() {
             if i + 1 < self.layers.len() {
@@ -164,11 +184,14 @@ impl Mlp {
                 });
             }
             let g = &mut grad.layers[i];
-            g.w += &d * trace.inputs[i].transpose();
+            g.w += product(Operand::Plain(&d), Operand::Transposed(&trace.inputs[i]));
             for col in d.column_iter() {
                 g.b += col;
             }
-            d = self.layers[i].w.transpose() * d;
+            if i == 0 && !input_grad {
+                return DMatrix::zeros(0, 0);
+            }
+            d = product(Operand::Transposed(&self.layers[i].w), Operand::Plain(&d));
         }
         d
     }

@@ -1,7 +1,7 @@
 //! Offline PPO: policies trained in the simulator with the learned score as
 //! reward (the paper's §4–5 validation of its score).
 //!
-//! - [`mlp`], [`elu`], [`policy`], [`adam`]: the actor-critic on nalgebra with
+//! - [`mlp`], [`elu`], [`matmul`], [`policy`], [`adam`]: the actor-critic on nalgebra with
 //!   hand-derived gradients and PyTorch's Adam (docs/PPO.md says why not a
 //!   tensor library);
 //! - [`normalize`]: observation and reward statistics, saved with a policy;
@@ -20,6 +20,7 @@ pub mod elu;
 pub mod env;
 pub mod eval;
 pub mod excavator;
+pub mod matmul;
 pub mod mlp;
 pub mod normalize;
 pub mod observe;

@@ -236,7 +236,8 @@ impl ActorCritic {
         for g in grad_log_std.iter_mut() {
             *g -= c.ent_coef;
         }
-        self.actor.backward(&actor_trace, dmean, &mut grad_actor);
+        self.actor
+            .backward_params(&actor_trace, dmean, &mut grad_actor);
         (parts, grad_actor, grad_log_std)
     }
 
@@ -274,7 +275,7 @@ impl ActorCritic {
         }
         let mut grad_critic = self.critic.zeros_like();
         self.critic
-            .backward(&critic_trace, dvalue, &mut grad_critic);
+            .backward_params(&critic_trace, dvalue, &mut grad_critic);
         (loss, grad_critic)
     }
 

@@ -183,8 +183,12 @@ pub fn minibatch_step(
     let mut params = net.params_mut();
     let (p_actor, p_critic) = params.split_at_mut(split);
     let [adam_actor, adam_critic] = adams;
-    adam_actor.step(p_actor, g_actor);
-    adam_critic.step(p_critic, g_critic);
+    // Two optimisers over disjoint tensors: side by side, as the
+    // gradients' halves (the same bits on any number of threads).
+    rayon::join(
+        || adam_actor.step(p_actor, g_actor),
+        || adam_critic.step(p_critic, g_critic),
+    );
     parts
 }
 
