@@ -106,18 +106,21 @@ fn loop_rates(
     bare.reset(&seeds).unwrap_or_else(|e| fail(e));
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let t0 = Instant::now();
-    for _ in 0..updates * hyper.rollout {
-        use rand::Rng;
-        let actions: Vec<Vec<f64>> = (0..hyper.envs)
-            .map(|_| (0..act).map(|_| rng.random_range(-1.0..1.0)).collect())
-            .collect();
-        let out = bare.step(&actions).unwrap_or_else(|e| fail(e));
-        for (i, t) in out.iter().enumerate() {
-            if t.terminated || t.truncated {
-                bare.reset_one(i, i as u64).unwrap_or_else(|e| fail(e));
+    // Stepped from one of the workers, as training's rollouts are.
+    bare.on_workers(|bare| {
+        for _ in 0..updates * hyper.rollout {
+            use rand::Rng;
+            let actions: Vec<Vec<f64>> = (0..hyper.envs)
+                .map(|_| (0..act).map(|_| rng.random_range(-1.0..1.0)).collect())
+                .collect();
+            let out = bare.step(&actions).unwrap_or_else(|e| fail(e));
+            for (i, t) in out.iter().enumerate() {
+                if t.terminated || t.truncated {
+                    bare.reset_one(i, i as u64).unwrap_or_else(|e| fail(e));
+                }
             }
         }
-    }
+    });
     (trained, steps / t0.elapsed().as_secs_f64())
 }
 

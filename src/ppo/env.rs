@@ -40,7 +40,7 @@ pub trait Env: Send {
 pub struct VecEnv<E: Env> {
     envs: Vec<E>,
     /// The workers, which also run PPO's updates ([`VecEnv::install`]).
-    pool: rayon::ThreadPool,
+    pool: std::sync::Arc<rayon::ThreadPool>,
 }
 
 impl<E: Env> VecEnv<E> {
@@ -52,7 +52,10 @@ impl<E: Env> VecEnv<E> {
             .thread_name(|i| format!("ppo-{i}"))
             .build()
             .map_err(|e| super::PpoError::Env(format!("cannot start PPO's threads: {e}")))?;
-        Ok(Self { envs, pool })
+        Ok(Self {
+            envs,
+            pool: std::sync::Arc::new(pool),
+        })
     }
 
     /// Run `f` on this vector's worker threads: work `f` splits with
@@ -60,6 +63,18 @@ impl<E: Env> VecEnv<E> {
     /// same `threads` as the environments, no more.
     pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
         self.pool.install(f)
+    }
+
+    /// Run `f` on this vector with the calling thread one of its workers
+    /// (the pool's): the steps `f` makes then hand environments to the
+    /// other workers by work stealing, instead of waking the pool from
+    /// outside and waiting for it at every step.
+    pub fn on_workers<R: Send>(&mut self, f: impl FnOnce(&mut Self) -> R + Send) -> R
+    where
+        E: Send,
+    {
+        let pool = std::sync::Arc::clone(&self.pool);
+        pool.install(|| f(self))
     }
 
     /// Number of environments.

@@ -9,7 +9,7 @@
 //!   them, the toy task;
 //! - [`excavator`]: the excavator task over `Sim` and the live
 //!   `ScoreStream`, with its [`settings`]; [`pilot`]: the same policy fed from `state` frames;
-//! - [`train`]: the PPO loop; [`run`](mod@run): a run's folder (log,
+//! - [`train`]: the PPO loop, [`rollout`] its rollouts; [`run`](mod@run): a run's folder (log,
 //!   checkpoints, policy files); [`checkpoint`], [`onnx`]: the policy file
 //!   and its ONNX export; [`eval`], [`table5`]: evaluating policies and the
 //!   paper's Table 5.
@@ -27,6 +27,7 @@ pub mod observe;
 pub mod onnx;
 pub mod pilot;
 pub mod policy;
+pub mod rollout;
 pub mod run;
 pub mod settings;
 pub mod table5;

@@ -15,6 +15,7 @@ use super::adam::{clip_grad_norm, Adam};
 use super::env::{Env, VecEnv};
 use super::normalize::{ObsNorm, RewardScale};
 use super::policy::{ActorCritic, LossCoefs, LossParts, Minibatch};
+use super::rollout::{Batch, Rollout};
 use super::PpoError;
 
 /// PPO's hyperparameters (defaults: CleanRL's, with the paper's learning
@@ -145,16 +146,6 @@ pub struct Learner {
     pub global_step: u64,
 }
 
-/// Where each environment's episode stands between updates.
-#[derive(Debug, Clone)]
-pub struct Rollout {
-    raw_obs: Vec<Vec<f64>>,
-    episodes: Vec<u64>,
-    ep_return: Vec<f64>,
-    ep_len: Vec<usize>,
-    ep_parts: Vec<Vec<f64>>,
-}
-
 /// SplitMix64: independent seeds from one.
 pub fn mix(seed: u64, a: u64, b: u64) -> u64 {
     let mut z =
@@ -217,7 +208,7 @@ impl Learner {
 
     /// Normalised observations as columns, updating the statistics first
     /// when `learn`.
-    fn normalise(&mut self, raw: &[Vec<f64>], learn: bool) -> DMatrix<f64> {
+    pub(super) fn normalise(&mut self, raw: &[Vec<f64>], learn: bool) -> DMatrix<f64> {
         if learn {
             self.obs_norm.rms.update(raw.iter().map(|o| o.as_slice()));
         }
@@ -280,14 +271,6 @@ impl Learner {
                 "the environments are not the ones started".into(),
             ));
         }
-        let parts_n = state.ep_parts.first().map_or(0, Vec::len);
-        let Rollout {
-            raw_obs,
-            episodes: episode_counter,
-            ep_return,
-            ep_len,
-            ep_parts,
-        } = state;
         let mut logs = Vec::new();
         for _ in 0..updates {
             let update = self.updates_done + 1;
@@ -299,115 +282,22 @@ impl Learner {
             };
             self.adam_actor.lr = frac * h.lr_actor;
             self.adam_critic.lr = frac * h.lr_critic;
-            let (n_env, t_max) = (h.envs, h.rollout);
-            let mut obs_buf: Vec<DMatrix<f64>> = Vec::with_capacity(t_max);
-            let mut act_buf: Vec<DMatrix<f64>> = Vec::with_capacity(t_max);
-            let mut logp_buf = Vec::with_capacity(t_max);
-            let mut val_buf = Vec::with_capacity(t_max);
-            let mut rew_buf = Vec::with_capacity(t_max);
-            let mut done_buf = Vec::with_capacity(t_max);
-            let (mut finished, mut fin_return, mut fin_len) = (0usize, 0.0, 0.0);
-            let mut fin_parts = vec![0.0; parts_n];
-            for _ in 0..t_max {
-                let obs = self.normalise(raw_obs, true);
-                let (actions, logp, values) = self.net.act(&obs, &mut rng);
-                let action_rows: Vec<Vec<f64>> = actions
-                    .column_iter()
-                    .map(|c| c.iter().copied().collect())
-                    .collect();
-                let steps = envs.step(&action_rows)?;
-                let rewards: Vec<f64> = steps.iter().map(|s| s.reward).collect();
-                let ended: Vec<bool> = steps.iter().map(|s| s.terminated || s.truncated).collect();
-                let mut scaled = self.reward_scale.scale(&rewards, &ended);
-                // Bootstrap truncated episodes from their final observation.
-                let truncated: Vec<usize> = (0..n_env)
-                    .filter(|&i| steps[i].truncated && !steps[i].terminated)
-                    .collect();
-                if !truncated.is_empty() {
-                    let finals: Vec<Vec<f64>> =
-                        truncated.iter().map(|&i| steps[i].obs.clone()).collect();
-                    let finals = self.normalise(&finals, false);
-                    let v = self.net.value(&finals);
-                    for (k, &i) in truncated.iter().enumerate() {
-                        scaled[i] += h.gamma * v[k];
-                    }
-                }
-                let mut reset_ids = Vec::new();
-                for (i, s) in steps.iter().enumerate() {
-                    ep_return[i] += s.reward;
-                    ep_len[i] += 1;
-                    for (acc, p) in ep_parts[i].iter_mut().zip(&s.parts) {
-                        *acc += p;
-                    }
-                    raw_obs[i] = s.obs.clone();
-                    if ended[i] {
-                        finished += 1;
-                        fin_return += ep_return[i];
-                        fin_len += ep_len[i] as f64;
-                        for (f, p) in fin_parts.iter_mut().zip(&ep_parts[i]) {
-                            *f += p;
-                        }
-                        ep_return[i] = 0.0;
-                        ep_len[i] = 0;
-                        ep_parts[i].iter_mut().for_each(|p| *p = 0.0);
-                        reset_ids.push(i);
-                    }
-                }
-                for i in reset_ids {
-                    episode_counter[i] += 1;
-                    let k = update as u64 * 1_000_003 + episode_counter[i];
-                    let seed = mix(self.seed, 1 + i as u64, k);
-                    raw_obs[i] = envs.reset_one(i, seed)?;
-                }
-                obs_buf.push(obs);
-                act_buf.push(actions);
-                logp_buf.push(logp);
-                val_buf.push(values);
-                rew_buf.push(scaled);
-                done_buf.push(ended);
-            }
-            self.global_step += (n_env * t_max) as u64;
-            // GAE over the rollout.
-            let last_obs = self.normalise(raw_obs, false);
-            let next_value = self.net.value(&last_obs);
-            let mut adv = vec![vec![0.0; n_env]; t_max];
-            let mut last = vec![0.0; n_env];
-            for t in (0..t_max).rev() {
-                for i in 0..n_env {
-                    let not_done = if done_buf[t][i] { 0.0 } else { 1.0 };
-                    let next_v = if t + 1 == t_max {
-                        next_value[i]
-                    } else {
-                        val_buf[t + 1][i]
-                    };
-                    let delta = rew_buf[t][i] + h.gamma * next_v * not_done - val_buf[t][i];
-                    last[i] = delta + h.gamma * h.gae_lambda * not_done * last[i];
-                    adv[t][i] = last[i];
-                }
-            }
-            // Flatten (t, i) → t·n_env + i.
-            let batch = n_env * t_max;
-            let obs_dim = self.net.obs_dim();
-            let act_dim = self.net.act_dim();
-            let mut b_obs = DMatrix::zeros(obs_dim, batch);
-            let mut b_act = DMatrix::zeros(act_dim, batch);
-            let (mut b_logp, mut b_adv, mut b_ret, mut b_val) = (
-                Vec::with_capacity(batch),
-                Vec::with_capacity(batch),
-                Vec::with_capacity(batch),
-                Vec::with_capacity(batch),
-            );
-            for t in 0..t_max {
-                for i in 0..n_env {
-                    let k = t * n_env + i;
-                    b_obs.column_mut(k).copy_from(&obs_buf[t].column(i));
-                    b_act.column_mut(k).copy_from(&act_buf[t].column(i));
-                    b_logp.push(logp_buf[t][i]);
-                    b_adv.push(adv[t][i]);
-                    b_ret.push(adv[t][i] + val_buf[t][i]);
-                    b_val.push(val_buf[t][i]);
-                }
-            }
+            // The rollout on the environments' workers: this thread is one
+            // of them while it acts, so a step's environments go to the
+            // other by work stealing, not by waking a pool from outside.
+            let Batch {
+                obs: b_obs,
+                actions: b_act,
+                logp: b_logp,
+                adv: b_adv,
+                returns: b_ret,
+                values: b_val,
+                episodes: finished,
+                return_sum: fin_return,
+                length_sum: fin_len,
+                part_sums: fin_parts,
+            } = envs.on_workers(|envs| self.collect(envs, state, update, &mut rng))?;
+            let batch = b_logp.len();
             let mb_size = (batch / h.minibatches.max(1)).max(1);
             let mut order: Vec<usize> = (0..batch).collect();
             // On the environments' threads: each minibatch's actor and
