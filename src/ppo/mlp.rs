@@ -240,6 +240,25 @@ mod tests {
     }
 
     #[test]
+    fn backward_params_gives_backwards_parameter_gradients_bit_for_bit() {
+        let mut r = rng();
+        let net = Mlp::new(&[7, 9, 6, 4], 1.0, &mut r);
+        let x = DMatrix::from_fn(7, 10, |i, j| ((i * 5 + j * 3) % 9) as f64 / 4.0 - 1.0);
+        let (y, trace) = net.forward_traced(&x);
+        let (mut full, mut params_only) = (net.zeros_like(), net.zeros_like());
+        let dx = net.backward(&trace, y.clone(), &mut full);
+        net.backward_params(&trace, y, &mut params_only);
+        assert_eq!(
+            dx.shape(),
+            (7, 10),
+            "backward still gives the input gradient"
+        );
+        for (a, b) in full.params().iter().zip(params_only.params()) {
+            assert!(a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits()));
+        }
+    }
+
+    #[test]
     fn backward_matches_finite_differences() {
         let mut r = rng();
         let mut net = Mlp::new(&[3, 5, 4, 2], 1.0, &mut r);
