@@ -55,6 +55,21 @@ pub struct Minibatch {
     pub values: Vec<f64>,
 }
 
+impl Minibatch {
+    /// The samples at `idx` (column indices), in that order.
+    pub fn select(&self, idx: &[usize]) -> Self {
+        let pick = |v: &[f64]| idx.iter().map(|&k| v[k]).collect();
+        Self {
+            obs: self.obs.select_columns(idx),
+            actions: self.actions.select_columns(idx),
+            logp: pick(&self.logp),
+            adv: pick(&self.adv),
+            returns: pick(&self.returns),
+            values: pick(&self.values),
+        }
+    }
+}
+
 /// The loss's parts and diagnostics of one minibatch.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct LossParts {

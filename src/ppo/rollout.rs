@@ -7,6 +7,7 @@ use nalgebra::DMatrix;
 use rand_chacha::ChaCha8Rng;
 
 use super::env::{Env, VecEnv};
+use super::policy::Minibatch;
 use super::train::{mix, Learner};
 use super::PpoError;
 
@@ -25,22 +26,15 @@ pub struct Rollout {
     pub(super) ep_parts: Vec<Vec<f64>>,
 }
 
-/// A rollout flattened for the update: sample `t · envs + i` is step `t`
-/// of environment `i`.
+/// A rollout flattened for the update, with what its ended episodes
+/// scored.
 #[derive(Debug, Clone)]
 pub(super) struct Batch {
-    /// Normalised observations (as the policy saw them), obs × batch.
-    pub obs: DMatrix<f64>,
-    /// Actions taken (unclipped samples), act × batch.
-    pub actions: DMatrix<f64>,
-    /// Their log-probabilities when taken.
-    pub logp: Vec<f64>,
-    /// GAE advantages.
-    pub adv: Vec<f64>,
-    /// Returns (advantage + value), the critic's targets.
-    pub returns: Vec<f64>,
-    /// Values when taken.
-    pub values: Vec<f64>,
+    /// Every step's sample: sample `t · envs + i` is step `t` of
+    /// environment `i` (observations as the policy saw them, normalised;
+    /// GAE's advantages; returns = advantage + value, the critic's
+    /// targets).
+    pub samples: Minibatch,
     /// Episodes that ended in the rollout.
     pub episodes: usize,
     /// Sum of their returns (unscaled).
@@ -162,9 +156,9 @@ impl Learner {
         let batch = n_env * t_max;
         let obs_dim = self.net.obs_dim();
         let act_dim = self.net.act_dim();
-        let mut b_obs = DMatrix::zeros(obs_dim, batch);
-        let mut b_act = DMatrix::zeros(act_dim, batch);
-        let (mut b_logp, mut b_adv, mut b_ret, mut b_val) = (
+        let mut obs = DMatrix::zeros(obs_dim, batch);
+        let mut actions = DMatrix::zeros(act_dim, batch);
+        let (mut logp, mut advantages, mut returns, mut values) = (
             Vec::with_capacity(batch),
             Vec::with_capacity(batch),
             Vec::with_capacity(batch),
@@ -173,21 +167,23 @@ impl Learner {
         for t in 0..t_max {
             for i in 0..n_env {
                 let k = t * n_env + i;
-                b_obs.column_mut(k).copy_from(&obs_buf[t].column(i));
-                b_act.column_mut(k).copy_from(&act_buf[t].column(i));
-                b_logp.push(logp_buf[t][i]);
-                b_adv.push(adv[t][i]);
-                b_ret.push(adv[t][i] + val_buf[t][i]);
-                b_val.push(val_buf[t][i]);
+                obs.column_mut(k).copy_from(&obs_buf[t].column(i));
+                actions.column_mut(k).copy_from(&act_buf[t].column(i));
+                logp.push(logp_buf[t][i]);
+                advantages.push(adv[t][i]);
+                returns.push(adv[t][i] + val_buf[t][i]);
+                values.push(val_buf[t][i]);
             }
         }
         Ok(Batch {
-            obs: b_obs,
-            actions: b_act,
-            logp: b_logp,
-            adv: b_adv,
-            returns: b_ret,
-            values: b_val,
+            samples: Minibatch {
+                obs,
+                actions,
+                logp,
+                adv: advantages,
+                returns,
+                values,
+            },
             episodes: finished,
             return_sum: fin_return,
             length_sum: fin_len,

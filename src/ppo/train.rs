@@ -15,7 +15,7 @@ use super::adam::{clip_grad_norm, Adam};
 use super::env::{Env, VecEnv};
 use super::normalize::{ObsNorm, RewardScale};
 use super::policy::{ActorCritic, LossCoefs, LossParts, Minibatch};
-use super::rollout::{Batch, Rollout};
+use super::rollout::Rollout;
 use super::PpoError;
 
 /// PPO's hyperparameters (defaults: CleanRL's, with the paper's learning
@@ -285,19 +285,8 @@ impl Learner {
             // The rollout on the environments' workers: this thread is one
             // of them while it acts, so a step's environments go to the
             // other by work stealing, not by waking a pool from outside.
-            let Batch {
-                obs: b_obs,
-                actions: b_act,
-                logp: b_logp,
-                adv: b_adv,
-                returns: b_ret,
-                values: b_val,
-                episodes: finished,
-                return_sum: fin_return,
-                length_sum: fin_len,
-                part_sums: fin_parts,
-            } = envs.on_workers(|envs| self.collect(envs, state, update, &mut rng))?;
-            let batch = b_logp.len();
+            let b = envs.on_workers(|envs| self.collect(envs, state, update, &mut rng))?;
+            let batch = b.samples.logp.len();
             let mb_size = (batch / h.minibatches.max(1)).max(1);
             let mut order: Vec<usize> = (0..batch).collect();
             // On the environments' threads: each minibatch's actor and
@@ -308,14 +297,7 @@ impl Learner {
                 for _ in 0..h.epochs {
                     order.shuffle(&mut rng);
                     for idx in order.chunks(mb_size) {
-                        let mb = Minibatch {
-                            obs: b_obs.select_columns(idx),
-                            actions: b_act.select_columns(idx),
-                            logp: idx.iter().map(|&k| b_logp[k]).collect(),
-                            adv: idx.iter().map(|&k| b_adv[k]).collect(),
-                            returns: idx.iter().map(|&k| b_ret[k]).collect(),
-                            values: idx.iter().map(|&k| b_val[k]).collect(),
-                        };
+                        let mb = b.samples.select(idx);
                         let parts = minibatch_step(
                             &mut self.net,
                             [&mut self.adam_actor, &mut self.adam_critic],
@@ -344,17 +326,17 @@ impl Learner {
                 clip_frac: sum.clip_frac / c,
             };
             self.updates_done = update;
-            let per = |x: f64| (finished > 0).then(|| x / finished as f64);
+            let per = |x: f64| (b.episodes > 0).then(|| x / b.episodes as f64);
             let log = UpdateLog {
                 update,
                 global_step: self.global_step,
-                episodes: finished,
-                episodic_return: per(fin_return),
-                episodic_length: per(fin_len),
-                parts: fin_parts.iter().map(|&p| per(p)).collect(),
+                episodes: b.episodes,
+                episodic_return: per(b.return_sum),
+                episodic_length: per(b.length_sum),
+                parts: b.part_sums.iter().map(|&p| per(p)).collect(),
                 lr_actor: self.adam_actor.lr,
                 loss: mean_loss,
-                explained_variance: explained_variance(&b_val, &b_ret),
+                explained_variance: explained_variance(&b.samples.values, &b.samples.returns),
             };
             on_update(&log);
             logs.push(log);
