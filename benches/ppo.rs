@@ -248,12 +248,12 @@ fn main() {
             println!("{}", common::PYTORCH_SKIPPED);
         }
     }
-    let (a, u) = (median(acts), median(updates));
+    let (a, u, u2) = (median(acts), median(updates), median(updates_two));
     println!(
         "median: act {:.1} µs, update {:.1} µs (two threads {:.1} µs); environment {:.0} steps/s (task){}",
         a * 1e6,
         u * 1e6,
-        median(updates_two) * 1e6,
+        u2 * 1e6,
         median(plain),
         if scored.is_empty() {
             String::new()
@@ -261,13 +261,21 @@ fn main() {
             format!(", {:.0} steps/s (learned rewards)", median(scored))
         }
     );
+    // What one update costs of the loop: its minibatches at the two-thread
+    // time measured above, against an update's whole time at the loop's
+    // rate (the rest is the rollout).
+    let hyper = Hyper::default();
+    let minibatches = (hyper.epochs * hyper.minibatches) as f64;
+    let steps_per_update = (hyper.envs * hyper.rollout) as f64;
+    let update_s = minibatches * u2;
     for (name, rates) in &loops {
         let ratios: Vec<f64> = rates.iter().map(|(t, b)| t / b).collect();
+        let trained = median(rates.iter().map(|r| r.0).collect());
         println!(
-            "whole loop ({name}, 8 environments on 2 threads): {:.0} env steps/s training, {:.0} bare; ratio {:.2} (median of the rounds' side-by-side ratios)",
-            median(rates.iter().map(|r| r.0).collect()),
+            "whole loop ({name}, 8 environments on 2 threads): {trained:.0} env steps/s training, {:.0} bare; ratio {:.2} (median of the rounds' side-by-side ratios); the update's {minibatches} minibatches ≈ {:.0} % of the loop's time",
             median(rates.iter().map(|r| r.1).collect()),
-            median(ratios)
+            median(ratios),
+            100.0 * update_s * trained / steps_per_update
         );
     }
     if !t_acts.is_empty() {
