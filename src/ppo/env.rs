@@ -208,3 +208,27 @@ impl Env for PointReach {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn on_workers_runs_on_the_pool_and_steps_every_environment() {
+        let envs = (0..4).map(|_| PointReach::new(5)).collect();
+        let mut v = VecEnv::new(envs, 2).expect("a pool of two");
+        let (on_pool, steps) = v.on_workers(|v| {
+            let on_pool = rayon::current_thread_index().is_some();
+            let seeds = [1, 2, 3, 4];
+            v.reset(&seeds).expect("reset");
+            let steps = v.step(&vec![vec![0.5, -0.5]; 4]).expect("step");
+            (on_pool, steps)
+        });
+        assert!(on_pool, "the closure runs on one of the pool's threads");
+        assert_eq!(steps.len(), 4);
+        // Each environment moved by its own action from the origin.
+        for s in &steps {
+            assert_eq!(&s.obs[..2], &[0.05, -0.05]);
+        }
+    }
+}
