@@ -64,7 +64,11 @@ pub const FEATURES: [Feature; 22] = [
     f("poles_touched", "", "final `Number of poles touched`"),
     f("poles_fell", "", "final `Number of poles that fell over`"),
     f("balls_knocked", "", "final `Number of tennis balls knocked over by operator`"),
-    f("equipment_collisions", "", "final `Number of equipment collisions`"),
+    f(
+        "equipment_collisions",
+        "",
+        "final `Number of equipment collisions` (two different counts: in a Vortex file the exercise scene's counter, in ours the bucket or stick touching the machine itself, Vortex's `Bucket Self Contact`: docs/SIMULATOR.md)",
+    ),
     f("environment_collisions", "", "final `Collisions with environment`"),
     f("arc_restarts", "", "final `Number of times user had to restart an arc`"),
     f(
