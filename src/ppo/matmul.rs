@@ -76,6 +76,10 @@ pub fn product(a: Operand<'_>, b: Operand<'_>) -> DMatrix<f64> {
         out.gemm(1.0, &a.view(), &b.view(), 0.0);
         return out;
     }
+    let mut out = DMatrix::zeros(m, n);
+    if k == 0 || m == 0 {
+        return out;
+    }
     // nalgebra's order: each output column is a[:, 0]·b[0, j], then
     // a[:, l]·b[l, j] added for l = 1, 2, … in turn.
     let a_cols = match a {
@@ -83,10 +87,6 @@ pub fn product(a: Operand<'_>, b: Operand<'_>) -> DMatrix<f64> {
         Operand::Transposed(a) => std::borrow::Cow::Owned(a.transpose()),
     };
     let a_data = a_cols.as_slice();
-    let mut out = DMatrix::zeros(m, n);
-    if k == 0 || m == 0 {
-        return out;
-    }
     let columns = out.as_mut_slice().chunks_exact_mut(m).enumerate();
     // The narrow outputs (1 to 5 rows) sum in registers, a fixed number of
     // rows at a time; the rest over the column in memory.
@@ -116,15 +116,12 @@ pub fn product(a: Operand<'_>, b: Operand<'_>) -> DMatrix<f64> {
 /// into `column`, summed in nalgebra's order.
 #[inline]
 fn narrow<const M: usize>(a_data: &[f64], b: &Operand<'_>, j: usize, column: &mut [f64]) {
-    let mut sum = [0.0; M];
-    for (l, a_col) in a_data.chunks_exact(M).enumerate() {
+    let first = b.at(0, j);
+    let mut sum: [f64; M] = std::array::from_fn(|i| a_data[i] * first);
+    for (l, a_col) in a_data.chunks_exact(M).enumerate().skip(1) {
         let coef = b.at(l, j);
-        for i in 0..M {
-            sum[i] = if l == 0 {
-                a_col[i] * coef
-            } else {
-                sum[i] + a_col[i] * coef
-            };
+        for (s, &x) in sum.iter_mut().zip(a_col) {
+            *s += x * coef;
         }
     }
     column.copy_from_slice(&sum);
