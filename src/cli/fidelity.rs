@@ -39,6 +39,12 @@ pub struct FidelityArgs {
     /// Simulator configuration as a JSON file (as `simulate --config`).
     #[arg(long, env = "EXCAVAL_SIM_CONFIG")]
     pub config: Option<std::path::PathBuf>,
+    /// Draws of the faithful-population reference: how the same figures
+    /// come out when the real side is itself drawn from the synthetic
+    /// population (one held-out operator per real session), seeded by
+    /// the population seed; 0 leaves it out.
+    #[arg(long, env = "EXCAVAL_FIDELITY_NULL_DRAWS", default_value_t = 1000)]
+    pub null_draws: usize,
     /// Print the comparison as one JSON object instead of a table.
     #[arg(long, env = "EXCAVAL_JSON")]
     pub json: bool,
@@ -76,7 +82,18 @@ pub fn fidelity(args: FidelityArgs) -> anyhow::Result<()> {
             .context("running the population")?;
     bar.finish_and_clear();
     let synthetic = excaval::fidelity::synthetic_sessions(&population, config.seed)?;
-    let comparison = excaval::fidelity::compare(&real, &synthetic)?;
+    let mut comparison = excaval::fidelity::compare(&real, &synthetic)?;
+    if args.null_draws > 0 {
+        let groups: Vec<usize> = population.iter().map(|s| s.operator_index).collect();
+        let config = excaval::fidelity::null::NullConfig {
+            draws: args.null_draws,
+            seed: config.seed,
+        };
+        comparison.null = Some(
+            excaval::fidelity::null::null_reference(&comparison, &synthetic, &groups, config)
+                .context("the faithful-population reference")?,
+        );
+    }
 
     if let Some(path) = &args.report {
         let provenance = Provenance {
@@ -84,7 +101,7 @@ pub fn fidelity(args: FidelityArgs) -> anyhow::Result<()> {
             operators: config.operators,
             sessions: config.sessions,
             seed: config.seed,
-            command: command_line(&name, &config, path),
+            command: command_line(&name, &config, args.null_draws, path),
         };
         let rendered = report::render(&comparison, &provenance, &report::plot_dir(path));
         let written = rendered.write(path)?;
@@ -103,11 +120,16 @@ pub fn fidelity(args: FidelityArgs) -> anyhow::Result<()> {
 }
 
 /// The command that regenerates this report, for its header.
-fn command_line(real: &str, c: &PopulationConfig, report: &std::path::Path) -> String {
+fn command_line(
+    real: &str,
+    c: &PopulationConfig,
+    null_draws: usize,
+    report: &std::path::Path,
+) -> String {
     // Every population parameter named, so the header regenerates the
     // report whatever the defaults become.
     format!(
-        "excaval fidelity --real {real} --operators {} --sessions {} --seed {} --misjudgement {} --report {}",
+        "excaval fidelity --real {real} --operators {} --sessions {} --seed {} --misjudgement {} --null-draws {null_draws} --report {}",
         c.operators,
         c.sessions,
         c.seed,

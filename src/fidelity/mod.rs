@@ -10,6 +10,7 @@
 //! Markdown report with its SVG plots is in [`report`].
 
 pub mod features;
+pub mod null;
 pub mod report;
 mod table;
 
@@ -48,6 +49,18 @@ pub enum FidelityError {
         /// The metric.
         column: String,
     },
+    /// The faithful-population reference has no operators left over for
+    /// its synthetic side.
+    #[error("the faithful-population reference holds out one synthetic operator per real session ({real}) and needs more operators than that (have {operators}, counted from the population's sessions): draw more operators or pass --null-draws 0")]
+    TooFewOperators {
+        /// Distinct synthetic operators.
+        operators: usize,
+        /// Real sessions.
+        real: usize,
+    },
+    /// The faithful-population reference was asked for no draws.
+    #[error("the faithful-population reference needs at least one draw")]
+    NoDraws,
     /// One side has no sessions.
     #[error("no {0} sessions to compare")]
     Empty(&'static str),
@@ -289,6 +302,10 @@ pub struct Comparison {
     pub sessions_meeting_goal: usize,
     /// Relations meeting their goal ([`RelationComparison::meets_goal`]).
     pub relations_meeting_goal: usize,
+    /// What a faithful population would score on the same figures
+    /// ([`null::null_reference`]; absent when not asked for).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub null: Option<null::NullReference>,
 }
 
 /// Which of a session's lists a comparison reads.
@@ -425,6 +442,7 @@ pub fn compare(real: &[Measured], synthetic: &[Measured]) -> Result<Comparison, 
         relations,
         sessions,
         inside,
+        null: None,
     })
 }
 

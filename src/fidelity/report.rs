@@ -7,6 +7,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use super::null::NullFeature;
 use super::{
     fmt_num, Comparison, FeatureComparison, RelationComparison, DIAGNOSTICS, FEATURES, GOAL_INSIDE,
     GOAL_RELATIVE_DIFFERENCE,
@@ -123,18 +124,28 @@ fn outside_cell(c: &Comparison, i: usize, outside: &[&str]) -> String {
         .join(", ")
 }
 
-/// The Markdown table of compared features (or diagnostics).
-fn feature_table(s: &mut String, features: &[FeatureComparison]) {
+/// The Markdown table of compared features (or diagnostics), with the
+/// faithful population's share inside and the KS p-value when measured.
+fn feature_table(s: &mut String, features: &[FeatureComparison], null: Option<&[NullFeature]>) {
+    let (head, rule) = if null.is_some() {
+        (" faithful inside | KS p |", "---|---|")
+    } else {
+        ("", "")
+    };
     let _ = writeln!(
         s,
-        "| feature | unit | real | synthetic p5 | median | p95 | real inside | KS |"
+        "| feature | unit | real | synthetic p5 | median | p95 | real inside | KS |{head}"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    for f in features {
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|{rule}");
+    for (k, f) in features.iter().enumerate() {
         let real: Vec<String> = f.real.iter().map(|v| fmt_num(*v)).collect();
+        let extra = null
+            .and_then(|n| n.get(k))
+            .map(|n| format!(" {} | {} |", pct(n.inside), p_cell(n.ks_p_value)))
+            .unwrap_or_default();
         let _ = writeln!(
             s,
-            "| `{}` | {} | {} | {} | {} | {} | {} | {} |",
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} |{extra}",
             f.name,
             f.unit,
             real.join(", "),
@@ -147,7 +158,16 @@ fn feature_table(s: &mut String, features: &[FeatureComparison]) {
     }
 }
 
-fn pct(v: f64) -> String {
+/// A p-value for tables, bold under 0.05.
+pub(super) fn p_cell(p: Option<f64>) -> String {
+    match p {
+        None => "—".into(),
+        Some(p) if p < 0.05 => format!("**{p:.3}**"),
+        Some(p) => format!("{p:.3}"),
+    }
+}
+
+pub(super) fn pct(v: f64) -> String {
     format!("{:.0} %", 100.0 * v)
 }
 
@@ -226,7 +246,11 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
             )
         })
         .collect();
-    let _ = writeln!(s, "- Worst features: {}.\n", worst.join(", "));
+    let _ = writeln!(s, "- Worst features: {}.", worst.join(", "));
+    if let Some(n) = &c.null {
+        super::null::summary(&mut s, c, n);
+    }
+    let _ = writeln!(s);
 
     let _ = writeln!(s, "## Features\n");
     let _ = writeln!(
@@ -234,7 +258,11 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
         "Real values in file order; the synthetic percentiles are nearest-rank; \
          KS is the two-sample Kolmogorov–Smirnov statistic (0 alike … 1 apart).\n"
     );
-    feature_table(&mut s, &c.features);
+    feature_table(
+        &mut s,
+        &c.features,
+        c.null.as_ref().map(|n| &n.features[..]),
+    );
     let _ = writeln!(
         s,
         "\n![Real sessions (red) over the synthetic sessions (blue ticks) and their \
@@ -245,12 +273,23 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
         "Per real session, the share of features inside and the features \
          outside (the session's value; the synthetic 5–95 % range):\n"
     );
-    let _ = writeln!(s, "| session | inside | outside |");
-    let _ = writeln!(s, "|---|---|---|");
+    let with_p = c.null.is_some();
+    let _ = writeln!(
+        s,
+        "| session | inside | outside |{}",
+        if with_p { " p |" } else { "" }
+    );
+    let _ = writeln!(s, "|---|---|---|{}", if with_p { "---|" } else { "" });
     for (i, x) in c.sessions.iter().enumerate() {
+        let p = c
+            .null
+            .as_ref()
+            .and_then(|n| n.sessions.get(i))
+            .map(|n| format!(" {} |", p_cell(Some(n.p_value))))
+            .unwrap_or_default();
         let _ = writeln!(
             s,
-            "| `{}` | {} | {} |",
+            "| `{}` | {} | {} |{p}",
             x.id,
             pct(x.inside),
             outside_cell(c, i, &x.outside)
@@ -266,7 +305,11 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
          regulator's limit, how much of the time the bucket moves, how low the \
          sweeps run and how high the lifts go.\n"
     );
-    feature_table(&mut s, &c.diagnostics);
+    feature_table(
+        &mut s,
+        &c.diagnostics,
+        c.null.as_ref().map(|n| &n.diagnostics[..]),
+    );
     let _ = writeln!(
         s,
         "\n![Diagnostics: real sessions (red) over the synthetic sessions (blue ticks) \
@@ -281,10 +324,33 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
     );
     let _ = writeln!(
         s,
-        "| relation | y vs x | real b | synthetic b | sign | difference | real a | synthetic a |"
+        "| relation | y vs x | real b | synthetic b | sign | difference | real a | synthetic a |{}",
+        if with_p {
+            " faithful: meets goal | faithful: difference p5–p95 | p |"
+        } else {
+            ""
+        }
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    for r in &c.relations {
+    let _ = writeln!(
+        s,
+        "|---|---|---|---|---|---|---|---|{}",
+        if with_p { "---|---|---|" } else { "" }
+    );
+    for (k, r) in c.relations.iter().enumerate() {
+        let extra = c
+            .null
+            .as_ref()
+            .and_then(|n| n.relations.get(k))
+            .map(|n| {
+                format!(
+                    " {} | {}–{} | {} |",
+                    pct(n.meets_goal),
+                    pct(n.relative_difference.p5),
+                    pct(n.relative_difference.p95),
+                    p_cell(n.p_value)
+                )
+            })
+            .unwrap_or_default();
         let sign = match r.sign_agrees {
             Some(true) => "right",
             Some(false) => "**wrong**",
@@ -292,7 +358,7 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
         };
         let _ = writeln!(
             s,
-            "| `{}` | `{}` vs `{}` | {} | {} | {} | {} | {} | {} |",
+            "| `{}` | `{}` vs `{}` | {} | {} | {} | {} | {} | {} |{extra}",
             r.name,
             r.y,
             r.x,
@@ -307,6 +373,9 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
     let _ = writeln!(s);
     for r in &c.relations {
         let _ = writeln!(s, "![{}]({plot_dir}/{}.svg)", r.name, r.name);
+    }
+    if let Some(n) = &c.null {
+        super::null::section(&mut s, n);
     }
 
     let _ = writeln!(s, "\n## Definitions\n");

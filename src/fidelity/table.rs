@@ -77,6 +77,44 @@ impl Comparison {
             self.relations.len(),
             100.0 * GOAL_RELATIVE_DIFFERENCE
         );
+        if let Some(n) = &self.null {
+            let _ = writeln!(
+                out,
+                "a faithful population ({} draws of {} held-out operators): inside {:.1}–{:.1}%; sessions meeting {}–{} (all in {:.1}% of draws); all relations in {:.1}% of draws",
+                n.draws,
+                n.held_out,
+                100.0 * n.inside.p5,
+                100.0 * n.inside.p95,
+                fmt_num(Some(n.sessions_meeting_goal.p5)),
+                fmt_num(Some(n.sessions_meeting_goal.p95)),
+                100.0 * n.all_sessions_meet_goal,
+                100.0 * n.all_relations_meet_goal
+            );
+            let far: Vec<String> = n
+                .features
+                .iter()
+                .chain(&n.diagnostics)
+                .filter_map(|f| {
+                    f.ks_p_value
+                        .filter(|p| *p < 0.05)
+                        .map(|p| format!("{} (p {p:.3})", f.name))
+                })
+                .chain(n.relations.iter().filter_map(|r| {
+                    r.p_value
+                        .filter(|p| *p < 0.05)
+                        .map(|p| format!("{} (p {p:.3})", r.name))
+                }))
+                .collect();
+            let _ = writeln!(
+                out,
+                "farther than a faithful population (p < 0.05): {}",
+                if far.is_empty() {
+                    "none".into()
+                } else {
+                    far.join(", ")
+                }
+            );
+        }
         out
     }
 }

@@ -184,8 +184,33 @@ fn fidelity_json_has_the_documented_shape_and_writes_the_report() {
             assert!(fidelity::FEATURES.iter().any(|f| f.name == name), "{name}");
         }
     }
+    // The faithful-population reference: 2 of the 4 operators held out
+    // per draw, the other 2 (one session each) the synthetic side.
+    let null = &v["null"];
+    assert_eq!(null["draws"], 1000, "{null}");
+    assert_eq!(
+        (
+            null["held_out"].as_u64(),
+            null["reference_sessions"].as_u64()
+        ),
+        (Some(2), Some(2))
+    );
+    for f in null["features"].as_array().expect("null features") {
+        let p = f["ks_p_value"].as_f64().expect("a p-value");
+        assert!(p > 0.0 && p <= 1.0, "{f}");
+    }
+    assert_eq!(null["sessions"].as_array().map(Vec::len), Some(2));
+    assert_eq!(
+        null["relations"].as_array().map(Vec::len),
+        Some(fidelity::RELATIONS.len())
+    );
     let md = std::fs::read_to_string(&report).expect("the report");
-    assert!(md.contains("| session | inside | outside |"), "{md}");
+    assert!(md.contains("| session | inside | outside | p |"), "{md}");
+    assert!(
+        md.contains("## What a faithful population would score"),
+        "{md}"
+    );
+    assert!(md.contains("--null-draws 1000"), "{md}");
     assert!(md.contains("## Features") && md.contains("fidelity/features.svg"));
     assert!(
         md.contains("## Diagnostics") && md.contains("| `torque_p99` |"),
@@ -208,6 +233,34 @@ fn fidelity_on_bad_input_exits_1_with_a_clear_message() {
     assert_eq!(missing.status.code(), Some(1));
     let err = String::from_utf8_lossy(&missing.stderr);
     assert!(err.contains("/nonexistent/sessions.csv"), "{err}");
+
+    // The reference holds out one operator per real session: with as many
+    // operators as real sessions none is left, said as such; without the
+    // reference the same population compares.
+    let few = [
+        "fidelity",
+        "--real",
+        FIXTURE,
+        "--operators",
+        "2",
+        "--sessions",
+        "1",
+    ];
+    let refused = excaval(&few);
+    assert_eq!(refused.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("needs more operators") && err.contains("--null-draws 0"),
+        "{err}"
+    );
+    let without = excaval(&[&few[..], &["--null-draws", "0", "--json"]].concat());
+    assert!(
+        without.status.success(),
+        "{}",
+        String::from_utf8_lossy(&without.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&without.stdout).expect("JSON");
+    assert!(v.get("null").is_none(), "{v}");
 
     let no_engine = excaval(&["fidelity", "--real", NO_ENGINE, "--operators", "1"]);
     assert_eq!(no_engine.status.code(), Some(1));
