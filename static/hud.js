@@ -111,7 +111,8 @@ function onSummary(m) {
   const above = config ? config.expert_rule.expert_above.toFixed(0) : '';
   $('sum-expert').textContent = m.expert
     ? `expert level: course completed above ${above}`
-    : m.status === 'completed' ? `not yet expert level (${above} or below)` : 'course not completed';
+    : m.status === 'completed' ? `not yet expert level (${above} or below)`
+    : m.status === 'failed' ? 'exercise failed (too many poles touched)' : 'course not completed';
   const rows = Object.values(counters).concat(['Exercise Time', 'Engine Torque Average', 'Engine Average Power', 'Fuel Consumption Rate Average']);
   const learned = m.learned
     ? [row(['Learned dynamic / safety (0–100)', `${m.learned.dynamic.toFixed(0)} / ${m.learned.safety.toFixed(0)}`])]

@@ -316,7 +316,7 @@ pub enum ServerMsg {
         v: u32,
         /// Session id.
         session_id: String,
-        /// `completed`, `time_up`, `ended` or `interrupted`.
+        /// `completed`, `time_up`, `failed`, `ended` or `interrupted`.
         status: SessionStatus,
         /// Physics steps.
         steps: u64,

@@ -140,9 +140,14 @@ fn simulate_population(
     }
     let experts = sessions.iter().filter(|s| s.summary.expert).count();
     let skill: Vec<f64> = sessions.iter().map(|s| s.skill).collect();
-    let score: Vec<f64> = sessions.iter().map(|s| s.summary.score).collect();
+    // A failed exercise ranks below every other session.
+    let score: Vec<f64> = sessions.iter().map(|s| s.summary.rubric_rank()).collect();
+    let failed = sessions
+        .iter()
+        .filter(|s| s.summary.status == "failed")
+        .count();
     println!(
-        "experts {experts} of {} ({:.0} %); Spearman(skill, score) {:.3}",
+        "experts {experts} of {} ({:.0} %); failed {failed}; Spearman(skill, score) {:.3}",
         sessions.len(),
         100.0 * experts as f64 / sessions.len() as f64,
         excaval::operators::population::spearman(&skill, &score).unwrap_or(f64::NAN)

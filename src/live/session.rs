@@ -365,6 +365,7 @@ impl Session {
             });
             let status = match reason {
                 Some(EndReason::TimeUp) => SessionStatus::TimeUp,
+                Some(EndReason::Failed) => SessionStatus::Failed,
                 _ => SessionStatus::Completed,
             };
             self.end(status, out);

@@ -23,7 +23,8 @@ pub struct SessionSummary {
     pub seed: u64,
     /// Physics steps taken.
     pub steps: u64,
-    /// How it ended: `completed` or `time_up`.
+    /// How it ended: `completed`, `time_up`, `failed` (the exercise's
+    /// pole-touch limit) or `ended` (the operator gave up).
     pub status: String,
     /// Final value of every metric, by Vortex name.
     pub summary: Metrics,
@@ -34,6 +35,21 @@ pub struct SessionSummary {
     pub expert: bool,
     /// Rubric deductions by rule.
     pub breakdown: Vec<crate::rubric::Deduction>,
+}
+
+impl SessionSummary {
+    /// The rubric total as a rank: a failed exercise (`status` `failed`)
+    /// below every session that did not fail, whatever its total, as
+    /// Vortex's Fail stands below any Pass; otherwise the total. What a
+    /// skill–rubric correlation ranks (`excaval simulate`, issue #13 §3).
+    pub fn rubric_rank(&self) -> f64 {
+        if self.status == "failed" {
+            // Totals lie in [−100, 0]: every failed one lands below −1,000.
+            self.score - 1000.0
+        } else {
+            self.score
+        }
+    }
 }
 
 /// One stored sample: every metric at one scoring step.
@@ -179,6 +195,8 @@ fn drive(
             "completed"
         } else if gave_up {
             "ended"
+        } else if reason == EndReason::Failed {
+            "failed"
         } else {
             "time_up"
         }

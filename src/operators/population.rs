@@ -348,7 +348,7 @@ pub fn store(
     Ok(sessions.len())
 }
 
-/// A headless run's status (`completed` or `time_up`) as storage knows
+/// A headless run's status (`completed`, `time_up`, `failed`, `ended`) as storage knows
 /// it; a name it does not know is refused rather than stored as another.
 fn status(name: &str) -> Result<crate::storage::SessionStatus, StorageError> {
     name.parse()

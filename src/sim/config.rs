@@ -211,6 +211,7 @@ impl SimConfig {
         }
         SERVO_LEAD.check("servo_lead", self.servo_lead)?;
         check_count("solver_iterations", self.solver_iterations, 1, 16)?;
+        check_count("fail_at_pole_touches", self.fail_at_pole_touches, 0, 1000)?;
         self.course.validate()?;
         self.hydraulics.validate()?;
         self.engine.validate()?;
@@ -340,6 +341,16 @@ mod tests {
             };
             assert_eq!(field_of(&c), "solver_iterations");
         }
+    }
+
+    #[test]
+    fn the_pole_touch_limit_is_bounded_and_off_by_default() {
+        assert_eq!(SimConfig::default().fail_at_pole_touches, 0);
+        let c = SimConfig {
+            fail_at_pole_touches: 1001,
+            ..SimConfig::default()
+        };
+        assert_eq!(field_of(&c), "fail_at_pole_touches");
     }
 
     #[test]

@@ -67,6 +67,11 @@ pub struct SimConfig {
     pub engine: EngineSpec,
     /// The session ends when exercise time reaches this, s.
     pub max_exercise_time: f64,
+    /// The exercise fails, and the session ends, when this many pole
+    /// touches have been counted; 0 never (the default). Vortex's Arc
+    /// Swipe appears to end at the fifth (docs/SIMULATOR.md, "The fifth
+    /// pole touch"): 5 is that rule.
+    pub fail_at_pole_touches: usize,
     /// Initial joint coordinates `[swing, boom, stick, bucket]`, rad.
     pub initial_joints: [f64; 4],
     /// Servo stiffness (1/s²) and damping (1/s) per joint.
@@ -85,6 +90,7 @@ impl Default for SimConfig {
             hydraulics: HydraulicSpec::default(),
             engine: EngineSpec::default(),
             max_exercise_time: 1_800.0,
+            fail_at_pole_touches: 0,
             // Swing 0, boom raised, stick in, bucket curled: a travel pose.
             initial_joints: [0.0, 0.55, -1.75, -1.2],
             servo_gains: [(2500.0, 100.0); 4],
@@ -238,6 +244,8 @@ pub enum EndReason {
     Completed,
     /// `max_exercise_time` was reached.
     TimeUp,
+    /// The exercise failed: `fail_at_pole_touches` poles were touched.
+    Failed,
 }
 
 /// Output of one step.

@@ -112,7 +112,11 @@ impl Sim {
 
         let time_up = self.out.time >= self.config.max_exercise_time - 1e-9;
         let completed = self.progress.complete(&self.course);
-        let done = completed || time_up;
+        let limit = self.config.fail_at_pole_touches;
+        let failed = !completed
+            && limit > 0
+            && self.infractions.counts[Infraction::PoleTouched as usize] as usize >= limit;
+        let done = completed || time_up || failed;
         self.refresh_output();
         // The one scoring path: this step's delta is the rubric stream's.
         let metrics = &self.out.metrics;
@@ -129,6 +133,8 @@ impl Sim {
         if done {
             let reason = if completed {
                 EndReason::Completed
+            } else if failed {
+                EndReason::Failed
             } else {
                 EndReason::TimeUp
             };

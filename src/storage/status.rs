@@ -15,6 +15,9 @@ pub enum SessionStatus {
     Completed,
     /// The exercise time ran out.
     TimeUp,
+    /// The exercise failed (a limit of its rules was reached: the
+    /// simulator's `fail_at_pole_touches`).
+    Failed,
     /// The trainee ended it (`end`, or a `restart` of this attempt), or it
     /// was imported.
     Ended,
@@ -24,10 +27,11 @@ pub enum SessionStatus {
 
 impl SessionStatus {
     /// Every status, in the order above.
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 6] = [
         Self::Live,
         Self::Completed,
         Self::TimeUp,
+        Self::Failed,
         Self::Ended,
         Self::Interrupted,
     ];
@@ -38,6 +42,7 @@ impl SessionStatus {
             Self::Live => "live",
             Self::Completed => "completed",
             Self::TimeUp => "time_up",
+            Self::Failed => "failed",
             Self::Ended => "ended",
             Self::Interrupted => "interrupted",
         }

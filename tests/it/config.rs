@@ -190,6 +190,7 @@ fn every_field_at_either_end_of_its_domain_builds_and_steps() {
         ("initial_joints[3]", -1.920, 1.134),
         ("servo_lead", 1e-3, 0.5),
         ("solver_iterations", 1.0, 16.0),
+        ("fail_at_pole_touches", 0.0, 1000.0),
         ("course.gates", 2.0, 64.0),
         ("course.arcs", 1.0, 2.0),
         ("course.inner_radius", 4.0, 7.5),
@@ -233,7 +234,12 @@ fn every_field_at_either_end_of_its_domain_builds_and_steps() {
         ("engine.idle_fuel_quadratic", 0.0, 1.0),
         ("engine.fuel_per_power", 0.0, 1e-3),
     ];
-    let counts = ["solver_iterations", "course.gates", "course.arcs"];
+    let counts = [
+        "solver_iterations",
+        "fail_at_pole_touches",
+        "course.gates",
+        "course.arcs",
+    ];
     let mut gains_ends = Vec::new();
     for (k, c) in [(1.0, 0.0), (1e6, 1e5), (1.0, 1e5), (1e6, 0.0)] {
         gains_ends.push(json!({"servo_gains": [[k, c], [k, c], [k, c], [k, c]]}));

@@ -97,6 +97,49 @@ fn driving_into_a_pole_counts_one_touch_per_contact_episode() {
     assert_eq!(metric(&sim, "Number of poles that fell over"), 0.0);
 }
 
+/// Guards `fail_at_pole_touches`: the touch that reaches the limit ends
+/// the session on its own step, as a failed exercise, and nothing before
+/// it moved (the same steps as without the limit).
+#[test]
+fn the_pole_touch_that_reaches_the_limit_fails_the_exercise_on_its_step() {
+    let config = excaval::SimConfig {
+        fail_at_pole_touches: 2,
+        ..one_gate_config()
+    };
+    let mut limited = Sim::new(config, 1).expect("sim");
+    let mut free = sim();
+    for s in [&mut limited, &mut free] {
+        place(s, 0.5, 5.0, 0.35);
+    }
+    let push = Setpoints::new([-0.09, 0.0, 0.0, 0.0]);
+    let back = Setpoints::new([0.3, 0.0, 0.0, 0.0]);
+    let mut script: Vec<Setpoints> = Vec::new();
+    for _ in 0..2 {
+        script.extend(std::iter::repeat_n(push, 20 * 60));
+        script.extend(std::iter::repeat_n(back, 2 * 60));
+    }
+    let mut ended = None;
+    for sp in &script {
+        let (a, b) = (limited.step(sp).clone(), free.step(sp).clone());
+        assert_eq!(a.metrics.poles_touched, b.metrics.poles_touched);
+        if a.done {
+            ended = Some(a);
+            break;
+        }
+        assert!(
+            a.metrics.poles_touched < 2.0,
+            "a second touch without the end"
+        );
+    }
+    let last = ended.expect("the second touch ends the session");
+    assert_eq!(last.metrics.poles_touched, 2.0);
+    assert!(last.events.contains(&SimEvent::Ended {
+        reason: excaval::sim::EndReason::Failed
+    }));
+    // Without the limit the same touch ends nothing.
+    assert!(!free.output().done);
+}
+
 #[test]
 fn pushing_a_pole_over_counts_the_fall_and_its_ball() {
     let mut sim = sim();

@@ -79,7 +79,7 @@ fn the_default_population_spans_the_scale_and_follows_skill() {
         assert!(with > 0, "no operator has {name}");
     }
     let skill: Vec<f64> = pop.iter().map(|s| s.skill).collect();
-    let score: Vec<f64> = pop.iter().map(|s| s.summary.score).collect();
+    let score: Vec<f64> = pop.iter().map(|s| s.summary.rubric_rank()).collect();
     let rho = spearman(&skill, &score).expect("defined");
     // Issue #13 §3: ρ ≥ 0.8 (seed 7 measures 0.868; seeds 1–4 0.845–0.874).
     assert!(rho >= 0.8, "Spearman {rho}");
