@@ -49,7 +49,15 @@ pub struct Spread {
 }
 
 impl Spread {
+    /// Undefined (NaN, `null` in JSON) when there are no values.
     fn of(v: &[f64]) -> Self {
+        if v.is_empty() {
+            return Self {
+                p5: f64::NAN,
+                median: f64::NAN,
+                p95: f64::NAN,
+            };
+        }
         let [p5, median, p95] = percentiles(v, [0.05, 0.5, 0.95]);
         Self { p5, median, p95 }
     }
@@ -325,6 +333,7 @@ pub(super) fn summary(s: &mut String, c: &Comparison, n: &NullReference) {
         )
         .collect();
     far.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let tests = n.features.len() + n.diagnostics.len() + n.relations.len();
     let listed: Vec<String> = far
         .iter()
         .map(|(name, p)| format!("`{name}` (p {p:.3})"))
@@ -332,9 +341,9 @@ pub(super) fn summary(s: &mut String, c: &Comparison, n: &NullReference) {
     let _ = writeln!(
         s,
         "- Farther from the real sessions than a faithful population would be \
-         (p < 0.05; of {} features, diagnostics and relations about one would be by \
-         chance): {}.",
-        n.features.len() + n.diagnostics.len() + n.relations.len(),
+         (p < 0.05; of {tests} features, diagnostics and relations about {:.1} would \
+         be by chance): {}.",
+        0.05 * tests as f64,
         if listed.is_empty() {
             "none".to_string()
         } else {

@@ -168,6 +168,9 @@ pub(super) fn p_cell(p: Option<f64>) -> String {
 }
 
 pub(super) fn pct(v: f64) -> String {
+    if !v.is_finite() {
+        return "—".into();
+    }
     format!("{:.0} %", 100.0 * v)
 }
 
