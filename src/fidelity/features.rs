@@ -249,7 +249,7 @@ pub const MOVING_HEIGHT_STEP_M: f64 = 0.1;
 /// the regulator's limit, how much of the time the bucket moves, how low
 /// the sweeps run and how high the lifts go (docs/SIMULATOR.md, "Read in
 /// session 23").
-pub const DIAGNOSTICS: [Feature; 5] = [
+pub const DIAGNOSTICS: [Feature; 6] = [
     f("torque_median", "N·m", "median `Engine Torque` while running"),
     f(
         "torque_p99",
@@ -271,7 +271,16 @@ pub const DIAGNOSTICS: [Feature; 5] = [
         "m",
         "95th percentile of `Bucket Height` while running (how high the lifts go)",
     ),
+    f(
+        "early_infractions",
+        "",
+        "share of the unit rises of the six infraction counters (as `burstiness`) that come in the session's first 120 s (undefined without rises; when in the session infractions happen)",
+    ),
 ];
+
+/// The start of a session whose share of the infractions
+/// [`DIAGNOSTICS`]' `early_infractions` measures, s from its first sample.
+pub const EARLY_WINDOW_S: f64 = 120.0;
 
 /// The diagnostics of one session, in the order of [`DIAGNOSTICS`], on
 /// the same 1 Hz grid as [`features`]. `has_height`: whether the session
@@ -311,13 +320,44 @@ fn diagnostics_on(grid: &Grid, has_height: bool) -> SessionFeatures {
             moving_share = Some(moving as f64 / steps.len() as f64);
         }
     }
+    let rises = rise_times(&grid.t, &INFRACTION_COUNTERS.map(|c| grid.col(c)));
+    let start = grid.t.first().copied().unwrap_or(0.0);
+    let early_infractions = (!rises.is_empty()).then(|| {
+        let early = rises
+            .iter()
+            .filter(|&&x| x - start <= EARLY_WINDOW_S + 1e-9)
+            .count();
+        early as f64 / rises.len() as f64
+    });
     vec![
         torque_median,
         torque_p99,
         moving_share,
         bucket_low,
         bucket_high,
+        early_infractions,
     ]
+}
+
+/// Every unit rise of `counters[c][k]` sampled at `t[k]`, as the time of
+/// the later grid point (a counter up by 2 in one second is two rises then),
+/// sorted.
+fn rise_times(t: &[f64], counters: &[Vec<f64>]) -> Vec<f64> {
+    let mut rises: Vec<f64> = Vec::new();
+    for c in counters {
+        for k in 1..c.len().min(t.len()) {
+            let up = (c[k] - c[k - 1]).round();
+            if up >= 1.0 {
+                // Counters are small whole numbers; cap what one step can
+                // add so a corrupt cell cannot allocate without bound.
+                for _ in 0..(up.min(1000.0) as usize) {
+                    rises.push(t[k]);
+                }
+            }
+        }
+    }
+    rises.sort_by(f64::total_cmp);
+    rises
 }
 
 /// The three running averages, in the order of the features.
@@ -336,23 +376,10 @@ const AVERAGES: [&str; 3] = [
 /// real files show several counters rising in the same second (a pole
 /// touched and felled, a restart), which a per-counter measure would miss.
 pub fn burstiness(t: &[f64], counters: &[Vec<f64>]) -> f64 {
-    let mut rises: Vec<f64> = Vec::new();
-    for c in counters {
-        for k in 1..c.len().min(t.len()) {
-            let up = (c[k] - c[k - 1]).round();
-            if up >= 1.0 {
-                // Counters are small whole numbers; cap what one step can
-                // add so a corrupt cell cannot allocate without bound.
-                for _ in 0..(up.min(1000.0) as usize) {
-                    rises.push(t[k]);
-                }
-            }
-        }
-    }
+    let rises = rise_times(t, counters);
     if rises.len() < 2 {
         return 0.0;
     }
-    rises.sort_by(f64::total_cmp);
     let near = |i: usize| {
         let close = |j: usize| (rises[j] - rises[i]).abs() <= BURST_WINDOW_S + 1e-9;
         (i > 0 && close(i - 1)) || (i + 1 < rises.len() && close(i + 1))
@@ -451,10 +478,40 @@ mod tests {
         // undefined, the engine's still read.
         let d = diagnostics(&session(&torque, &height), false).expect("diagnostics");
         assert_eq!(d[0], Some(300.0));
-        assert!(d[2..].iter().all(Option::is_none), "{d:?}");
+        assert!(d[2..5].iter().all(Option::is_none), "{d:?}");
         // An engine that never runs defines none of them.
         let off = vec![(0.0, Metrics::default()), (1.0, Metrics::default())];
         let d = diagnostics(&off, true).expect("diagnostics");
         assert!(d.iter().all(Option::is_none), "{d:?}");
+    }
+
+    #[test]
+    fn early_infractions_is_the_share_of_rises_in_the_first_two_minutes() {
+        // Poles touched at 30 and 31 s, an environment collision at 100 s
+        // and two at once at 300 s: 3 of 5 rises in the first 120 s.
+        let samples: Vec<(f64, Metrics)> = (0..=400)
+            .map(|k| {
+                let t = f64::from(k);
+                let m = Metrics {
+                    poles_touched: f64::from(u8::from(t >= 30.0) + u8::from(t >= 31.0)),
+                    environment_collisions: f64::from(
+                        u8::from(t >= 100.0) + 2 * u8::from(t >= 300.0),
+                    ),
+                    ..Metrics::default()
+                };
+                (t, m)
+            })
+            .collect();
+        let k = DIAGNOSTICS
+            .iter()
+            .position(|f| f.name == "early_infractions")
+            .expect("name");
+        let d = diagnostics(&samples, false).expect("diagnostics");
+        assert_eq!(d[k], Some(3.0 / 5.0));
+        // No rise, no share.
+        let quiet: Vec<(f64, Metrics)> = (0..10)
+            .map(|k| (f64::from(k), Metrics::default()))
+            .collect();
+        assert_eq!(diagnostics(&quiet, false).expect("diagnostics")[k], None);
     }
 }

@@ -302,11 +302,12 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
     let _ = writeln!(s, "\n## Diagnostics\n");
     let _ = writeln!(
         s,
-        "How the sessions move the bucket and load the engine, compared as the \
-         features are but not counted in the shares above (the goal counts the \
-         features issue #13 names): where the load sits between no-load and the \
-         regulator's limit, how much of the time the bucket moves, how low the \
-         sweeps run and how high the lifts go.\n"
+        "How the sessions move the bucket, load the engine and time their \
+         infractions, compared as the features are but not counted in the shares \
+         above (the goal counts the features issue #13 names): where the load sits \
+         between no-load and the regulator's limit, how much of the time the bucket \
+         moves, how low the sweeps run, how high the lifts go, and how much of the \
+         infractions come in the first two minutes.\n"
     );
     feature_table(
         &mut s,

@@ -159,9 +159,17 @@ fn fidelity_json_has_the_documented_shape_and_writes_the_report() {
     assert_eq!(names, expected);
     for d in diagnostics {
         let real = d["real"].as_array().expect("real");
-        let bucket = d["name"]
-            .as_str()
-            .is_some_and(|n| n.starts_with("bucket_") || n == "moving_share");
+        let name = d["name"].as_str().unwrap_or_default();
+        if name == "early_infractions" {
+            // A share where the session has infractions, else undefined.
+            assert!(
+                real.iter()
+                    .all(|x| x.is_null() || x.as_f64().is_some_and(|v| (0.0..=1.0).contains(&v))),
+                "{d}"
+            );
+            continue;
+        }
+        let bucket = name.starts_with("bucket_") || name == "moving_share";
         assert!(real.iter().all(|x| x.is_null() == bucket), "{d}");
     }
     let relations = v["relations"].as_array().expect("relations");
