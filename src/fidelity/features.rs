@@ -274,13 +274,15 @@ pub const DIAGNOSTICS: [Feature; 6] = [
     f(
         "early_infractions",
         "",
-        "share of the unit rises of the six infraction counters (as `burstiness`) that come in the session's first 120 s (undefined without rises; when in the session infractions happen)",
+        "share of the unit rises of the six infraction counters (as `burstiness`) that come in the first quarter of the session's time (0.25 when they are spread evenly, whatever the session's length; undefined without rises)",
     ),
 ];
 
 /// The start of a session whose share of the infractions
-/// [`DIAGNOSTICS`]' `early_infractions` measures, s from its first sample.
-pub const EARLY_WINDOW_S: f64 = 120.0;
+/// [`DIAGNOSTICS`]' `early_infractions` measures, as a fraction of the
+/// session's time: a fraction, not a fixed window, so a short session is
+/// not "early" for being short (evenly spread rises give this share).
+pub const EARLY_FRACTION: f64 = 0.25;
 
 /// The diagnostics of one session, in the order of [`DIAGNOSTICS`], on
 /// the same 1 Hz grid as [`features`]. `has_height`: whether the session
@@ -321,12 +323,13 @@ fn diagnostics_on(grid: &Grid, has_height: bool) -> SessionFeatures {
         }
     }
     let rises = rise_times(&grid.t, &INFRACTION_COUNTERS.map(|c| grid.col(c)));
-    let start = grid.t.first().copied().unwrap_or(0.0);
+    let (start, end) = (
+        grid.t.first().copied().unwrap_or(0.0),
+        grid.t.last().copied().unwrap_or(0.0),
+    );
     let early_infractions = (!rises.is_empty()).then(|| {
-        let early = rises
-            .iter()
-            .filter(|&&x| x - start <= EARLY_WINDOW_S + 1e-9)
-            .count();
+        let until = start + EARLY_FRACTION * (end - start);
+        let early = rises.iter().filter(|&&x| x <= until + 1e-9).count();
         early as f64 / rises.len() as f64
     });
     vec![
@@ -486,9 +489,10 @@ mod tests {
     }
 
     #[test]
-    fn early_infractions_is_the_share_of_rises_in_the_first_two_minutes() {
-        // Poles touched at 30 and 31 s, an environment collision at 100 s
-        // and two at once at 300 s: 3 of 5 rises in the first 120 s.
+    fn early_infractions_is_the_share_of_rises_in_the_first_quarter() {
+        // A 400-s session: poles touched at 30 and 31 s, an environment
+        // collision at 100 s and two at once at 300 s: 3 of 5 rises in its
+        // first quarter (100 s).
         let samples: Vec<(f64, Metrics)> = (0..=400)
             .map(|k| {
                 let t = f64::from(k);
@@ -508,6 +512,23 @@ mod tests {
             .expect("name");
         let d = diagnostics(&samples, false).expect("diagnostics");
         assert_eq!(d[k], Some(3.0 / 5.0));
+        // Rises spread evenly give a quarter, whatever the session's length
+        // (the regression: a fixed 120-s window read short sessions as early).
+        for (length, every) in [(400, 10), (1600, 40)] {
+            let even: Vec<(f64, Metrics)> = (0..=length)
+                .map(|k| {
+                    let m = Metrics {
+                        balls_knocked: f64::from(k / every),
+                        ..Metrics::default()
+                    };
+                    (f64::from(k), m)
+                })
+                .collect();
+            assert_eq!(
+                diagnostics(&even, false).expect("diagnostics")[k],
+                Some(0.25)
+            );
+        }
         // No rise, no share.
         let quiet: Vec<(f64, Metrics)> = (0..10)
             .map(|k| (f64::from(k), Metrics::default()))

@@ -71,7 +71,8 @@ pub struct NullFeature {
     /// Mean over the draws of the share of held-out sessions inside the
     /// range: the `real_inside` a faithful population would have.
     pub inside: f64,
-    /// 95th percentile over the draws of the KS statistic.
+    /// 95th percentile over the draws of the KS statistic (NaN, `null`,
+    /// when no draw has one).
     pub ks_p95: f64,
     /// Share of the draws whose KS statistic is at least the real one's,
     /// (1 + count) ÷ (1 + draws): the chance a faithful population would
@@ -99,13 +100,14 @@ pub struct NullRelation {
     /// Share of the draws meeting the goal (right sign, slope within
     /// [`super::GOAL_RELATIVE_DIFFERENCE`]).
     pub meets_goal: f64,
-    /// Share of the draws whose slope has the wrong sign.
+    /// Share of the draws with a defined slope whose slope has the wrong
+    /// sign.
     pub wrong_sign: f64,
     /// The slopes' relative difference over the draws with the right sign.
     pub relative_difference: Spread,
-    /// Share of the draws at least as far as the real file (a wrong sign
-    /// counting as farthest), (1 + count) ÷ (1 + draws) (`null`: no real
-    /// slope).
+    /// Share of the draws with a defined slope at least as far as the real
+    /// file (a wrong sign counting as farthest), (1 + count) ÷ (1 + such
+    /// draws) (`null`: no real slope).
     pub p_value: Option<f64>,
 }
 
@@ -216,7 +218,11 @@ pub fn null_reference(
                     name: f.name,
                     inside: draws.iter().map(|d| pick(d)[k].real_inside).sum::<f64>()
                         / draws.len() as f64,
-                    ks_p95: percentiles(&ks, [0.95])[0],
+                    ks_p95: if ks.is_empty() {
+                        f64::NAN
+                    } else {
+                        percentiles(&ks, [0.95])[0]
+                    },
                     ks_p_value: f
                         .ks
                         .map(|r| p_value(ks.iter().filter(|&&x| x >= r).count(), ks.len())),
@@ -254,24 +260,34 @@ pub fn null_reference(
                     .filter(|d| d.relations[k].sign_agrees == Some(true))
                     .filter_map(|d| d.relations[k].relative_difference)
                     .collect();
-                let wrong = share(&|d| d.relations[k].sign_agrees == Some(false));
+                // Only draws whose held-out slope is defined compare (all 8
+                // held-out sessions at one dial leave the dial's slope
+                // undefined).
+                let defined = draws
+                    .iter()
+                    .filter(|d| d.relations[k].sign_agrees.is_some())
+                    .count();
+                let wrong = draws
+                    .iter()
+                    .filter(|d| d.relations[k].sign_agrees == Some(false))
+                    .count();
                 NullRelation {
                     name: r.name,
                     meets_goal: share(&|d| d.relations[k].meets_goal()),
-                    wrong_sign: wrong,
+                    wrong_sign: if defined == 0 {
+                        f64::NAN
+                    } else {
+                        wrong as f64 / defined as f64
+                    },
                     relative_difference: Spread::of(&agreeing),
                     // A wrong sign is as far as a slope can be: it counts
                     // as at least as far as any real difference.
                     p_value: match (r.sign_agrees, r.relative_difference) {
                         (Some(true), Some(x)) => {
-                            let wrong_count = (wrong * draws.len() as f64).round() as usize;
                             let far = agreeing.iter().filter(|&&v| v >= x).count();
-                            Some(p_value(far + wrong_count, draws.len()))
+                            Some(p_value(far + wrong, defined))
                         }
-                        (Some(false), _) => Some(p_value(
-                            (wrong * draws.len() as f64).round() as usize,
-                            draws.len(),
-                        )),
+                        (Some(false), _) => Some(p_value(wrong, defined)),
                         _ => None,
                     },
                 }

@@ -33,7 +33,7 @@ pub struct SessionRow {
     pub started_ms: i64,
     /// End, ms since epoch.
     pub ended_ms: Option<i64>,
-    /// `live`, `completed`, `time_up`, `ended` or `interrupted`.
+    /// `live`, `completed`, `time_up`, `failed`, `ended` or `interrupted`.
     pub status: String,
     /// Final rubric total (latest while live).
     pub score: Option<f64>,
