@@ -421,6 +421,19 @@ mod tests {
         (out, groups)
     }
 
+    /// A faithful comparison: `real` sessions drawn alike against a
+    /// population of `operators` × `sessions`, with its operator groups.
+    fn faithful(
+        operators: usize,
+        sessions: usize,
+        real: usize,
+    ) -> (Comparison, Vec<Measured>, Vec<usize>) {
+        let (syn, groups) = population(operators, sessions, 1);
+        let (real, _) = population(real, 1, 2);
+        let c = compare(&real, &syn).expect("compares");
+        (c, syn, groups)
+    }
+
     const CONFIG: NullConfig = NullConfig {
         draws: 300,
         seed: 3,
@@ -443,9 +456,7 @@ mod tests {
 
     #[test]
     fn a_faithful_population_scores_near_the_range_s_nine_tenths() {
-        let (syn, groups) = population(40, 3, 1);
-        let (real, _) = population(8, 1, 2);
-        let c = compare(&real, &syn).expect("compares");
+        let (c, syn, groups) = faithful(40, 3, 8);
         let null = null_reference(&c, &syn, &groups, CONFIG).expect("reference");
         assert_eq!(
             (null.draws, null.held_out, null.reference_sessions),
@@ -505,9 +516,7 @@ mod tests {
 
     #[test]
     fn the_draws_repeat_for_a_seed_and_need_operators_left_over() {
-        let (syn, groups) = population(10, 2, 1);
-        let (real, _) = population(4, 1, 2);
-        let c = compare(&real, &syn).expect("compares");
+        let (c, syn, groups) = faithful(10, 2, 4);
         let a = null_reference(&c, &syn, &groups, CONFIG).expect("a");
         let b = null_reference(&c, &syn, &groups, CONFIG).expect("b");
         assert_eq!(
