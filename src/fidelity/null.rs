@@ -218,11 +218,7 @@ pub fn null_reference(
                     name: f.name,
                     inside: draws.iter().map(|d| pick(d)[k].real_inside).sum::<f64>()
                         / draws.len() as f64,
-                    ks_p95: if ks.is_empty() {
-                        f64::NAN
-                    } else {
-                        percentiles(&ks, [0.95])[0]
-                    },
+                    ks_p95: Spread::of(&ks).p95,
                     ks_p_value: f
                         .ks
                         .map(|r| p_value(ks.iter().filter(|&&x| x >= r).count(), ks.len())),

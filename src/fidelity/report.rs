@@ -306,8 +306,8 @@ fn markdown(c: &Comparison, p: &Provenance, plot_dir: &str) -> String {
          infractions, compared as the features are but not counted in the shares \
          above (the goal counts the features issue #13 names): where the load sits \
          between no-load and the regulator's limit, how much of the time the bucket \
-         moves, how low the sweeps run, how high the lifts go, and how much of the \
-         infractions come in the first two minutes.\n"
+         moves, how low the sweeps run, how high the lifts go, and what share of the \
+         infractions comes in the first quarter of a session's time.\n"
     );
     feature_table(
         &mut s,
