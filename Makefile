@@ -11,7 +11,7 @@ ORT_LIB     := $(ORT_DIR)/lib/libonnxruntime.so
 PYTHON      ?= python3
 CARGO       ?= cargo
 
-.PHONY: all setup serve simulate models fidelity bench-scorer bench-ppo test test-models test-rust test-browser lint fmt bench load clean
+.PHONY: all setup serve simulate models heldout fidelity bench-scorer bench-ppo test test-models test-rust test-browser lint fmt bench load clean
 
 all: test
 
@@ -74,6 +74,25 @@ models: setup $(MODELS_VENV)/.installed
 	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
 	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ..
 	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ../paper --features paper --reference prior --dynamic-score kl --teacher-forcing 1 --decoder-first-point 1 --free-bits-dynamics 0 --normalisation minmax
+
+# A scorer judged on populations it never trained on (models/README.md,
+# "Session 27"): the default population (with its misjudgement) of each
+# seed in HELDOUT_SEEDS, simulated by today's simulator, scored by the
+# models in HELDOUT_MODELS; one JSON of figures per seed in
+# models/build/heldout/. How a retrain or a population change is compared
+# with the committed scorer: run it for both on the same seeds.
+HELDOUT_SEEDS  ?= 8 9
+HELDOUT_MODELS ?= models
+heldout: setup
+	$(CARGO) build --release
+	rm -rf models/build/heldout && mkdir -p models/build/heldout
+	@for s in $(HELDOUT_SEEDS); do \
+		d=models/build/heldout/seed$$s; \
+		./target/release/excaval simulate --operators 40 --sessions 3 --seed $$s --db $$d.db > $$d.txt && \
+		./target/release/excaval export --all --db $$d.db --out $$d.csv > /dev/null && \
+		./target/release/excaval evaluate --models $(HELDOUT_MODELS) --no-paper --data $$d.csv --json > $$d.json || exit 1; \
+		echo "seed $$s: $$d.json"; \
+	done
 
 # The fidelity report (issue #13 §4): the default synthetic population (40
 # operators, seed 7) side by side with the real Vortex sessions, into
