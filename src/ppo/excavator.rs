@@ -28,7 +28,7 @@ pub use super::observe::GoalRule;
 pub use super::observe::ObsKind;
 use super::observe::{dist, next_gate_centre, observation, tracked_points, GoalTracker, ObsInput};
 pub use super::settings::{
-    dense_reward, ExcavatorConfig, LearnedReward, RewardMode, START_SPACING,
+    dense_dynamic, dense_reward, ExcavatorConfig, LearnedReward, RewardMode, START_SPACING,
 };
 use super::PpoError;
 use crate::operators::{ScriptedOperator, SkillProfile};
@@ -158,13 +158,10 @@ impl ExcavatorEnv {
                 LearnedReward::Kl => [p.r_dynamic, p.r_safety],
                 LearnedReward::Display => [p.dynamic / 100.0, p.safety / 100.0],
                 LearnedReward::Dense => {
-                    let m = stream.scorer().manifest();
+                    let scorer = stream.scorer();
                     [
-                        dense_reward(
-                            &m.dynamics.calibration,
-                            p.error_dynamic.unwrap_or(p.kl_dynamic),
-                        ),
-                        dense_reward(&m.safety.calibration, p.kl_safety),
+                        dense_dynamic(scorer, p),
+                        dense_reward(&scorer.manifest().safety.calibration, p.kl_safety),
                     ]
                 }
             };

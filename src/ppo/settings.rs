@@ -69,6 +69,25 @@ pub fn dense_reward(c: &crate::score::manifest::Calibration, m: f64) -> f64 {
     1.0 - (m.max(full) / full).ln() / span
 }
 
+/// The dense dynamic reward of a scored point: of its prediction error
+/// (a single model), or the mean over the dynamics ensemble of each
+/// member's [`dense_reward`] of its own KL, as the display score averages
+/// the members'.
+pub fn dense_dynamic(scorer: &crate::score::Scorer, p: &crate::score::StepScore) -> f64 {
+    let calibrations = scorer.dynamic_calibrations();
+    match p.error_dynamic {
+        Some(error) => calibrations.first().map_or(0.0, |c| dense_reward(c, error)),
+        None => {
+            calibrations
+                .iter()
+                .zip(&p.kl_dynamic_members)
+                .map(|(c, kl)| dense_reward(c, *kl))
+                .sum::<f64>()
+                / calibrations.len().max(1) as f64
+        }
+    }
+}
+
 /// Σ_{k=1}^{n} γᵏ: the weight of n steps after this one, each discounted
 /// by γ per step (n when γ = 1).
 fn discounted_steps(n: usize, gamma: f64) -> f64 {

@@ -8,8 +8,13 @@ use serde::{Deserialize, Serialize};
 use super::ScoreError;
 use crate::sim::Metrics;
 
-/// The manifest format this build reads.
+/// The manifest format of a single dynamics model; this build reads it
+/// and [`ENSEMBLE_FORMAT`].
 pub const FORMAT: u32 = 1;
+
+/// The manifest format of a dynamics ensemble (`dynamics.ensemble`): builds
+/// before it would score with the first member alone, so they refuse it.
+pub const ENSEMBLE_FORMAT: u32 = 2;
 
 /// A Gaussian over a latent space.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -96,6 +101,32 @@ pub struct DynamicsSpec {
     /// Expert range per feature (5th–95th percentile of the training
     /// experts, %), for explanations.
     pub expert_range: Vec<[f64; 2]>,
+    /// The further members of the dynamics ensemble, in order (empty for a
+    /// single model): the same features, normalisation, window and
+    /// architecture, each trained from its own initialisation. The
+    /// encoder, p_E and calibration above are its first member's; the
+    /// dynamic display score is the members' mean (`models/README.md`,
+    /// "The ensemble").
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ensemble: Vec<DynamicsMember>,
+}
+
+/// A further member of the dynamics ensemble: its encoder, p_E and display
+/// calibration (the features, normalisation and decoder are the first
+/// member's; an ensemble scores by KL, so a member needs no decoder).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DynamicsMember {
+    /// Seed of its PyTorch streams (initial weights, batch order, noise).
+    pub seed: u64,
+    /// Encoder file, relative to the manifest.
+    pub encoder: String,
+    /// p_E of its latent.
+    pub expert: Gaussian,
+    /// Its display calibration, of its own KL.
+    pub calibration: Calibration,
+    /// How its training went, as the pipeline recorded it.
+    #[serde(default)]
+    pub training: serde_json::Value,
 }
 
 /// What the safety input counts, per infraction counter.
@@ -212,11 +243,27 @@ impl Manifest {
     }
 
     fn check(&self) -> Result<(), String> {
-        if self.format != FORMAT {
-            return Err(format!(
-                "format {} (this build reads {FORMAT})",
-                self.format
-            ));
+        let ensemble = !self.dynamics.ensemble.is_empty();
+        match (self.format, ensemble) {
+            (FORMAT, false) | (ENSEMBLE_FORMAT, true) => {}
+            (FORMAT, true) => {
+                return Err(format!(
+                    "format {FORMAT} has no dynamics.ensemble (an ensemble is format {ENSEMBLE_FORMAT})"
+                ))
+            }
+            (ENSEMBLE_FORMAT, false) => {
+                return Err(format!(
+                    "format {ENSEMBLE_FORMAT} needs a dynamics.ensemble"
+                ))
+            }
+            (other, _) => {
+                return Err(format!(
+                    "format {other} (this build reads {FORMAT} and {ENSEMBLE_FORMAT})"
+                ))
+            }
+        }
+        if ensemble && self.dynamics.score != DynamicScore::Kl {
+            return Err("a dynamics ensemble scores by KL (dynamics.score \"kl\")".into());
         }
         if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
             return Err(format!(
@@ -255,10 +302,16 @@ impl Manifest {
         }
         check_gaussian("dynamics.expert", &d.expert, d.latent)?;
         check_gaussian("safety.expert", &self.safety.expert, self.safety.latent)?;
-        for (what, c) in [
-            ("dynamics", d.calibration),
-            ("safety", self.safety.calibration),
-        ] {
+        let mut calibrations = vec![
+            ("dynamics".to_string(), d.calibration),
+            ("safety".to_string(), self.safety.calibration),
+        ];
+        for (k, member) in d.ensemble.iter().enumerate() {
+            let what = format!("dynamics.ensemble[{k}]");
+            check_gaussian(&format!("{what}.expert"), &member.expert, d.latent)?;
+            calibrations.push((what, member.calibration));
+        }
+        for (what, c) in calibrations {
             if !(c.kl_full.is_finite() && c.kl_zero.is_finite() && c.kl_zero > c.kl_full) {
                 return Err(format!(
                     "{what}.calibration needs finite kl_full < kl_zero (got {} and {})",

@@ -101,8 +101,14 @@ crate::choices::named_choices!(ReferenceKind { Expert => "expert", Prior => "pri
 pub struct StepScore {
     /// Time of the point, s.
     pub time: f64,
-    /// KL of the dynamics posterior to the reference, nats.
+    /// KL of the dynamics posterior to the reference, nats; with a dynamics
+    /// ensemble, the mean of its members' KLs (each to its own p_E).
     pub kl_dynamic: f64,
+    /// Each ensemble member's KL to its own reference, nats, first member
+    /// first (one value for a single model). Not sent: `kl_dynamic` and
+    /// `dynamic` summarise it.
+    #[serde(skip)]
+    pub kl_dynamic_members: Vec<f64>,
     /// KL of the safety posterior to the reference, nats.
     pub kl_safety: f64,
     /// How far the dynamics window is from the expert model's prediction
@@ -114,7 +120,8 @@ pub struct StepScore {
     pub r_dynamic: f64,
     /// The paper's safety reward, 1 − KL_S.
     pub r_safety: f64,
-    /// Dynamic display score, 0–100.
+    /// Dynamic display score, 0–100; with a dynamics ensemble, the mean of
+    /// its members' display scores, each of its own KL and calibration.
     pub dynamic: f64,
     /// Safety display score, 0–100.
     pub safety: f64,
@@ -161,6 +168,10 @@ pub struct ModelConfig {
     pub safety_counts: manifest::SafetyCounts,
     /// What the dynamic score measures: prediction error or KL.
     pub dynamic_score: manifest::DynamicScore,
+    /// Dynamics models whose display scores the dynamic score averages
+    /// (an ensemble of initialisations; 1: a single model).
+    #[serde(default = "one")]
+    pub dynamic_members: usize,
     /// Model points per window.
     pub window: usize,
     /// Model rate, Hz.
@@ -171,6 +182,10 @@ pub struct ModelConfig {
     pub trained_on: String,
 }
 
+fn one() -> usize {
+    1
+}
+
 impl ModelConfig {
     /// One line: "pace features (Engine Torque Average, …), window 32 at
     /// 1 Hz, dynamic score by KL, infractions since the
@@ -179,7 +194,7 @@ impl ModelConfig {
     pub fn line(&self) -> String {
         let short: String = self.trained_on.chars().take(15).collect();
         format!(
-            "{} features ({}), window {} at {} Hz, dynamic score by {}, infractions {}, KL to the {} reference, trained on {short}…",
+            "{} features ({}), window {} at {} Hz, dynamic score by {}{}, infractions {}, KL to the {} reference, trained on {short}…",
             self.configuration,
             self.dynamic_features.join(", "),
             self.window,
@@ -187,6 +202,11 @@ impl ModelConfig {
             match self.dynamic_score {
                 manifest::DynamicScore::PredictionError => "prediction error",
                 manifest::DynamicScore::Kl => "KL",
+            },
+            if self.dynamic_members > 1 {
+                format!(" (mean of {} models)", self.dynamic_members)
+            } else {
+                String::new()
             },
             match self.safety_counts {
                 manifest::SafetyCounts::Session => "since the session began",
@@ -197,14 +217,23 @@ impl ModelConfig {
     }
 }
 
+/// One member of the dynamics ensemble, loaded: its encoder, the
+/// reference its KL is taken against, and its display calibration.
+struct DynamicsModel {
+    encoder: OnnxModel,
+    reference: Reference,
+    calibration: manifest::Calibration,
+}
+
 struct Inner {
     manifest: Manifest,
     reference: ReferenceKind,
     folder: PathBuf,
-    dynamics: OnnxModel,
+    /// The dynamics ensemble, its first member first (one for a single
+    /// model).
+    dynamics: Vec<DynamicsModel>,
     safety: OnnxModel,
     decoder: OnnxModel,
-    ref_dynamic: Reference,
     ref_safety: Reference,
 }
 
@@ -240,14 +269,19 @@ impl Scorer {
         let (d, s) = (&manifest.dynamics, &manifest.safety);
         let (kd, ks) = (d.features.len() as i64, s.features.len() as i64);
         let (ld, ls) = (d.latent as i64, s.latent as i64);
-        let dynamics = OnnxModel::load(
-            &folder.join(&d.encoder),
-            &[("window", vec![None, Some(w), Some(kd)])],
-            &[
-                ("mu", vec![None, Some(ld)]),
-                ("logvar", vec![None, Some(ld)]),
-            ],
-        )?;
+        let dynamics_encoder = |file: &str| {
+            OnnxModel::load(
+                &folder.join(file),
+                &[("window", vec![None, Some(w), Some(kd)])],
+                &[
+                    ("mu", vec![None, Some(ld)]),
+                    ("logvar", vec![None, Some(ld)]),
+                ],
+            )
+        };
+        // The first member's encoder first: a window or feature count the
+        // models were not exported for is reported against it.
+        let first_encoder = dynamics_encoder(&d.encoder)?;
         let safety = OnnxModel::load(
             &folder.join(&s.encoder),
             &[("counts", vec![None, Some(ks)])],
@@ -274,7 +308,18 @@ impl Scorer {
             ReferenceKind::Prior => ReferenceKind::Prior,
             ReferenceKind::Expert => reference,
         };
-        let ref_dynamic = reference_of(&d.expert, "dynamics")?;
+        let mut dynamics = vec![DynamicsModel {
+            encoder: first_encoder,
+            reference: reference_of(&d.expert, "dynamics")?,
+            calibration: d.calibration,
+        }];
+        for (k, member) in d.ensemble.iter().enumerate() {
+            dynamics.push(DynamicsModel {
+                encoder: dynamics_encoder(&member.encoder)?,
+                reference: reference_of(&member.expert, &format!("dynamics.ensemble[{k}]"))?,
+                calibration: member.calibration,
+            });
+        }
         let ref_safety = reference_of(&s.expert, "safety")?;
         Ok(Self(Arc::new(Inner {
             manifest,
@@ -283,7 +328,6 @@ impl Scorer {
             dynamics,
             safety,
             decoder,
-            ref_dynamic,
             ref_safety,
         })))
     }
@@ -305,6 +349,7 @@ impl Scorer {
             safety_features: m.safety.features.clone(),
             safety_counts: m.safety.counts,
             dynamic_score: m.dynamics.score,
+            dynamic_members: self.0.dynamics.len(),
             window: m.window,
             sample_rate_hz: m.sample_rate_hz,
             reference: self.0.reference,
@@ -350,16 +395,23 @@ impl Scorer {
             .iter()
             .flat_map(|p| p.counts.iter().copied())
             .collect();
-        let dyn_out = self.0.dynamics.run(vec![(windows, vec![b, w, kd])])?;
+        // Each member of the dynamics ensemble: `(mu, logvar)` of every point.
+        let dyn_out = self
+            .0
+            .dynamics
+            .iter()
+            .map(|member| member.encoder.run(vec![(windows.clone(), vec![b, w, kd])]))
+            .collect::<Result<Vec<_>, ScoreError>>()?;
         let safe_out = self.0.safety.run(vec![(counts, vec![b, ks])])?;
         let errors = match m.dynamics.score {
             manifest::DynamicScore::Kl => None,
+            // A single model (the manifest's check): the first member's.
             manifest::DynamicScore::PredictionError => Some(
                 points
                     .iter()
                     .enumerate()
                     .map(|(i, p)| {
-                        self.prediction_error(predictions, p, &dyn_out[0][i * ld..(i + 1) * ld])
+                        self.prediction_error(predictions, p, &dyn_out[0][0][i * ld..(i + 1) * ld])
                     })
                     .collect::<Result<Vec<f64>, ScoreError>>()?,
             ),
@@ -368,15 +420,22 @@ impl Scorer {
             .iter()
             .enumerate()
             .map(|(i, p)| {
-                let kl_d = self.0.ref_dynamic.kl(
-                    &dyn_out[0][i * ld..(i + 1) * ld],
-                    &dyn_out[1][i * ld..(i + 1) * ld],
-                );
+                let kl_members = self
+                    .0
+                    .dynamics
+                    .iter()
+                    .zip(&dyn_out)
+                    .map(|(member, out)| {
+                        member
+                            .reference
+                            .kl(&out[0][i * ld..(i + 1) * ld], &out[1][i * ld..(i + 1) * ld])
+                    })
+                    .collect();
                 let kl_s = self.0.ref_safety.kl(
                     &safe_out[0][i * ls..(i + 1) * ls],
                     &safe_out[1][i * ls..(i + 1) * ls],
                 );
-                self.step_score(p, kl_d, kl_s, errors.as_ref().map(|e| e[i]))
+                self.step_score(p, kl_members, kl_s, errors.as_ref().map(|e| e[i]))
             })
             .collect())
     }
@@ -384,19 +443,32 @@ impl Scorer {
     fn step_score(
         &self,
         p: &Point,
-        kl_dynamic: f64,
+        kl_dynamic_members: Vec<f64>,
         kl_safety: f64,
         error_dynamic: Option<f64>,
     ) -> StepScore {
         let m = &self.0.manifest;
-        let dynamic = m
-            .dynamics
-            .calibration
-            .display(error_dynamic.unwrap_or(kl_dynamic));
+        let members = &self.0.dynamics;
+        let n = kl_dynamic_members.len().max(1) as f64;
+        // Summed in member order and divided once, as the pipeline's mean:
+        // a single model's score is its own, bit for bit.
+        let kl_dynamic = kl_dynamic_members.iter().sum::<f64>() / n;
+        let dynamic = match error_dynamic {
+            Some(error) => members[0].calibration.display(error),
+            None => {
+                members
+                    .iter()
+                    .zip(&kl_dynamic_members)
+                    .map(|(member, kl)| member.calibration.display(*kl))
+                    .sum::<f64>()
+                    / n
+            }
+        };
         let safety = m.safety.calibration.display(kl_safety);
         StepScore {
             time: p.time,
             kl_dynamic,
+            kl_dynamic_members,
             kl_safety,
             error_dynamic,
             r_dynamic: 1.0 - kl_dynamic,
@@ -437,15 +509,41 @@ impl Scorer {
         Ok(out.into_iter().next().unwrap_or_default())
     }
 
-    /// Encoder outputs `(mu, logvar)` of the dynamics model for `windows`
-    /// (`batch × window × features`, row-major): for the parity test.
+    /// Members of the dynamics ensemble (1 for a single model).
+    pub fn dynamic_members(&self) -> usize {
+        self.0.dynamics.len()
+    }
+
+    /// Each dynamics ensemble member's display calibration, first member
+    /// first.
+    pub fn dynamic_calibrations(&self) -> Vec<manifest::Calibration> {
+        self.0.dynamics.iter().map(|m| m.calibration).collect()
+    }
+
+    fn member(&self, member: usize) -> Result<&DynamicsModel, ScoreError> {
+        self.0
+            .dynamics
+            .get(member)
+            .ok_or_else(|| ScoreError::Manifest {
+                file: self.0.folder.join(MANIFEST).display().to_string(),
+                why: format!(
+                    "no dynamics member {member} (the ensemble has {})",
+                    self.0.dynamics.len()
+                ),
+            })
+    }
+
+    /// Encoder outputs `(mu, logvar)` of dynamics ensemble member `member`
+    /// (0 first) for `windows` (`batch × window × features`, row-major):
+    /// for the parity test.
     pub fn encode_dynamics(
         &self,
+        member: usize,
         windows: &[f32],
         batch: usize,
     ) -> Result<Vec<Vec<f32>>, ScoreError> {
         let m = &self.0.manifest;
-        self.0.dynamics.run(vec![(
+        self.member(member)?.encoder.run(vec![(
             windows.to_vec(),
             vec![batch, m.window, m.dynamics.features.len()],
         )])
@@ -462,18 +560,24 @@ impl Scorer {
     }
 
     /// KL(p_E ‖ N(0, I)) of the dynamics reference, nats (≈ 0: the latent
-    /// has collapsed to the prior; 0 with the prior as the reference).
+    /// has collapsed to the prior; 0 with the prior as the reference); of
+    /// an ensemble, its members' mean.
     pub fn dynamic_reference_divergence(&self) -> f64 {
-        self.0.ref_dynamic.divergence_from_prior()
+        let d = &self.0.dynamics;
+        d.iter()
+            .map(|m| m.reference.divergence_from_prior())
+            .sum::<f64>()
+            / d.len().max(1) as f64
     }
 
-    /// KL to the dynamics and safety references of given encoder outputs.
-    pub fn kl(&self, dynamic: bool, mu: &[f32], logvar: &[f32]) -> f64 {
-        if dynamic {
-            self.0.ref_dynamic.kl(mu, logvar)
-        } else {
-            self.0.ref_safety.kl(mu, logvar)
-        }
+    /// KL of given encoder outputs to dynamics member `member`'s reference.
+    pub fn kl_dynamic(&self, member: usize, mu: &[f32], logvar: &[f32]) -> Result<f64, ScoreError> {
+        Ok(self.member(member)?.reference.kl(mu, logvar))
+    }
+
+    /// KL of given encoder outputs to the safety reference.
+    pub fn kl_safety(&self, mu: &[f32], logvar: &[f32]) -> f64 {
+        self.0.ref_safety.kl(mu, logvar)
     }
 }
 

@@ -162,7 +162,7 @@ def evaluate(training: TrainingData, calibration: Calibration, seed: int) -> Eva
     steps: dict[tuple[bool, str], list[FloatArray]] = {}
     for s in training.test_sessions:
         kls = calibration.step_kls[s.id]
-        d_steps, f_steps = display(kls.dynamic, calibration.dynamic), display(kls.safety, calibration.safety)
+        d_steps, f_steps = calibration.dynamic_display(kls), display(kls.safety, calibration.safety)
         steps.setdefault((s.expert, "dynamic"), []).append(d_steps)
         steps.setdefault((s.expert, "safety"), []).append(f_steps)
         d, f = d_steps.mean(), f_steps.mean()

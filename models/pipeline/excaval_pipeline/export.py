@@ -22,7 +22,7 @@ from .calibrate import Calibration
 from .data import TrainingData
 from .evaluate import Evaluation
 from .nets import DynamicsDecoder, Encoder
-from .scoring import CALIBRATION_MEANING, display, posterior_kl, step_kls
+from .scoring import CALIBRATION_MEANING, display, member_kls, posterior_kl, step_kls
 from .settings import TrainSettings
 from .train import TrainedModels
 
@@ -31,7 +31,17 @@ log = logging.getLogger("excaval_pipeline")
 DYNAMICS_ENCODER = "dynamics_encoder.onnx"
 DYNAMICS_DECODER = "dynamics_decoder.onnx"
 SAFETY_ENCODER = "safety_encoder.onnx"
+# Format 2: the manifest has a dynamics ensemble (``dynamics.ensemble``);
+# a single model is written as format 1, which builds before the ensemble
+# read as well.
 MANIFEST_FORMAT = 1
+ENSEMBLE_FORMAT = 2
+
+
+def member_encoder(k: int) -> str:
+    """The ONNX file of the dynamics ensemble's member k ≥ 1 (member 0's is
+    ``DYNAMICS_ENCODER``)."""
+    return f"dynamics_encoder_{k}.onnx"
 
 
 def export_onnx(
@@ -83,16 +93,26 @@ def golden_stream(
     n = min(GOLDEN_STREAM_POINTS, len(s.dynamic))
     head = dataclasses.replace(s, dynamic=s.dynamic[:n], safety=s.safety[:n], metrics=s.metrics[:n])
     lo, hi = training.feature_min, training.feature_max
-    m = step_kls(
-        head,
-        models.dynamics,
-        models.safety,
-        calibration.reference,
-        lo,
-        hi,
-        settings.window,
-        settings.safety_counts,
-        settings.dynamic_score,
+    m = dataclasses.replace(
+        step_kls(
+            head,
+            models.dynamics,
+            models.safety,
+            calibration.reference,
+            lo,
+            hi,
+            settings.window,
+            settings.safety_counts,
+            settings.dynamic_score,
+        ),
+        dynamic_members=member_kls(
+            head,
+            [e.model for e in calibration.ensemble],
+            [e.reference for e in calibration.ensemble],
+            lo,
+            hi,
+            settings.window,
+        ),
     )
     return {
         "session": s.id,
@@ -101,9 +121,10 @@ def golden_stream(
             **{f: head.metrics[:, j].tolist() for j, f in enumerate(training.dynamic_features)},
             **{f: head.safety[:, j].tolist() for j, f in enumerate(data.SAFETY_FEATURES)},
         },
-        "dynamic_measure": m.dynamic.tolist(),
+        # The ensemble's: its members' mean measure and display score.
+        "dynamic_measure": m.dynamic_measure().tolist(),
         "kl_safety": m.safety.tolist(),
-        "dynamic": display(m.dynamic, calibration.dynamic).tolist(),
+        "dynamic": calibration.dynamic_display(m).tolist(),
         "safety": display(m.safety, calibration.safety).tolist(),
     }
 
@@ -179,8 +200,33 @@ def export(
     ]:
         for a, b in zip(ort_outputs(os.path.join(out, file), feeds), outs, strict=True):
             worst = max(worst, float(np.abs(a - b.numpy()).max()))
+    # The further members of the dynamics ensemble: an encoder each, checked
+    # on the same windows.
+    members = []
+    for k, member in enumerate(calibration.ensemble, start=1):
+        file = member_encoder(k)
+        export_onnx(
+            Encoder(member.model),
+            (xd[:2],),
+            ["window"],
+            ["mu", "logvar"],
+            {"window": batch, "mu": batch, "logvar": batch},
+            os.path.join(out, file),
+        )
+        with torch.no_grad():
+            m_mu, m_lv = member.model.encode(pick_d)
+        for a, b in zip(ort_outputs(os.path.join(out, file), {"window": pick_d}), [m_mu, m_lv], strict=True):
+            worst = max(worst, float(np.abs(a - b.numpy()).max()))
+        members.append(
+            {
+                "encoder": file,
+                "mu": as_list(m_mu),
+                "logvar": as_list(m_lv),
+                "kl": posterior_kl(m_mu, m_lv, member.reference).tolist(),
+            }
+        )
     log.info("ONNX Runtime vs PyTorch on the golden vectors: max |diff| %.2e", worst)
-    golden = {
+    golden: dict[str, Any] = {
         "dynamics": {
             "window": as_list(pick_d),
             "mu": as_list(gd_mu),
@@ -196,11 +242,24 @@ def export(
         "decoder": {"z": as_list(gd_mu), "first": as_list(pick_d[:, -1]), "prediction": as_list(gpred)},
         "stream": golden_stream(training, models, calibration, settings),
     }
+    if members:
+        # Each further member's outputs on ``dynamics.window``.
+        golden["ensemble"] = members
     with open(os.path.join(out, "golden.json"), "w") as f:
         json.dump(golden, f)
 
+    ensemble = [
+        {
+            "seed": trained.seed,
+            "encoder": member_encoder(k),
+            "expert": {"mean": member.reference.mean.tolist(), "cov": member.reference.cov.tolist()},
+            "calibration": {**dataclasses.asdict(member.calibration), "meaning": CALIBRATION_MEANING},
+            "training": dataclasses.asdict(trained.record),
+        }
+        for k, (member, trained) in enumerate(zip(calibration.ensemble, models.ensemble, strict=True), start=1)
+    ]
     manifest = {
-        "format": MANIFEST_FORMAT,
+        "format": ENSEMBLE_FORMAT if ensemble else MANIFEST_FORMAT,
         "sample_rate_hz": settings.sample_rate_hz,
         "window": w,
         "expert_rule": data.EXPERT_RULE,
@@ -220,6 +279,9 @@ def export(
             "expert": {"mean": ref.dynamic.mean.tolist(), "cov": ref.dynamic.cov.tolist()},
             "calibration": {**dataclasses.asdict(calibration.dynamic), "meaning": CALIBRATION_MEANING},
             "expert_range": training.expert_range,
+            # The further members of the dynamics ensemble (none for a single
+            # model): the fields above are its first member's.
+            **({"ensemble": ensemble} if ensemble else {}),
         },
         "safety": {
             "features": data.SAFETY_FEATURES,

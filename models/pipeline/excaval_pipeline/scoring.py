@@ -4,6 +4,7 @@ posterior to it, per step, and the 0–100 display score."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,10 +41,29 @@ class DisplayCalibration:
 @dataclass(frozen=True)
 class StepKLs:
     """A session's per-step (resampled point) measure of each model: the
-    dynamic score's (KL or prediction error) and the safety KL."""
+    dynamic score's (KL or prediction error) and the safety KL; with a
+    dynamics ensemble, ``dynamic`` is its first member's and
+    ``dynamic_members`` the further members' KLs, each to its own p_E."""
 
     dynamic: FloatArray
     safety: FloatArray
+    dynamic_members: tuple[FloatArray, ...] = ()
+
+    def dynamic_measure(self) -> FloatArray:
+        """The ensemble's per-step dynamic measure: the members' mean (the
+        Rust ``StepScore::kl_dynamic``)."""
+        mean: FloatArray = np.mean([self.dynamic, *self.dynamic_members], axis=0)
+        return mean
+
+
+@dataclass(frozen=True)
+class Member:
+    """What scoring needs of a further member of the dynamics ensemble:
+    its model, its p_E and its display calibration."""
+
+    model: DynamicsVAE
+    reference: Gaussian
+    calibration: DisplayCalibration
 
 
 def expert_reference(mu: FloatArray, logvar: FloatArray, ridge: float = 1e-6) -> Gaussian:
@@ -120,6 +140,34 @@ def step_kls(
         else:
             raise SystemExit(f"unknown dynamic score {dynamic_score!r}: one of {', '.join(DYNAMIC_SCORES)}")
     return StepKLs(dynamic, posterior_kl(mu_s, lv_s, ref.safety))
+
+
+def member_kls(
+    session: ResampledSession,
+    models: list[DynamicsVAE],
+    refs: list[Gaussian],
+    lo: FloatArray,
+    hi: FloatArray,
+    window: int,
+) -> tuple[FloatArray, ...]:
+    """Per-step KL of each of ``models`` (dynamics ensemble members) to its
+    own reference in ``refs``."""
+    if not models:
+        return ()
+    xd = data.dynamic_windows([session], lo, hi, window)
+    with torch.no_grad():
+        return tuple(posterior_kl(*m.encode(xd), ref) for m, ref in zip(models, refs, strict=True))
+
+
+def dynamic_display(kls: StepKLs, first: DisplayCalibration, members: Sequence[DisplayCalibration]) -> FloatArray:
+    """The ensemble's per-step dynamic display score: the mean of each
+    member's display score of its own measure (``first`` calibrates
+    ``kls.dynamic``, ``members`` the further members'), as
+    ``src/score/mod.rs`` computes it."""
+    scores = [display(kls.dynamic, first)]
+    scores += [display(kl, cal) for kl, cal in zip(kls.dynamic_members, members, strict=True)]
+    mean: FloatArray = np.mean(scores, axis=0)
+    return mean
 
 
 def display(kl: FloatArray, cal: DisplayCalibration) -> FloatArray:

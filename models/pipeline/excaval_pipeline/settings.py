@@ -74,6 +74,13 @@ class TrainSettings:
     # running level, 26–31 % for the experts, was 5 % of its scale and the
     # score could not see a heavy load; models/README.md).
     normalisation: str = "standard"
+    # Dynamics VAEs in the scorer (a deep ensemble; models/README.md, "The
+    # ensemble"): each trained on the same split and data from its own
+    # initialisation (member k's PyTorch streams seeded with
+    # ``train.member_seed(seed, k)``; member 0's are the single model's), each
+    # with its own p_E and display calibration; the dynamic display score is
+    # the members' mean. 1: one model. At most ``train.MAX_MEMBERS``.
+    dynamics_members: int = 1
 
     def paper(self) -> TrainSettings:
         """The paper's optimiser settings: Adam lr 1e-4, batch 8, 1,000

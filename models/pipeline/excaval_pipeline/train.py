@@ -39,14 +39,31 @@ class FitRecord:
 
 
 @dataclass(frozen=True)
+class Member:
+    """A further member of the dynamics ensemble: its model, how its
+    training went and the seed of its PyTorch streams."""
+
+    model: DynamicsVAE
+    record: FitRecord
+    seed: int
+
+
+@dataclass(frozen=True)
 class TrainedModels:
     """The train job's output: both models, in eval mode, with the best
-    held-out epoch's weights."""
+    held-out epoch's weights; ``dynamics`` is the dynamics ensemble's first
+    member (the only one with ``dynamics_members`` 1), ``ensemble`` the
+    others, in order."""
 
     dynamics: DynamicsVAE
     safety: SafetyVAE
     dynamics_record: FitRecord
     safety_record: FitRecord
+    ensemble: tuple[Member, ...] = ()
+
+    def dynamics_models(self) -> list[DynamicsVAE]:
+        """Every member of the dynamics ensemble, the first first."""
+        return [self.dynamics, *(m.model for m in self.ensemble)]
 
 
 def seed_everything(seed: int) -> None:
@@ -237,13 +254,32 @@ the global RNG in turn, so a dynamics change that stopped its training at
 another epoch retrained the safety VAE too."""
 
 
+MEMBER_SEED_STRIDE = 100
+"""Member k of the dynamics ensemble seeds its streams with ``settings.seed
++ k · MEMBER_SEED_STRIDE`` (`member_seed`)."""
+
+MAX_MEMBERS = SAFETY_SEED_OFFSET // MEMBER_SEED_STRIDE - 1
+"""So that no member's seed reaches the safety VAE's."""
+
+
+def member_seed(seed: int, k: int) -> int:
+    """The seed of the dynamics ensemble's member k (0: ``seed`` itself, so
+    a single model is what it was before the ensemble)."""
+    return seed + k * MEMBER_SEED_STRIDE
+
+
 def train(training: TrainingData, settings: TrainSettings) -> TrainedModels:
     """The train job: seeded from ``settings.seed`` alone, so two runs on the
     same data give the same weights. The dynamics VAE's initial weights
     come from the global RNG seeded with ``settings.seed`` and its batches
     and noise from a generator of the same seed; the safety VAE's from both
     reseeded with ``settings.seed + SAFETY_SEED_OFFSET``, so each model
-    depends on its own settings and the data alone."""
+    depends on its own settings and the data alone; each further member of
+    the dynamics ensemble from both reseeded with its `member_seed`, so a
+    member is the model a single-model run with that seed (and this split)
+    trains, and adding members moves none of the others."""
+    if not 1 <= settings.dynamics_members <= MAX_MEMBERS:
+        raise SystemExit(f"dynamics_members {settings.dynamics_members} is not in 1..={MAX_MEMBERS}")
     seed_everything(settings.seed)
     gen = torch.Generator().manual_seed(settings.seed)
     lo, hi = training.feature_min, training.feature_max
@@ -253,6 +289,15 @@ def train(training: TrainingData, settings: TrainSettings) -> TrainedModels:
     torch.manual_seed(safety_seed)
     safety_gen = torch.Generator().manual_seed(safety_seed)
     safe, safe_rec = train_safety(training.train_sessions, tune_experts, settings, safety_gen)
+    ensemble = []
+    for k in range(1, settings.dynamics_members):
+        seed = member_seed(settings.seed, k)
+        seed_everything(seed)
+        model, rec = train_dynamics(
+            training.train_sessions, tune_experts, lo, hi, settings, torch.Generator().manual_seed(seed)
+        )
+        model.eval()
+        ensemble.append(Member(model, rec, seed))
     dyn.eval()
     safe.eval()
-    return TrainedModels(dyn, safe, dyn_rec, safe_rec)
+    return TrainedModels(dyn, safe, dyn_rec, safe_rec, tuple(ensemble))

@@ -17,8 +17,10 @@ import pytest
 import torch
 
 from excaval_pipeline import data, nets, scoring
-from excaval_pipeline.calibrate import calibrate
-from excaval_pipeline.evaluate import SessionScore, bootstrap, figures
+from excaval_pipeline import train as train_module
+from excaval_pipeline.calibrate import Calibration, calibrate
+from excaval_pipeline.evaluate import SessionScore, bootstrap, evaluate, figures, write_report
+from excaval_pipeline.export import export
 from excaval_pipeline.pipeline import TRAINING_THREADS, run
 from excaval_pipeline.settings import TrainSettings
 from excaval_pipeline.train import train
@@ -398,3 +400,114 @@ def test_the_prediction_error_needs_a_decoder_that_starts_from_zeros(trained: Tr
     bad = dataclasses.replace(settings, dynamic_score="prediction_error", decoder_first_point=1)
     with pytest.raises(SystemExit, match="decoder-first-point 0"):
         data.load(csv_path, bad)
+
+
+@dataclasses.dataclass(frozen=True)
+class Ensemble:
+    """A three-member run, job by job (as ``pipeline.run`` composes them),
+    with what each job returned."""
+
+    csv_path: str
+    out: str
+    manifest: dict[str, Any]
+    settings: TrainSettings
+    training: data.TrainingData
+    models: train_module.TrainedModels
+    calibration: Calibration
+
+
+@pytest.fixture(scope="module")
+def ensemble(trained: Trained, tmp_path_factory: pytest.TempPathFactory) -> Ensemble:
+    csv_path, _, _, settings = trained
+    members = dataclasses.replace(settings, dynamics_members=3)
+    out = str(tmp_path_factory.mktemp("ensemble"))
+    torch.set_num_threads(TRAINING_THREADS)
+    training = data.load(csv_path, members)
+    models = train(training, members)
+    cal = calibrate(training, models, members)
+    evaluation = evaluate(training, cal, members.seed)
+    manifest = export(out, training, models, cal, evaluation, members)
+    write_report(out, training, cal, evaluation)
+    return Ensemble(csv_path, out, manifest, members, training, models, cal)
+
+
+def test_an_ensembles_first_member_is_the_single_model_and_the_others_draw_from_their_own_seeds(
+    trained: Trained, ensemble: Ensemble
+) -> None:
+    _, single_out, single, _ = trained
+    out, manifest, settings = ensemble.out, ensemble.manifest, ensemble.settings
+    assert (single["format"], manifest["format"]) == (1, 2)
+    assert "ensemble" not in single["dynamics"]
+    d = manifest["dynamics"]
+    for key in ("expert", "calibration", "min", "max", "encoder", "decoder"):
+        assert d[key] == single["dynamics"][key], key
+    assert manifest["safety"] == single["safety"]
+    for name in ("dynamics_encoder.onnx", "dynamics_decoder.onnx", "safety_encoder.onnx"):
+        with open(os.path.join(single_out, name), "rb") as a, open(os.path.join(out, name), "rb") as b:
+            assert a.read() == b.read(), name
+    members = d["ensemble"]
+    assert [m["seed"] for m in members] == [train_module.member_seed(settings.seed, k) for k in (1, 2)] == [107, 207]
+    assert [m["encoder"] for m in members] == ["dynamics_encoder_1.onnx", "dynamics_encoder_2.onnx"]
+    with open(os.path.join(out, "golden.json")) as f:
+        golden = json.load(f)
+    window = np.array(golden["dynamics"]["window"], dtype=np.float32)
+    outputs = []
+    for m, g in zip(members, golden["ensemble"], strict=True):
+        assert m["calibration"]["kl_zero"] > m["calibration"]["kl_full"]
+        assert np.all(np.linalg.eigvalsh(np.array(m["expert"]["cov"])) > 0)
+        assert m["training"]["best_epoch"] >= 1
+        sess = onnxruntime.InferenceSession(os.path.join(out, m["encoder"]), providers=["CPUExecutionProvider"])
+        mu, logvar = sess.run(None, {"window": window})
+        assert np.abs(mu - np.array(g["mu"])).max() < 1e-5
+        assert np.abs(logvar - np.array(g["logvar"])).max() < 1e-5
+        outputs.append(mu)
+    # Three initialisations, three models.
+    first = np.array(golden["dynamics"]["mu"])
+    assert np.abs(outputs[0] - first).max() > 1e-3
+    assert np.abs(outputs[1] - outputs[0]).max() > 1e-3
+
+
+def test_adding_members_to_the_ensemble_moves_none_of_the_others(ensemble: Ensemble) -> None:
+    two = dataclasses.replace(ensemble.settings, dynamics_members=2)
+    a, b = train(ensemble.training, two), ensemble.models
+    assert len(a.ensemble) == 1
+    assert len(b.ensemble) == 2
+    for x, y in ((a.dynamics, b.dynamics), (a.ensemble[0].model, b.ensemble[0].model), (a.safety, b.safety)):
+        sx, sy = x.state_dict(), y.state_dict()
+        for name, v in sx.items():
+            assert torch.equal(v, sy[name]), name
+
+
+def test_the_ensembles_dynamic_score_is_its_members_mean_display(ensemble: Ensemble) -> None:
+    training, cal, out = ensemble.training, ensemble.calibration, ensemble.out
+    assert len(cal.ensemble) == 2
+    marks = [cal.dynamic, *(m.calibration for m in cal.ensemble)]
+    with open(os.path.join(out, "evaluation.json")) as f:
+        rows = {r["session"]: r for r in json.load(f)["sessions"]}
+    for s in training.test_sessions:
+        kls = cal.step_kls[s.id]
+        per_member = [scoring.display(kl, c) for kl, c in zip([kls.dynamic, *kls.dynamic_members], marks, strict=True)]
+        assert np.allclose(cal.dynamic_display(kls), np.mean(per_member, axis=0))
+        assert abs(rows[s.id]["dynamic"] - float(np.mean(per_member))) < 1e-9
+        assert np.allclose(kls.dynamic_measure(), np.mean([kls.dynamic, *kls.dynamic_members], axis=0))
+    with open(os.path.join(out, "golden.json")) as f:
+        stream = json.load(f)["stream"]
+    kls = cal.step_kls[stream["session"]]
+    n = len(stream["time"])
+    # The golden stream is the session's first points; the KL of a point
+    # depends on the points before it only.
+    assert np.allclose(stream["dynamic_measure"], kls.dynamic_measure()[:n])
+    assert np.allclose(stream["dynamic"], cal.dynamic_display(kls)[:n])
+
+
+def test_an_ensemble_scores_by_kl_and_has_at_most_max_members(ensemble: Ensemble) -> None:
+    training, settings = ensemble.training, ensemble.settings
+    too_many = dataclasses.replace(settings, dynamics_members=train_module.MAX_MEMBERS + 1)
+    with pytest.raises(SystemExit, match="dynamics_members"):
+        train(training, too_many)
+    with pytest.raises(SystemExit, match="dynamics_members"):
+        train(training, dataclasses.replace(settings, dynamics_members=0))
+    by_error = dataclasses.replace(settings, dynamic_score="prediction_error", dynamics_members=2)
+    models = train(training, dataclasses.replace(settings, dynamics_members=2, epochs=2))
+    with pytest.raises(SystemExit, match="scores by KL"):
+        calibrate(training, models, by_error)

@@ -28,7 +28,8 @@ def test_paper_settings_then_the_flags_given() -> None:
 
 def test_the_manifest_records_the_defaults_in_their_order() -> None:
     # The dict the pipeline used before the dataclass, key order and JSON
-    # types included: the committed manifest has exactly this.
+    # types included: the committed manifest has exactly this (up to the keys
+    # added since, at the end).
     before = {
         "seed": 7,
         "features": "pace_dial",
@@ -51,5 +52,7 @@ def test_the_manifest_records_the_defaults_in_their_order() -> None:
         "val_teacher_forcing": 0,
         "teacher_forcing": 0.0,
         "normalisation": "standard",
+        # Since session 28, after the keys the committed manifest has.
+        "dynamics_members": 1,
     }
     assert json.dumps(dataclasses.asdict(TrainSettings()), indent=1) == json.dumps(before, indent=1)
