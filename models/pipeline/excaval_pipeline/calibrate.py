@@ -66,7 +66,9 @@ def reference_of(settings: TrainSettings, mu: torch.Tensor, logvar: torch.Tensor
 
 def calibrate(training: TrainingData, models: TrainedModels, settings: TrainSettings) -> Calibration:
     if models.ensemble and settings.dynamic_score != "kl":
-        raise SystemExit("a dynamics ensemble scores by KL: dynamics_members > 1 needs dynamic_score kl")
+        raise SystemExit(
+            "a dynamics ensemble scores by KL: dynamics_members or dynamics_candidates > 1 needs dynamic_score kl"
+        )
     w = settings.window
     lo, hi = training.feature_min, training.feature_max
     xd = data.dynamic_windows(training.train_sessions, lo, hi, w)

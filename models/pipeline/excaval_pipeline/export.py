@@ -9,6 +9,7 @@ import json
 import logging
 import os
 import platform
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,7 @@ from .data import TrainingData
 from .evaluate import Evaluation
 from .nets import DynamicsDecoder, Encoder
 from .scoring import CALIBRATION_MEANING, display, member_kls, posterior_kl, step_kls
+from .select import Candidate
 from .settings import TrainSettings
 from .train import TrainedModels
 
@@ -136,9 +138,11 @@ def export(
     calibration: Calibration,
     evaluation: Evaluation,
     settings: TrainSettings,
+    candidates: Sequence[Candidate] = (),
 ) -> dict[str, Any]:
     """Writes the models, ``golden.json`` and ``manifest.json`` into ``out``
-    (which must exist); returns the manifest."""
+    (which must exist); returns the manifest. ``candidates``: every dynamics
+    candidate `select` chose from, recorded in ``training``."""
     w = settings.window
     lo, hi = training.feature_min, training.feature_max
     dyn, safe = models.dynamics, models.safety
@@ -303,6 +307,8 @@ def export(
             "settings": dataclasses.asdict(settings),
             "dynamics": dataclasses.asdict(models.dynamics_record),
             "safety": dataclasses.asdict(models.safety_record),
+            # The dynamics candidates and which were kept (with more than one).
+            **({"dynamics_candidates": [dataclasses.asdict(c) for c in candidates]} if candidates else {}),
             "onnx_vs_pytorch_max_abs": worst,
         },
         "versions": {

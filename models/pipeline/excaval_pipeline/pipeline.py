@@ -1,5 +1,6 @@
 """The whole pipeline, job by job: data (read, split, resample, normalise),
-train, calibrate (p_E, display calibration), evaluate (validation on
+train, calibrate (p_E, display calibration), select (the dynamics
+candidates kept, on the tune split), evaluate (validation on
 the test split), export (ONNX, golden vectors, manifest), and the
 evaluation report."""
 
@@ -17,6 +18,7 @@ from .calibrate import calibrate
 from .data import load
 from .evaluate import evaluate, write_report
 from .export import export
+from .select import select
 from .settings import TrainSettings
 from .train import train
 
@@ -41,9 +43,10 @@ def run(csv_path: str, out: str, settings: TrainSettings) -> dict[str, Any]:
     training = load(csv_path, settings)
     models = train(training, settings)
     calibration = calibrate(training, models, settings)
+    models, calibration, candidates = select(training, models, calibration, settings)
     evaluation = evaluate(training, calibration, settings.seed)
     log.info("validation: %s", json.dumps(dataclasses.asdict(evaluation.validation)))
     os.makedirs(out, exist_ok=True)
-    manifest = export(out, training, models, calibration, evaluation, settings)
+    manifest = export(out, training, models, calibration, evaluation, settings, candidates)
     write_report(out, training, calibration, evaluation)
     return manifest

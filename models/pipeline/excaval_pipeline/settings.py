@@ -74,12 +74,18 @@ class TrainSettings:
     # running level, 26–31 % for the experts, was 5 % of its scale and the
     # score could not see a heavy load; models/README.md).
     normalisation: str = "standard"
-    # Dynamics VAEs in the scorer (a deep ensemble; models/README.md, "The
-    # ensemble"): each trained on the same split and data from its own
-    # initialisation (member k's PyTorch streams seeded with
-    # ``train.member_seed(seed, k)``; member 0's are the single model's), each
-    # with its own p_E and display calibration; the dynamic display score is
-    # the members' mean. 1: one model. At most ``train.MAX_MEMBERS``.
+    # Initialisations of the dynamics VAE trained (candidate k's PyTorch
+    # streams seeded with ``train.member_seed(seed, k)``; candidate 0's are the
+    # single model's), on the same split and data; at most
+    # ``train.MAX_MEMBERS``. The ``dynamics_members`` of them with the best
+    # dynamic AUROC on the tune split are kept (`select`; models/README.md,
+    # "Session 28"): an initialisation can leave the latent's geometry blind
+    # to skill, and the tune split, not the test split or a held-out
+    # population, is where that shows.
+    dynamics_candidates: int = 1
+    # Dynamics VAEs in the scorer (an ensemble when more than one): each with
+    # its own p_E and display calibration; the dynamic display score is the
+    # members' mean. 1: one model.
     dynamics_members: int = 1
 
     def paper(self) -> TrainSettings:

@@ -53,7 +53,8 @@ class TrainedModels:
     """The train job's output: both models, in eval mode, with the best
     held-out epoch's weights; ``dynamics`` is the dynamics ensemble's first
     member (the only one with ``dynamics_members`` 1), ``ensemble`` the
-    others, in order."""
+    others, in order. Before `select`, every candidate: ``dynamics`` the one
+    of ``settings.seed``, ``ensemble`` the others in seed order."""
 
     dynamics: DynamicsVAE
     safety: SafetyVAE
@@ -278,8 +279,11 @@ def train(training: TrainingData, settings: TrainSettings) -> TrainedModels:
     the dynamics ensemble from both reseeded with its `member_seed`, so a
     member is the model a single-model run with that seed (and this split)
     trains, and adding members moves none of the others."""
-    if not 1 <= settings.dynamics_members <= MAX_MEMBERS:
-        raise SystemExit(f"dynamics_members {settings.dynamics_members} is not in 1..={MAX_MEMBERS}")
+    k, m = settings.dynamics_candidates, settings.dynamics_members
+    if not 1 <= m <= k <= MAX_MEMBERS:
+        raise SystemExit(
+            f"dynamics_members {m} and dynamics_candidates {k} need 1 <= members <= candidates <= {MAX_MEMBERS}"
+        )
     seed_everything(settings.seed)
     gen = torch.Generator().manual_seed(settings.seed)
     lo, hi = training.feature_min, training.feature_max
@@ -290,7 +294,8 @@ def train(training: TrainingData, settings: TrainSettings) -> TrainedModels:
     safety_gen = torch.Generator().manual_seed(safety_seed)
     safe, safe_rec = train_safety(training.train_sessions, tune_experts, settings, safety_gen)
     ensemble = []
-    for k in range(1, settings.dynamics_members):
+    # Every candidate (`select` keeps the members among them).
+    for k in range(1, settings.dynamics_candidates):
         seed = member_seed(settings.seed, k)
         seed_everything(seed)
         model, rec = train_dynamics(

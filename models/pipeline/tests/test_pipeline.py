@@ -17,6 +17,8 @@ import pytest
 import torch
 
 from excaval_pipeline import data, nets, scoring
+from excaval_pipeline import evaluate as evaluate_module
+from excaval_pipeline import select as select_module
 from excaval_pipeline import train as train_module
 from excaval_pipeline.calibrate import Calibration, calibrate
 from excaval_pipeline.evaluate import SessionScore, bootstrap, evaluate, figures, write_report
@@ -404,8 +406,9 @@ def test_the_prediction_error_needs_a_decoder_that_starts_from_zeros(trained: Tr
 
 @dataclasses.dataclass(frozen=True)
 class Ensemble:
-    """A three-member run, job by job (as ``pipeline.run`` composes them),
-    with what each job returned."""
+    """A three-member run, job by job (as ``pipeline.run`` composes them,
+    but without `select`, so the members stay in seed order), with what
+    each job returned."""
 
     csv_path: str
     out: str
@@ -419,7 +422,7 @@ class Ensemble:
 @pytest.fixture(scope="module")
 def ensemble(trained: Trained, tmp_path_factory: pytest.TempPathFactory) -> Ensemble:
     csv_path, _, _, settings = trained
-    members = dataclasses.replace(settings, dynamics_members=3)
+    members = dataclasses.replace(settings, dynamics_candidates=3, dynamics_members=3)
     out = str(tmp_path_factory.mktemp("ensemble"))
     torch.set_num_threads(TRAINING_THREADS)
     training = data.load(csv_path, members)
@@ -468,7 +471,7 @@ def test_an_ensembles_first_member_is_the_single_model_and_the_others_draw_from_
 
 
 def test_adding_members_to_the_ensemble_moves_none_of_the_others(ensemble: Ensemble) -> None:
-    two = dataclasses.replace(ensemble.settings, dynamics_members=2)
+    two = dataclasses.replace(ensemble.settings, dynamics_candidates=2, dynamics_members=2)
     a, b = train(ensemble.training, two), ensemble.models
     assert len(a.ensemble) == 1
     assert len(b.ensemble) == 2
@@ -507,7 +510,70 @@ def test_an_ensemble_scores_by_kl_and_has_at_most_max_members(ensemble: Ensemble
         train(training, too_many)
     with pytest.raises(SystemExit, match="dynamics_members"):
         train(training, dataclasses.replace(settings, dynamics_members=0))
+    with pytest.raises(SystemExit, match="members <= candidates"):
+        train(training, dataclasses.replace(settings, dynamics_candidates=1, dynamics_members=2))
     by_error = dataclasses.replace(settings, dynamic_score="prediction_error", dynamics_members=2)
     models = train(training, dataclasses.replace(settings, dynamics_members=2, epochs=2))
     with pytest.raises(SystemExit, match="scores by KL"):
         calibrate(training, models, by_error)
+
+
+def test_select_keeps_the_candidates_with_the_best_tune_dynamic_auroc_best_first(
+    ensemble: Ensemble, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    training, models, cal = ensemble.training, ensemble.models, ensemble.calibration
+    # Candidate 1 best on the tune split, then 2, then 0 (the seed's own).
+    by_candidate = iter([0.5, 0.9, 0.7])
+    monkeypatch.setattr(select_module, "tune_auroc", lambda *_: next(by_candidate))
+    two = dataclasses.replace(ensemble.settings, dynamics_members=2)
+    kept, narrowed, candidates = select_module.select(training, models, cal, two)
+    assert [(c.seed, c.tune_auroc_dynamic, c.kept) for c in candidates] == [
+        (7, 0.5, False),
+        (107, 0.9, True),
+        (207, 0.7, True),
+    ]
+    assert kept.dynamics is models.ensemble[0].model
+    assert kept.dynamics_record == models.ensemble[0].record
+    assert [(m.model, m.seed) for m in kept.ensemble] == [(models.ensemble[1].model, 207)]
+    assert kept.safety is models.safety
+    assert narrowed.dynamic == cal.ensemble[0].calibration
+    assert narrowed.reference.dynamic is cal.ensemble[0].reference
+    assert narrowed.reference.safety is cal.reference.safety
+    assert [m.calibration for m in narrowed.ensemble] == [cal.ensemble[1].calibration]
+    for sid, k in narrowed.step_kls.items():
+        full = cal.step_kls[sid]
+        assert k.dynamic is full.dynamic_members[0]
+        assert k.dynamic_members == (full.dynamic_members[1],)
+        assert k.safety is full.safety
+
+
+def test_select_ranks_by_each_candidates_own_tune_auroc_and_records_it_in_the_manifest(
+    trained: Trained, tmp_path: Path
+) -> None:
+    csv_path, _, _, settings = trained
+    chosen = dataclasses.replace(settings, dynamics_candidates=2, dynamics_members=1)
+    manifest = run(csv_path, str(tmp_path), chosen)
+    record = manifest["training"]["dynamics_candidates"]
+    assert [c["seed"] for c in record] == [7, 107]
+    assert sum(c["kept"] for c in record) == 1
+    assert manifest["format"] == 1
+    assert "ensemble" not in manifest["dynamics"]
+    # Each candidate's tune AUROC, recomputed from its own scores.
+    training = data.load(csv_path, chosen)
+    cal = calibrate(training, train(training, chosen), chosen)
+    marks = [cal.dynamic, cal.ensemble[0].calibration]
+    for j, c in enumerate(record):
+        scores = [
+            float(
+                scoring.display(
+                    cal.step_kls[s.id].dynamic if j == 0 else cal.step_kls[s.id].dynamic_members[0], marks[j]
+                ).mean()
+            )
+            for s in training.tune_sessions
+        ]
+        want = evaluate_module.auroc(scores, [s.expert for s in training.tune_sessions])
+        assert c["tune_auroc_dynamic"] == want or (np.isnan(want) and np.isnan(c["tune_auroc_dynamic"]))
+    best = max(range(2), key=lambda j: (record[j]["tune_auroc_dynamic"], -j))
+    assert record[best]["kept"]
+    assert manifest["dynamics"]["calibration"]["kl_full"] == marks[best].kl_full
+    assert manifest["training"]["dynamics"]["best_epoch"] == record[best]["best_epoch"]

@@ -53,6 +53,7 @@ def test_the_manifest_records_the_defaults_in_their_order() -> None:
         "teacher_forcing": 0.0,
         "normalisation": "standard",
         # Since session 28, after the keys the committed manifest has.
+        "dynamics_candidates": 1,
         "dynamics_members": 1,
     }
     assert json.dumps(dataclasses.asdict(TrainSettings()), indent=1) == json.dumps(before, indent=1)
