@@ -59,6 +59,9 @@ simulate: setup
 # The pipeline's source is models/pipeline/ (package excaval_pipeline, run
 # from that folder); its venv and the population it trains on are scratch
 # under models/ (ignored).
+# Initialisations of our dynamics VAE trained; the one with the best
+# dynamic AUROC on the tune split is kept (models/README.md, "Session 28").
+DYNAMICS_CANDIDATES ?= 5
 MODELS_VENV := models/.venv
 PIPELINE    := models/pipeline
 MODELS_BIN  := $(CURDIR)/$(MODELS_VENV)/bin
@@ -72,7 +75,7 @@ models: setup $(MODELS_VENV)/.installed
 	rm -rf models/build && mkdir -p models/build
 	./target/release/excaval simulate --operators 40 --sessions 3 --seed 7 --misjudgement 0 --db models/build/population.db
 	./target/release/excaval export --all --db models/build/population.db --out models/build/population.csv
-	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ..
+	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out .. --dynamics-candidates $(DYNAMICS_CANDIDATES)
 	cd $(PIPELINE) && $(MODELS_BIN)/python -m excaval_pipeline train --data ../build/population.csv --out ../paper --features paper --reference prior --dynamic-score kl --teacher-forcing 1 --decoder-first-point 1 --free-bits-dynamics 0 --normalisation minmax
 
 # A scorer judged on populations it never trained on (models/README.md,

@@ -106,7 +106,7 @@ pub struct DynamicsSpec {
     /// architecture, each trained from its own initialisation. The
     /// encoder, p_E and calibration above are its first member's; the
     /// dynamic display score is the members' mean (`models/README.md`,
-    /// "The ensemble").
+    /// "Session 28").
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub ensemble: Vec<DynamicsMember>,
 }
