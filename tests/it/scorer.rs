@@ -424,24 +424,17 @@ fn an_ensembles_manifest_and_members_are_checked_at_load() {
         assert!(e.contains(want), "{want}: {e}");
     }
     // A member's encoder missing, or not a dynamics encoder: named.
-    let (d, _) = two_members();
-    edit_manifest(d.path(), |v| {
-        v["dynamics"]["ensemble"][0]["encoder"] = "dynamics_encoder_9.onnx".into();
-    });
-    let e = load_error(d.path());
-    assert!(
-        e.contains("dynamics_encoder_9.onnx") && e.contains("no such file"),
-        "{e}"
-    );
-    let (d, _) = two_members();
-    edit_manifest(d.path(), |v| {
-        v["dynamics"]["ensemble"][0]["encoder"] = "safety_encoder.onnx".into();
-    });
-    let e = load_error(d.path());
-    assert!(
-        e.contains("safety_encoder.onnx") && e.contains("inputs are [\"counts\"]"),
-        "{e}"
-    );
+    for (file, says) in [
+        ("dynamics_encoder_9.onnx", "no such file"),
+        ("safety_encoder.onnx", "inputs are [\"counts\"]"),
+    ] {
+        let (d, _) = two_members();
+        edit_manifest(d.path(), |v| {
+            v["dynamics"]["ensemble"][0]["encoder"] = file.into();
+        });
+        let e = load_error(d.path());
+        assert!(e.contains(file) && e.contains(says), "{e}");
+    }
     // Asking for a member the scorer does not have is an error, not a panic.
     let s = Scorer::load(two_members().0.path()).expect("loads");
     assert!(s.kl_dynamic(2, &[0.0; 8], &[0.0; 8]).is_err());
