@@ -16,6 +16,7 @@
 //! it is from what the expert model predicted one window earlier.
 
 mod advice;
+mod config;
 pub mod evaluate;
 mod features;
 mod gauss;
@@ -25,6 +26,7 @@ mod prediction;
 pub mod ranges;
 pub mod resample;
 pub mod runtime;
+mod scores;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -32,11 +34,13 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use advice::{dynamic_advice, safety_advice};
+pub use config::ModelConfig;
 pub use features::{FeatureStream, Point};
 pub use gauss::Reference;
 pub use manifest::Manifest;
 use model::OnnxModel;
 use prediction::Predictions;
+pub use scores::{summarise, SessionScore, StepScore};
 
 use crate::sim::Metrics;
 
@@ -95,127 +99,6 @@ pub enum ReferenceKind {
 }
 
 crate::choices::named_choices!(ReferenceKind { Expert => "expert", Prior => "prior" });
-
-/// The learned score of one model point.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct StepScore {
-    /// Time of the point, s.
-    pub time: f64,
-    /// KL of the dynamics posterior to the reference, nats; with a dynamics
-    /// ensemble, the mean of its members' KLs (each to its own p_E).
-    pub kl_dynamic: f64,
-    /// Each ensemble member's KL to its own reference, nats, first member
-    /// first (one value for a single model). Not sent: `kl_dynamic` and
-    /// `dynamic` summarise it.
-    #[serde(skip)]
-    pub kl_dynamic_members: Vec<f64>,
-    /// KL of the safety posterior to the reference, nats.
-    pub kl_safety: f64,
-    /// How far the dynamics window is from the expert model's prediction
-    /// of it (mean squared difference, normalised units), when the models
-    /// score by it (the manifest's `dynamics.score`); the dynamic display
-    /// score is then calibrated on it instead of on `kl_dynamic`.
-    pub error_dynamic: Option<f64>,
-    /// The paper's dynamic reward, 1 − KL_D.
-    pub r_dynamic: f64,
-    /// The paper's safety reward, 1 − KL_S.
-    pub r_safety: f64,
-    /// Dynamic display score, 0–100; with a dynamics ensemble, the mean of
-    /// its members' display scores, each of its own KL and calibration.
-    pub dynamic: f64,
-    /// Safety display score, 0–100.
-    pub safety: f64,
-    /// What pulls the dynamic score down, against the expert range; `None`
-    /// when every feature is inside it.
-    pub dynamic_advice: Option<String>,
-    /// What cost the safety score; `None` when nothing did.
-    pub safety_advice: Option<String>,
-}
-
-/// A whole session's learned scores.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SessionScore {
-    /// Model points scored.
-    pub points: usize,
-    /// Mean dynamic display score.
-    pub dynamic: f64,
-    /// Mean safety display score.
-    pub safety: f64,
-    /// The session's learned score: the mean of the two.
-    pub learned: f64,
-    /// 10th, 50th and 90th percentile of the per-point dynamic score.
-    pub dynamic_percentiles: [f64; 3],
-    /// 10th, 50th and 90th percentile of the per-point safety score.
-    pub safety_percentiles: [f64; 3],
-    /// Every point.
-    pub steps: Vec<StepScore>,
-}
-
-/// The model configuration a scorer runs: what `excaval score`, the live
-/// `welcome` and `/api/config` show, so a score is never read without
-/// knowing which models gave it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ModelConfig {
-    /// The pipeline's feature configuration (`--features`: `paper`,
-    /// `instant`); `paper` for manifests older than the setting.
-    pub configuration: String,
-    /// Dynamics features, by Vortex name, in the window's column order.
-    pub dynamic_features: Vec<String>,
-    /// Safety features (infraction counters), by Vortex name.
-    pub safety_features: Vec<String>,
-    /// What the safety input counts: since the session began or within
-    /// the window.
-    pub safety_counts: manifest::SafetyCounts,
-    /// What the dynamic score measures: prediction error or KL.
-    pub dynamic_score: manifest::DynamicScore,
-    /// Dynamics models whose display scores the dynamic score averages
-    /// (an ensemble of initialisations; 1: a single model).
-    #[serde(default = "one")]
-    pub dynamic_members: usize,
-    /// Model points per window.
-    pub window: usize,
-    /// Model rate, Hz.
-    pub sample_rate_hz: f64,
-    /// What the KL is taken against.
-    pub reference: ReferenceKind,
-    /// SHA-256 of the data the models were trained on (`sha256:…`).
-    pub trained_on: String,
-}
-
-fn one() -> usize {
-    1
-}
-
-impl ModelConfig {
-    /// One line: "pace features (Engine Torque Average, …), window 32 at
-    /// 1 Hz, dynamic score by KL, infractions since the
-    /// session began, KL to the expert reference, trained on
-    /// sha256:7292108c…".
-    pub fn line(&self) -> String {
-        let short: String = self.trained_on.chars().take(15).collect();
-        format!(
-            "{} features ({}), window {} at {} Hz, dynamic score by {}{}, infractions {}, KL to the {} reference, trained on {short}…",
-            self.configuration,
-            self.dynamic_features.join(", "),
-            self.window,
-            self.sample_rate_hz,
-            match self.dynamic_score {
-                manifest::DynamicScore::PredictionError => "prediction error",
-                manifest::DynamicScore::Kl => "KL",
-            },
-            if self.dynamic_members > 1 {
-                format!(" (mean of {} models)", self.dynamic_members)
-            } else {
-                String::new()
-            },
-            match self.safety_counts {
-                manifest::SafetyCounts::Session => "since the session began",
-                manifest::SafetyCounts::Window => "within the window",
-            },
-            self.reference.name(),
-        )
-    }
-}
 
 /// One member of the dynamics ensemble, loaded: its encoder, the
 /// reference its KL is taken against, and its display calibration.
@@ -614,25 +497,5 @@ impl ScoreStream {
             );
         }
         Ok(out)
-    }
-}
-
-fn percentiles(v: Vec<f64>) -> [f64; 3] {
-    crate::stats::percentiles(&v, [0.1, 0.5, 0.9])
-}
-
-/// Session figures from its step scores.
-pub fn summarise(steps: Vec<StepScore>) -> SessionScore {
-    let n = steps.len().max(1) as f64;
-    let dynamic = steps.iter().map(|s| s.dynamic).sum::<f64>() / n;
-    let safety = steps.iter().map(|s| s.safety).sum::<f64>() / n;
-    SessionScore {
-        points: steps.len(),
-        dynamic,
-        safety,
-        learned: (dynamic + safety) / 2.0,
-        dynamic_percentiles: percentiles(steps.iter().map(|s| s.dynamic).collect()),
-        safety_percentiles: percentiles(steps.iter().map(|s| s.safety).collect()),
-        steps,
     }
 }
