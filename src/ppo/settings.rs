@@ -74,16 +74,16 @@ pub fn dense_reward(c: &crate::score::manifest::Calibration, m: f64) -> f64 {
 /// member's [`dense_reward`] of its own KL, as the display score averages
 /// the members'.
 pub fn dense_dynamic(scorer: &crate::score::Scorer, p: &crate::score::StepScore) -> f64 {
-    let calibrations = scorer.dynamic_calibrations();
+    let mut calibrations = scorer.dynamic_calibrations();
+    let n = calibrations.len().max(1) as f64;
     match p.error_dynamic {
-        Some(error) => calibrations.first().map_or(0.0, |c| dense_reward(c, error)),
+        Some(error) => calibrations.next().map_or(0.0, |c| dense_reward(&c, error)),
         None => {
             calibrations
-                .iter()
                 .zip(&p.kl_dynamic_members)
-                .map(|(c, kl)| dense_reward(c, *kl))
+                .map(|(c, kl)| dense_reward(&c, *kl))
                 .sum::<f64>()
-                / calibrations.len().max(1) as f64
+                / n
         }
     }
 }

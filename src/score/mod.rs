@@ -279,12 +279,20 @@ impl Scorer {
             .flat_map(|p| p.counts.iter().copied())
             .collect();
         // Each member of the dynamics ensemble: `(mu, logvar)` of every point.
-        let dyn_out = self
-            .0
-            .dynamics
-            .iter()
-            .map(|member| member.encoder.run(vec![(windows.clone(), vec![b, w, kd])]))
-            .collect::<Result<Vec<_>, ScoreError>>()?;
+        // Every member but the last runs on a copy of the windows, the last
+        // on the windows themselves: a single model copies nothing.
+        let members = &self.0.dynamics;
+        let mut dyn_out = Vec::with_capacity(members.len());
+        if let Some((last, others)) = members.split_last() {
+            for member in others {
+                dyn_out.push(
+                    member
+                        .encoder
+                        .run(vec![(windows.clone(), vec![b, w, kd])])?,
+                );
+            }
+            dyn_out.push(last.encoder.run(vec![(windows, vec![b, w, kd])])?);
+        }
         let safe_out = self.0.safety.run(vec![(counts, vec![b, ks])])?;
         let errors = match m.dynamics.score {
             manifest::DynamicScore::Kl => None,
@@ -399,8 +407,10 @@ impl Scorer {
 
     /// Each dynamics ensemble member's display calibration, first member
     /// first.
-    pub fn dynamic_calibrations(&self) -> Vec<manifest::Calibration> {
-        self.0.dynamics.iter().map(|m| m.calibration).collect()
+    pub fn dynamic_calibrations(
+        &self,
+    ) -> impl ExactSizeIterator<Item = manifest::Calibration> + '_ {
+        self.0.dynamics.iter().map(|m| m.calibration)
     }
 
     fn member(&self, member: usize) -> Result<&DynamicsModel, ScoreError> {

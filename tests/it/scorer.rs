@@ -362,7 +362,10 @@ fn an_ensembles_dynamic_score_is_the_mean_of_its_members_display_scores() {
         "{}",
         ensemble.config().line()
     );
-    let first = single.dynamic_calibrations()[0];
+    let first = single
+        .dynamic_calibrations()
+        .next()
+        .expect("a first member");
     let samples = a_session(excaval::operators::Style::Novice, 2);
     let a = single.score_session(&samples).expect("scores");
     let b = ensemble.score_session(&samples).expect("scores");
