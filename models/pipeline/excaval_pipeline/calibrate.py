@@ -4,7 +4,6 @@ per-step KLs to it (never from the test split, which only checks it)."""
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -22,7 +21,6 @@ from .scoring import (
     display_calibration,
     dynamic_display,
     expert_reference,
-    member_kls,
     step_kls,
 )
 from .settings import TrainSettings
@@ -80,12 +78,19 @@ def calibrate(training: TrainingData, models: TrainedModels, settings: TrainSett
     reference = ExpertReference(dynamic=refs[0], safety=reference_of(settings, mu_s, lv_s))
     scored = [*training.tune_sessions, *training.test_sessions]
     further = [m.model for m in models.ensemble]
+    pairs = list(zip(further, refs[1:], strict=True))
     kls = {
-        s.id: dataclasses.replace(
-            step_kls(
-                s, models.dynamics, models.safety, reference, lo, hi, w, settings.safety_counts, settings.dynamic_score
-            ),
-            dynamic_members=member_kls(s, further, refs[1:], lo, hi, w),
+        s.id: step_kls(
+            s,
+            models.dynamics,
+            models.safety,
+            reference,
+            lo,
+            hi,
+            w,
+            settings.safety_counts,
+            settings.dynamic_score,
+            pairs,
         )
         for s in scored
     }

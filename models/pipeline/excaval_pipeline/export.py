@@ -23,7 +23,7 @@ from .calibrate import Calibration
 from .data import TrainingData
 from .evaluate import Evaluation
 from .nets import DynamicsDecoder, Encoder
-from .scoring import CALIBRATION_MEANING, display, member_kls, posterior_kl, step_kls
+from .scoring import CALIBRATION_MEANING, display, posterior_kl, step_kls
 from .select import Candidate
 from .settings import TrainSettings
 from .train import TrainedModels
@@ -95,26 +95,17 @@ def golden_stream(
     n = min(GOLDEN_STREAM_POINTS, len(s.dynamic))
     head = dataclasses.replace(s, dynamic=s.dynamic[:n], safety=s.safety[:n], metrics=s.metrics[:n])
     lo, hi = training.feature_min, training.feature_max
-    m = dataclasses.replace(
-        step_kls(
-            head,
-            models.dynamics,
-            models.safety,
-            calibration.reference,
-            lo,
-            hi,
-            settings.window,
-            settings.safety_counts,
-            settings.dynamic_score,
-        ),
-        dynamic_members=member_kls(
-            head,
-            [e.model for e in calibration.ensemble],
-            [e.reference for e in calibration.ensemble],
-            lo,
-            hi,
-            settings.window,
-        ),
+    m = step_kls(
+        head,
+        models.dynamics,
+        models.safety,
+        calibration.reference,
+        lo,
+        hi,
+        settings.window,
+        settings.safety_counts,
+        settings.dynamic_score,
+        [(e.model, e.reference) for e in calibration.ensemble],
     )
     return {
         "session": s.id,

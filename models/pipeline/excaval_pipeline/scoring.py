@@ -123,10 +123,12 @@ def step_kls(
     window: int,
     safety_counts: str,
     dynamic_score: str = "kl",
+    members: Sequence[tuple[DynamicsVAE, Gaussian]] = (),
 ) -> StepKLs:
     """Per-step (resampled point) measures of both models: the dynamic
     score's (`DYNAMIC_SCORES`) and the safety posterior's KL to the
-    reference."""
+    reference; and of each further dynamics ensemble member in
+    ``members`` (model, its own reference), its KL, on the same windows."""
     xd = data.dynamic_windows([session], lo, hi, window)
     xs = data.safety_inputs([session], window, safety_counts)
     with torch.no_grad():
@@ -139,24 +141,8 @@ def step_kls(
             dynamic = posterior_kl(mu_d, lv_d, ref.dynamic)
         else:
             raise SystemExit(f"unknown dynamic score {dynamic_score!r}: one of {', '.join(DYNAMIC_SCORES)}")
-    return StepKLs(dynamic, posterior_kl(mu_s, lv_s, ref.safety))
-
-
-def member_kls(
-    session: ResampledSession,
-    models: list[DynamicsVAE],
-    refs: list[Gaussian],
-    lo: FloatArray,
-    hi: FloatArray,
-    window: int,
-) -> tuple[FloatArray, ...]:
-    """Per-step KL of each of ``models`` (dynamics ensemble members) to its
-    own reference in ``refs``."""
-    if not models:
-        return ()
-    xd = data.dynamic_windows([session], lo, hi, window)
-    with torch.no_grad():
-        return tuple(posterior_kl(*m.encode(xd), ref) for m, ref in zip(models, refs, strict=True))
+        further = tuple(posterior_kl(*m.encode(xd), r) for m, r in members)
+    return StepKLs(dynamic, posterior_kl(mu_s, lv_s, ref.safety), further)
 
 
 def dynamic_display(kls: StepKLs, first: DisplayCalibration, members: Sequence[DisplayCalibration]) -> FloatArray:
