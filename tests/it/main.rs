@@ -6,6 +6,7 @@ mod common;
 mod config;
 mod determinism;
 mod engine;
+mod ensemble;
 mod facts;
 mod fidelity;
 mod imported;
