@@ -24,8 +24,10 @@
 //! between them by swinging along the arc. Arcs alternate direction: the
 //! first runs toward increasing `φ` (counter-clockwise seen from above), the
 //! next back. A gate is passed when the bucket teeth cross its radial plane
-//! in the arc's direction between the poles and inside the gate's height
-//! corridor `[corridor_low, pole_height]`.
+//! in the arc's direction between the poles, no higher than the pole top
+//! (`sim::exercise`). `corridor_low` is no rule: it is the bottom of the
+//! band an operator aims through (the scripted operators and the PPO
+//! goal sweep at its middle); a real bucket passes down to the ground.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -71,7 +73,10 @@ pub struct CourseParams {
     pub gap: f64,
     /// Pole height range `[min, max]`, m.
     pub pole_height: [f64; 2],
-    /// Lowest allowed teeth height through a gate, m.
+    /// Bottom of the height band an operator aims through a gate, m (the
+    /// band's middle is where the scripted operators and the PPO goal
+    /// sweep); not a rule of the exercise, which has no floor above the
+    /// ground.
     pub corridor_low: f64,
     /// Random jitter of each gate's angle (rad) and radius (m).
     pub jitter: [f64; 2],
@@ -249,7 +254,8 @@ pub struct Gate {
     pub radius: f64,
     /// Pole height (top of the pole, where the ball rests), m.
     pub pole_height: f64,
-    /// Lowest allowed teeth height, m.
+    /// Bottom of the band an operator aims through, m (copied from the
+    /// course parameters; no rule: [`CourseParams::corridor_low`]).
     pub corridor_low: f64,
     /// Positions of the two pole bases (x, y), m: inner then outer.
     pub poles: [[f64; 2]; 2],

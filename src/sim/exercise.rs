@@ -5,8 +5,8 @@
 //! Rules:
 //! - gates are taken in order; the teeth pass gate `g` when they cross its
 //!   radial plane in the arc's direction with radius strictly between the
-//!   poles (pole radius included) and height inside `[corridor_low,
-//!   pole_height]`;
+//!   poles (pole radius included) and no higher than the pole top (no
+//!   floor above the ground: real goals are met with the teeth on it);
 //! - crossing the expected gate's plane outside that window but within
 //!   [`NEAR_GATE`] of the poles is a miss, and passing a later gate of the
 //!   same arc first is a skip: either restarts the arc (the next gate is the
@@ -16,16 +16,21 @@
 //! - a path runs from one goal to the next: the first from the start, each
 //!   next one from the gate just passed (Vortex's `Current path time`
 //!   restarts at every goal). An arc restart does not end the path: its
-//!   time runs on until a gate is passed. Time with the teeth outside the
+//!   time runs on until a gate is passed, but the time out of range it
+//!   had gathered is discarded (Vortex: `Current path time out of range`
+//!   falls to 0 at every real restart). Time with the teeth outside the
 //!   path's range is time out of range: the next gate's radial band
-//!   (`gap/2` around its radius) and, in height, `[corridor_low, ceiling]`,
-//!   where the ceiling is the gate's pole top for a path along its arc and
-//!   [`LIFT_HEADROOM`] over the course's tallest pole for a path that
-//!   changes arc (it has to lift over the poles; the first path, from the
-//!   start at the first arc's approach, is a low one). Passing a gate met
-//!   before (after an arc restart) is no new goal: the path runs on. A completed path scores
-//!   `100 · (1 − out / path time)`; `Average score per path` is the mean
-//!   over completed paths, 0 while none is complete.
+//!   (`gap/2` around its radius) and, in height, anything up to a ceiling
+//!   (no floor: a low bucket is in range), where the ceiling is the
+//!   gate's pole top for a path along its arc and [`LIFT_HEADROOM`] over
+//!   the course's tallest pole for a path that changes arc (it has to lift
+//!   over the poles; the first path, from the start at the first arc's
+//!   approach, is a low one). Passing a gate met before (after an arc
+//!   restart) is no new goal: the path runs on. A completed path scores
+//!   `100 · (1 − out / path time)` and adds its time out of range to the
+//!   total (`Total time out of path` moves only at goals, as Vortex's);
+//!   `Average score per path` is the mean over completed paths, 0 while
+//!   none is complete.
 
 use serde::{Deserialize, Serialize};
 
@@ -85,10 +90,9 @@ pub struct Progress {
     pub path_time: f64,
     /// Time out of range in the current path, s.
     pub path_out: f64,
-    /// Time out of range over all paths, s.
+    /// Time out of range over the completed paths, s (a path adds its own
+    /// when its goal is met; a restart's discarded time never counts).
     pub total_out: f64,
-    /// Paths started so far.
-    pub paths_started: u32,
     /// Scores of completed paths.
     pub path_scores: Vec<f64>,
     /// Summed durations of completed paths, s.
@@ -115,7 +119,6 @@ impl Progress {
             path_time: 0.0,
             path_out: 0.0,
             total_out: 0.0,
-            paths_started: 1,
             path_scores: Vec::new(),
             completed_path_time: 0.0,
             prev_tip: None,
@@ -176,7 +179,7 @@ impl Progress {
     fn in_window(course: &Course, g: usize, r: f64, z: f64) -> bool {
         let gate = &course.gates[g];
         let half = course.params.gap / 2.0 - course.params.pole_radius;
-        (r - gate.radius).abs() < half && z >= gate.corridor_low && z <= gate.pole_height
+        (r - gate.radius).abs() < half && z <= gate.pole_height
     }
 
     /// Advance by `dt` with the teeth at world position `tip` (m).
@@ -195,11 +198,9 @@ impl Progress {
         self.path_time += dt;
         let gate = &course.gates[self.next_gate];
         let in_range = (r - gate.radius).abs() <= course.params.gap / 2.0
-            && z >= gate.corridor_low
             && z <= self.ceiling(course, self.next_gate);
         if !in_range {
             self.path_out += dt;
-            self.total_out += dt;
         }
 
         let Some(prev) = self.prev_tip.replace(*tip) else {
@@ -237,6 +238,7 @@ impl Progress {
             let path_score = self.current_path_score();
             self.path_scores.push(path_score);
             self.completed_path_time += self.path_time;
+            self.total_out += self.path_out;
             events.push(ExerciseEvent::PathCompleted {
                 gate: g,
                 path_score,
@@ -251,8 +253,6 @@ impl Progress {
         }
         if self.complete(course) {
             events.push(ExerciseEvent::ExerciseCompleted);
-        } else if new_goal {
-            self.paths_started += 1;
         }
     }
 
@@ -264,6 +264,7 @@ impl Progress {
         events: &mut Vec<ExerciseEvent>,
     ) {
         self.restarts += 1;
+        self.path_out = 0.0;
         self.next_gate = course.arc_gates(arc).start;
         events.push(ExerciseEvent::ArcRestarted { arc, expected_gate });
     }
@@ -419,6 +420,52 @@ mod tests {
         ));
         assert_eq!(p.restarts, 1);
         assert_eq!(p.goals_met(), 1);
+    }
+
+    /// Guards the range's and the window's floor: real goals are met with
+    /// the teeth down to the ground, and a low bucket is in range
+    /// (docs/SIMULATOR.md, "how a real session starts, and the path
+    /// range's floor").
+    #[test]
+    fn a_bucket_low_at_the_ground_passes_the_gate_and_stays_in_range() {
+        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let mut p = Progress::new(&c);
+        let r = c.gates[0].radius;
+        let ev = sweep(&mut p, &c, r, 0.05, 0.0, c.gates[0].angle + 0.01);
+        assert!(
+            ev.contains(&ExerciseEvent::GatePassed { gate: 0 }),
+            "{ev:?}"
+        );
+        assert_eq!(p.path_scores, vec![100.0]);
+        assert_eq!(p.total_out, 0.0);
+    }
+
+    /// Guards Vortex's path timers at a restart: the cut-off path's time
+    /// out of range is forgotten, and the total grows only when a goal is
+    /// met (docs/SIMULATOR.md, "what an arc restart does to the path
+    /// timers").
+    #[test]
+    fn an_arc_restart_discards_the_time_out_of_range_of_the_path_it_cuts_off() {
+        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let mut p = Progress::new(&c);
+        let r = c.gates[0].radius;
+        let g0 = c.gates[0].angle;
+        // 20 s beside the gates' band, then 20 s over the first gate's
+        // poles: out of range all along, and the crossing restarts arc 0.
+        sweep(&mut p, &c, r + c.params.gap, 1.0, 0.0, g0 - 0.05);
+        let ev = sweep(&mut p, &c, r, 3.0, g0 - 0.05, g0 + 0.0005);
+        assert!(ev
+            .iter()
+            .any(|e| matches!(e, ExerciseEvent::ArcRestarted { arc: 0, .. })));
+        assert!(p.path_time > 39.0, "the path's time runs on");
+        assert!(p.path_out < 0.5, "{} s out of range kept", p.path_out);
+        assert_eq!(p.total_out, 0.0, "no goal met yet");
+        // Back (no pass the wrong way) and through the gate in range.
+        sweep(&mut p, &c, r, 1.0, g0 + 0.0005, 0.0);
+        sweep(&mut p, &c, r, 1.0, 0.0, g0 + 0.01);
+        assert_eq!(p.goals_met(), 2);
+        assert!(p.total_out < 0.5 && p.total_out > 0.0, "{}", p.total_out);
+        assert!(p.path_scores[0] > 99.0, "{:?}", p.path_scores);
     }
 
     #[test]

@@ -214,7 +214,13 @@ impl Sim {
         m.current_path_time = p.path_time;
         m.current_path_time_out = p.path_out;
         m.total_time_out = p.total_out;
-        m.average_time_out = p.total_out / f64::from(p.paths_started.max(1));
+        // Vortex's average is over the completed paths (total / (goals − 1),
+        // 3,561 of the real file's 3,562 rows), 0 before the first goal.
+        m.average_time_out = if p.path_scores.is_empty() {
+            0.0
+        } else {
+            p.total_out / p.path_scores.len() as f64
+        };
         m.total_path_time = p.completed_path_time + p.path_time;
         m.average_path_time = if p.path_scores.is_empty() {
             0.0

@@ -51,6 +51,49 @@ fn aggressive_lands_clearly_above_the_expert_engine_ranges() {
     assert!(m.fuel_rate_average > 5.5, "fuel {}", m.fuel_rate_average);
 }
 
+/// Guards Vortex's path-timer bookkeeping (docs/SIMULATOR.md, "Made in
+/// session 26"): `Total time out of path` moves only when a goal is met,
+/// and `Average time out of path range` is it over the completed paths.
+#[test]
+fn the_time_out_of_path_is_totalled_at_goals_and_averaged_over_completed_paths() {
+    let mut sim = excaval::Sim::new(SimConfig::default(), 1).expect("sim");
+    let mut op = excaval::operators::ScriptedOperator::new(Style::Aggressive, sim.course());
+    let (mut goals, mut total, mut moves) = (sim.output().metrics.goals_met, 0.0, 0);
+    loop {
+        let sp = op.act_in(&sim);
+        let o = sim.step(&sp);
+        let m = &o.metrics;
+        if m.total_time_out != total {
+            assert!(
+                m.goals_met > goals,
+                "the total moved at {} s without a goal",
+                m.exercise_time
+            );
+            moves += 1;
+        }
+        let completed = m.goals_met - 1.0;
+        let expected = if completed > 0.0 {
+            m.total_time_out / completed
+        } else {
+            0.0
+        };
+        assert!(
+            (m.average_time_out - expected).abs() < 1e-9,
+            "at {} s: {} vs {expected}",
+            m.exercise_time,
+            m.average_time_out
+        );
+        (goals, total) = (m.goals_met, m.total_time_out);
+        if o.done {
+            break;
+        }
+    }
+    assert!(
+        moves > 0,
+        "the aggressive operator leaves the range somewhere"
+    );
+}
+
 #[test]
 fn per_step_score_deltas_sum_to_the_final_score() {
     let mut sim = excaval::Sim::new(SimConfig::default(), 1).expect("sim");
