@@ -85,6 +85,12 @@ pub struct PolicyFile {
     /// from scratch.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub begun_from: Option<BegunFrom>,
+    /// SHA-256 (hex) of the scorer manifest (`models/manifest.json`) the
+    /// run trained with: its learned rewards came from it, or, for a
+    /// `task` run, its logged R_D and R_S. Absent where no scorer was
+    /// loaded, and in files written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scorer_fingerprint: Option<String>,
 }
 
 fn layers_out(m: &Mlp) -> Vec<LayerFile> {
@@ -149,6 +155,7 @@ impl PolicyFile {
             seed: l.seed,
             global_step: l.global_step,
             begun_from: None,
+            scorer_fingerprint: None,
         }
     }
 

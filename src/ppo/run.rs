@@ -342,6 +342,7 @@ pub fn run(
         )?;
         let policy = PolicyFile {
             begun_from: begun_from.clone(),
+            scorer_fingerprint: config.scorer_fingerprint.clone(),
             ..PolicyFile::from_learner(&learner, env_json.clone())
         };
         policy.save(&config.out.join("policy.json"))?;

@@ -209,7 +209,7 @@ fn a_warm_started_run_takes_the_sources_policy_and_refuses_another_observation()
 }
 
 #[test]
-fn a_warm_started_policy_records_its_source_and_keeps_it_when_resumed() {
+fn a_trained_policy_records_its_scorer_and_source_and_keeps_them_when_resumed() {
     let src = tempfile::tempdir().expect("tmp");
     run(
         &config(src.path(), small_hyper(), 64, 1),
@@ -222,14 +222,23 @@ fn a_warm_started_policy_records_its_source_and_keeps_it_when_resumed() {
     let hex = excaval::identity::sha256_hex(&bytes);
     let fresh = PolicyFile::load(&src.path().join("policy.json")).expect("policy");
     assert_eq!(fresh.begun_from, None, "a run from scratch names no source");
+    assert_eq!(fresh.scorer_fingerprint, None, "trained with no scorer");
     let dir = tempfile::tempdir().expect("tmp");
+    // The fingerprint `ppo train` takes of the manifest it loaded.
+    let fingerprint = excaval::identity::sha256_hex(b"a scorer manifest");
     let warm = TrainConfig {
         seed: 2,
+        scorer_fingerprint: Some(fingerprint.clone()),
         ..config(dir.path(), small_hyper(), 64, 1)
     };
     let start = warm_start_from(src.path()).expect("source");
     run(&warm, start, None, |_, _| {}).expect("warm-starts");
     let policy = PolicyFile::load(&dir.path().join("policy.json")).expect("policy");
+    assert_eq!(
+        policy.scorer_fingerprint.as_deref(),
+        Some(fingerprint.as_str()),
+        "the policy names the scorer it trained with"
+    );
     let from = policy.begun_from.clone().expect("the source is recorded");
     assert_eq!(
         from.checkpoint_sha256, hex,
@@ -263,6 +272,11 @@ fn a_warm_started_policy_records_its_source_and_keeps_it_when_resumed() {
     let chain = PolicyFile::load(&third.path().join("policy.json")).expect("policy");
     let first = chain.begun_from.expect("source");
     assert_eq!(first.global_step, 128);
+    assert_eq!(
+        first.scorer_fingerprint.as_deref(),
+        Some(fingerprint.as_str()),
+        "and the source's scorer"
+    );
     assert_eq!(first.begun_from.as_deref(), Some(&from));
 }
 
@@ -520,13 +534,8 @@ fn the_committed_policy_loads_runs_and_its_onnx_is_its_export() {
 /// scorer the scorer issue settles on).
 #[test]
 fn the_committed_table5_was_made_with_the_committed_scorer() {
-    use sha2::Digest;
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let manifest = std::fs::read(root.join("models/manifest.json")).expect("manifest");
-    let ours: String = sha2::Sha256::digest(&manifest)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
+    let ours = committed_scorer_fingerprint();
     let table: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(root.join("docs/TABLE5.json")).expect("TABLE5.json"),
     )
@@ -539,6 +548,29 @@ fn the_committed_table5_was_made_with_the_committed_scorer() {
          policy\")",
         table["command"].as_str().unwrap_or("excaval ppo table5 …")
     );
+}
+
+/// The committed policy is retrained whenever the models change, as Table 5
+/// is: session 29 retrained the models and left in place a policy trained
+/// on session 13's scorer, which no test caught.
+#[test]
+fn the_committed_policy_was_trained_with_the_committed_scorer() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models/policies/dynamic-safety.json");
+    let file = PolicyFile::load(&path).expect("the committed policy loads");
+    assert_eq!(
+        file.scorer_fingerprint.as_deref(),
+        Some(committed_scorer_fingerprint().as_str()),
+        "the models changed since the committed policy was trained: retrain it by the \
+         procedure docs/PPO.md gives (its \"The committed policy\")"
+    );
+}
+
+/// SHA-256 (hex) of the committed scorer's manifest, as `ppo train` records it.
+fn committed_scorer_fingerprint() -> String {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let manifest = std::fs::read(root.join("models/manifest.json")).expect("manifest");
+    excaval::identity::sha256_hex(&manifest)
 }
 
 /// The paper's goal rule counts a goal when the teeth come within a metre of
