@@ -11,7 +11,7 @@ ORT_LIB     := $(ORT_DIR)/lib/libonnxruntime.so
 PYTHON      ?= python3
 CARGO       ?= cargo
 
-.PHONY: all setup serve simulate models heldout fidelity bench-scorer bench-ppo test test-models test-rust test-browser lint fmt bench load clean
+.PHONY: all setup serve simulate models heldout fidelity table5 policy regenerate bench-scorer bench-ppo test test-models test-rust test-browser lint fmt bench load clean
 
 all: test
 
@@ -107,6 +107,31 @@ fidelity:
 		$(CARGO) build --release && \
 		./target/release/excaval fidelity --real $(REAL_VORTEX) --report docs/FIDELITY.md; \
 	else echo "$(REAL_VORTEX) not present: no fidelity report (set REAL_VORTEX=FILE.csv)"; fi
+
+# The paper's Table 5 on the committed scorer (docs/TABLE5.md and its
+# curves; #11 §3), and the committed dynamic+safety policy retrained by its
+# procedure (docs/PPO.md, "The committed policy": task, then D+S begun from
+# it, then resumed; five seeds, the best by its own return). Both record the
+# scorer's fingerprint, and tests fail when the models change until they are
+# redone. On this machine ≈ 5 and ≈ 15–35 min.
+table5: setup
+	$(CARGO) build --release
+	./target/release/excaval ppo table5 --seeds 5 --steps 102400 --episodes 5 --max-steps 280 --out docs/TABLE5.md
+
+policy: setup
+	$(CARGO) build --release
+	./target/release/excaval ppo best --seeds 5 --steps 1000000 --goal-rule gates --goal-bonus 10 --completion-credit --engine-speed 1133 --observation goal --max-steps 3000 --start-along 0.5 --runs target/best --out models/policies/dynamic-safety.json
+
+# Everything a change of the simulator or the population moves, in order:
+# the scorer's models, its two evaluation reports (the synthetic test split;
+# the real file where present, reported only, nothing chosen on it), the
+# fidelity report, Table 5 and the committed policy.
+regenerate: models
+	./target/release/excaval evaluate --report models/evaluation-rust
+	@if [ -f "$(REAL_VORTEX)" ]; then \
+		./target/release/excaval evaluate --data $(REAL_VORTEX) --report models/vortex-evaluation; \
+	else echo "$(REAL_VORTEX) not present: models/vortex-evaluation not regenerated"; fi
+	$(MAKE) fidelity table5 policy
 
 # The pipeline's own checks (installs the venv, PyTorch included, when
 # missing): lint, formatting, types (mypy --strict), then its tests on a tiny

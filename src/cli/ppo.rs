@@ -19,6 +19,11 @@ pub enum PpoCommand {
     /// policy evaluated, mean and 95 % interval per column beside the
     /// paper's, learning curves as SVG.
     Table5(Table5Args),
+    /// Make the committed dynamic+safety policy: on each seed `task`, then
+    /// dynamic+safety begun from it, then resumed as long again; each stage
+    /// evaluated, and the final policy with the highest return on its own
+    /// reward written to --out (JSON, and ONNX beside it).
+    Best(BestArgs),
     /// Write a policy file's ONNX export (normalisation inside; inputs
     /// `obs`, outputs `action` and `value`).
     Export(ExportArgs),
@@ -209,11 +214,47 @@ pub struct Table5Args {
     pub models: std::path::PathBuf,
 }
 
+#[derive(clap::Args, Debug)]
+pub struct BestArgs {
+    /// Seeds to run the procedure on (1…N).
+    #[arg(long, default_value_t = 5)]
+    pub seeds: usize,
+    /// Environment steps of each stage (the resumed stage ends at twice
+    /// this).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub steps: u64,
+    /// Sampled evaluation episodes per stage.
+    #[arg(long, default_value_t = 5)]
+    pub episodes: usize,
+    /// The kept policy file; its ONNX export goes beside it (.onnx).
+    #[arg(long, default_value = "models/policies/dynamic-safety.json")]
+    pub out: std::path::PathBuf,
+    /// Where the runs' folders go.
+    #[arg(long, default_value = "target/best")]
+    pub runs: std::path::PathBuf,
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Environments stepped together per run.
+    #[arg(long, default_value_t = 8)]
+    pub envs: usize,
+    /// Threads stepping the environments (default: one per core; the
+    /// results do not depend on it).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Print the seeds' results as JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Folder of the learned scorer's models.
+    #[arg(long, env = "EXCAVAL_MODELS", default_value = "models")]
+    pub models: std::path::PathBuf,
+}
+
 pub fn ppo(cmd: PpoCommand) -> anyhow::Result<()> {
     match cmd {
         PpoCommand::Train(a) => train(a),
         PpoCommand::Eval(a) => eval(a),
         PpoCommand::Table5(a) => table5(a),
+        PpoCommand::Best(a) => best(a),
         PpoCommand::Export(a) => {
             let file = excaval::ppo::PolicyFile::load(&a.policy)?;
             excaval::ppo::onnx::save_policy_onnx(&file, &a.out)?;
@@ -451,5 +492,47 @@ fn table5(a: Table5Args) -> anyhow::Result<()> {
         }))?,
     )?;
     print!("{md}");
+    Ok(())
+}
+
+fn best(a: BestArgs) -> anyhow::Result<()> {
+    use excaval::ppo::procedure;
+    let Some((scorer, fingerprint)) = scorer(&a.models, true)? else {
+        anyhow::bail!("best needs the learned scorer");
+    };
+    let config = procedure::ProcedureConfig {
+        env: env_config(RewardMode::DynamicSafety, &a.env)?,
+        hyper: excaval::ppo::Hyper {
+            envs: a.envs,
+            ..Default::default()
+        },
+        seeds: a.seeds.max(1),
+        steps: a.steps,
+        episodes: a.episodes.max(1),
+        threads: threads(a.threads),
+        runs: a.runs.clone(),
+        scorer_fingerprint: Some(fingerprint),
+    };
+    let bar = super::progress::bar("procedure", 3 * config.seeds);
+    let results =
+        procedure::run_procedure(&config, &scorer, |done, _| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
+    let (seed, file) = procedure::best_policy(&results)?;
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    file.save(&a.out)?;
+    let onnx = a.out.with_extension("onnx");
+    excaval::ppo::onnx::save_policy_onnx(&file, &onnx)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&results)?);
+    } else {
+        print!("{}", procedure::markdown(&results));
+    }
+    eprintln!(
+        "kept seed {seed}: {} and {}",
+        a.out.display(),
+        onnx.display()
+    );
     Ok(())
 }

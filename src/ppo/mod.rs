@@ -12,7 +12,7 @@
 //! - [`train`]: the PPO loop, [`rollout`] its rollouts; [`run`](mod@run): a run's folder (log,
 //!   checkpoints, policy files); [`checkpoint`], [`onnx`]: the policy file
 //!   and its ONNX export; [`eval`], [`table5`]: evaluating policies and the
-//!   paper's Table 5.
+//!   paper's Table 5; [`procedure`]: the committed policy's procedure.
 
 pub mod adam;
 pub mod checkpoint;
@@ -27,6 +27,7 @@ pub mod observe;
 pub mod onnx;
 pub mod pilot;
 pub mod policy;
+pub mod procedure;
 pub mod rollout;
 pub mod run;
 pub mod settings;

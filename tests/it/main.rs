@@ -21,6 +21,7 @@ mod population;
 mod ppo;
 mod ppo_onnx;
 mod ppo_parity;
+mod ppo_procedure;
 mod process;
 mod rest;
 mod rubric;

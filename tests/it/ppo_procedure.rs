@@ -1,0 +1,124 @@
+//! The committed policy's procedure (`ppo::procedure`, `excaval ppo best`):
+//! its stages chain as `--warm-start` and `--resume` do, each stage is
+//! evaluated as `ppo eval` would, and the seed kept is the one with the
+//! best final return on its own reward.
+
+use excaval::ppo::eval::{episodes, summarise, Acting};
+use excaval::ppo::excavator::{ExcavatorConfig, RewardMode};
+use excaval::ppo::procedure::{best_policy, run_procedure, ProcedureConfig, EVAL_SEED};
+use excaval::ppo::{Hyper, PolicyFile};
+
+use crate::common::{excaval, scorer, succeeded};
+
+#[test]
+fn the_procedure_chains_its_stages_and_keeps_the_best_final_return() {
+    let runs = tempfile::tempdir().expect("tmp");
+    let fingerprint = excaval::identity::sha256_hex(b"the scorer's manifest");
+    let config = ProcedureConfig {
+        env: ExcavatorConfig {
+            max_steps: 100,
+            ..ExcavatorConfig::default()
+        },
+        hyper: Hyper {
+            envs: 2,
+            rollout: 32,
+            minibatches: 2,
+            epochs: 2,
+            ..Hyper::default()
+        },
+        seeds: 2,
+        steps: 64,
+        episodes: 2,
+        threads: 2,
+        runs: runs.path().to_path_buf(),
+        scorer_fingerprint: Some(fingerprint.clone()),
+    };
+    let scorer = scorer();
+    let mut seen = Vec::new();
+    let results =
+        run_procedure(&config, &scorer, |done, total| seen.push((done, total))).expect("runs");
+    assert_eq!(seen, (1..=6).map(|d| (d, 6)).collect::<Vec<_>>());
+    assert_eq!(results.len(), 2);
+    for r in &results {
+        let task_dir = runs.path().join(format!("task-seed{}", r.seed));
+        let task = PolicyFile::load(&task_dir.join("policy.json")).expect("the task policy");
+        assert_eq!(task.global_step, 64);
+        let file = PolicyFile::load(&r.dir.join("policy.json")).expect("the candidate");
+        let env: ExcavatorConfig = serde_json::from_value(file.env.clone()).expect("env");
+        assert_eq!(env.reward, RewardMode::DynamicSafety);
+        assert_eq!(file.global_step, 128, "begun for 64 steps, resumed to 128");
+        assert_eq!(file.seed, r.seed);
+        assert_eq!(
+            file.scorer_fingerprint.as_deref(),
+            Some(fingerprint.as_str())
+        );
+        let from = file.begun_from.clone().expect("begun from the task run");
+        assert_eq!((from.reward.as_str(), from.seed), ("task", r.seed));
+        assert_eq!(from.dir, task_dir.display().to_string());
+        // The stage's figures are `ppo eval`'s for that policy.
+        let again = summarise(
+            &episodes(
+                Some(&file.policy().expect("policy")),
+                &env,
+                Some(&scorer),
+                Acting::Sampled,
+                2,
+                EVAL_SEED,
+            )
+            .expect("eval"),
+        );
+        assert_eq!(again, r.resumed.summary);
+        let own: f64 = again.returns.iter().sum();
+        assert_eq!(r.resumed.own_return, own, "weights 1, 1, 1");
+    }
+    let (kept, file) = best_policy(&results).expect("a seed");
+    let top = results
+        .iter()
+        .max_by(|a, b| a.resumed.own_return.total_cmp(&b.resumed.own_return))
+        .expect("two");
+    assert_eq!(kept, top.seed);
+    assert_eq!(
+        file,
+        PolicyFile::load(&top.dir.join("policy.json")).expect("candidate")
+    );
+}
+
+#[test]
+fn ppo_best_writes_the_kept_policy_and_its_onnx() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("policies/dynamic-safety.json");
+    let runs = dir.path().join("runs");
+    let o = excaval(&[
+        "ppo",
+        "best",
+        "--seeds",
+        "1",
+        "--steps",
+        "64",
+        "--envs",
+        "2",
+        "--max-steps",
+        "60",
+        "--episodes",
+        "1",
+        "--threads",
+        "2",
+        "--runs",
+        runs.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    succeeded(&o);
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.contains("| 1 (kept) |"), "{table}");
+    let file = PolicyFile::load(&out).expect("the kept policy");
+    assert_eq!(
+        file,
+        PolicyFile::load(&runs.join("dynamic-safety-seed1/policy.json")).expect("its run's")
+    );
+    let onnx = std::fs::read(out.with_extension("onnx")).expect("its ONNX");
+    assert_eq!(
+        onnx,
+        excaval::ppo::onnx::policy_onnx(&file).expect("export")
+    );
+}
