@@ -202,11 +202,19 @@ pub struct Table5Args {
     #[arg(long, default_value = "target/table5")]
     pub runs: std::path::PathBuf,
     #[command(flatten)]
+    pub many: ManyRunsArgs,
+}
+
+/// The flags of a command that trains many runs (`table5`, `best`).
+#[derive(clap::Args, Debug)]
+pub struct ManyRunsArgs {
+    #[command(flatten)]
     pub env: EnvArgs,
     /// Environments stepped together per run.
     #[arg(long, default_value_t = 8)]
     pub envs: usize,
-    /// Threads stepping the environments (default: one per core).
+    /// Threads stepping the environments (default: one per core; the
+    /// results do not depend on it).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Folder of the learned scorer's models.
@@ -232,21 +240,11 @@ pub struct BestArgs {
     /// Where the runs' folders go.
     #[arg(long, default_value = "target/best")]
     pub runs: std::path::PathBuf,
-    #[command(flatten)]
-    pub env: EnvArgs,
-    /// Environments stepped together per run.
-    #[arg(long, default_value_t = 8)]
-    pub envs: usize,
-    /// Threads stepping the environments (default: one per core; the
-    /// results do not depend on it).
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
     /// Print the seeds' results as JSON instead of the table.
     #[arg(long)]
     pub json: bool,
-    /// Folder of the learned scorer's models.
-    #[arg(long, env = "EXCAVAL_MODELS", default_value = "models")]
-    pub models: std::path::PathBuf,
+    #[command(flatten)]
+    pub many: ManyRunsArgs,
 }
 
 pub fn ppo(cmd: PpoCommand) -> anyhow::Result<()> {
@@ -425,7 +423,7 @@ fn threads(asked: usize) -> usize {
 
 fn table5(a: Table5Args) -> anyhow::Result<()> {
     use excaval::ppo::table5;
-    let Some((scorer, fingerprint)) = scorer(&a.models, true)? else {
+    let Some((scorer, fingerprint)) = scorer(&a.many.models, true)? else {
         anyhow::bail!("table5 needs the learned scorer");
     };
     let config = table5::Table5Config {
@@ -433,12 +431,12 @@ fn table5(a: Table5Args) -> anyhow::Result<()> {
         seeds: a.seeds.max(1),
         steps: a.steps,
         episodes: a.episodes.max(1),
-        env: env_config(RewardMode::Task, &a.env)?,
+        env: env_config(RewardMode::Task, &a.many.env)?,
         hyper: excaval::ppo::Hyper {
-            envs: a.envs,
+            envs: a.many.envs,
             ..Default::default()
         },
-        threads: threads(a.threads),
+        threads: threads(a.many.threads),
         runs: a.runs.clone(),
         scorer_fingerprint: Some(fingerprint),
     };
@@ -497,19 +495,19 @@ fn table5(a: Table5Args) -> anyhow::Result<()> {
 
 fn best(a: BestArgs) -> anyhow::Result<()> {
     use excaval::ppo::procedure;
-    let Some((scorer, fingerprint)) = scorer(&a.models, true)? else {
+    let Some((scorer, fingerprint)) = scorer(&a.many.models, true)? else {
         anyhow::bail!("best needs the learned scorer");
     };
     let config = procedure::ProcedureConfig {
-        env: env_config(RewardMode::DynamicSafety, &a.env)?,
+        env: env_config(RewardMode::DynamicSafety, &a.many.env)?,
         hyper: excaval::ppo::Hyper {
-            envs: a.envs,
+            envs: a.many.envs,
             ..Default::default()
         },
         seeds: a.seeds.max(1),
         steps: a.steps,
         episodes: a.episodes.max(1),
-        threads: threads(a.threads),
+        threads: threads(a.many.threads),
         runs: a.runs.clone(),
         scorer_fingerprint: Some(fingerprint),
     };
