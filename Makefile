@@ -113,7 +113,7 @@ fidelity:
 # procedure (docs/PPO.md, "The committed policy": task, then D+S begun from
 # it, then resumed; five seeds, the best by its own return). Both record the
 # scorer's fingerprint, and tests fail when the models change until they are
-# redone. On this machine ≈ 5 and ≈ 15–35 min.
+# redone. ≈ 5 and ≈ 17 min on session 30's host (twice as slow on a slow day).
 table5: setup
 	$(CARGO) build --release
 	./target/release/excaval ppo table5 --seeds 5 --steps 102400 --episodes 5 --max-steps 280 --out docs/TABLE5.md
