@@ -170,8 +170,13 @@ pub struct EvalArgs {
     pub mean: bool,
     /// Act uniformly at random instead (a baseline; the policy file still
     /// gives the environment's settings).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "operator")]
     pub random: bool,
+    /// Let this scripted operator drive instead (a baseline: `smooth`
+    /// drives like the experts; the policy file still gives the
+    /// environment's settings and the reward its return is counted in).
+    #[arg(long, value_parser = choice::<excaval::operators::Style>(excaval::operators::Style::NAMES))]
+    pub operator: Option<excaval::operators::Style>,
     /// Seed of episode 0's sampling (episode k: seed + k).
     #[arg(long, default_value_t = 1_000)]
     pub seed: u64,
@@ -391,10 +396,11 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
         .env_config()
         .with_context(|| format!("{}: the environment settings", a.policy.display()))?;
     let scorer = scorer(&a.models, env.reward.needs_scorer())?;
-    let acting = match (a.random, a.mean) {
-        (true, _) => Acting::Random,
-        (false, true) => Acting::Mean,
-        (false, false) => Acting::Sampled,
+    let acting = match (a.operator, a.random, a.mean) {
+        (Some(style), _, _) => Acting::Scripted(style),
+        (None, true, _) => Acting::Random,
+        (None, false, true) => Acting::Mean,
+        (None, false, false) => Acting::Sampled,
     };
     let reports = excaval::ppo::eval::episodes(
         Some(&policy),

@@ -8,6 +8,7 @@ use super::checkpoint::Policy;
 use super::env::Env;
 use super::excavator::{EpisodeReport, ExcavatorConfig, ExcavatorEnv};
 use super::PpoError;
+use crate::operators::{Observation, ScriptedOperator};
 use crate::score::Scorer;
 
 /// How a policy acts when evaluated.
@@ -19,6 +20,10 @@ pub enum Acting {
     Mean,
     /// Uniform random actions in [−1, 1], seeded per episode (a baseline).
     Random,
+    /// A scripted operator of this style drives (a baseline from the other
+    /// end: the named `smooth` operator drives like the experts), deciding
+    /// once per action on the simulator's state; no policy is read.
+    Scripted(crate::operators::Style),
 }
 
 /// Run `episodes` episodes; episode `k` seeds its sampling with `seed + k`.
@@ -36,7 +41,10 @@ pub fn episodes(
         start_along: 0.0,
         ..config.clone()
     };
+    // One decision per action, at the action's period.
+    let period = config.control_every as f64;
     let mut env = ExcavatorEnv::new(config, scorer.cloned())?;
+    let period = period * env.sim().config().dt;
     if let Some(p) = policy {
         if p.obs_dim() != env.obs_dim() {
             return Err(PpoError::Config(format!(
@@ -51,10 +59,18 @@ pub fn episodes(
     for k in 0..episodes {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(k as u64));
         let mut obs = env.reset(k as u64)?;
+        let mut operator = match acting {
+            Acting::Scripted(style) => Some(ScriptedOperator::new(style, env.sim().course())),
+            _ => None,
+        };
         loop {
-            let action = match (policy, acting) {
-                (Some(p), Acting::Mean) => p.act(&obs),
-                (Some(p), Acting::Sampled) => p.sample(&obs, &mut rng),
+            let action = match (policy, acting, operator.as_mut()) {
+                (_, Acting::Scripted(_), Some(op)) => {
+                    let sp = op.act(&Observation::of(env.sim()), period);
+                    vec![sp.swing, sp.boom, sp.stick, sp.bucket]
+                }
+                (Some(p), Acting::Mean, _) => p.act(&obs),
+                (Some(p), Acting::Sampled, _) => p.sample(&obs, &mut rng),
                 _ => {
                     use rand::Rng;
                     (0..act_dim).map(|_| rng.random_range(-1.0..=1.0)).collect()

@@ -1,8 +1,10 @@
 //! The committed policy's procedure (`ppo::procedure`, `excaval ppo best`):
 //! its stages chain as `--warm-start` and `--resume` do, each stage is
 //! evaluated as `ppo eval` would, and the seed kept is the one with the
-//! best final return on its own reward.
+//! best final return on its own reward; and what that reward pays an
+//! expert's drive against the committed policy's.
 
+use excaval::operators::Style;
 use excaval::ppo::eval::{episodes, summarise, Acting};
 use excaval::ppo::excavator::{ExcavatorConfig, RewardMode};
 use excaval::ppo::procedure::{best_policy, run_procedure, ProcedureConfig, EVAL_SEED};
@@ -120,5 +122,55 @@ fn ppo_best_writes_the_kept_policy_and_its_onnx() {
     assert_eq!(
         onnx,
         excaval::ppo::onnx::policy_onnx(&file).expect("export")
+    );
+}
+
+/// The committed policy's reward pays an expert's drive more than the
+/// committed policy's: the named `smooth` operator, driving the policy's own
+/// environment (gates rule, 1,133 rpm) from the course's beginning,
+/// completes the course with no infraction inside the paper's expert
+/// ranges on all three engine averages, and earns more of that reward than
+/// the policy's mean action (measured: 8,426 against 6,126), which drives
+/// the course in 12 s at 48 % torque. So #11 §5's engine goal is one PPO's
+/// search does not reach, not one the reward stands against (docs/PPO.md,
+/// "Towards §5, session 30").
+#[test]
+fn the_committed_reward_pays_the_scripted_expert_more_than_the_committed_policy() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models/policies/dynamic-safety.json");
+    let file = PolicyFile::load(&path).expect("the committed policy");
+    let env: ExcavatorConfig = serde_json::from_value(file.env.clone()).expect("env");
+    let policy = file.policy().expect("policy");
+    let scorer = scorer();
+    let run = |acting| {
+        summarise(
+            &episodes(Some(&policy), &env, Some(&scorer), acting, 1, EVAL_SEED).expect("eval"),
+        )
+    };
+    let expert = run(Acting::Scripted(Style::Smooth));
+    let trained = run(Acting::Mean);
+    assert_eq!(
+        (expert.completed, expert.infractions_total),
+        (1.0, 0.0),
+        "{expert:?}"
+    );
+    for (value, lo, hi) in [
+        (expert.torque_avg, 24.0, 34.0),
+        (expert.power_avg, 10.0, 20.0),
+        (expert.fuel_avg, 3.0, 5.0),
+    ] {
+        assert!(
+            (lo..=hi).contains(&value),
+            "{value} outside {lo}–{hi}: {expert:?}"
+        );
+    }
+    let own = |s: &excaval::ppo::eval::EvalSummary| -> f64 {
+        s.returns.iter().zip(env.weights).map(|(r, w)| r * w).sum()
+    };
+    assert!(
+        own(&expert) > own(&trained),
+        "expert {:.1} against the policy's {:.1}",
+        own(&expert),
+        own(&trained)
     );
 }
