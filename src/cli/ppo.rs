@@ -24,6 +24,9 @@ pub enum PpoCommand {
     /// evaluated, and the final policy with the highest return on its own
     /// reward written to --out (JSON, and ONNX beside it).
     Best(BestArgs),
+    /// Clone a scripted operator's driving into a policy (behaviour
+    /// cloning), written as a run folder that `train --warm-start` reads.
+    Clone(CloneArgs),
     /// Write a policy file's ONNX export (normalisation inside; inputs
     /// `obs`, outputs `action` and `value`).
     Export(ExportArgs),
@@ -252,12 +255,48 @@ pub struct BestArgs {
     pub many: ManyRunsArgs,
 }
 
+#[derive(clap::Args, Debug)]
+pub struct CloneArgs {
+    /// The scripted operator cloned.
+    #[arg(long, default_value = "smooth", value_parser = choice::<excaval::operators::Style>(excaval::operators::Style::NAMES))]
+    pub operator: excaval::operators::Style,
+    /// Demonstration episodes: the first as the operator drives it, the
+    /// rest with noise on the executed actions (the labels stay its own).
+    #[arg(long, default_value_t = 5)]
+    pub demonstrations: usize,
+    /// σ of that noise, action units.
+    #[arg(long, default_value_t = 0.2)]
+    pub action_noise: f64,
+    /// Passes over the demonstrations.
+    #[arg(long, default_value_t = 300)]
+    pub epochs: usize,
+    /// Demonstration pairs per Adam step.
+    #[arg(long, default_value_t = 256)]
+    pub minibatch: usize,
+    /// Adam's learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    pub lr: f64,
+    /// The clone's σ (action units): what a warm start from it explores
+    /// with (it keeps the source's σ).
+    #[arg(long, default_value_t = 0.1)]
+    pub std: f64,
+    /// Seed of the networks, the noise and the minibatch order.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The run folder written.
+    #[arg(long)]
+    pub out: std::path::PathBuf,
+    #[command(flatten)]
+    pub env: EnvArgs,
+}
+
 pub fn ppo(cmd: PpoCommand) -> anyhow::Result<()> {
     match cmd {
         PpoCommand::Train(a) => train(a),
         PpoCommand::Eval(a) => eval(a),
         PpoCommand::Table5(a) => table5(a),
         PpoCommand::Best(a) => best(a),
+        PpoCommand::Clone(a) => clone(a),
         PpoCommand::Export(a) => {
             let file = excaval::ppo::PolicyFile::load(&a.policy)?;
             excaval::ppo::onnx::save_policy_onnx(&file, &a.out)?;
@@ -537,6 +576,35 @@ fn best(a: BestArgs) -> anyhow::Result<()> {
         "kept seed {seed}: {} and {}",
         a.out.display(),
         onnx.display()
+    );
+    Ok(())
+}
+
+fn clone(a: CloneArgs) -> anyhow::Result<()> {
+    let config = excaval::ppo::clone::CloneConfig {
+        env: env_config(RewardMode::Task, &a.env)?,
+        operator: a.operator,
+        episodes: a.demonstrations,
+        action_noise: a.action_noise,
+        epochs: a.epochs,
+        minibatch: a.minibatch,
+        lr: a.lr,
+        std: a.std,
+        hyper: excaval::ppo::Hyper::default(),
+        seed: a.seed,
+        out: a.out.clone(),
+    };
+    let outcome = excaval::ppo::clone::clone_operator(&config)?;
+    println!(
+        "cloned the {:?} operator: {} pairs, {} epochs, loss {}; {}",
+        a.operator,
+        outcome.pairs,
+        a.epochs,
+        outcome
+            .losses
+            .last()
+            .map_or("—".into(), |l| format!("{l:.5}")),
+        a.out.join("policy.json").display()
     );
     Ok(())
 }

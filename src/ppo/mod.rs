@@ -12,10 +12,13 @@
 //! - [`train`]: the PPO loop, [`rollout`] its rollouts; [`run`](mod@run): a run's folder (log,
 //!   checkpoints, policy files); [`checkpoint`], [`onnx`]: the policy file
 //!   and its ONNX export; [`eval`], [`table5`]: evaluating policies and the
-//!   paper's Table 5; [`procedure`]: the committed policy's procedure.
+//!   paper's Table 5; [`procedure`]: the committed policy's procedure;
+//!   [`clone`](mod@clone): a policy cloned from a scripted operator, a
+//!   warm start's source.
 
 pub mod adam;
 pub mod checkpoint;
+pub mod clone;
 pub mod elu;
 pub mod env;
 pub mod eval;

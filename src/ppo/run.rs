@@ -131,6 +131,22 @@ fn write_json(path: &Path, value: &impl Serialize) -> Result<(), PpoError> {
     std::fs::rename(&tmp, path).map_err(|e| io(path, e))
 }
 
+/// Write a run folder (`checkpoint.config.out`): `checkpoint.json`, and the
+/// learner's `policy.json` (naming its source and scorer) and `policy.onnx`.
+pub(super) fn write_policy_folder(checkpoint: &Checkpoint) -> Result<(), PpoError> {
+    let out = &checkpoint.config.out;
+    std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
+    write_json(&out.join("checkpoint.json"), checkpoint)?;
+    let env_json = serde_json::to_value(&checkpoint.config.env).map_err(|e| io(out, e))?;
+    let policy = PolicyFile {
+        begun_from: checkpoint.begun_from.clone(),
+        scorer_fingerprint: checkpoint.config.scorer_fingerprint.clone(),
+        ..PolicyFile::from_learner(&checkpoint.learner, env_json)
+    };
+    policy.save(&out.join("policy.json"))?;
+    super::onnx::save_policy_onnx(&policy, &out.join("policy.onnx"))
+}
+
 /// Read a run's checkpoint.
 pub fn load_checkpoint(dir: &Path) -> Result<Checkpoint, PpoError> {
     read_checkpoint(dir).map(|(c, _)| c)
@@ -309,7 +325,6 @@ pub fn run(
     if fresh {
         writeln!(log, "{}", csv_header(&parts)).map_err(|e| io(&log_path, e))?;
     }
-    let env_json = serde_json::to_value(&config.env).map_err(|e| io(&config.out, e))?;
     let mut all = Vec::new();
     let mut state = learner.start(&mut envs)?;
     while learner.updates_done < total {
@@ -332,21 +347,11 @@ pub fn run(
             return Err(e);
         }
         all.extend(logs);
-        write_json(
-            &config.out.join("checkpoint.json"),
-            &Checkpoint {
-                config: config.clone(),
-                learner: learner.clone(),
-                begun_from: begun_from.clone(),
-            },
-        )?;
-        let policy = PolicyFile {
+        write_policy_folder(&Checkpoint {
+            config: config.clone(),
+            learner: learner.clone(),
             begun_from: begun_from.clone(),
-            scorer_fingerprint: config.scorer_fingerprint.clone(),
-            ..PolicyFile::from_learner(&learner, env_json.clone())
-        };
-        policy.save(&config.out.join("policy.json"))?;
-        super::onnx::save_policy_onnx(&policy, &config.out.join("policy.onnx"))?;
+        })?;
     }
     Ok(TrainOutcome { logs: all, learner })
 }

@@ -19,6 +19,7 @@ mod operators;
 mod pilot;
 mod population;
 mod ppo;
+mod ppo_clone;
 mod ppo_onnx;
 mod ppo_parity;
 mod ppo_procedure;

@@ -1,0 +1,87 @@
+//! Behaviour cloning (`ppo::clone`, `excaval ppo clone`): the clone's loss
+//! falls, its folder is a run folder a warm start reads, and a clone is a
+//! function of its seed.
+
+use excaval::operators::Style;
+use excaval::ppo::clone::{clone_operator, CloneConfig};
+use excaval::ppo::excavator::ExcavatorConfig;
+use excaval::ppo::run::{warm_start_from, TrainConfig};
+use excaval::ppo::{run, Hyper, PolicyFile};
+
+fn clone_config(out: &std::path::Path) -> CloneConfig {
+    CloneConfig {
+        env: ExcavatorConfig {
+            max_steps: 300,
+            ..ExcavatorConfig::default()
+        },
+        operator: Style::Smooth,
+        episodes: 2,
+        action_noise: 0.2,
+        epochs: 30,
+        minibatch: 64,
+        lr: 1e-3,
+        std: 0.1,
+        hyper: Hyper::default(),
+        seed: 1,
+        out: out.to_path_buf(),
+    }
+}
+
+#[test]
+fn a_clone_fits_its_operator_and_its_folder_warm_starts_a_run() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let outcome = clone_operator(&clone_config(dir.path())).expect("clones");
+    assert!(outcome.pairs > 100, "{} pairs", outcome.pairs);
+    let (first, last) = (outcome.losses[0], outcome.losses[outcome.losses.len() - 1]);
+    assert!(last < 0.5 * first, "loss {first} → {last}");
+    let file = PolicyFile::load(&dir.path().join("policy.json")).expect("the clone's policy");
+    assert!(file.log_std.iter().all(|l| (l - 0.1f64.ln()).abs() < 1e-12));
+    let onnx = std::fs::read(dir.path().join("policy.onnx")).expect("its ONNX");
+    assert_eq!(
+        onnx,
+        excaval::ppo::onnx::policy_onnx(&file).expect("export")
+    );
+    let csv = std::fs::read_to_string(dir.path().join("clone.csv")).expect("the loss log");
+    assert_eq!(csv.lines().count(), 1 + outcome.losses.len());
+    // A run begun from it starts from the clone's actor and σ.
+    let next = tempfile::tempdir().expect("tmp");
+    let start = warm_start_from(dir.path()).expect("a warm start's source");
+    let config = TrainConfig {
+        env: clone_config(dir.path()).env,
+        hyper: Hyper {
+            envs: 2,
+            rollout: 32,
+            minibatches: 2,
+            epochs: 1,
+            ..Hyper::default()
+        },
+        seed: 2,
+        total_steps: 64,
+        threads: 1,
+        out: next.path().to_path_buf(),
+        checkpoint_every: 1,
+        scorer_fingerprint: None,
+    };
+    run(&config, start, None, |_, _| {}).expect("warm-starts");
+    let begun = PolicyFile::load(&next.path().join("policy.json")).expect("policy");
+    let from = begun.begun_from.expect("the clone is its source");
+    assert_eq!((from.global_step, from.seed), (0, 1));
+    // It explores with the clone's σ, moved by one update at most a little.
+    assert!(
+        begun.log_std.iter().all(|l| (l - 0.1f64.ln()).abs() < 0.01),
+        "{:?}",
+        begun.log_std
+    );
+}
+
+#[test]
+fn a_clone_is_a_function_of_its_seed() {
+    let (a, b) = (
+        tempfile::tempdir().expect("tmp"),
+        tempfile::tempdir().expect("tmp"),
+    );
+    clone_operator(&clone_config(a.path())).expect("clones");
+    clone_operator(&clone_config(b.path())).expect("clones");
+    let read = |d: &std::path::Path| std::fs::read(d.join("policy.json")).expect("policy");
+    assert_eq!(read(a.path()), read(b.path()));
+}
