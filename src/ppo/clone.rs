@@ -77,7 +77,7 @@ pub fn demonstrations(c: &CloneConfig) -> Result<Demonstrations, PpoError> {
         ..c.env.clone()
     };
     let mut env = ExcavatorEnv::new(env_config, None)?;
-    let period = c.env.control_every as f64 * env.sim().config().dt;
+    let period = env.action_period();
     let mut rng = ChaCha8Rng::seed_from_u64(c.seed ^ 0x00c1_0e00);
     let mut out = Demonstrations::default();
     for episode in 0..c.episodes.max(1) {
@@ -86,10 +86,7 @@ pub fn demonstrations(c: &CloneConfig) -> Result<Demonstrations, PpoError> {
         let mut moved = false;
         loop {
             let sp = operator.act(&Observation::of(env.sim()), period);
-            let action: Vec<f64> = [sp.swing, sp.boom, sp.stick, sp.bucket]
-                .iter()
-                .map(|v| v.clamp(-1.0, 1.0))
-                .collect();
+            let action: Vec<f64> = sp.as_array().map(|v| v.clamp(-1.0, 1.0)).to_vec();
             moved |= action.iter().any(|v| *v != 0.0);
             let executed: Vec<f64> = if episode == 0 {
                 action.clone()

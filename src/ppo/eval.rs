@@ -41,10 +41,7 @@ pub fn episodes(
         start_along: 0.0,
         ..config.clone()
     };
-    // One decision per action, at the action's period.
-    let period = config.control_every as f64;
     let mut env = ExcavatorEnv::new(config, scorer.cloned())?;
-    let period = period * env.sim().config().dt;
     if let Some(p) = policy {
         if p.obs_dim() != env.obs_dim() {
             return Err(PpoError::Config(format!(
@@ -66,8 +63,9 @@ pub fn episodes(
         loop {
             let action = match (policy, acting, operator.as_mut()) {
                 (_, Acting::Scripted(_), Some(op)) => {
-                    let sp = op.act(&Observation::of(env.sim()), period);
-                    vec![sp.swing, sp.boom, sp.stick, sp.bucket]
+                    // One decision per action, at the action's period.
+                    let sp = op.act(&Observation::of(env.sim()), env.action_period());
+                    sp.as_array().to_vec()
                 }
                 (Some(p), Acting::Mean, _) => p.act(&obs),
                 (Some(p), Acting::Sampled, _) => p.sample(&obs, &mut rng),

@@ -134,6 +134,11 @@ impl ExcavatorEnv {
         &self.config
     }
 
+    /// Simulated time one action holds, s (`control_every` physics steps).
+    pub fn action_period(&self) -> f64 {
+        self.config.control_every as f64 * self.sim.config().dt
+    }
+
     /// The simulator (read only).
     pub fn sim(&self) -> &Sim {
         &self.sim
@@ -320,7 +325,7 @@ impl ExcavatorEnv {
                 joints: &o.joints,
                 tip: o.tip,
                 prev: self.prev,
-                dt: self.config.control_every as f64 * self.sim.config().dt,
+                dt: self.action_period(),
                 goal: self.goal(),
             },
         )
