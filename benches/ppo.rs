@@ -32,7 +32,7 @@ use excaval::ppo::env::Env;
 use excaval::ppo::excavator::{ExcavatorConfig, ExcavatorEnv, RewardMode};
 use excaval::ppo::policy::{ActorCritic, LossCoefs, Minibatch};
 use excaval::ppo::run::environments;
-use excaval::ppo::train::{minibatch_step, Hyper, Learner};
+use excaval::ppo::train::{minibatch_step, Hyper, Learner, Moving};
 use nalgebra::DMatrix;
 use rand::SeedableRng;
 
@@ -181,7 +181,14 @@ fn main() {
         let mut update_on = |pool: &rayon::ThreadPool| {
             pool.install(|| {
                 time(calls, || {
-                    minibatch_step(&mut net, [&mut adam_a, &mut adam_c], &mb, &coefs, 0.5);
+                    minibatch_step(
+                        &mut net,
+                        [&mut adam_a, &mut adam_c],
+                        &mb,
+                        &coefs,
+                        0.5,
+                        Moving::ALL,
+                    );
                 })
             })
         };

@@ -147,6 +147,28 @@ pub struct TrainArgs {
     /// CleanRL's, 0.5 the paper's code's fixed σ); learnt from there.
     #[arg(long, env = "EXCAVAL_PPO_INIT_STD", default_value_t = 1.0)]
     pub init_std: f64,
+    /// Discount per action (CleanRL's 0.99: a horizon of about 100
+    /// actions, 10 s; the course takes an expert minutes).
+    #[arg(long, env = "EXCAVAL_PPO_GAMMA", default_value_t = 0.99)]
+    pub gamma: f64,
+    /// Keep σ where the run starts it (--init-std, or a warm start's
+    /// source) instead of learning it.
+    #[arg(long, env = "EXCAVAL_PPO_FIXED_STD")]
+    pub fixed_std: bool,
+    /// Updates at the start of the run that fit only the critic (the
+    /// policy keeps still): a warm start's fresh critic learns the source
+    /// policy's values before the policy moves.
+    #[arg(long, env = "EXCAVAL_PPO_CRITIC_WARMUP", default_value_t = 0)]
+    pub critic_warmup: usize,
+    /// Keep the observation statistics where the run starts them (a warm
+    /// start's source's) instead of updating them from the rollouts: they
+    /// are part of the policy.
+    #[arg(long, env = "EXCAVAL_PPO_FIXED_OBS_NORM")]
+    pub fixed_obs_norm: bool,
+    /// Stop an update's epochs once an epoch's last minibatch has an
+    /// approximate KL above this (CleanRL's `--target-kl`; off by default).
+    #[arg(long, env = "EXCAVAL_PPO_TARGET_KL")]
+    pub target_kl: Option<f64>,
     /// Threads stepping the environments and running the updates
     /// (default: one per core; the results do not depend on it).
     #[arg(long, env = "EXCAVAL_PPO_THREADS", default_value_t = 0)]
@@ -186,6 +208,20 @@ pub struct EvalArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Also report each episode's discounted return at these discounts
+    /// (comma-separated): the value a learner with that γ maximises from
+    /// the start, beside the undiscounted parts an evaluation counts.
+    #[arg(long, value_delimiter = ',')]
+    pub gamma: Vec<f64>,
+    /// Count the returns with this completion-credit discount instead of
+    /// the policy's own (the drive is the same: nothing observed depends
+    /// on the reward's form).
+    #[arg(long)]
+    pub credit_discount: Option<f64>,
+    /// Count the returns with this goal bonus instead of the policy's own
+    /// (as --credit-discount).
+    #[arg(long)]
+    pub goal_bonus: Option<f64>,
     /// Folder of the learned scorer's models (for the learned columns).
     #[arg(long, env = "EXCAVAL_MODELS", default_value = "models")]
     pub models: std::path::PathBuf,
@@ -285,6 +321,11 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         lr_actor: a.lr_actor,
         lr_critic: a.lr_critic,
         init_std: a.init_std,
+        gamma: a.gamma,
+        learn_std: !a.fixed_std,
+        critic_warmup: a.critic_warmup,
+        learn_obs_norm: !a.fixed_obs_norm,
+        target_kl: a.target_kl,
         ..Default::default()
     };
     let threads = threads(a.threads);
@@ -332,9 +373,19 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
     use excaval::ppo::eval::Acting;
     let file = excaval::ppo::PolicyFile::load(&a.policy)?;
     let policy = file.policy()?;
-    let env = file
+    let mut env = file
         .env_config()
         .with_context(|| format!("{}: the environment settings", a.policy.display()))?;
+    if let Some(c) = a.credit_discount {
+        env.credit_discount = c;
+    }
+    if let Some(b) = a.goal_bonus {
+        env.goal_bonus = b;
+    }
+    env.validate()?;
+    if let Some(g) = a.gamma.iter().find(|g| !(**g > 0.0 && **g <= 1.0)) {
+        anyhow::bail!("--gamma: a discount must be in (0, 1], got {g}");
+    }
     let scorer = scorer(&a.models, env.reward.needs_scorer())?;
     let acting = match (a.operator, a.random, a.mean) {
         (Some(style), _, _) => Acting::Scripted(style),
@@ -351,11 +402,30 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
         a.seed,
     )?;
     let summary = excaval::ppo::eval::summarise(&reports);
+    let discounted: Vec<_> = a
+        .gamma
+        .iter()
+        .map(|&g| {
+            let each: Vec<f64> = reports.iter().map(|r| r.discounted_return(g)).collect();
+            let mean = each.iter().sum::<f64>() / each.len().max(1) as f64;
+            serde_json::json!({"gamma": g, "episodes": each, "mean": mean})
+        })
+        .collect();
     if a.json {
-        let v = serde_json::json!({"policy": a.policy, "acting": acting, "episodes": reports, "mean": summary});
+        let mut v = serde_json::json!({"policy": a.policy, "acting": acting, "episodes": reports, "mean": summary});
+        if !discounted.is_empty() {
+            v["discounted_returns"] = serde_json::Value::Array(discounted);
+        }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", excaval::ppo::eval::markdown(&reports, &summary));
+        for d in &discounted {
+            println!(
+                "discounted return at γ {}: mean {:.1}",
+                d["gamma"],
+                d["mean"].as_f64().unwrap_or(f64::NAN)
+            );
+        }
     }
     Ok(())
 }

@@ -182,3 +182,19 @@ pub fn markdown(reports: &[EpisodeReport], s: &EvalSummary) -> String {
     ));
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_discounted_return_weighs_the_kth_reward_by_gamma_to_the_k() {
+        let r = EpisodeReport {
+            rewards: vec![1.0, 2.0, 4.0],
+            ..EpisodeReport::default()
+        };
+        assert_eq!(r.discounted_return(0.5), 1.0 + 0.5 * 2.0 + 0.25 * 4.0);
+        assert_eq!(r.discounted_return(1.0), 7.0);
+        assert_eq!(EpisodeReport::default().discounted_return(0.99), 0.0);
+    }
+}

@@ -68,6 +68,22 @@ pub struct EpisodeReport {
     pub safety_score: Option<f64>,
     /// Sum of each reward part.
     pub returns: [f64; 3],
+    /// The weighted reward of each action, in order (what the learner
+    /// sees; not serialised): [`EpisodeReport::discounted_return`].
+    #[serde(skip)]
+    pub rewards: Vec<f64>,
+}
+
+impl EpisodeReport {
+    /// Σₖ γᵏ rₖ over the episode's weighted rewards: the value the learner
+    /// maximises from the episode's start (PPO's γ), where `returns` is
+    /// what an evaluation counts (γ = 1 over the parts).
+    pub fn discounted_return(&self, gamma: f64) -> f64 {
+        self.rewards
+            .iter()
+            .rev()
+            .fold(0.0, |acc, r| r + gamma * acc)
+    }
 }
 
 /// A state an episode can start from: the simulator, the scorer's stream
@@ -98,6 +114,7 @@ pub struct ExcavatorEnv {
     t0: f64,
     scores: (f64, f64, usize),
     returns: [f64; 3],
+    rewards: Vec<f64>,
 }
 
 impl ExcavatorEnv {
@@ -126,6 +143,7 @@ impl ExcavatorEnv {
             t0: 0.0,
             scores: (0.0, 0.0, 0),
             returns: [0.0; 3],
+            rewards: Vec::new(),
         })
     }
 
@@ -384,6 +402,7 @@ impl ExcavatorEnv {
             dynamic_score: mean(d),
             safety_score: mean(s),
             returns: self.returns,
+            rewards: self.rewards.clone(),
         }
     }
 }
@@ -417,6 +436,7 @@ impl Env for ExcavatorEnv {
         self.steps = 0;
         self.scores = (0.0, 0.0, 0);
         self.returns = [0.0; 3];
+        self.rewards.clear();
         self.t0 = self.sim.output().time;
         self.prev = self.points();
         Ok(self.observation())
@@ -467,6 +487,7 @@ impl Env for ExcavatorEnv {
         for (r, p) in self.returns.iter_mut().zip(&parts) {
             *r += p;
         }
+        self.rewards.push(reward);
         let terminated = completed || self.sim.output().done;
         Ok(Transition {
             obs: self.observation(),

@@ -9,7 +9,7 @@
 //!   them, the toy task;
 //! - [`excavator`]: the excavator task over `Sim` and the live
 //!   `ScoreStream`, with its [`settings`]; [`pilot`]: the same policy fed from `state` frames;
-//! - [`train`]: the PPO loop, [`rollout`] its rollouts; [`run`](mod@run): a run's folder (log,
+//! - [`train`]: the PPO loop, [`hyper`] its hyperparameters, [`rollout`] its rollouts; [`run`](mod@run): a run's folder (log,
 //!   checkpoints, policy files); [`checkpoint`], [`onnx`]: the policy file
 //!   and its ONNX export; [`eval`], [`table5`]: evaluating policies and the
 //!   paper's Table 5; [`procedure`]: the committed policy's procedure;
@@ -23,6 +23,7 @@ pub mod elu;
 pub mod env;
 pub mod eval;
 pub mod excavator;
+pub mod hyper;
 pub mod matmul;
 pub mod mlp;
 pub mod normalize;

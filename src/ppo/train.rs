@@ -11,94 +11,14 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+pub use super::hyper::Hyper;
+
 use super::adam::{clip_grad_norm, Adam};
 use super::env::{Env, VecEnv};
 use super::normalize::{ObsNorm, RewardScale};
 use super::policy::{ActorCritic, LossCoefs, LossParts, Minibatch};
 use super::rollout::Rollout;
 use super::PpoError;
-
-/// PPO's hyperparameters (defaults: CleanRL's, with the paper's learning
-/// rates and ELU 2 × 64 networks).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Hyper {
-    /// Environments stepped together.
-    pub envs: usize,
-    /// Steps per environment per rollout.
-    pub rollout: usize,
-    /// Minibatches per epoch.
-    pub minibatches: usize,
-    /// Epochs per update.
-    pub epochs: usize,
-    /// Actor learning rate (log σ included).
-    pub lr_actor: f64,
-    /// Critic learning rate.
-    pub lr_critic: f64,
-    /// Anneal both learning rates linearly to 0 over the run.
-    pub anneal_lr: bool,
-    /// Discount.
-    pub gamma: f64,
-    /// GAE λ.
-    pub gae_lambda: f64,
-    /// Gradient-norm clip over every parameter.
-    pub max_grad_norm: f64,
-    /// Adam's ε.
-    pub adam_eps: f64,
-    /// Hidden layer widths.
-    pub hidden: Vec<usize>,
-    /// The policy's σ at the start, in action units (actions span [−1, 1]):
-    /// 1 (log σ = 0) is CleanRL's; the paper's code explores with a fixed
-    /// σ of 0.5. Learnt from there (log σ is a parameter).
-    pub init_std: f64,
-    /// The loss coefficients.
-    pub loss: LossCoefs,
-}
-
-impl Hyper {
-    /// Check what a run cannot start with.
-    pub fn validate(&self) -> Result<(), PpoError> {
-        if self.envs == 0 || self.rollout == 0 || self.minibatches == 0 {
-            return Err(PpoError::Config(
-                "envs, rollout and minibatches must be at least 1".into(),
-            ));
-        }
-        if !(self.init_std.is_finite() && self.init_std > 0.0) {
-            return Err(PpoError::Config(format!(
-                "the initial σ must be a positive number, got {}",
-                self.init_std
-            )));
-        }
-        Ok(())
-    }
-}
-
-impl Default for Hyper {
-    fn default() -> Self {
-        Self {
-            envs: 8,
-            rollout: 256,
-            minibatches: 32,
-            epochs: 10,
-            lr_actor: 3e-4,
-            lr_critic: 1e-3,
-            anneal_lr: true,
-            gamma: 0.99,
-            gae_lambda: 0.95,
-            max_grad_norm: 0.5,
-            adam_eps: 1e-5,
-            hidden: vec![64, 64],
-            init_std: 1.0,
-            loss: LossCoefs {
-                clip: 0.2,
-                clip_value: true,
-                ent_coef: 0.0,
-                vf_coef: 0.5,
-                norm_adv: true,
-            },
-        }
-    }
-}
 
 /// One update's log line.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -155,18 +75,45 @@ pub fn mix(seed: u64, a: u64, b: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// Which parameters a minibatch step moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Moving {
+    /// The actor's weights and biases (and log σ when `log_std`).
+    pub actor: bool,
+    /// Log σ (only when `actor` too).
+    pub log_std: bool,
+}
+
+impl Moving {
+    /// Every parameter (CleanRL's).
+    pub const ALL: Moving = Moving {
+        actor: true,
+        log_std: true,
+    };
+}
+
 /// One minibatch's optimisation step: the loss and its gradient, the
-/// gradient-norm clip over every parameter, then Adam on the actor's
-/// tensors (log σ included) and on the critic's, each with its own
-/// optimiser (`adams`: actor, critic). Returns the loss figures.
+/// gradient-norm clip over every parameter that `moving` moves, then Adam
+/// on the actor's tensors (log σ included) and on the critic's, each with
+/// its own optimiser (`adams`: actor, critic). A parameter kept still has
+/// its gradient zeroed before the clip, so it neither moves nor shrinks the
+/// others' steps; with the actor still its optimiser takes no step at all.
+/// Returns the loss figures.
 pub fn minibatch_step(
     net: &mut ActorCritic,
     adams: [&mut Adam; 2],
     mb: &Minibatch,
     coefs: &LossCoefs,
     max_grad_norm: f64,
+    moving: Moving,
 ) -> LossParts {
     let (parts, mut grad) = net.loss_and_grad(mb, coefs);
+    if !moving.actor {
+        grad.actor = grad.actor.zeros_like();
+    }
+    if !moving.actor || !moving.log_std {
+        grad.log_std.fill(0.0);
+    }
     clip_grad_norm(&mut grad.params_mut(), max_grad_norm);
     let split = net.actor_tensors();
     let grads = grad.params();
@@ -174,8 +121,14 @@ pub fn minibatch_step(
     let mut params = net.params_mut();
     let (p_actor, p_critic) = params.split_at_mut(split);
     let [adam_actor, adam_critic] = adams;
+    if !moving.actor {
+        adam_critic.step(p_critic, g_critic);
+        return parts;
+    }
     // Two optimisers over disjoint tensors: side by side, as the
-    // gradients' halves (the same bits on any number of threads).
+    // gradients' halves (the same bits on any number of threads). A log σ
+    // kept still has zero gradients into moments that were always zero, so
+    // Adam leaves it exactly where it is.
     rayon::join(
         || adam_actor.step(p_actor, g_actor),
         || adam_critic.step(p_critic, g_critic),
@@ -207,9 +160,9 @@ impl Learner {
     }
 
     /// Normalised observations as columns, updating the statistics first
-    /// when `learn`.
+    /// when `learn` (and the hyperparameters let them learn).
     pub(super) fn normalise(&mut self, raw: &[Vec<f64>], learn: bool) -> DMatrix<f64> {
-        if learn {
+        if learn && self.hyper.learn_obs_norm {
             self.obs_norm.rms.update(raw.iter().map(|o| o.as_slice()));
         }
         let n = self.net.obs_dim();
@@ -282,6 +235,10 @@ impl Learner {
             };
             self.adam_actor.lr = frac * h.lr_actor;
             self.adam_critic.lr = frac * h.lr_critic;
+            let moving = Moving {
+                actor: update > h.critic_warmup,
+                log_std: h.learn_std,
+            };
             // The rollout on the environments' workers: this thread is one
             // of them while it acts, so a step's environments go to the
             // other by work stealing, not by waking a pool from outside.
@@ -296,6 +253,7 @@ impl Learner {
                 let mut count = 0.0;
                 for _ in 0..h.epochs {
                     order.shuffle(&mut rng);
+                    let mut last_kl = 0.0;
                     for idx in order.chunks(mb_size) {
                         let mb = b.samples.select(idx);
                         let parts = minibatch_step(
@@ -304,6 +262,7 @@ impl Learner {
                             &mb,
                             &h.loss,
                             h.max_grad_norm,
+                            moving,
                         );
                         sum.loss += parts.loss;
                         sum.policy += parts.policy;
@@ -312,6 +271,10 @@ impl Learner {
                         sum.approx_kl += parts.approx_kl;
                         sum.clip_frac += parts.clip_frac;
                         count += 1.0;
+                        last_kl = parts.approx_kl;
+                    }
+                    if h.target_kl.is_some_and(|t| last_kl > t) {
+                        break;
                     }
                 }
                 (sum, count)
@@ -449,6 +412,92 @@ mod tests {
         for l in fresh(0.5).iter() {
             assert!((l.exp() - 0.5).abs() < 1e-15, "{l}");
         }
+    }
+
+    /// `updates` updates of the toy task from a fresh learner (seed 5).
+    fn toy_run(hyper: Hyper, updates: usize) -> (Learner, Learner) {
+        let before = Learner::new(4, 2, hyper.clone(), 5);
+        let mut learner = before.clone();
+        let mut envs = VecEnv::new((0..hyper.envs).map(|_| PointReach::new(30)).collect(), 1)
+            .expect("threads");
+        let mut state = learner.start(&mut envs).expect("start");
+        learner
+            .train(&mut envs, &mut state, updates, 10, |_| {})
+            .expect("train");
+        (before, learner)
+    }
+
+    #[test]
+    fn a_critic_warmup_keeps_the_policy_still_and_then_lets_it_learn() {
+        let hyper = Hyper {
+            critic_warmup: 2,
+            ..toy_hyper()
+        };
+        let (before, warm) = toy_run(hyper.clone(), 2);
+        assert_eq!(warm.net.actor, before.net.actor, "the actor moved");
+        assert_eq!(warm.net.log_std, before.net.log_std, "log σ moved");
+        assert_eq!(warm.adam_actor.t, 0, "the actor's optimiser stepped");
+        assert_ne!(warm.net.critic, before.net.critic, "the critic did not fit");
+        let (_, on) = toy_run(hyper, 3);
+        assert_ne!(
+            on.net.actor, before.net.actor,
+            "update 3 kept the actor still"
+        );
+        assert!(on.adam_actor.t > 0);
+    }
+
+    #[test]
+    fn a_fixed_sigma_stays_bit_for_bit_while_the_actor_learns() {
+        let hyper = Hyper {
+            learn_std: false,
+            init_std: 0.3,
+            ..toy_hyper()
+        };
+        let (before, after) = toy_run(hyper, 3);
+        assert_eq!(after.net.log_std, before.net.log_std);
+        assert_ne!(after.net.actor, before.net.actor);
+        let (_, learnt) = toy_run(
+            Hyper {
+                init_std: 0.3,
+                ..toy_hyper()
+            },
+            3,
+        );
+        assert_ne!(
+            learnt.net.log_std, before.net.log_std,
+            "σ is learnt by default"
+        );
+    }
+
+    #[test]
+    fn fixed_observation_statistics_stay_bit_for_bit() {
+        let hyper = Hyper {
+            learn_obs_norm: false,
+            ..toy_hyper()
+        };
+        let (before, after) = toy_run(hyper, 2);
+        assert_eq!(after.obs_norm, before.obs_norm);
+        let (_, learnt) = toy_run(toy_hyper(), 2);
+        assert_ne!(learnt.obs_norm, before.obs_norm, "learnt by default");
+    }
+
+    #[test]
+    fn a_target_kl_stops_an_updates_epochs_early() {
+        // The first update's first epoch already passes a tiny target, so
+        // its minibatch steps are one epoch's; without it, all ten.
+        let run = |target_kl| {
+            let (_, l) = toy_run(
+                Hyper {
+                    target_kl,
+                    ..toy_hyper()
+                },
+                1,
+            );
+            l.adam_actor.t
+        };
+        let mb = toy_hyper().minibatches as u64;
+        assert_eq!(run(None), 10 * mb);
+        assert_eq!(run(Some(1e-12)), mb);
     }
 
     #[test]

@@ -174,3 +174,42 @@ fn the_committed_reward_pays_the_scripted_expert_more_than_the_committed_policy(
         own(&trained)
     );
 }
+
+/// Why PPO leaves the expert's drive (docs/PPO.md, "Towards §5, session
+/// 31"): the learner maximises the discounted return, not the return an
+/// evaluation counts. With the committed reward (completion credit at full
+/// value) and PPO's γ 0.99 the committed policy's haste is worth more from
+/// the start than the scripted expert's drive, though its return is less;
+/// with the credit discounted at the learner's γ and γ = 0.999 (a horizon of
+/// 100 s, the course's scale) the expert's drive is worth more.
+#[test]
+fn the_learners_discount_values_haste_above_the_expert_until_it_spans_the_course() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models/policies/dynamic-safety.json");
+    let file = PolicyFile::load(&path).expect("the committed policy");
+    let committed: ExcavatorConfig = serde_json::from_value(file.env.clone()).expect("env");
+    let policy = file.policy().expect("policy");
+    let scorer = scorer();
+    let value = |env: &ExcavatorConfig, acting, gamma| {
+        episodes(Some(&policy), env, Some(&scorer), acting, 1, EVAL_SEED).expect("eval")[0]
+            .discounted_return(gamma)
+    };
+    let (expert, trained) = (Acting::Scripted(Style::Smooth), Acting::Mean);
+    let (e, t) = (
+        value(&committed, expert, 0.99),
+        value(&committed, trained, 0.99),
+    );
+    assert!(
+        t > e,
+        "γ 0.99, committed credit: policy {t:.1}, expert {e:.1}"
+    );
+    let matched = ExcavatorConfig {
+        credit_discount: 0.999,
+        ..committed.clone()
+    };
+    let (e, t) = (
+        value(&matched, expert, 0.999),
+        value(&matched, trained, 0.999),
+    );
+    assert!(e > t, "γ 0.999, credit 0.999: expert {e:.1}, policy {t:.1}");
+}
