@@ -188,6 +188,7 @@ fn main() {
                         &coefs,
                         0.5,
                         Moving::ALL,
+                        None,
                     );
                 })
             })

@@ -169,6 +169,11 @@ pub struct TrainArgs {
     /// approximate KL above this (CleanRL's `--target-kl`; off by default).
     #[arg(long, env = "EXCAVAL_PPO_TARGET_KL")]
     pub target_kl: Option<f64>,
+    /// β of a KL penalty that keeps the policy near the warm start's
+    /// source (the loss gains β × the mean KL; 0: none; needs
+    /// --warm-start).
+    #[arg(long, env = "EXCAVAL_PPO_ANCHOR_KL", default_value_t = 0.0)]
+    pub anchor_kl: f64,
     /// Threads stepping the environments and running the updates
     /// (default: one per core; the results do not depend on it).
     #[arg(long, env = "EXCAVAL_PPO_THREADS", default_value_t = 0)]
@@ -326,6 +331,7 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         critic_warmup: a.critic_warmup,
         learn_obs_norm: !a.fixed_obs_norm,
         target_kl: a.target_kl,
+        anchor_kl: a.anchor_kl,
         ..Default::default()
     };
     let threads = threads(a.threads);

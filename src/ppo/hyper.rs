@@ -63,6 +63,10 @@ pub struct Hyper {
     /// epoch, CleanRL's default) — a trust region for fine-tuning.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub target_kl: Option<f64>,
+    /// β of the KL penalty to the warm start's source policy
+    /// ([`super::anchor`]; 0: none). Needs a warm start.
+    #[serde(skip_serializing_if = "is_zero_f64")]
+    pub anchor_kl: f64,
     /// The loss coefficients.
     pub loss: LossCoefs,
 }
@@ -74,6 +78,9 @@ fn is_true(b: &bool) -> bool {
 }
 fn is_zero(n: &usize) -> bool {
     *n == 0
+}
+fn is_zero_f64(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Hyper {
@@ -87,6 +94,11 @@ impl Hyper {
         if self.target_kl.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
             return Err(PpoError::Config(
                 "the target KL must be a positive number".into(),
+            ));
+        }
+        if !(self.anchor_kl.is_finite() && self.anchor_kl >= 0.0) {
+            return Err(PpoError::Config(
+                "the anchor's KL coefficient must be a number ≥ 0".into(),
             ));
         }
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
@@ -125,6 +137,7 @@ impl Default for Hyper {
             critic_warmup: 0,
             learn_obs_norm: true,
             target_kl: None,
+            anchor_kl: 0.0,
             loss: LossCoefs {
                 clip: 0.2,
                 clip_value: true,
@@ -145,7 +158,13 @@ mod tests {
         // Checkpoints of runs that use neither option keep their bytes (the
         // committed policy's provenance records a checkpoint's SHA-256).
         let json = serde_json::to_string(&Hyper::default()).expect("json");
-        for field in ["learn_std", "critic_warmup", "learn_obs_norm", "target_kl"] {
+        for field in [
+            "learn_std",
+            "critic_warmup",
+            "learn_obs_norm",
+            "target_kl",
+            "anchor_kl",
+        ] {
             assert!(!json.contains(field), "{json}");
         }
         let set = Hyper {
@@ -153,6 +172,7 @@ mod tests {
             critic_warmup: 7,
             learn_obs_norm: false,
             target_kl: Some(0.01),
+            anchor_kl: 0.5,
             ..Hyper::default()
         };
         let back: Hyper =

@@ -9,7 +9,8 @@
 //!   them, the toy task;
 //! - [`excavator`]: the excavator task over `Sim` and the live
 //!   `ScoreStream`, with its [`settings`]; [`pilot`]: the same policy fed from `state` frames;
-//! - [`train`]: the PPO loop, [`hyper`] its hyperparameters, [`rollout`] its rollouts; [`run`](mod@run): a run's folder (log,
+//! - [`train`]: the PPO loop, [`hyper`] its hyperparameters, [`anchor`] a KL
+//!   penalty to a warm start's source, [`rollout`] its rollouts; [`run`](mod@run): a run's folder (log,
 //!   checkpoints, policy files); [`checkpoint`], [`onnx`]: the policy file
 //!   and its ONNX export; [`eval`], [`table5`]: evaluating policies and the
 //!   paper's Table 5; [`procedure`]: the committed policy's procedure;
@@ -17,6 +18,7 @@
 //!   warm start's source.
 
 pub mod adam;
+pub mod anchor;
 pub mod checkpoint;
 pub mod clone;
 pub mod elu;

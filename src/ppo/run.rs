@@ -225,6 +225,9 @@ impl Learner {
         l.net.actor = source.net.actor.clone();
         l.net.log_std = source.net.log_std.clone();
         l.obs_norm = source.obs_norm.clone();
+        if l.hyper.anchor_kl > 0.0 {
+            l.anchor = Some(source.net.actor.clone());
+        }
         Ok(l)
     }
 }
@@ -312,6 +315,11 @@ pub fn run(
             None,
         ),
     };
+    if config.hyper.anchor_kl > 0.0 && learner.anchor.is_none() {
+        return Err(PpoError::Config(
+            "--anchor-kl needs a warm start: the policy it keeps near".into(),
+        ));
+    }
     let total = total_updates(&config.hyper, config.total_steps);
     let log_path = config.out.join("log.csv");
     let fresh = learner.updates_done == 0 || !log_path.exists();

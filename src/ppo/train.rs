@@ -64,6 +64,10 @@ pub struct Learner {
     pub updates_done: usize,
     /// Environment steps done.
     pub global_step: u64,
+    /// The policy a KL penalty keeps this one near (`hyper.anchor_kl`; a
+    /// warm start's source actor), absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub anchor: Option<super::mlp::Mlp>,
 }
 
 /// SplitMix64: independent seeds from one.
@@ -98,7 +102,8 @@ impl Moving {
 /// its own optimiser (`adams`: actor, critic). A parameter kept still has
 /// its gradient zeroed before the clip, so it neither moves nor shrinks the
 /// others' steps; with the actor still its optimiser takes no step at all.
-/// Returns the loss figures.
+/// With `anchor` (a reference actor, β) the loss gains β × the mean KL from
+/// it ([`super::anchor`]). Returns the loss figures.
 pub fn minibatch_step(
     net: &mut ActorCritic,
     adams: [&mut Adam; 2],
@@ -106,8 +111,18 @@ pub fn minibatch_step(
     coefs: &LossCoefs,
     max_grad_norm: f64,
     moving: Moving,
+    anchor: Option<(&super::mlp::Mlp, f64)>,
 ) -> LossParts {
-    let (parts, mut grad) = net.loss_and_grad(mb, coefs);
+    let (mut parts, mut grad) = net.loss_and_grad(mb, coefs);
+    if let (Some((reference, beta)), true) = (anchor, moving.actor) {
+        let (kl, g) = super::anchor::kl_and_grad(&net.actor, reference, &net.log_std, &mb.obs);
+        parts.loss += beta * kl;
+        for (p, q) in grad.actor.params_mut().into_iter().zip(g.params()) {
+            for (a, b) in p.iter_mut().zip(q) {
+                *a += beta * b;
+            }
+        }
+    }
     if !moving.actor {
         grad.actor = grad.actor.zeros_like();
     }
@@ -156,6 +171,7 @@ impl Learner {
             seed,
             updates_done: 0,
             global_step: 0,
+            anchor: None,
         }
     }
 
@@ -248,6 +264,13 @@ impl Learner {
             let mut order: Vec<usize> = (0..batch).collect();
             // On the environments' threads: each minibatch's actor and
             // critic halves run side by side (ActorCritic::loss_and_grad).
+            // The reference is read while the networks are written: out of
+            // `self` for the update's epochs, back in after them.
+            let anchor_net = self.anchor.take();
+            let anchor = anchor_net
+                .as_ref()
+                .filter(|_| h.anchor_kl > 0.0)
+                .map(|a| (a, h.anchor_kl));
             let (sum, count) = envs.install(|| {
                 let mut sum = LossParts::default();
                 let mut count = 0.0;
@@ -263,6 +286,7 @@ impl Learner {
                             &h.loss,
                             h.max_grad_norm,
                             moving,
+                            anchor,
                         );
                         sum.loss += parts.loss;
                         sum.policy += parts.policy;
@@ -279,6 +303,7 @@ impl Learner {
                 }
                 (sum, count)
             });
+            self.anchor = anchor_net;
             let c = if count > 0.0 { count } else { 1.0 };
             let mean_loss = LossParts {
                 loss: sum.loss / c,
@@ -479,6 +504,42 @@ mod tests {
         assert_eq!(after.obs_norm, before.obs_norm);
         let (_, learnt) = toy_run(toy_hyper(), 2);
         assert_ne!(learnt.obs_norm, before.obs_norm, "learnt by default");
+    }
+
+    #[test]
+    fn an_anchor_keeps_the_actor_nearer_its_reference() {
+        // The same toy run from the same start, with and without a strong
+        // penalty to the starting actor: the penalised actor ends nearer.
+        let drift = |anchor_kl: f64| {
+            let hyper = Hyper {
+                anchor_kl,
+                ..toy_hyper()
+            };
+            let start = Learner::new(4, 2, hyper.clone(), 5);
+            let mut learner = start.clone();
+            learner.anchor = (anchor_kl > 0.0).then(|| start.net.actor.clone());
+            let mut envs = VecEnv::new((0..hyper.envs).map(|_| PointReach::new(30)).collect(), 1)
+                .expect("threads");
+            let mut state = learner.start(&mut envs).expect("start");
+            learner
+                .train(&mut envs, &mut state, 3, 10, |_| {})
+                .expect("train");
+            assert_eq!(
+                learner.anchor.is_some(),
+                anchor_kl > 0.0,
+                "the anchor is kept"
+            );
+            let (a, b) = (learner.net.actor.params(), start.net.actor.params());
+            a.iter()
+                .zip(&b)
+                .flat_map(|(p, q)| p.iter().zip(q.iter()).map(|(x, y)| (x - y) * (x - y)))
+                .sum::<f64>()
+        };
+        let (free, anchored) = (drift(0.0), drift(50.0));
+        assert!(
+            anchored < 0.5 * free,
+            "drift {anchored} anchored, {free} free"
+        );
     }
 
     #[test]

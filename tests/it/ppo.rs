@@ -613,3 +613,21 @@ fn the_gates_goal_rule_counts_the_sessions_own_gates_and_pays_each_once() {
     assert_eq!(report.goals as f64, report.gates_passed, "goals are gates");
     assert_eq!(bonuses, report.goals, "one bonus per gate");
 }
+
+#[test]
+fn an_anchor_without_a_warm_start_is_refused_before_training() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let hyper = Hyper {
+        anchor_kl: 1.0,
+        ..small_hyper()
+    };
+    let err = run(
+        &config(dir.path(), hyper, 128, 1),
+        Start::Fresh,
+        None,
+        |_, _| {},
+    )
+    .expect_err("refused");
+    assert!(err.to_string().contains("warm start"), "{err}");
+    assert!(!dir.path().join("log.csv").exists(), "nothing trained");
+}
