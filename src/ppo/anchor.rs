@@ -63,25 +63,11 @@ mod tests {
         }
         let (kl, grad) = kl_and_grad(&actor, &reference, &log_std, &x);
         assert!(kl > 0.0);
-        let analytic: Vec<f64> = grad.params().iter().flat_map(|p| p.to_vec()).collect();
-        let h = 1e-6;
-        let mut k = 0;
-        for t in 0..actor.params().len() {
-            for i in 0..actor.params()[t].len() {
-                let shifted = |delta: f64| {
-                    let mut m = actor.clone();
-                    m.params_mut()[t][i] += delta;
-                    kl_and_grad(&m, &reference, &log_std, &x).0
-                };
-                let numeric = (shifted(h) - shifted(-h)) / (2.0 * h);
-                assert!(
-                    (numeric - analytic[k]).abs() < 1e-6 * (1.0 + numeric.abs()),
-                    "parameter {k}: {numeric} vs {}",
-                    analytic[k]
-                );
-                k += 1;
-            }
-        }
-        assert_eq!(k, analytic.len());
+        crate::ppo::mlp::assert_parameter_gradient(
+            &actor,
+            &grad,
+            |m| kl_and_grad(m, &reference, &log_std, &x).0,
+            1e-6,
+        );
     }
 }

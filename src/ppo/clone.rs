@@ -233,26 +233,11 @@ mod tests {
         let x = DMatrix::from_fn(3, 4, |_, _| rng.random_range(-1.0..1.0));
         let a = DMatrix::from_fn(2, 4, |_, _| rng.random_range(-1.0..1.0));
         let (_, grad) = loss_and_grad(&actor, &x, &a);
-        let analytic: Vec<f64> = grad.params().iter().flat_map(|p| p.to_vec()).collect();
-        let h = 1e-6;
-        let mut k = 0;
-        let n_tensors = actor.params().len();
-        for t in 0..n_tensors {
-            for i in 0..actor.params()[t].len() {
-                let shifted = |delta: f64| {
-                    let mut m = actor.clone();
-                    m.params_mut()[t][i] += delta;
-                    loss_and_grad(&m, &x, &a).0
-                };
-                let numeric = (shifted(h) - shifted(-h)) / (2.0 * h);
-                assert!(
-                    (numeric - analytic[k]).abs() < 1e-7,
-                    "parameter {k}: {numeric} vs {}",
-                    analytic[k]
-                );
-                k += 1;
-            }
-        }
-        assert_eq!(k, analytic.len());
+        crate::ppo::mlp::assert_parameter_gradient(
+            &actor,
+            &grad,
+            |m| loss_and_grad(m, &x, &a).0,
+            1e-7,
+        );
     }
 }

@@ -214,6 +214,37 @@ impl Mlp {
     }
 }
 
+/// Test helper: `analytic` (a gradient of `loss` at `net`) against central
+/// finite differences on every parameter, each within `tol` × (1 + |value|).
+#[cfg(test)]
+pub(crate) fn assert_parameter_gradient(
+    net: &Mlp,
+    analytic: &MlpGrad,
+    loss: impl Fn(&Mlp) -> f64,
+    tol: f64,
+) {
+    let analytic: Vec<f64> = analytic.params().iter().flat_map(|p| p.to_vec()).collect();
+    let h = 1e-6;
+    let mut k = 0;
+    for t in 0..net.params().len() {
+        for i in 0..net.params()[t].len() {
+            let shifted = |delta: f64| {
+                let mut m = net.clone();
+                m.params_mut()[t][i] += delta;
+                loss(&m)
+            };
+            let numeric = (shifted(h) - shifted(-h)) / (2.0 * h);
+            assert!(
+                (numeric - analytic[k]).abs() < tol * (1.0 + numeric.abs()),
+                "parameter {k}: {numeric} vs {}",
+                analytic[k]
+            );
+            k += 1;
+        }
+    }
+    assert_eq!(k, analytic.len());
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
