@@ -56,6 +56,7 @@ pub fn episodes(
     for k in 0..episodes {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(k as u64));
         let mut obs = env.reset(k as u64)?;
+        let mut rewards = Vec::new();
         let mut operator = match acting {
             Acting::Scripted(style) => Some(ScriptedOperator::new(style, env.sim().course())),
             _ => None,
@@ -75,12 +76,16 @@ pub fn episodes(
                 }
             };
             let t = env.step(&action)?;
+            rewards.push(t.reward);
             obs = t.obs;
             if t.terminated || t.truncated {
                 break;
             }
         }
-        out.push(env.report());
+        out.push(EpisodeReport {
+            rewards,
+            ..env.report()
+        });
     }
     Ok(out)
 }

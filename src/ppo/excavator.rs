@@ -69,7 +69,9 @@ pub struct EpisodeReport {
     /// Sum of each reward part.
     pub returns: [f64; 3],
     /// The weighted reward of each action, in order (what the learner
-    /// sees; not serialised): [`EpisodeReport::discounted_return`].
+    /// sees; not serialised), recorded by [`super::eval::episodes`] (the
+    /// environment keeps none: its step is training's hot path):
+    /// [`EpisodeReport::discounted_return`].
     #[serde(skip)]
     pub rewards: Vec<f64>,
 }
@@ -114,7 +116,6 @@ pub struct ExcavatorEnv {
     t0: f64,
     scores: (f64, f64, usize),
     returns: [f64; 3],
-    rewards: Vec<f64>,
 }
 
 impl ExcavatorEnv {
@@ -143,7 +144,6 @@ impl ExcavatorEnv {
             t0: 0.0,
             scores: (0.0, 0.0, 0),
             returns: [0.0; 3],
-            rewards: Vec::new(),
         })
     }
 
@@ -402,7 +402,7 @@ impl ExcavatorEnv {
             dynamic_score: mean(d),
             safety_score: mean(s),
             returns: self.returns,
-            rewards: self.rewards.clone(),
+            rewards: Vec::new(),
         }
     }
 }
@@ -436,7 +436,6 @@ impl Env for ExcavatorEnv {
         self.steps = 0;
         self.scores = (0.0, 0.0, 0);
         self.returns = [0.0; 3];
-        self.rewards.clear();
         self.t0 = self.sim.output().time;
         self.prev = self.points();
         Ok(self.observation())
@@ -487,7 +486,6 @@ impl Env for ExcavatorEnv {
         for (r, p) in self.returns.iter_mut().zip(&parts) {
             *r += p;
         }
-        self.rewards.push(reward);
         let terminated = completed || self.sim.output().done;
         Ok(Transition {
             obs: self.observation(),

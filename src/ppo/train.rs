@@ -264,10 +264,8 @@ impl Learner {
             let mut order: Vec<usize> = (0..batch).collect();
             // On the environments' threads: each minibatch's actor and
             // critic halves run side by side (ActorCritic::loss_and_grad).
-            // The reference is read while the networks are written: out of
-            // `self` for the update's epochs, back in after them.
-            let anchor_net = self.anchor.take();
-            let anchor = anchor_net
+            let anchor = self
+                .anchor
                 .as_ref()
                 .filter(|_| h.anchor_kl > 0.0)
                 .map(|a| (a, h.anchor_kl));
@@ -303,7 +301,6 @@ impl Learner {
                 }
                 (sum, count)
             });
-            self.anchor = anchor_net;
             let c = if count > 0.0 { count } else { 1.0 };
             let mean_loss = LossParts {
                 loss: sum.loss / c,
@@ -439,9 +436,11 @@ mod tests {
         }
     }
 
-    /// `updates` updates of the toy task from a fresh learner (seed 5).
+    /// `updates` updates of the toy task from a fresh learner (seed 5),
+    /// anchored to its starting actor when `hyper.anchor_kl` > 0.
     fn toy_run(hyper: Hyper, updates: usize) -> (Learner, Learner) {
-        let before = Learner::new(4, 2, hyper.clone(), 5);
+        let mut before = Learner::new(4, 2, hyper.clone(), 5);
+        before.anchor = (hyper.anchor_kl > 0.0).then(|| before.net.actor.clone());
         let mut learner = before.clone();
         let mut envs = VecEnv::new((0..hyper.envs).map(|_| PointReach::new(30)).collect(), 1)
             .expect("threads");
@@ -515,15 +514,7 @@ mod tests {
                 anchor_kl,
                 ..toy_hyper()
             };
-            let start = Learner::new(4, 2, hyper.clone(), 5);
-            let mut learner = start.clone();
-            learner.anchor = (anchor_kl > 0.0).then(|| start.net.actor.clone());
-            let mut envs = VecEnv::new((0..hyper.envs).map(|_| PointReach::new(30)).collect(), 1)
-                .expect("threads");
-            let mut state = learner.start(&mut envs).expect("start");
-            learner
-                .train(&mut envs, &mut state, 3, 10, |_| {})
-                .expect("train");
+            let (start, learner) = toy_run(hyper, 3);
             assert_eq!(
                 learner.anchor.is_some(),
                 anchor_kl > 0.0,

@@ -8,7 +8,7 @@ use excaval::operators::Style;
 use excaval::ppo::eval::{episodes, summarise, Acting};
 use excaval::ppo::excavator::{ExcavatorConfig, RewardMode};
 use excaval::ppo::procedure::{best_policy, run_procedure, ProcedureConfig, EVAL_SEED};
-use excaval::ppo::{Hyper, PolicyFile};
+use excaval::ppo::{Hyper, Policy, PolicyFile};
 
 use crate::common::{excaval, scorer, succeeded};
 
@@ -125,6 +125,17 @@ fn ppo_best_writes_the_kept_policy_and_its_onnx() {
     );
 }
 
+/// The committed dynamic+safety policy and the environment it trained in.
+fn committed_policy() -> (Policy, ExcavatorConfig) {
+    let file = PolicyFile::load(&committed_policy_path()).expect("the committed policy");
+    let env = serde_json::from_value(file.env.clone()).expect("env");
+    (file.policy().expect("policy"), env)
+}
+
+fn committed_policy_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/policies/dynamic-safety.json")
+}
+
 /// The committed policy's reward pays an expert's drive more than the
 /// committed policy's: the named `smooth` operator, driving the policy's own
 /// environment (gates rule, 1,133 rpm) from the course's beginning,
@@ -136,11 +147,7 @@ fn ppo_best_writes_the_kept_policy_and_its_onnx() {
 /// "Towards §5, session 30").
 #[test]
 fn the_committed_reward_pays_the_scripted_expert_more_than_the_committed_policy() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("models/policies/dynamic-safety.json");
-    let file = PolicyFile::load(&path).expect("the committed policy");
-    let env: ExcavatorConfig = serde_json::from_value(file.env.clone()).expect("env");
-    let policy = file.policy().expect("policy");
+    let (policy, env) = committed_policy();
     let scorer = scorer();
     let run = |acting| {
         summarise(
@@ -184,11 +191,7 @@ fn the_committed_reward_pays_the_scripted_expert_more_than_the_committed_policy(
 /// 100 s, the course's scale) the expert's drive is worth more.
 #[test]
 fn the_learners_discount_values_haste_above_the_expert_until_it_spans_the_course() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("models/policies/dynamic-safety.json");
-    let file = PolicyFile::load(&path).expect("the committed policy");
-    let committed: ExcavatorConfig = serde_json::from_value(file.env.clone()).expect("env");
-    let policy = file.policy().expect("policy");
+    let (policy, committed) = committed_policy();
     let scorer = scorer();
     let value = |env: &ExcavatorConfig, acting, gamma| {
         episodes(Some(&policy), env, Some(&scorer), acting, 1, EVAL_SEED).expect("eval")[0]
@@ -212,4 +215,46 @@ fn the_learners_discount_values_haste_above_the_expert_until_it_spans_the_course
         value(&matched, trained, 0.999),
     );
     assert!(e > t, "γ 0.999, credit 0.999: expert {e:.1}, policy {t:.1}");
+}
+
+/// `ppo eval --gamma` reports, per discount, the mean of each episode's
+/// discounted return; at γ 1 it is the weighted sum of the parts' returns
+/// the same command reports, and a discount outside (0, 1] is refused.
+#[test]
+fn ppo_eval_reports_discounted_returns_that_sum_to_the_return_at_gamma_one() {
+    let path = committed_policy_path();
+    let (_, env) = committed_policy();
+    let path = path.to_str().expect("utf-8");
+    let o = excaval(&[
+        "ppo",
+        "eval",
+        path,
+        "--episodes",
+        "1",
+        "--mean",
+        "--json",
+        "--gamma",
+        "0.99,1",
+    ]);
+    succeeded(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let d = v["discounted_returns"]
+        .as_array()
+        .expect("discounted returns");
+    let at = |k: usize| d[k]["mean"].as_f64().expect("a mean");
+    let returns: Vec<f64> = serde_json::from_value(v["mean"]["returns"].clone()).expect("returns");
+    let weighted: f64 = returns
+        .iter()
+        .zip(env.effective_weights())
+        .map(|(r, w)| r * w)
+        .sum();
+    assert!(
+        (at(1) - weighted).abs() < 1e-6 * weighted.abs(),
+        "{} vs {weighted}",
+        at(1)
+    );
+    assert!(at(0) < at(1), "discounting a positive reward lowers it");
+    let bad = excaval(&["ppo", "eval", path, "--episodes", "1", "--gamma", "1.5"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--gamma"));
 }
