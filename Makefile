@@ -11,7 +11,7 @@ ORT_LIB     := $(ORT_DIR)/lib/libonnxruntime.so
 PYTHON      ?= python3
 CARGO       ?= cargo
 
-.PHONY: all setup serve simulate models heldout fidelity table5 policy regenerate bench-scorer bench-ppo test test-models test-rust test-browser lint fmt bench load clean
+.PHONY: all setup serve simulate models heldout fidelity table5 policy policy-guided regenerate bench-scorer bench-ppo test test-models test-rust test-browser lint fmt bench load clean
 
 all: test
 
@@ -122,16 +122,25 @@ policy: setup
 	$(CARGO) build --release
 	./target/release/excaval ppo best --seeds 5 --steps 1000000 --goal-rule gates --goal-bonus 10 --completion-credit --engine-speed 1133 --observation goal --max-steps 3000 --start-along 0.5 --runs target/best --out models/policies/dynamic-safety.json
 
+# The guided procedure (docs/PPO.md, "The pacing guide"; #11 §5): per seed
+# the expert cloned with the pacing guide, then task and dynamic+safety
+# fine-tuned from it; docs/GUIDED.md and the kept policy
+# models/policies/dynamic-safety-guided.json. It records the scorer's
+# fingerprint too.
+policy-guided: setup
+	$(CARGO) build --release
+	./target/release/excaval ppo guided --seeds 5 --steps 1000000 --episodes 5 --goal-rule gates --goal-bonus 10 --completion-credit --credit-discount 0.999 --engine-speed 1133 --observation ghost --max-steps 3000 --start-along 0.5 --runs target/guided
+
 # Everything a change of the simulator or the population moves, in order:
 # the scorer's models, its two evaluation reports (the synthetic test split;
 # the real file where present, reported only, nothing chosen on it), the
-# fidelity report, Table 5 and the committed policy.
+# fidelity report, Table 5 and the committed policies.
 regenerate: models
 	./target/release/excaval evaluate --report models/evaluation-rust
 	@if [ -f "$(REAL_VORTEX)" ]; then \
 		./target/release/excaval evaluate --data $(REAL_VORTEX) --report models/vortex-evaluation; \
 	else echo "$(REAL_VORTEX) not present: models/vortex-evaluation not regenerated"; fi
-	$(MAKE) fidelity table5 policy
+	$(MAKE) fidelity table5 policy policy-guided
 
 # The pipeline's own checks (installs the venv, PyTorch included, when
 # missing): lint, formatting, types (mypy --strict), then its tests on a tiny

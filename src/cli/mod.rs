@@ -8,6 +8,7 @@ mod export;
 mod fidelity;
 mod import;
 mod ppo;
+mod ppo_guided;
 mod ppo_runs;
 mod progress;
 mod rubric_check;

@@ -27,6 +27,12 @@ pub enum PpoCommand {
     /// Clone a scripted operator's driving into a policy (behaviour
     /// cloning), written as a run folder that `train --warm-start` reads.
     Clone(super::ppo_runs::CloneArgs),
+    /// The guided procedure: on each seed the expert cloned with the
+    /// pacing guide (`--observation ghost`), then `task` and
+    /// dynamic+safety fine-tuned from that clone; every policy evaluated,
+    /// the report written to --report and the dynamic+safety policy with
+    /// the highest return on its own reward to --out (JSON and ONNX).
+    Guided(super::ppo_guided::GuidedArgs),
     /// Write a policy file's ONNX export (normalisation inside; inputs
     /// `obs`, outputs `action` and `value`).
     Export(ExportArgs),
@@ -239,6 +245,7 @@ pub fn ppo(cmd: PpoCommand) -> anyhow::Result<()> {
         PpoCommand::Table5(a) => super::ppo_runs::table5(a),
         PpoCommand::Best(a) => super::ppo_runs::best(a),
         PpoCommand::Clone(a) => super::ppo_runs::clone(a),
+        PpoCommand::Guided(a) => super::ppo_guided::guided(a),
         PpoCommand::Export(a) => {
             let file = excaval::ppo::PolicyFile::load(&a.policy)?;
             excaval::ppo::onnx::save_policy_onnx(&file, &a.out)?;

@@ -167,4 +167,40 @@ mod tests {
             + m.environment_collisions;
         assert_eq!(infractions, 0.0, "{m:?}");
     }
+
+    /// The committed guided policy (`ppo guided`, the `ghost` observation)
+    /// drives its course to the end as a live pilot, with no infraction:
+    /// the pilot's pacing guide (started when the engine is up, told of
+    /// the session's restarts) is the one it trained with.
+    #[test]
+    fn the_committed_guided_policy_completes_its_course_cleanly_as_a_pilot() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models/policies/dynamic-safety-guided.json");
+        let file = crate::ppo::PolicyFile::load(&path).expect("the committed guided policy");
+        let offered = OfferedPolicy::new("dynamic-safety-guided", file).expect("it can pilot");
+        assert_eq!(
+            offered.config.observation,
+            crate::ppo::excavator::ObsKind::Ghost
+        );
+        let mut sim = Sim::new(SimConfig::default(), offered.config.course_seed).expect("sim");
+        let mut ap =
+            Autopilot::new(&offered, sim.course().clone(), sim.config().dt).expect("pilot");
+        while !ap.done(sim.output().time) && !sim.output().done {
+            let sp = ap.setpoints(sim.output());
+            sim.step(&sp);
+        }
+        assert_eq!(
+            sim.next_gate(),
+            sim.course().gates.len(),
+            "the course completed"
+        );
+        let m = &sim.output().metrics;
+        let infractions = m.poles_touched
+            + m.poles_fell
+            + m.balls_knocked
+            + m.equipment_collisions
+            + m.environment_collisions;
+        assert_eq!(infractions, 0.0, "{m:?}");
+        assert_eq!(m.arc_restarts, 0.0);
+    }
 }

@@ -195,6 +195,14 @@ impl ScriptedOperator {
         &self.profile
     }
 
+    /// Where the operator means the teeth to be now, world, m: the carrot
+    /// moving along its plan at its pace (held while the machine lags more
+    /// than 1.5 m behind); `None` before it has taken the sticks.
+    pub fn carrot(&self) -> Option<[f64; 3]> {
+        self.carrot
+            .map(|c| [c.r * c.phi.cos(), c.r * c.phi.sin(), c.z])
+    }
+
     /// Advance the carrot by `dt` along the plan.
     fn advance(&mut self, current: Waypoint, dt: f64) -> Waypoint {
         if self.carrot.is_none() {

@@ -19,7 +19,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::adam::Adam;
 use super::env::Env;
-use super::excavator::{ExcavatorConfig, ExcavatorEnv, RewardMode};
+use super::excavator::{ExcavatorConfig, ExcavatorEnv, ObsKind, RewardMode};
 use super::mlp::rand_distr_standard_normal::StandardNormal;
 use super::mlp::{Mlp, MlpGrad};
 use super::run::{write_policy_folder, Checkpoint, TrainConfig};
@@ -76,6 +76,12 @@ pub fn demonstrations(c: &CloneConfig) -> Result<Demonstrations, PpoError> {
         reward: RewardMode::Task,
         ..c.env.clone()
     };
+    if env_config.observation == ObsKind::Ghost && c.operator != Style::Smooth {
+        return Err(PpoError::Config(format!(
+            "the `ghost` observation shows the expert's (`smooth`'s) carrot; a clone of `{}` would learn labels the guide does not show",
+            c.operator.name()
+        )));
+    }
     let mut env = ExcavatorEnv::new(env_config, None)?;
     let period = env.action_period();
     let mut rng = ChaCha8Rng::seed_from_u64(c.seed ^ 0x00c1_0e00);
@@ -85,8 +91,18 @@ pub fn demonstrations(c: &CloneConfig) -> Result<Demonstrations, PpoError> {
         let mut operator = ScriptedOperator::new(c.operator, env.sim().course());
         let mut moved = false;
         loop {
-            let sp = operator.act(&Observation::of(env.sim()), period);
-            let action: Vec<f64> = sp.as_array().map(|v| v.clamp(-1.0, 1.0)).to_vec();
+            // With the pacing guide in the observation the guide's own
+            // operator is the one cloned: its labels and the carrot the
+            // observation shows are one operator's, also from a start
+            // along the course (where a fresh operator would plan the
+            // course from its first arc).
+            let action: Vec<f64> = match env.ghost_action() {
+                Some(a) => a.to_vec(),
+                None => {
+                    let sp = operator.act(&Observation::of(env.sim()), period);
+                    sp.as_array().map(|v| v.clamp(-1.0, 1.0)).to_vec()
+                }
+            };
             moved |= action.iter().any(|v| *v != 0.0);
             let executed: Vec<f64> = if episode == 0 {
                 action.clone()

@@ -24,6 +24,7 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use super::env::{Env, Transition};
+use super::ghost::{expert, Ghost};
 pub use super::observe::GoalRule;
 pub use super::observe::ObsKind;
 use super::observe::{dist, next_gate_centre, observation, tracked_points, GoalTracker, ObsInput};
@@ -31,7 +32,7 @@ pub use super::settings::{
     dense_dynamic, dense_reward, ExcavatorConfig, LearnedReward, RewardMode, START_SPACING,
 };
 use super::PpoError;
-use crate::operators::{ScriptedOperator, SkillProfile};
+use crate::operators::Observation;
 use crate::score::{ScoreStream, Scorer};
 use crate::sim::{Setpoints, Sim, SimConfig, Snapshot};
 
@@ -96,6 +97,8 @@ struct Start {
     stream: Option<ScoreStream>,
     learned: [f64; 2],
     goals_reached: usize,
+    /// The pacing guide at this moment (`ghost` observation).
+    ghost: Option<Ghost>,
 }
 
 /// The excavator environment.
@@ -110,6 +113,9 @@ pub struct ExcavatorEnv {
     stream: Option<ScoreStream>,
     scorer: Option<Scorer>,
     goals: GoalTracker,
+    /// The `ghost` observation's pacing guide, acting on every
+    /// observation ([`Ghost`]).
+    ghost: Option<Ghost>,
     steps: usize,
     learned: [f64; 2],
     prev: [[f64; 3]; 3],
@@ -138,6 +144,7 @@ impl ExcavatorEnv {
             stream: None,
             scorer,
             goals: GoalTracker::default(),
+            ghost: None,
             steps: 0,
             learned: [0.0; 2],
             prev: [[0.0; 3]; 3],
@@ -229,13 +236,34 @@ impl ExcavatorEnv {
     }
 
     /// The state to keep as a start.
-    fn start_here(&self, goals_reached: usize) -> Start {
+    fn start_here(&self, goals_reached: usize, ghost: Option<Ghost>) -> Start {
         Start {
             sim: self.sim.snapshot(),
             stream: self.stream.clone(),
             learned: self.learned,
             goals_reached,
+            ghost,
         }
+    }
+
+    /// The scripted expert at this run's dial ([`expert`]).
+    fn expert(&self) -> crate::operators::ScriptedOperator {
+        let dial = self.sim.output().metrics.engine_speed_setting;
+        expert(self.sim.course(), dial)
+    }
+
+    /// Let the pacing guide act on the current state (`ghost` only).
+    fn move_ghost(&mut self) {
+        let period = self.action_period();
+        if let Some(ghost) = self.ghost.as_mut() {
+            ghost.act(&Observation::of(&self.sim), period);
+        }
+    }
+
+    /// What the pacing guide's operator would do now, clipped to [−1, 1]
+    /// (`ghost` observation only): the label a clone of it learns.
+    pub fn ghost_action(&self) -> Option<[f64; 4]> {
+        self.ghost.as_ref().map(Ghost::action)
     }
 
     /// From the warm-up on, let the scripted expert (`smooth` at this run's
@@ -243,11 +271,7 @@ impl ExcavatorEnv {
     /// keep a start every [`START_SPACING`] s until it has passed the last
     /// gate (or the session ends, or it gives up).
     fn expert_starts(&mut self) -> Result<Vec<Start>, PpoError> {
-        let profile = SkillProfile {
-            engine_speed: self.sim.output().metrics.engine_speed_setting,
-            ..SkillProfile::expert()
-        };
-        let mut expert = ScriptedOperator::with_profile(profile, self.sim.course(), 0);
+        let mut expert = self.expert();
         let mut goals = GoalTracker::default();
         let mut starts = Vec::new();
         let mut next = self.sim.output().time + START_SPACING;
@@ -267,7 +291,9 @@ impl ExcavatorEnv {
                 self.config.goal_radius,
             );
             if self.sim.output().time >= next {
-                starts.push(self.start_here(goals.reached));
+                let ghost =
+                    (self.config.observation == ObsKind::Ghost).then(|| Ghost::new(expert.clone()));
+                starts.push(self.start_here(goals.reached, ghost));
                 next += START_SPACING;
             }
         }
@@ -286,7 +312,8 @@ impl ExcavatorEnv {
             .map_err(|e| PpoError::Env(e.to_string()))?;
         self.scores = (0.0, 0.0, 0);
         self.warm_up()?;
-        let mut starts = vec![self.start_here(0)];
+        let ghost = (self.config.observation == ObsKind::Ghost).then(|| Ghost::new(self.expert()));
+        let mut starts = vec![self.start_here(0, ghost)];
         if self.config.start_along > 0.0 {
             starts.extend(self.expert_starts()?);
         }
@@ -345,6 +372,7 @@ impl ExcavatorEnv {
                 prev: self.prev,
                 dt: self.action_period(),
                 goal: self.goal(),
+                ghost: self.ghost.as_ref().map_or(o.tip, |g| g.position(o.tip)),
             },
         )
     }
@@ -409,10 +437,7 @@ impl ExcavatorEnv {
 
 impl Env for ExcavatorEnv {
     fn obs_dim(&self) -> usize {
-        match self.config.observation {
-            ObsKind::Paper => 19,
-            ObsKind::Goal => 22,
-        }
+        self.config.observation.width()
     }
 
     fn act_dim(&self) -> usize {
@@ -433,11 +458,13 @@ impl Env for ExcavatorEnv {
         self.goals = GoalTracker {
             reached: start.goals_reached,
         };
+        self.ghost = start.ghost.clone();
         self.steps = 0;
         self.scores = (0.0, 0.0, 0);
         self.returns = [0.0; 3];
         self.t0 = self.sim.output().time;
         self.prev = self.points();
+        self.move_ghost();
         Ok(self.observation())
     }
 
@@ -487,6 +514,7 @@ impl Env for ExcavatorEnv {
             *r += p;
         }
         let terminated = completed || self.sim.output().done;
+        self.move_ghost();
         Ok(Transition {
             obs: self.observation(),
             reward,
@@ -498,98 +526,5 @@ impl Env for ExcavatorEnv {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn along(share: f64) -> ExcavatorEnv {
-        let config = ExcavatorConfig {
-            goal_rule: GoalRule::Gates,
-            max_steps: 5,
-            start_along: share,
-            ..ExcavatorConfig::default()
-        };
-        ExcavatorEnv::new(config, None).expect("environment")
-    }
-
-    #[test]
-    fn starts_along_the_course_follow_the_experts_drive_and_the_reset_seed() {
-        let mut env = along(1.0);
-        let first = env.reset(0).expect("reset");
-        let gates = env.sim().course().gates.len();
-        // The expert drove the whole course: a start every 5 s of it, the
-        // last one past the course's second-to-last gate.
-        assert!(env.starts.len() > 20, "{} starts", env.starts.len());
-        let last = env.starts.last().map(|s| s.sim.clone());
-        let mut probe = env.sim().clone();
-        probe.restore(&last.expect("a start"));
-        assert!(probe.next_gate() >= gates - 1, "{}", probe.next_gate());
-        // Each seed draws its start: the same seed the same state bit for
-        // bit, different seeds different places along the course.
-        let mut next_gates = std::collections::BTreeSet::new();
-        for seed in 0..24 {
-            env.reset(seed).expect("reset");
-            next_gates.insert(env.sim().next_gate());
-        }
-        assert!(next_gates.len() >= 4, "{next_gates:?}");
-        assert_eq!(env.reset(0).expect("reset"), first);
-        // Off (the paper's), every episode starts at the beginning.
-        let mut paper = along(0.0);
-        let begin = paper.reset(0).expect("reset");
-        for seed in 0..8 {
-            assert_eq!(paper.reset(seed).expect("reset"), begin);
-            assert_eq!(paper.sim().next_gate(), 0);
-        }
-        assert_eq!(paper.starts.len(), 1, "no expert drive when off");
-    }
-
-    #[test]
-    fn shared_starts_are_the_ones_each_environment_would_build_bit_for_bit() {
-        let mut own = along(0.5);
-        let (mut first, mut second) = (along(0.5), along(0.5));
-        first.share_starts([&mut second]).expect("share");
-        assert!(Arc::ptr_eq(&first.starts, &second.starts), "one copy");
-        let mut other = along(0.0);
-        first.share_starts([&mut other]).expect("share");
-        assert_eq!(other.starts.len(), 0, "other settings build their own");
-        let mut along = 0;
-        for seed in 0..6 {
-            let a = own.reset(seed).expect("reset");
-            let b = second.reset(seed).expect("reset");
-            assert_eq!(a, b, "seed {seed}");
-            along += usize::from(own.sim().next_gate() > 0);
-            let step = [0.3, -0.5, 0.8, -0.2];
-            let (ta, tb) = (own.step(&step), second.step(&step));
-            assert_eq!(ta.expect("step"), tb.expect("step"), "seed {seed}");
-        }
-        assert_eq!(own.starts.len(), second.starts.len());
-        assert!(along > 0, "some seeds start along the course");
-    }
-
-    #[test]
-    fn evaluation_starts_at_the_beginning_whatever_the_policy_trained_from() {
-        let config = along(1.0).config().clone();
-        let mut env = along(1.0);
-        let mut passed_at_start = 0;
-        for seed in 0..4 {
-            env.reset(seed).expect("reset");
-            passed_at_start += env.gates_passed();
-        }
-        assert!(
-            passed_at_start > 0,
-            "the training starts are along the course"
-        );
-        let reports = super::super::eval::episodes(
-            None,
-            &config,
-            None,
-            super::super::eval::Acting::Random,
-            4,
-            0,
-        )
-        .expect("episodes");
-        for r in reports {
-            assert_eq!(r.gates_passed, 0.0);
-            assert!(r.time <= 0.5 + 1e-9, "{}", r.time);
-        }
-    }
-}
+#[path = "excavator_tests.rs"]
+mod tests;

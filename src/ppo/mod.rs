@@ -25,6 +25,8 @@ pub mod elu;
 pub mod env;
 pub mod eval;
 pub mod excavator;
+pub mod ghost;
+pub mod guided;
 pub mod hyper;
 pub mod matmul;
 pub mod mlp;

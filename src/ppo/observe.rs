@@ -18,9 +18,27 @@ pub enum ObsKind {
     Paper,
     /// `paper` and the goal relative to the teeth, world, m (22).
     Goal,
+    /// `goal` and the pacing guide relative to the teeth, world, m (25):
+    /// where the scripted expert riding along would have the teeth now
+    /// ([`crate::operators::ScriptedOperator::carrot`]; the teeth
+    /// themselves until it takes the sticks) — the ghost of a racing
+    /// game's time trial, shown to the policy (docs/PPO.md, "The pacing
+    /// guide").
+    Ghost,
 }
 
-crate::choices::named_choices!(ObsKind { Paper => "paper", Goal => "goal" });
+crate::choices::named_choices!(ObsKind { Paper => "paper", Goal => "goal", Ghost => "ghost" });
+
+impl ObsKind {
+    /// The observation's width.
+    pub fn width(self) -> usize {
+        match self {
+            ObsKind::Paper => 19,
+            ObsKind::Goal => 22,
+            ObsKind::Ghost => 25,
+        }
+    }
+}
 
 /// When a goal counts as reached.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -89,13 +107,15 @@ pub struct ObsInput<'a> {
     pub dt: f64,
     /// The current goal, world, m.
     pub goal: [f64; 3],
+    /// The pacing guide, world, m (read by `ghost` only).
+    pub ghost: [f64; 3],
 }
 
 /// The observation vector of `kind` ([`ObsKind`] says what is in it). The
 /// one function for training, evaluation and driving a live session.
 pub fn observation(kind: ObsKind, o: &ObsInput<'_>) -> Vec<f64> {
     let now = tracked_points(o.bodies, o.tip);
-    let mut v = Vec::with_capacity(22);
+    let mut v = Vec::with_capacity(kind.width());
     v.extend_from_slice(&body_position(o.bodies, BodyId::House));
     for p in &now {
         v.extend_from_slice(p);
@@ -105,8 +125,11 @@ pub fn observation(kind: ObsKind, o: &ObsInput<'_>) -> Vec<f64> {
     for (p, q) in now.iter().zip(&o.prev) {
         v.push(dist(p, q) / dt);
     }
-    if kind == ObsKind::Goal {
+    if matches!(kind, ObsKind::Goal | ObsKind::Ghost) {
         v.extend((0..3).map(|k| o.goal[k] - o.tip[k]));
+    }
+    if kind == ObsKind::Ghost {
+        v.extend((0..3).map(|k| o.ghost[k] - o.tip[k]));
     }
     v
 }

@@ -6,10 +6,12 @@
 
 use super::checkpoint::{Policy, PolicyFile};
 use super::excavator::ExcavatorConfig;
+use super::ghost::{expert, Ghost};
 use super::observe::{
-    next_gate_centre, observation, tracked_points, GoalRule, GoalTracker, ObsInput,
+    next_gate_centre, observation, tracked_points, GoalRule, GoalTracker, ObsInput, ObsKind,
 };
 use super::PpoError;
+use crate::operators::Observation;
 use crate::sim::{BodyPose, Course, ExerciseEvent, JointState, Setpoints};
 
 /// The policy and where its episode stands.
@@ -25,6 +27,11 @@ pub struct PolicyPilot {
     next_gate: usize,
     /// The `gates` rule's: which gates the session has passed.
     met: Vec<bool>,
+    /// The `ghost` observation's pacing guide, from the moment the engine
+    /// is up (as training's warm-up ends).
+    ghost: Option<Ghost>,
+    /// Arc restarts the session's events have told of.
+    restarts: f64,
     /// Tracked points and time at the last action.
     last: Option<([[f64; 3]; 3], f64)>,
     actions: usize,
@@ -47,6 +54,7 @@ impl PolicyPilot {
                 prev: [[0.0; 3]; 3],
                 dt: 1.0,
                 goal: [0.0; 3],
+                ghost: [0.0; 3],
             },
         )
         .len();
@@ -71,6 +79,8 @@ impl PolicyPilot {
             course,
             goals: GoalTracker::default(),
             next_gate: 0,
+            ghost: None,
+            restarts: 0.0,
             last: None,
             actions: 0,
             running: false,
@@ -106,6 +116,7 @@ impl PolicyPilot {
             }
             ExerciseEvent::ArcRestarted { arc, .. } => {
                 self.next_gate = self.course.arc_gates(arc).start;
+                self.restarts += 1.0;
             }
             _ => {}
         }
@@ -150,6 +161,9 @@ impl PolicyPilot {
         if !self.running {
             if engine_rpm >= 0.98 * setting && time >= 1.0 {
                 self.running = true;
+                if self.config.observation == ObsKind::Ghost {
+                    self.ghost = Some(Ghost::new(expert(&self.course, setting)));
+                }
             } else {
                 return Some(Setpoints::new([0.0; 4]).with_engine_speed(setting));
             }
@@ -167,6 +181,23 @@ impl PolicyPilot {
             self.goals
                 .update(&self.course, &tip, self.config.goal_radius);
         }
+        let next_gate = self.next_gate;
+        let restarts = self.restarts;
+        let ghost = self.ghost.as_mut().map(|g| {
+            g.act(
+                &Observation {
+                    course: &self.course,
+                    time,
+                    joints,
+                    tip,
+                    next_gate,
+                    restarts,
+                    engine_rpm,
+                },
+                time - at,
+            );
+            g.position(tip)
+        });
         let obs = observation(
             self.config.observation,
             &ObsInput {
@@ -176,11 +207,17 @@ impl PolicyPilot {
                 prev,
                 dt: time - at,
                 goal: self.goal(),
+                ghost: ghost.unwrap_or(tip),
             },
         );
         self.last = Some((now, time));
         self.actions += 1;
         Some(Setpoints::new(self.policy_action(&obs)))
+    }
+
+    #[cfg(test)]
+    fn tip_seen(&self) -> [f64; 3] {
+        self.last.map_or([0.0; 3], |(points, _)| points[2])
     }
 
     fn policy_action(&self, obs: &[f64]) -> [f64; 4] {
@@ -253,5 +290,47 @@ mod tests {
         let first = p.goal();
         p.on_exercise_event(&ExerciseEvent::GatePassed { gate: 0 });
         assert_eq!((p.goal(), p.goals()), (first, 0));
+    }
+
+    #[test]
+    fn a_ghost_pilot_runs_the_guide_once_the_engine_is_up_and_counts_restarts() {
+        let hyper = Hyper {
+            hidden: vec![4],
+            ..Hyper::default()
+        };
+        let env = ExcavatorConfig {
+            goal_rule: GoalRule::Gates,
+            observation: ObsKind::Ghost,
+            engine_speed: 1_133.0,
+            ..ExcavatorConfig::default()
+        };
+        let file = |width| {
+            PolicyFile::from_learner(
+                &Learner::new(width, 4, hyper.clone(), 1),
+                serde_json::to_value(&env).expect("json"),
+            )
+        };
+        assert!(PolicyPilot::check(&file(22)).is_err(), "a guide is 3 more");
+        let mut sim = crate::sim::Sim::new(crate::sim::SimConfig::default(), 1).expect("sim");
+        let mut p = PolicyPilot::new(&file(25), sim.course().clone()).expect("a pilot");
+        let mut driver =
+            crate::operators::ScriptedOperator::new(crate::operators::Style::Smooth, sim.course());
+        for _ in 0..600 {
+            let o = sim.output();
+            p.on_state(o.time, &o.joints, o.tip, &o.bodies, o.metrics.engine_rpm);
+            let sp = driver.act_in(&sim);
+            sim.step(&sp);
+        }
+        let tip = p.tip_seen();
+        let guide = p
+            .ghost
+            .as_ref()
+            .expect("the guide runs once the engine is up");
+        assert_ne!(guide.position(tip), tip, "it has taken the sticks");
+        p.on_exercise_event(&ExerciseEvent::ArcRestarted {
+            arc: 0,
+            expected_gate: 0,
+        });
+        assert_eq!(p.restarts, 1.0, "the guide is told of the restart");
     }
 }

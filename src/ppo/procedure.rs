@@ -111,7 +111,13 @@ pub fn run_procedure(
             Some(scorer),
             |_, _| {},
         )?;
-        let task = evaluate(&task.learner.policy(), &task_env, scorer, c.episodes)?;
+        let task = evaluate(
+            &task.learner.policy(),
+            &task_env,
+            scorer,
+            c.episodes,
+            Acting::Sampled,
+        )?;
         progress(done + 1, total);
         let dir = c.runs.join(format!("dynamic-safety-seed{seed}"));
         let begun = run(
@@ -120,7 +126,13 @@ pub fn run_procedure(
             Some(scorer),
             |_, _| {},
         )?;
-        let begun = evaluate(&begun.learner.policy(), &ds_env, scorer, c.episodes)?;
+        let begun = evaluate(
+            &begun.learner.policy(),
+            &ds_env,
+            scorer,
+            c.episodes,
+            Acting::Sampled,
+        )?;
         progress(done + 2, total);
         let resumed = run(
             &config(&ds_env, seed, 2 * c.steps, dir.clone()),
@@ -128,7 +140,13 @@ pub fn run_procedure(
             Some(scorer),
             |_, _| {},
         )?;
-        let resumed = evaluate(&resumed.learner.policy(), &ds_env, scorer, c.episodes)?;
+        let resumed = evaluate(
+            &resumed.learner.policy(),
+            &ds_env,
+            scorer,
+            c.episodes,
+            Acting::Sampled,
+        )?;
         progress(done + 3, total);
         out.push(SeedResult {
             seed,
@@ -141,20 +159,17 @@ pub fn run_procedure(
     Ok(out)
 }
 
-fn evaluate(
+/// `n` episodes of `policy` acting as `acting` says (from [`EVAL_SEED`]),
+/// summarised, with the clean ones counted and the return on `env`'s own
+/// reward.
+pub(crate) fn evaluate(
     policy: &super::Policy,
     env: &ExcavatorConfig,
     scorer: &Scorer,
     n: usize,
+    acting: Acting,
 ) -> Result<StageResult, PpoError> {
-    let reports = episodes(
-        Some(policy),
-        env,
-        Some(scorer),
-        Acting::Sampled,
-        n,
-        EVAL_SEED,
-    )?;
+    let reports = episodes(Some(policy), env, Some(scorer), acting, n, EVAL_SEED)?;
     let summary = summarise(&reports);
     let own_return = summary
         .returns

@@ -20,6 +20,7 @@ mod pilot;
 mod population;
 mod ppo;
 mod ppo_clone;
+mod ppo_guided;
 mod ppo_onnx;
 mod ppo_parity;
 mod ppo_procedure;

@@ -196,7 +196,7 @@ fn a_warm_started_run_takes_the_sources_policy_and_refuses_another_observation()
     let mut other = warm.clone();
     other.env.observation = match warm.env.observation {
         ObsKind::Paper => ObsKind::Goal,
-        ObsKind::Goal => ObsKind::Paper,
+        ObsKind::Goal | ObsKind::Ghost => ObsKind::Paper,
     };
     let err = run(
         &other,
@@ -555,15 +555,18 @@ fn the_committed_table5_was_made_with_the_committed_scorer() {
 /// on session 13's scorer, which no test caught.
 #[test]
 fn the_committed_policy_was_trained_with_the_committed_scorer() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("models/policies/dynamic-safety.json");
-    let file = PolicyFile::load(&path).expect("the committed policy loads");
-    assert_eq!(
-        file.scorer_fingerprint.as_deref(),
-        Some(committed_scorer_fingerprint().as_str()),
-        "the models changed since the committed policy was trained: retrain it by the \
-         procedure docs/PPO.md gives (its \"The committed policy\")"
-    );
+    // `make policy` and `make policy-guided` redo them.
+    for name in ["dynamic-safety", "dynamic-safety-guided"] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("models/policies/{name}.json"));
+        let file = PolicyFile::load(&path).expect("the committed policy loads");
+        assert_eq!(
+            file.scorer_fingerprint.as_deref(),
+            Some(committed_scorer_fingerprint().as_str()),
+            "the models changed since {name} was trained: retrain it by the procedure \
+             docs/PPO.md gives (\"The committed policy\", \"The pacing guide\")"
+        );
+    }
 }
 
 /// SHA-256 (hex) of the committed scorer's manifest, as `ppo train` records it.

@@ -1,10 +1,12 @@
 //! Behaviour cloning (`ppo::clone`, `excaval ppo clone`): the clone's loss
-//! falls, its folder is a run folder a warm start reads, and a clone is a
-//! function of its seed.
+//! falls, its folder is a run folder a warm start reads, a clone is a
+//! function of its seed, and a clone that sees the pacing guide drives as
+//! its operator does.
 
 use excaval::operators::Style;
 use excaval::ppo::clone::{clone_operator, CloneConfig};
-use excaval::ppo::excavator::ExcavatorConfig;
+use excaval::ppo::eval::{episodes, Acting};
+use excaval::ppo::excavator::{ExcavatorConfig, GoalRule, ObsKind};
 use excaval::ppo::run::{warm_start_from, TrainConfig};
 use excaval::ppo::{run, Hyper, PolicyFile};
 
@@ -84,4 +86,66 @@ fn a_clone_is_a_function_of_its_seed() {
     clone_operator(&clone_config(b.path())).expect("clones");
     let read = |d: &std::path::Path| std::fs::read(d.join("policy.json")).expect("policy");
     assert_eq!(read(a.path()), read(b.path()));
+}
+
+/// A clone of `smooth` fitted on two demonstrations of the first 120 s, in
+/// the committed policy's environment but for the observation.
+fn first_two_minutes(observation: ObsKind, out: &std::path::Path) -> CloneConfig {
+    CloneConfig {
+        env: ExcavatorConfig {
+            goal_rule: GoalRule::Gates,
+            engine_speed: 1_133.0,
+            max_steps: 1_200,
+            observation,
+            ..ExcavatorConfig::default()
+        },
+        episodes: 2,
+        epochs: 100,
+        minibatch: 256,
+        ..clone_config(out)
+    }
+}
+
+/// Gates an episode driven by `acting` passes.
+fn gates(policy: Option<&excaval::ppo::Policy>, c: &CloneConfig, acting: Acting) -> usize {
+    let reports = episodes(policy, &c.env, None, acting, 1, 0).expect("an episode");
+    reports[0].goals
+}
+
+#[test]
+fn a_clone_that_sees_the_pacing_guide_keeps_the_experts_pace_where_the_goal_alone_stalls() {
+    // The guide's clone drives as far as its operator in the first two
+    // minutes with its mean action; given the next gate alone, the clone's
+    // mean stops after the first arc, where the lift over the poles begins
+    // from rest inside the valves' dead band (docs/PPO.md, "The pacing
+    // guide"; measured 5 and 2 gates of smooth's 5).
+    let (g, n) = (
+        tempfile::tempdir().expect("tmp"),
+        tempfile::tempdir().expect("tmp"),
+    );
+    let guided = first_two_minutes(ObsKind::Ghost, g.path());
+    clone_operator(&guided).expect("clones");
+    let policy = PolicyFile::load(&g.path().join("policy.json"))
+        .and_then(|f| f.policy())
+        .expect("the clone");
+    let expert = gates(None, &guided, Acting::Scripted(Style::Smooth));
+    assert!(expert >= 4, "smooth passes {expert} gates in 120 s");
+    assert_eq!(gates(Some(&policy), &guided, Acting::Mean), expert);
+    let alone = first_two_minutes(ObsKind::Goal, n.path());
+    clone_operator(&alone).expect("clones");
+    let policy = PolicyFile::load(&n.path().join("policy.json"))
+        .and_then(|f| f.policy())
+        .expect("the clone");
+    assert!(gates(Some(&policy), &alone, Acting::Mean) < expert);
+}
+
+#[test]
+fn only_the_expert_is_cloned_with_the_pacing_guide() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let c = CloneConfig {
+        operator: Style::Aggressive,
+        ..first_two_minutes(ObsKind::Ghost, dir.path())
+    };
+    let err = clone_operator(&c).expect_err("the guide shows smooth's carrot");
+    assert!(err.to_string().contains("ghost"), "{err}");
 }
