@@ -6,7 +6,7 @@ use anyhow::Context;
 use excaval::ppo::excavator::RewardMode;
 
 use super::ppo::{env_config, reward_flags, scorer, threads};
-use super::ppo_runs::ManyRunsArgs;
+use super::ppo_runs::{create_parent, write_kept_policy, ManyRunsArgs};
 
 #[derive(clap::Args, Debug)]
 pub struct GuidedArgs {
@@ -62,11 +62,8 @@ pub(super) fn guided(a: GuidedArgs) -> anyhow::Result<()> {
         env: env_config(RewardMode::DynamicSafety, &a.many.env)?,
         clone: guided::CloneSettings {
             episodes: a.demonstrations.max(1),
-            action_noise: 0.2,
-            epochs: 300,
-            minibatch: 256,
-            lr: 1e-3,
             std: a.clone_std,
+            ..Default::default()
         },
         hyper: excaval::ppo::Hyper {
             envs: a.many.envs,
@@ -90,14 +87,8 @@ pub(super) fn guided(a: GuidedArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     let (seed, file) = guided::best_policy(&results)?;
-    for path in [&a.out, &a.report] {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        }
-    }
-    file.save(&a.out)?;
-    let onnx = a.out.with_extension("onnx");
-    excaval::ppo::onnx::save_policy_onnx(&file, &onnx)?;
+    let onnx = write_kept_policy(&file, &a.out)?;
+    create_parent(&a.report)?;
     let e = &config.env;
     let command = format!(
         "excaval ppo guided --seeds {} --steps {} --episodes {} --clone-std {} --demonstrations {} --gamma {} --critic-warmup {} --lr-actor {} --anchor-kl {} --max-steps {} --observation {} --learned {} --engine-speed {} --course-seed {} --envs {} --out {} --report {}",

@@ -202,12 +202,7 @@ pub(super) fn best(a: BestArgs) -> anyhow::Result<()> {
         procedure::run_procedure(&config, &scorer, |done, _| bar.set_position(done as u64))?;
     bar.finish_and_clear();
     let (seed, file) = procedure::best_policy(&results)?;
-    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    file.save(&a.out)?;
-    let onnx = a.out.with_extension("onnx");
-    excaval::ppo::onnx::save_policy_onnx(&file, &onnx)?;
+    let onnx = write_kept_policy(&file, &a.out)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&results)?);
     } else {
@@ -221,16 +216,39 @@ pub(super) fn best(a: BestArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Create the folder `path` goes in, if it has one.
+pub(super) fn create_parent(path: &std::path::Path) -> anyhow::Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    Ok(())
+}
+
+/// Write a procedure's kept policy to `out` and its ONNX export beside it
+/// (`.onnx`); returns the ONNX file's path.
+pub(super) fn write_kept_policy(
+    file: &excaval::ppo::PolicyFile,
+    out: &std::path::Path,
+) -> anyhow::Result<std::path::PathBuf> {
+    create_parent(out)?;
+    file.save(out)?;
+    let onnx = out.with_extension("onnx");
+    excaval::ppo::onnx::save_policy_onnx(file, &onnx)?;
+    Ok(onnx)
+}
+
 pub(super) fn clone(a: CloneArgs) -> anyhow::Result<()> {
     let config = excaval::ppo::clone::CloneConfig {
         env: env_config(RewardMode::Task, &a.env)?,
         operator: a.operator,
-        episodes: a.demonstrations,
-        action_noise: a.action_noise,
-        epochs: a.epochs,
-        minibatch: a.minibatch,
-        lr: a.lr,
-        std: a.std,
+        fit: excaval::ppo::clone::CloneSettings {
+            episodes: a.demonstrations,
+            action_noise: a.action_noise,
+            epochs: a.epochs,
+            minibatch: a.minibatch,
+            lr: a.lr,
+            std: a.std,
+        },
         hyper: excaval::ppo::Hyper::default(),
         seed: a.seed,
         out: a.out.clone(),

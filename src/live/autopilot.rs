@@ -141,17 +141,7 @@ mod tests {
     /// waited for) does not throw it off.
     #[test]
     fn the_committed_policy_completes_its_course_as_a_pilot() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("models/policies/dynamic-safety.json");
-        let file = crate::ppo::PolicyFile::load(&path).expect("the committed policy");
-        let offered = OfferedPolicy::new("dynamic-safety", file).expect("it can pilot");
-        let mut sim = Sim::new(SimConfig::default(), offered.config.course_seed).expect("sim");
-        let mut ap =
-            Autopilot::new(&offered, sim.course().clone(), sim.config().dt).expect("pilot");
-        while !ap.done(sim.output().time) && !sim.output().done {
-            let sp = ap.setpoints(sim.output());
-            sim.step(&sp);
-        }
+        let (_, sim, mut ap) = pilot_to_the_end("dynamic-safety");
         let gates = sim.course().gates.len();
         assert_eq!(sim.next_gate(), gates, "the course completed");
         assert!(sim.output().done, "the session ended with it");
@@ -159,13 +149,7 @@ mod tests {
         ap.setpoints(sim.output());
         assert_eq!(ap.pilot.goals(), gates);
         assert!(ap.pilot.finished());
-        let m = &sim.output().metrics;
-        let infractions = m.poles_touched
-            + m.poles_fell
-            + m.balls_knocked
-            + m.equipment_collisions
-            + m.environment_collisions;
-        assert_eq!(infractions, 0.0, "{m:?}");
+        assert_eq!(infractions(&sim), 0.0, "{:?}", sim.output().metrics);
     }
 
     /// The committed guided policy (`ppo guided`, the `ghost` observation)
@@ -174,14 +158,27 @@ mod tests {
     /// the session's restarts) is the one it trained with.
     #[test]
     fn the_committed_guided_policy_completes_its_course_cleanly_as_a_pilot() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("models/policies/dynamic-safety-guided.json");
-        let file = crate::ppo::PolicyFile::load(&path).expect("the committed guided policy");
-        let offered = OfferedPolicy::new("dynamic-safety-guided", file).expect("it can pilot");
+        let (offered, sim, _) = pilot_to_the_end("dynamic-safety-guided");
         assert_eq!(
             offered.config.observation,
             crate::ppo::excavator::ObsKind::Ghost
         );
+        assert_eq!(
+            sim.next_gate(),
+            sim.course().gates.len(),
+            "the course completed"
+        );
+        assert_eq!(infractions(&sim), 0.0, "{:?}", sim.output().metrics);
+        assert_eq!(sim.output().metrics.arc_restarts, 0.0);
+    }
+
+    /// The committed policy `models/policies/NAME.json` piloting a session
+    /// on its own course until it is done or the session ends.
+    fn pilot_to_the_end(name: &str) -> (OfferedPolicy, Sim, Autopilot) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("models/policies/{name}.json"));
+        let file = crate::ppo::PolicyFile::load(&path).expect("the committed policy");
+        let offered = OfferedPolicy::new(name, file).expect("it can pilot");
         let mut sim = Sim::new(SimConfig::default(), offered.config.course_seed).expect("sim");
         let mut ap =
             Autopilot::new(&offered, sim.course().clone(), sim.config().dt).expect("pilot");
@@ -189,18 +186,16 @@ mod tests {
             let sp = ap.setpoints(sim.output());
             sim.step(&sp);
         }
-        assert_eq!(
-            sim.next_gate(),
-            sim.course().gates.len(),
-            "the course completed"
-        );
+        (offered, sim, ap)
+    }
+
+    /// The five infraction counters' sum (arc restarts left out).
+    fn infractions(sim: &Sim) -> f64 {
         let m = &sim.output().metrics;
-        let infractions = m.poles_touched
+        m.poles_touched
             + m.poles_fell
             + m.balls_knocked
             + m.equipment_collisions
-            + m.environment_collisions;
-        assert_eq!(infractions, 0.0, "{m:?}");
-        assert_eq!(m.arc_restarts, 0.0);
+            + m.environment_collisions
     }
 }

@@ -27,14 +27,9 @@ use super::train::{Hyper, Learner};
 use super::PpoError;
 use crate::operators::{Observation, ScriptedOperator, Style};
 
-/// A clone's settings.
-#[derive(Debug, Clone)]
-pub struct CloneConfig {
-    /// The environment the operator drives and the clone will act in (its
-    /// reward is recorded for a later warm start, not used here).
-    pub env: ExcavatorConfig,
-    /// The scripted operator cloned.
-    pub operator: Style,
+/// How a clone is fitted: its demonstrations and the fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CloneSettings {
     /// Demonstration episodes (≥ 1): the first as driven, the rest with
     /// action noise.
     pub episodes: usize,
@@ -50,6 +45,34 @@ pub struct CloneConfig {
     /// The clone's σ (action units), the exploration a warm start begins
     /// with.
     pub std: f64,
+}
+
+impl Default for CloneSettings {
+    /// `excaval ppo clone`'s defaults: five demonstrations with σ 0.2 on
+    /// the executed actions after the first, 300 epochs of 256-pair
+    /// minibatches at 1e-3, the clone's σ 0.1.
+    fn default() -> Self {
+        Self {
+            episodes: 5,
+            action_noise: 0.2,
+            epochs: 300,
+            minibatch: 256,
+            lr: 1e-3,
+            std: 0.1,
+        }
+    }
+}
+
+/// A clone's settings.
+#[derive(Debug, Clone)]
+pub struct CloneConfig {
+    /// The environment the operator drives and the clone will act in (its
+    /// reward is recorded for a later warm start, not used here).
+    pub env: ExcavatorConfig,
+    /// The scripted operator cloned.
+    pub operator: Style,
+    /// The demonstrations and the fit.
+    pub fit: CloneSettings,
     /// The networks' shape and the hyperparameters a warm start checks.
     pub hyper: Hyper,
     /// Seed of the networks, the noise and the minibatch order.
@@ -68,7 +91,7 @@ pub struct Demonstrations {
     pub actions: Vec<Vec<f64>>,
 }
 
-/// Drive `c.episodes` episodes with the scripted operator. The pairs before
+/// Drive `c.fit.episodes` episodes with the scripted operator. The pairs before
 /// its first move (its start hesitation, which the observation cannot show)
 /// are left out: a clone would learn to stand still from them.
 pub fn demonstrations(c: &CloneConfig) -> Result<Demonstrations, PpoError> {
@@ -86,7 +109,7 @@ pub fn demonstrations(c: &CloneConfig) -> Result<Demonstrations, PpoError> {
     let period = env.action_period();
     let mut rng = ChaCha8Rng::seed_from_u64(c.seed ^ 0x00c1_0e00);
     let mut out = Demonstrations::default();
-    for episode in 0..c.episodes.max(1) {
+    for episode in 0..c.fit.episodes.max(1) {
         let mut obs = env.reset(episode as u64)?;
         let mut operator = ScriptedOperator::new(c.operator, env.sim().course());
         let mut moved = false;
@@ -110,7 +133,8 @@ pub fn demonstrations(c: &CloneConfig) -> Result<Demonstrations, PpoError> {
                 action
                     .iter()
                     .map(|v| {
-                        (v + c.action_noise * rng.sample::<f64, _>(StandardNormal)).clamp(-1.0, 1.0)
+                        (v + c.fit.action_noise * rng.sample::<f64, _>(StandardNormal))
+                            .clamp(-1.0, 1.0)
                     })
                     .collect()
             };
@@ -162,7 +186,7 @@ pub struct CloneOutcome {
 
 /// Collect the demonstrations, fit the clone and write its run folder.
 pub fn clone_operator(c: &CloneConfig) -> Result<CloneOutcome, PpoError> {
-    if !(c.std > 0.0 && c.std.is_finite()) || c.minibatch == 0 || c.lr <= 0.0 {
+    if !(c.fit.std > 0.0 && c.fit.std.is_finite()) || c.fit.minibatch == 0 || c.fit.lr <= 0.0 {
         return Err(PpoError::Config(
             "clone: σ and the learning rate must be positive, the minibatch at least 1".into(),
         ));
@@ -176,7 +200,7 @@ pub fn clone_operator(c: &CloneConfig) -> Result<CloneOutcome, PpoError> {
         .obs_norm
         .rms
         .update(demos.obs.iter().map(|o| o.as_slice()));
-    learner.net.log_std.fill(c.std.ln());
+    learner.net.log_std.fill(c.fit.std.ln());
     let normalised: Vec<Vec<f64>> = demos
         .obs
         .iter()
@@ -187,17 +211,17 @@ pub fn clone_operator(c: &CloneConfig) -> Result<CloneOutcome, PpoError> {
         })
         .collect();
     let sizes: Vec<usize> = learner.net.actor.params().iter().map(|p| p.len()).collect();
-    let mut adam = Adam::new(c.lr, c.hyper.adam_eps, &sizes);
+    let mut adam = Adam::new(c.fit.lr, c.hyper.adam_eps, &sizes);
     let mut rng = ChaCha8Rng::seed_from_u64(c.seed);
     let mut order: Vec<usize> = (0..normalised.len()).collect();
-    let mut losses = Vec::with_capacity(c.epochs);
-    for _ in 0..c.epochs {
+    let mut losses = Vec::with_capacity(c.fit.epochs);
+    for _ in 0..c.fit.epochs {
         for i in (1..order.len()).rev() {
             order.swap(i, rng.random_range(0..=i));
         }
         let mut total = 0.0;
         let mut batches = 0;
-        for chunk in order.chunks(c.minibatch) {
+        for chunk in order.chunks(c.fit.minibatch) {
             let x = DMatrix::from_fn(obs_dim, chunk.len(), |r, k| normalised[chunk[k]][r]);
             let a = DMatrix::from_fn(act_dim, chunk.len(), |r, k| demos.actions[chunk[k]][r]);
             let (loss, grad) = loss_and_grad(&learner.net.actor, &x, &a);

@@ -17,6 +17,7 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use super::checkpoint::PolicyFile;
+pub use super::clone::CloneSettings;
 use super::clone::{clone_operator, CloneConfig};
 use super::eval::{Acting, EvalSummary};
 use super::excavator::{ExcavatorConfig, ObsKind, RewardMode};
@@ -27,23 +28,6 @@ use super::train::Hyper;
 use super::PpoError;
 use crate::operators::Style;
 use crate::score::Scorer;
-
-/// How each seed's clone is made (`ppo clone`'s settings).
-#[derive(Debug, Clone, PartialEq)]
-pub struct CloneSettings {
-    /// Demonstration episodes.
-    pub episodes: usize,
-    /// σ of the noise on the executed demonstration actions.
-    pub action_noise: f64,
-    /// Passes over the demonstrations.
-    pub epochs: usize,
-    /// Pairs per Adam step.
-    pub minibatch: usize,
-    /// Adam's learning rate.
-    pub lr: f64,
-    /// The clone's σ, action units: what the fine-tuning explores with.
-    pub std: f64,
-}
 
 /// The procedure's settings.
 #[derive(Debug, Clone)]
@@ -122,16 +106,10 @@ pub fn run_guided(
     for seed in 1..=c.seeds as u64 {
         let done = 3 * (seed as usize - 1);
         let clone_dir = c.runs.join(format!("clone-seed{seed}"));
-        let s = &c.clone;
         let cloned = clone_operator(&CloneConfig {
             env: ds_env.clone(),
             operator: Style::Smooth,
-            episodes: s.episodes,
-            action_noise: s.action_noise,
-            epochs: s.epochs,
-            minibatch: s.minibatch,
-            lr: s.lr,
-            std: s.std,
+            fit: c.clone.clone(),
             hyper: c.hyper.clone(),
             seed,
             out: clone_dir.clone(),

@@ -4,7 +4,7 @@
 //! its operator does.
 
 use excaval::operators::Style;
-use excaval::ppo::clone::{clone_operator, CloneConfig};
+use excaval::ppo::clone::{clone_operator, CloneConfig, CloneSettings};
 use excaval::ppo::eval::{episodes, Acting};
 use excaval::ppo::excavator::{ExcavatorConfig, GoalRule, ObsKind};
 use excaval::ppo::run::{warm_start_from, TrainConfig};
@@ -17,12 +17,12 @@ fn clone_config(out: &std::path::Path) -> CloneConfig {
             ..ExcavatorConfig::default()
         },
         operator: Style::Smooth,
-        episodes: 2,
-        action_noise: 0.2,
-        epochs: 30,
-        minibatch: 64,
-        lr: 1e-3,
-        std: 0.1,
+        fit: CloneSettings {
+            episodes: 2,
+            epochs: 30,
+            minibatch: 64,
+            ..CloneSettings::default()
+        },
         hyper: Hyper::default(),
         seed: 1,
         out: out.to_path_buf(),
@@ -99,9 +99,12 @@ fn first_two_minutes(observation: ObsKind, out: &std::path::Path) -> CloneConfig
             observation,
             ..ExcavatorConfig::default()
         },
-        episodes: 2,
-        epochs: 100,
-        minibatch: 256,
+        fit: CloneSettings {
+            episodes: 2,
+            epochs: 100,
+            minibatch: 256,
+            ..CloneSettings::default()
+        },
         ..clone_config(out)
     }
 }
