@@ -24,6 +24,7 @@ use super::excavator::{ExcavatorConfig, ObsKind, RewardMode};
 use super::procedure::{evaluate, StageResult};
 use super::run::{run, warm_start_from, Start, TrainConfig};
 use super::table5::mean_ci;
+pub use super::table5::EXPERT_RANGES;
 use super::train::Hyper;
 use super::PpoError;
 use crate::operators::Style;
@@ -163,10 +164,6 @@ pub fn best_policy(results: &[GuidedSeed]) -> Result<(u64, PolicyFile), PpoError
     let b = best(results).ok_or_else(|| PpoError::Config("no seeds".into()))?;
     Ok((b.seed, PolicyFile::load(&b.dir.join("policy.json"))?))
 }
-
-/// The paper's expert ranges as numbers: torque %, power %, fuel L/h
-/// ([`super::table5::EXPERT`]'s first three).
-pub const EXPERT_RANGES: [(f64, f64); 3] = [(24.0, 34.0), (10.0, 20.0), (3.0, 5.0)];
 
 type Column = fn(&EvalSummary) -> f64;
 /// Which of a policy's two evaluations.

@@ -177,6 +177,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn each_observation_is_as_wide_as_its_kind_says() {
+        for kind in [ObsKind::Paper, ObsKind::Goal, ObsKind::Ghost] {
+            let o = ObsInput {
+                bodies: &[],
+                joints: &[JointState::default(); 4],
+                tip: [0.0; 3],
+                prev: [[0.0; 3]; 3],
+                dt: 1.0,
+                goal: [1.0; 3],
+                ghost: [2.0; 3],
+            };
+            let v = observation(kind, &o);
+            assert_eq!(v.len(), kind.width(), "{kind:?}");
+            if kind == ObsKind::Ghost {
+                assert_eq!(&v[19..], &[1.0, 1.0, 1.0, 2.0, 2.0, 2.0]);
+            }
+        }
+    }
+
+    #[test]
     fn the_goal_tracker_moves_on_within_its_radius() {
         let course = Course::generate(&crate::sim::CourseParams::default(), 1).expect("course");
         let mut g = GoalTracker::default();

@@ -45,19 +45,7 @@ impl PolicyPilot {
     pub fn check(file: &PolicyFile) -> Result<ExcavatorConfig, PpoError> {
         let config = file.env_config()?;
         let policy = file.policy()?;
-        let width = observation(
-            config.observation,
-            &ObsInput {
-                bodies: &[],
-                joints: &[JointState::default(); 4],
-                tip: [0.0; 3],
-                prev: [[0.0; 3]; 3],
-                dt: 1.0,
-                goal: [0.0; 3],
-                ghost: [0.0; 3],
-            },
-        )
-        .len();
+        let width = config.observation.width();
         if policy.obs_dim() != width || file.act_dim != 4 {
             return Err(PpoError::Config(format!(
                 "the policy takes {} observations and gives {} actions; a `{}` observation is {width} wide and the excavator has 4 functions",

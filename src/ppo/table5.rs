@@ -36,6 +36,8 @@ pub const PAPER: [[f64; 4]; 4] = [
 /// The paper's expert ranges for torque and power (%), fuel (its "%": L/h
 /// as Vortex records it), and its expert infractions.
 pub const EXPERT: [&str; 4] = ["24–34", "10–20", "3–5", "0"];
+/// [`EXPERT`]'s three ranges as numbers: torque %, power %, fuel L/h.
+pub const EXPERT_RANGES: [(f64, f64); 3] = [(24.0, 34.0), (10.0, 20.0), (3.0, 5.0)];
 
 /// A Table 5 run's settings.
 #[derive(Debug, Clone)]
@@ -302,6 +304,13 @@ pub fn curves_svg(results: &[ModeResult]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_expert_ranges_as_numbers_are_the_ones_the_table_prints() {
+        for (k, (lo, hi)) in EXPERT_RANGES.iter().enumerate() {
+            assert_eq!(format!("{lo}–{hi}"), EXPERT[k]);
+        }
+    }
 
     #[test]
     fn the_interval_is_students_for_small_samples() {
