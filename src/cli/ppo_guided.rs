@@ -36,6 +36,10 @@ pub struct GuidedArgs {
     /// The actor's Adam learning rate in the fine-tuning.
     #[arg(long, default_value_t = 3e-5)]
     pub lr_actor: f64,
+    /// Steps per environment per update in the fine-tuning (× `--envs` a
+    /// batch; 32 × 512 kept the clone's drive unanchored, docs/PPO.md).
+    #[arg(long, default_value_t = 256)]
+    pub rollout: usize,
     /// β of the KL penalty to the clone's actor (0: none).
     #[arg(long, default_value_t = 0.009)]
     pub anchor_kl: f64,
@@ -50,6 +54,16 @@ pub struct GuidedArgs {
     pub runs: std::path::PathBuf,
     #[command(flatten)]
     pub many: ManyRunsArgs,
+}
+
+/// `--rollout N` where it is not the default (the committed report's
+/// command, made before the flag, stays the command that remakes it).
+fn rollout_flag(rollout: usize) -> String {
+    if rollout == excaval::ppo::Hyper::default().rollout {
+        String::new()
+    } else {
+        format!(" --rollout {rollout}")
+    }
 }
 
 pub(super) fn guided(a: GuidedArgs) -> anyhow::Result<()> {
@@ -67,6 +81,7 @@ pub(super) fn guided(a: GuidedArgs) -> anyhow::Result<()> {
         },
         hyper: excaval::ppo::Hyper {
             envs: a.many.envs,
+            rollout: a.rollout,
             gamma: a.gamma,
             critic_warmup: a.critic_warmup,
             lr_actor: a.lr_actor,
@@ -94,7 +109,8 @@ pub(super) fn guided(a: GuidedArgs) -> anyhow::Result<()> {
         "excaval ppo guided --seeds {} --steps {} --episodes {} --clone-std {} --demonstrations {} --gamma {} --critic-warmup {} --lr-actor {} --anchor-kl {} --max-steps {} --observation {} --learned {} --engine-speed {} --course-seed {} --envs {} --out {} --report {}",
         config.seeds, a.steps, config.episodes, a.clone_std, a.demonstrations, a.gamma, a.critic_warmup, a.lr_actor, a.anchor_kl,
         e.max_steps, e.observation.name(), e.learned.name(), e.engine_speed, e.course_seed, a.many.envs, a.out.display(), a.report.display(),
-    ) + &reward_flags(e);
+    ) + &rollout_flag(a.rollout)
+        + &reward_flags(e);
     let md = guided::markdown(&results, &config, &command, wall);
     std::fs::write(&a.report, &md).with_context(|| format!("writing {}", a.report.display()))?;
     std::fs::write(
