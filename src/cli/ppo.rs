@@ -213,6 +213,10 @@ pub struct EvalArgs {
     /// environment's settings and the reward its return is counted in).
     #[arg(long, value_parser = choice::<excaval::operators::Style>(excaval::operators::Style::NAMES))]
     pub operator: Option<excaval::operators::Style>,
+    /// The scripted operator's pace, percent of its profile's bucket speed
+    /// (100: as it drives; 200: the same hands twice as fast).
+    #[arg(long, requires = "operator", value_parser = clap::value_parser!(u32).range(10..=1000))]
+    pub operator_pace: Option<u32>,
     /// Seed of episode 0's sampling (episode k: seed + k).
     #[arg(long, default_value_t = 1_000)]
     pub seed: u64,
@@ -401,7 +405,10 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
     }
     let scorer = scorer(&a.models, env.reward.needs_scorer())?;
     let acting = match (a.operator, a.random, a.mean) {
-        (Some(style), _, _) => Acting::Scripted(style),
+        (Some(style), _, _) => match a.operator_pace {
+            Some(percent) if percent != 100 => Acting::ScriptedAtPace(style, percent),
+            _ => Acting::Scripted(style),
+        },
         (None, true, _) => Acting::Random,
         (None, false, true) => Acting::Mean,
         (None, false, false) => Acting::Sampled,

@@ -24,6 +24,27 @@ pub enum Acting {
     /// end: the named `smooth` operator drives like the experts), deciding
     /// once per action on the simulator's state; no policy is read.
     Scripted(crate::operators::Style),
+    /// [`Acting::Scripted`] at another pace: the style's profile with its
+    /// bucket speed at this percentage (100 drives as `Scripted`) — the
+    /// same hands faster or slower, to ask which pace a reward pays most
+    /// (docs/PPO.md, "The pacing guide" item 7).
+    ScriptedAtPace(crate::operators::Style, u32),
+}
+
+/// The scripted operator `acting` names, for `course` (none for a policy
+/// or random actions).
+fn scripted(acting: Acting, course: &crate::sim::Course) -> Option<ScriptedOperator> {
+    let (style, percent) = match acting {
+        Acting::Scripted(style) => (style, 100),
+        Acting::ScriptedAtPace(style, percent) => (style, percent),
+        _ => return None,
+    };
+    let mut profile = style.profile();
+    if percent != 100 {
+        // Only off 100: `Scripted` keeps its profile's bits.
+        profile.speed *= f64::from(percent) / 100.0;
+    }
+    Some(ScriptedOperator::with_profile(profile, course, 0))
 }
 
 /// Run `episodes` episodes; episode `k` seeds its sampling with `seed + k`.
@@ -57,13 +78,10 @@ pub fn episodes(
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(k as u64));
         let mut obs = env.reset(k as u64)?;
         let mut rewards = Vec::new();
-        let mut operator = match acting {
-            Acting::Scripted(style) => Some(ScriptedOperator::new(style, env.sim().course())),
-            _ => None,
-        };
+        let mut operator = scripted(acting, env.sim().course());
         loop {
             let action = match (policy, acting, operator.as_mut()) {
-                (_, Acting::Scripted(_), Some(op)) => {
+                (_, _, Some(op)) => {
                     // One decision per action, at the action's period.
                     let sp = op.act(&Observation::of(env.sim()), env.action_period());
                     sp.as_array().to_vec()

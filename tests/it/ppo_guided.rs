@@ -227,3 +227,91 @@ fn the_committed_guided_policy_drives_as_its_report_says() {
     assert!(inside(mean.power_avg, ranges[1]), "{mean:?}");
     assert!(inside(mean.fuel_avg, ranges[2]), "{mean:?}");
 }
+
+/// Why the guided procedure cannot show §5's second condition, and what a
+/// policy choosing its own pace would meet (docs/PPO.md, "The pacing
+/// guide" item 7): in the committed guided policy's environment the
+/// scripted expert at twice its pace earns more of the task reward from
+/// the start at the learner's γ 0.999 and less of dynamic+safety, and
+/// drives heavier — power out of the expert range. The guide fixes the pace
+/// at the expert's, so neither fine-tuning can take that way.
+#[test]
+fn the_learned_reward_pays_the_experts_pace_where_the_task_reward_pays_haste() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let file = PolicyFile::load(&root.join("models/policies/dynamic-safety-guided.json"))
+        .expect("the committed guided policy");
+    let learned: ExcavatorConfig = serde_json::from_value(file.env.clone()).expect("env");
+    assert_eq!(learned.reward, RewardMode::DynamicSafety);
+    let task = ExcavatorConfig {
+        reward: RewardMode::Task,
+        ..learned.clone()
+    };
+    let scorer = scorer();
+    let drive = |env: &ExcavatorConfig, acting| {
+        episodes(None, env, Some(&scorer), acting, 1, EVAL_SEED).expect("eval")
+    };
+    let expert = Acting::Scripted(excaval::operators::Style::Smooth);
+    let hasty = Acting::ScriptedAtPace(excaval::operators::Style::Smooth, 200);
+    let value = |env: &ExcavatorConfig, acting| drive(env, acting)[0].discounted_return(0.999);
+    let (learned_expert, learned_hasty) = (value(&learned, expert), value(&learned, hasty));
+    assert!(
+        learned_expert > learned_hasty,
+        "dynamic+safety: expert {learned_expert:.1}, twice as fast {learned_hasty:.1}"
+    );
+    let (task_expert, task_hasty) = (value(&task, expert), value(&task, hasty));
+    assert!(
+        task_hasty > task_expert,
+        "task: twice as fast {task_hasty:.1}, expert {task_expert:.1}"
+    );
+    let (e, h) = (
+        summarise(&drive(&learned, expert)),
+        summarise(&drive(&learned, hasty)),
+    );
+    assert_eq!((h.completed, h.infractions_total), (1.0, 0.0), "{h:?}");
+    assert!(h.time < 0.6 * e.time, "{} s against {} s", h.time, e.time);
+    assert!(h.torque_avg > e.torque_avg + 2.0, "{h:?} {e:?}");
+    let power = excaval::ppo::guided::EXPERT_RANGES[1];
+    assert!(
+        e.power_avg <= power.1 && h.power_avg > power.1,
+        "{h:?} {e:?}"
+    );
+    let dynamic = |s: &excaval::ppo::eval::EvalSummary| s.dynamic_score.expect("scored");
+    assert!(dynamic(&h) < dynamic(&e) - 20.0, "{h:?} {e:?}");
+}
+
+/// `ppo eval --operator-pace` drives the scripted operator at that share
+/// of its pace; it needs `--operator` and a pace of 10–1000 %.
+#[test]
+fn ppo_eval_drives_a_scripted_operator_at_another_pace() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let policy = root.join("models/policies/dynamic-safety-guided.json");
+    let policy = policy.to_str().expect("utf-8");
+    let run = |pace: &str| {
+        let o = excaval(&[
+            "ppo",
+            "eval",
+            policy,
+            "--operator",
+            "smooth",
+            "--operator-pace",
+            pace,
+            "--episodes",
+            "1",
+            "--json",
+        ]);
+        succeeded(&o);
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        v["mean"]["time"].as_f64().expect("a time")
+    };
+    let (own, faster) = (run("100"), run("300"));
+    assert!(faster < 0.45 * own, "{faster} s at 300 % against {own} s");
+    for bad in [
+        vec!["--operator-pace", "200"],
+        vec!["--operator", "smooth", "--operator-pace", "5"],
+    ] {
+        let mut args = vec!["ppo", "eval", policy, "--episodes", "1"];
+        args.extend(bad.iter().copied());
+        let o = excaval(&args);
+        assert!(!o.status.success(), "{args:?} was accepted");
+    }
+}
