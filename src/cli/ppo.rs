@@ -104,6 +104,11 @@ pub struct EnvArgs {
     /// the beginning.
     #[arg(long, env = "EXCAVAL_PPO_START_ALONG", default_value_t = 0.0)]
     pub start_along: f64,
+    /// A fifth action that sets the pacing guide's pace, 2^a times the
+    /// expert's for a in [−1, 1], never sent to the machine (`--observation
+    /// ghost` only): the policy chooses how fast to drive the course.
+    #[arg(long, env = "EXCAVAL_PPO_GUIDE_PACE")]
+    pub guide_pace: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -298,6 +303,9 @@ pub(super) fn reward_flags(e: &ExcavatorConfig) -> String {
     if e.start_along != 0.0 {
         flags += &format!(" --start-along {}", e.start_along);
     }
+    if e.guide_pace {
+        flags += " --guide-pace";
+    }
     flags
 }
 
@@ -320,6 +328,7 @@ pub(super) fn env_config(reward: RewardMode, a: &EnvArgs) -> anyhow::Result<Exca
         completion_credit: a.completion_credit,
         credit_discount: a.credit_discount,
         start_along: a.start_along,
+        guide_pace: a.guide_pace,
         ..ExcavatorConfig::default()
     };
     c.validate()?;

@@ -22,6 +22,9 @@ pub struct GuidedArgs {
     /// The clones' σ, action units: what the fine-tuning explores with.
     #[arg(long, default_value_t = 0.03)]
     pub clone_std: f64,
+    /// The clones' σ of the guide's pace action (`--guide-pace` only).
+    #[arg(long)]
+    pub pace_std: Option<f64>,
     /// Demonstration episodes per clone.
     #[arg(long, default_value_t = 5)]
     pub demonstrations: usize,
@@ -77,6 +80,7 @@ pub(super) fn guided(a: GuidedArgs) -> anyhow::Result<()> {
         clone: guided::CloneSettings {
             episodes: a.demonstrations.max(1),
             std: a.clone_std,
+            pace_std: a.pace_std,
             ..Default::default()
         },
         hyper: excaval::ppo::Hyper {
@@ -110,6 +114,7 @@ pub(super) fn guided(a: GuidedArgs) -> anyhow::Result<()> {
         config.seeds, a.steps, config.episodes, a.clone_std, a.demonstrations, a.gamma, a.critic_warmup, a.lr_actor, a.anchor_kl,
         e.max_steps, e.observation.name(), e.learned.name(), e.engine_speed, e.course_seed, a.many.envs, a.out.display(), a.report.display(),
     ) + &rollout_flag(a.rollout)
+        + &a.pace_std.map_or(String::new(), |s| format!(" --pace-std {s}"))
         + &reward_flags(e);
     let md = guided::markdown(&results, &config, &command, wall);
     std::fs::write(&a.report, &md).with_context(|| format!("writing {}", a.report.display()))?;

@@ -97,6 +97,10 @@ pub struct CloneArgs {
     /// with (it keeps the source's σ).
     #[arg(long, default_value_t = 0.1)]
     pub std: f64,
+    /// The σ of the guide's pace action instead (`--guide-pace` only): how
+    /// widely a warm start from the clone tries other paces.
+    #[arg(long)]
+    pub pace_std: Option<f64>,
     /// Seed of the networks, the noise and the minibatch order.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -248,6 +252,7 @@ pub(super) fn clone(a: CloneArgs) -> anyhow::Result<()> {
             minibatch: a.minibatch,
             lr: a.lr,
             std: a.std,
+            pace_std: a.pace_std,
         },
         hyper: excaval::ppo::Hyper::default(),
         seed: a.seed,

@@ -172,6 +172,64 @@ mod tests {
         assert_eq!(sim.output().metrics.arc_restarts, 0.0);
     }
 
+    /// With the guide's pace action the pilot paces its guide by the
+    /// policy's fifth output, as the environment does: two policies alike
+    /// but for that output's bias (+1, −1) act alike until the guide has
+    /// moved, then apart (the guide they see moves at 2× or ½ the expert's
+    /// pace); the same policy twice acts alike throughout.
+    #[test]
+    fn a_pilot_paces_its_guide_by_the_policys_fifth_action() {
+        use crate::ppo::excavator::{ExcavatorConfig, GoalRule, ObsKind};
+        use crate::ppo::{Hyper, Learner, PolicyFile};
+        let paced = |pace: f64| {
+            let hyper = Hyper {
+                hidden: vec![8],
+                ..Hyper::default()
+            };
+            let env = ExcavatorConfig {
+                goal_rule: GoalRule::Gates,
+                observation: ObsKind::Ghost,
+                guide_pace: true,
+                engine_speed: 1_133.0,
+                max_steps: 400,
+                ..ExcavatorConfig::default()
+            };
+            let learner = Learner::new(25, 5, hyper, 3);
+            let mut file =
+                PolicyFile::from_learner(&learner, serde_json::to_value(&env).expect("json"));
+            if let Some(last) = file.actor.last_mut() {
+                last.b[4] = pace;
+            }
+            OfferedPolicy::new("paced", file).expect("a policy")
+        };
+        let mut sim = Sim::new(SimConfig::default(), 1).expect("sim");
+        let dt = sim.config().dt;
+        let course = sim.course().clone();
+        let mut pilots = [1.0, -1.0, 1.0]
+            .map(|pace| Autopilot::new(&paced(pace), course.clone(), dt).expect("pilot"));
+        let (mut alike_until, mut apart) = (None, false);
+        for step in 0..60 * 60 {
+            let out = sim.output().clone();
+            let sp: Vec<[f64; 4]> = pilots
+                .iter_mut()
+                .map(|p| p.setpoints(&out).as_array())
+                .collect();
+            assert_eq!(sp[0], sp[2], "step {step}: the same policy twice");
+            if sp[0] != sp[1] && !apart {
+                apart = true;
+                alike_until = Some(out.time);
+            }
+            // The machine is held still (the dial turned): only the
+            // guides move.
+            sim.step(&crate::sim::Setpoints::new([0.0; 4]).with_engine_speed(1_133.0));
+        }
+        let t = alike_until.expect("the paces set the guides apart");
+        assert!(
+            t > 3.0,
+            "alike while the guide waits for the engine and hesitates ({t} s)"
+        );
+    }
+
     /// The committed policy `models/policies/NAME.json` piloting a session
     /// on its own course until it is done or the session ends.
     fn pilot_to_the_end(name: &str) -> (OfferedPolicy, Sim, Autopilot) {

@@ -131,6 +131,9 @@ pub struct ScriptedOperator {
     /// horizontal: from where it rests at the start to [`BUCKET_ANGLE`],
     /// at the operator's pace.
     teeth_angle: Option<f64>,
+    /// Factor on the pace the profile gives (1: as the profile drives; a
+    /// pacing guide whose pace a policy sets, `ppo::ghost`).
+    pace_factor: f64,
 }
 
 /// An attention lapse in progress.
@@ -181,6 +184,15 @@ impl ScriptedOperator {
             seen: VecDeque::new(),
             noise: [0.0; 4],
             lapse: None,
+            pace_factor: 1.0,
+        }
+    }
+
+    /// Drive at `factor` times the profile's pace from now on (1: the
+    /// profile's own; finite and positive, else ignored).
+    pub fn set_pace_factor(&mut self, factor: f64) {
+        if factor.is_finite() && factor > 0.0 {
+            self.pace_factor = factor;
         }
     }
 
@@ -271,7 +283,7 @@ impl ScriptedOperator {
     /// stroke moves the functions faster, so the session goes faster — the
     /// trade-off of the dial (issue #13 §1).
     fn pace(&self) -> f64 {
-        self.profile.speed * self.profile.engine_speed / PACE_REFERENCE_SETTING
+        self.profile.speed * self.profile.engine_speed / PACE_REFERENCE_SETTING * self.pace_factor
     }
 
     /// Setpoints for the next step of `sim`.

@@ -45,6 +45,10 @@ pub struct CloneSettings {
     /// The clone's σ (action units), the exploration a warm start begins
     /// with.
     pub std: f64,
+    /// The σ of the guide's pace action instead (`guide_pace` only): the
+    /// clone learns the expert's pace (0), and a warm start from it must
+    /// try other paces to find which its reward pays (`None`: `std`).
+    pub pace_std: Option<f64>,
 }
 
 impl Default for CloneSettings {
@@ -59,6 +63,7 @@ impl Default for CloneSettings {
             minibatch: 256,
             lr: 1e-3,
             std: 0.1,
+            pace_std: None,
         }
     }
 }
@@ -119,8 +124,8 @@ pub fn demonstrations(c: &CloneConfig) -> Result<Demonstrations, PpoError> {
             // observation shows are one operator's, also from a start
             // along the course (where a fresh operator would plan the
             // course from its first arc).
-            let action: Vec<f64> = match env.ghost_action() {
-                Some(a) => a.to_vec(),
+            let action: Vec<f64> = match env.ghost_label() {
+                Some(a) => a,
                 None => {
                     let sp = operator.act(&Observation::of(env.sim()), period);
                     sp.as_array().map(|v| v.clamp(-1.0, 1.0)).to_vec()
@@ -186,9 +191,19 @@ pub struct CloneOutcome {
 
 /// Collect the demonstrations, fit the clone and write its run folder.
 pub fn clone_operator(c: &CloneConfig) -> Result<CloneOutcome, PpoError> {
-    if !(c.fit.std > 0.0 && c.fit.std.is_finite()) || c.fit.minibatch == 0 || c.fit.lr <= 0.0 {
+    let positive = |s: f64| s > 0.0 && s.is_finite();
+    if !positive(c.fit.std)
+        || !c.fit.pace_std.is_none_or(positive)
+        || c.fit.minibatch == 0
+        || c.fit.lr <= 0.0
+    {
         return Err(PpoError::Config(
             "clone: σ and the learning rate must be positive, the minibatch at least 1".into(),
+        ));
+    }
+    if c.fit.pace_std.is_some() && !c.env.guide_pace {
+        return Err(PpoError::Config(
+            "clone: a pace σ needs the guide's pace action (guide_pace)".into(),
         ));
     }
     c.hyper.validate()?;
@@ -201,6 +216,10 @@ pub fn clone_operator(c: &CloneConfig) -> Result<CloneOutcome, PpoError> {
         .rms
         .update(demos.obs.iter().map(|o| o.as_slice()));
     learner.net.log_std.fill(c.fit.std.ln());
+    if let Some(pace_std) = c.fit.pace_std {
+        // The pace is the fifth action (`ExcavatorEnv::act_dim`).
+        learner.net.log_std[4] = pace_std.ln();
+    }
     let normalised: Vec<Vec<f64>> = demos
         .obs
         .iter()

@@ -266,6 +266,19 @@ impl ExcavatorEnv {
         self.ghost.as_ref().map(Ghost::action)
     }
 
+    /// A clone's whole label (`ghost` observation only): the guide's
+    /// setpoints, and with `guide_pace` a fifth action of 0 — the expert's
+    /// own pace.
+    pub fn ghost_label(&self) -> Option<Vec<f64>> {
+        self.ghost_action().map(|a| {
+            let mut label = a.to_vec();
+            if self.config.guide_pace {
+                label.push(0.0);
+            }
+            label
+        })
+    }
+
     /// From the warm-up on, let the scripted expert (`smooth` at this run's
     /// dial) drive the course, stepping the scorer as an episode does, and
     /// keep a start every [`START_SPACING`] s until it has passed the last
@@ -441,7 +454,7 @@ impl Env for ExcavatorEnv {
     }
 
     fn act_dim(&self) -> usize {
-        4
+        4 + usize::from(self.config.guide_pace)
     }
 
     fn reward_parts(&self) -> Vec<&'static str> {
@@ -514,6 +527,11 @@ impl Env for ExcavatorEnv {
             *r += p;
         }
         let terminated = completed || self.sim.output().done;
+        if self.config.guide_pace {
+            if let Some(ghost) = self.ghost.as_mut() {
+                ghost.set_pace(action.get(4).copied().unwrap_or(0.0));
+            }
+        }
         self.move_ghost();
         Ok(Transition {
             obs: self.observation(),

@@ -25,6 +25,10 @@ pub fn expert(course: &crate::sim::Course, engine_speed: f64) -> ScriptedOperato
     ScriptedOperator::with_profile(profile, course, 0)
 }
 
+/// How far the `guide_pace` action moves the guide's pace, octaves each
+/// way: an action of ±1 halves or doubles it (the expert's pace at 0).
+pub const GUIDE_PACE_OCTAVES: f64 = 1.0;
+
 /// The guide: its operator and what it would do now.
 #[derive(Debug, Clone)]
 pub struct Ghost {
@@ -46,6 +50,19 @@ impl Ghost {
     /// kept, not executed).
     pub fn act(&mut self, seen: &Observation<'_>, dt: f64) {
         self.action = self.operator.act(seen, dt).as_array();
+    }
+
+    /// Let the guide move on at `2^a` times the expert's pace (`a` in
+    /// [−1, 1], clamped; not finite: the expert's own): the pace a policy
+    /// with the `guide_pace` action sets ([`GUIDE_PACE_OCTAVES`]).
+    pub fn set_pace(&mut self, a: f64) {
+        let a = if a.is_finite() {
+            a.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        };
+        self.operator
+            .set_pace_factor((GUIDE_PACE_OCTAVES * a).exp2());
     }
 
     /// Where the guide would have the teeth now, world, m; `tip` (the
@@ -162,5 +179,81 @@ mod tests {
             e.sim().next_gate()
         );
         assert_eq!(m.arc_restarts, 0.0);
+    }
+
+    fn paced(guide_pace: bool, max_steps: usize) -> ExcavatorEnv {
+        ExcavatorEnv::new(
+            ExcavatorConfig {
+                guide_pace,
+                ..env(0.0, max_steps).config().clone()
+            },
+            None,
+        )
+        .expect("environment")
+    }
+
+    /// Gates the guide's own labels pass in `steps` actions with the pace
+    /// action held at `pace` (the observations too, for comparison).
+    fn drive_at(pace: f64, steps: usize) -> (usize, Vec<Vec<f64>>) {
+        let mut e = paced(true, steps);
+        let mut seen = vec![e.reset(0).expect("reset")];
+        for _ in 0..steps {
+            let mut label = e.ghost_label().expect("a guide");
+            assert_eq!(label.len(), 5);
+            assert_eq!(label[4], 0.0, "the clone's label is the expert's pace");
+            label[4] = pace;
+            let t = e.step(&label).expect("step");
+            seen.push(t.obs);
+            if t.terminated || t.truncated {
+                break;
+            }
+        }
+        (e.sim().next_gate(), seen)
+    }
+
+    #[test]
+    fn the_guide_pace_action_at_zero_is_the_experts_pace_bit_for_bit() {
+        // A fifth action of 0 drives exactly as the four-action
+        // environment, so a clone's label (0) keeps the expert's drive.
+        let mut plain = env(0.0, 300);
+        assert_eq!(plain.act_dim(), 4);
+        assert_eq!(paced(true, 1).act_dim(), 5);
+        let mut obs = plain.reset(0).expect("reset");
+        let (_, paced_seen) = drive_at(0.0, 300);
+        for (step, paced_obs) in paced_seen.iter().enumerate() {
+            assert_eq!(&obs, paced_obs, "step {step}");
+            let label = plain.ghost_action().expect("a guide");
+            match plain.step(&label) {
+                Ok(t) => obs = t.obs,
+                Err(e) => panic!("{e}"),
+            }
+        }
+    }
+
+    #[test]
+    fn the_guide_pace_action_drives_the_course_faster_or_slower() {
+        // The same hands following a guide at twice or half the expert's
+        // pace: more gates or fewer in the same 70 s.
+        let steps = 700;
+        let (slow, _) = drive_at(-1.0, steps);
+        let (own, _) = drive_at(0.0, steps);
+        let (fast, _) = drive_at(1.0, steps);
+        assert!(fast > own && own > slow, "gates {slow} < {own} < {fast}");
+    }
+
+    #[test]
+    fn the_guide_pace_needs_the_guide_and_is_left_out_of_a_policy_file_when_off() {
+        let goal = ExcavatorConfig {
+            guide_pace: true,
+            observation: ObsKind::Goal,
+            ..ExcavatorConfig::default()
+        };
+        assert!(goal.validate().is_err());
+        let json = serde_json::to_string(&ExcavatorConfig::default()).expect("json");
+        assert!(!json.contains("guide_pace"), "{json}");
+        let on = paced(true, 1).config().clone();
+        let back: ExcavatorConfig =
+            serde_json::from_str(&serde_json::to_string(&on).expect("json")).expect("parse");
+        assert!(back.guide_pace);
     }
 }

@@ -41,17 +41,20 @@ pub struct PolicyPilot {
 impl PolicyPilot {
     /// Whether `file` can pilot a session: its environment settings parse
     /// and validate, and its shapes fit them (the observation width of its
-    /// `observation`, four actions). Returns those settings.
+    /// `observation`, four actions and the guide's pace with
+    /// `guide_pace`). Returns those settings.
     pub fn check(file: &PolicyFile) -> Result<ExcavatorConfig, PpoError> {
         let config = file.env_config()?;
         let policy = file.policy()?;
         let width = config.observation.width();
-        if policy.obs_dim() != width || file.act_dim != 4 {
+        let actions = 4 + usize::from(config.guide_pace);
+        if policy.obs_dim() != width || file.act_dim != actions {
             return Err(PpoError::Config(format!(
-                "the policy takes {} observations and gives {} actions; a `{}` observation is {width} wide and the excavator has 4 functions",
+                "the policy takes {} observations and gives {} actions; a `{}` observation is {width} wide and the excavator has 4 functions{}",
                 policy.obs_dim(),
                 file.act_dim,
-                config.observation.name()
+                config.observation.name(),
+                if config.guide_pace { " and the guide's pace" } else { "" }
             )));
         }
         Ok(config)
@@ -200,17 +203,22 @@ impl PolicyPilot {
         );
         self.last = Some((now, time));
         self.actions += 1;
-        Some(Setpoints::new(self.policy_action(&obs)))
+        let a = self.policy.act(&obs);
+        if self.config.guide_pace {
+            // The guide moves on at the pace this action sets, as the
+            // environment's does after a step.
+            if let Some(ghost) = self.ghost.as_mut() {
+                ghost.set_pace(a.get(4).copied().unwrap_or(0.0));
+            }
+        }
+        Some(Setpoints::new(std::array::from_fn(|k| {
+            a.get(k).copied().unwrap_or(0.0)
+        })))
     }
 
     #[cfg(test)]
     fn tip_seen(&self) -> [f64; 3] {
         self.last.map_or([0.0; 3], |(points, _)| points[2])
-    }
-
-    fn policy_action(&self, obs: &[f64]) -> [f64; 4] {
-        let a = self.policy.act(obs);
-        std::array::from_fn(|k| a.get(k).copied().unwrap_or(0.0))
     }
 }
 
@@ -320,5 +328,39 @@ mod tests {
             expected_gate: 0,
         });
         assert_eq!(p.restarts, 1.0, "the guide is told of the restart");
+    }
+
+    #[test]
+    fn a_pilot_with_the_guide_pace_takes_five_actions_and_only_then() {
+        let hyper = Hyper {
+            hidden: vec![4],
+            ..Hyper::default()
+        };
+        let env = ExcavatorConfig {
+            goal_rule: GoalRule::Gates,
+            observation: ObsKind::Ghost,
+            guide_pace: true,
+            ..ExcavatorConfig::default()
+        };
+        let file = |actions| {
+            PolicyFile::from_learner(
+                &Learner::new(25, actions, hyper.clone(), 1),
+                serde_json::to_value(&env).expect("json"),
+            )
+        };
+        assert!(PolicyPilot::check(&file(4)).is_err(), "the pace is missing");
+        assert_eq!(PolicyPilot::check(&file(5)).expect("fits"), env);
+        let four = ExcavatorConfig {
+            guide_pace: false,
+            ..env.clone()
+        };
+        let extra = PolicyFile::from_learner(
+            &Learner::new(25, 5, hyper.clone(), 1),
+            serde_json::to_value(&four).expect("json"),
+        );
+        assert!(
+            PolicyPilot::check(&extra).is_err(),
+            "a fifth action without the pace"
+        );
     }
 }

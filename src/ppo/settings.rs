@@ -152,6 +152,14 @@ pub struct ExcavatorConfig {
     /// of states the policy would otherwise reach only after learning what
     /// comes before them; `ppo eval` sets it to 0.
     pub start_along: f64,
+    /// A fifth action, in [−1, 1], that sets the pacing guide's pace
+    /// (`ghost` observation only): 2^a times the expert's
+    /// ([`super::ghost::GUIDE_PACE_OCTAVES`]), never sent to the machine —
+    /// so the policy chooses how fast to drive the course and the reward,
+    /// not the guide, decides it (docs/PPO.md, "The pacing guide" item 7).
+    /// Left out of a policy file when off.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub guide_pace: bool,
 }
 
 impl Default for ExcavatorConfig {
@@ -172,6 +180,7 @@ impl Default for ExcavatorConfig {
             completion_credit: false,
             credit_discount: 1.0,
             start_along: 0.0,
+            guide_pace: false,
         }
     }
 }
@@ -203,6 +212,9 @@ impl ExcavatorConfig {
         }
         if !(0.0..=1.0).contains(&self.start_along) {
             return bad("start_along must be a share in [0, 1]");
+        }
+        if self.guide_pace && self.observation != ObsKind::Ghost {
+            return bad("guide_pace needs the `ghost` observation (the guide it paces)");
         }
         Ok(())
     }

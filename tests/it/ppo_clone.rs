@@ -152,3 +152,50 @@ fn only_the_expert_is_cloned_with_the_pacing_guide() {
     let err = clone_operator(&c).expect_err("the guide shows smooth's carrot");
     assert!(err.to_string().contains("ghost"), "{err}");
 }
+
+/// With the guide's pace action the clone has five actions, learns the
+/// expert's pace (a label of 0) and gives the pace its own σ when asked;
+/// a pace σ without the pace action is refused before any demonstration.
+#[test]
+fn a_clone_of_the_paced_guide_keeps_the_experts_pace_with_a_sigma_of_its_own() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let paced = CloneConfig {
+        env: ExcavatorConfig {
+            goal_rule: GoalRule::Gates,
+            observation: ObsKind::Ghost,
+            guide_pace: true,
+            engine_speed: 1_133.0,
+            max_steps: 300,
+            ..ExcavatorConfig::default()
+        },
+        fit: CloneSettings {
+            episodes: 2,
+            epochs: 30,
+            minibatch: 64,
+            std: 0.03,
+            pace_std: Some(0.3),
+            ..CloneSettings::default()
+        },
+        ..clone_config(dir.path())
+    };
+    clone_operator(&paced).expect("clones");
+    let file = PolicyFile::load(&dir.path().join("policy.json")).expect("the clone's policy");
+    assert_eq!(file.act_dim, 5);
+    let sigma: Vec<f64> = file.log_std.iter().map(|l| l.exp()).collect();
+    for (k, s) in sigma.iter().enumerate() {
+        let want = if k == 4 { 0.3 } else { 0.03 };
+        assert!((s - want).abs() < 1e-12, "σ {sigma:?}");
+    }
+    let policy = file.policy().expect("policy");
+    let obs = vec![0.0; 25];
+    assert!(policy.act(&obs)[4].abs() < 0.1, "{:?}", policy.act(&obs));
+    let unpaced = CloneConfig {
+        env: ExcavatorConfig {
+            guide_pace: false,
+            ..paced.env.clone()
+        },
+        ..paced
+    };
+    let err = clone_operator(&unpaced).expect_err("a pace σ needs the pace");
+    assert!(err.to_string().contains("pace"), "{err}");
+}

@@ -27,6 +27,7 @@ fn config(runs: &std::path::Path) -> GuidedConfig {
             minibatch: 32,
             lr: 1e-3,
             std: 0.03,
+            pace_std: None,
         },
         hyper: Hyper {
             envs: 2,
