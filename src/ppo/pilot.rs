@@ -288,24 +288,35 @@ mod tests {
         assert_eq!((p.goal(), p.goals()), (first, 0));
     }
 
-    #[test]
-    fn a_ghost_pilot_runs_the_guide_once_the_engine_is_up_and_counts_restarts() {
+    /// The settings of a `ghost` pilot (gates rule, 1,133 rpm), the guide's
+    /// pace as an action or not.
+    fn ghost_env(guide_pace: bool) -> ExcavatorConfig {
+        ExcavatorConfig {
+            goal_rule: GoalRule::Gates,
+            observation: ObsKind::Ghost,
+            engine_speed: 1_133.0,
+            guide_pace,
+            ..ExcavatorConfig::default()
+        }
+    }
+
+    /// An untrained policy of `width` observations and `actions` actions
+    /// for `env`.
+    fn untrained(width: usize, actions: usize, env: &ExcavatorConfig) -> PolicyFile {
         let hyper = Hyper {
             hidden: vec![4],
             ..Hyper::default()
         };
-        let env = ExcavatorConfig {
-            goal_rule: GoalRule::Gates,
-            observation: ObsKind::Ghost,
-            engine_speed: 1_133.0,
-            ..ExcavatorConfig::default()
-        };
-        let file = |width| {
-            PolicyFile::from_learner(
-                &Learner::new(width, 4, hyper.clone(), 1),
-                serde_json::to_value(&env).expect("json"),
-            )
-        };
+        PolicyFile::from_learner(
+            &Learner::new(width, actions, hyper, 1),
+            serde_json::to_value(env).expect("json"),
+        )
+    }
+
+    #[test]
+    fn a_ghost_pilot_runs_the_guide_once_the_engine_is_up_and_counts_restarts() {
+        let env = ghost_env(false);
+        let file = |width| untrained(width, 4, &env);
         assert!(PolicyPilot::check(&file(22)).is_err(), "a guide is 3 more");
         let mut sim = crate::sim::Sim::new(crate::sim::SimConfig::default(), 1).expect("sim");
         let mut p = PolicyPilot::new(&file(25), sim.course().clone()).expect("a pilot");
@@ -332,32 +343,16 @@ mod tests {
 
     #[test]
     fn a_pilot_with_the_guide_pace_takes_five_actions_and_only_then() {
-        let hyper = Hyper {
-            hidden: vec![4],
-            ..Hyper::default()
-        };
-        let env = ExcavatorConfig {
-            goal_rule: GoalRule::Gates,
-            observation: ObsKind::Ghost,
-            guide_pace: true,
-            ..ExcavatorConfig::default()
-        };
-        let file = |actions| {
-            PolicyFile::from_learner(
-                &Learner::new(25, actions, hyper.clone(), 1),
-                serde_json::to_value(&env).expect("json"),
-            )
-        };
-        assert!(PolicyPilot::check(&file(4)).is_err(), "the pace is missing");
-        assert_eq!(PolicyPilot::check(&file(5)).expect("fits"), env);
-        let four = ExcavatorConfig {
-            guide_pace: false,
-            ..env.clone()
-        };
-        let extra = PolicyFile::from_learner(
-            &Learner::new(25, 5, hyper.clone(), 1),
-            serde_json::to_value(&four).expect("json"),
+        let env = ghost_env(true);
+        assert!(
+            PolicyPilot::check(&untrained(25, 4, &env)).is_err(),
+            "the pace is missing"
         );
+        assert_eq!(
+            PolicyPilot::check(&untrained(25, 5, &env)).expect("fits"),
+            env
+        );
+        let extra = untrained(25, 5, &ghost_env(false));
         assert!(
             PolicyPilot::check(&extra).is_err(),
             "a fifth action without the pace"
