@@ -39,12 +39,10 @@ fn scripted(acting: Acting, course: &crate::sim::Course) -> Option<ScriptedOpera
         Acting::ScriptedAtPace(style, percent) => (style, percent),
         _ => return None,
     };
-    let mut profile = style.profile();
-    if percent != 100 {
-        // Only off 100: `Scripted` keeps its profile's bits.
-        profile.speed *= f64::from(percent) / 100.0;
-    }
-    Some(ScriptedOperator::with_profile(profile, course, 0))
+    let mut operator = ScriptedOperator::new(style, course);
+    // The pacing guide's own mechanism (a factor of 1 changes no bit).
+    operator.set_pace_factor(f64::from(percent) / 100.0);
+    Some(operator)
 }
 
 /// Run `episodes` episodes; episode `k` seeds its sampling with `seed + k`.
