@@ -185,6 +185,10 @@ pub struct TrainArgs {
     /// --warm-start).
     #[arg(long, env = "EXCAVAL_PPO_ANCHOR_KL", default_value_t = 0.0)]
     pub anchor_kl: f64,
+    /// Keep only the first N actions near the source (default: all); 4
+    /// anchors the setpoints and leaves --guide-pace's pace to the reward.
+    #[arg(long, env = "EXCAVAL_PPO_ANCHOR_ACTIONS")]
+    pub anchor_actions: Option<usize>,
     /// Threads stepping the environments and running the updates
     /// (default: one per core; the results do not depend on it).
     #[arg(long, env = "EXCAVAL_PPO_THREADS", default_value_t = 0)]
@@ -352,6 +356,7 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         learn_obs_norm: !a.fixed_obs_norm,
         target_kl: a.target_kl,
         anchor_kl: a.anchor_kl,
+        anchor_actions: a.anchor_actions,
         ..Default::default()
     };
     let threads = threads(a.threads);

@@ -46,6 +46,10 @@ pub struct GuidedArgs {
     /// β of the KL penalty to the clone's actor (0: none).
     #[arg(long, default_value_t = 0.009)]
     pub anchor_kl: f64,
+    /// Keep only the first N actions near the clone (default: all); 4
+    /// anchors the setpoints and leaves --guide-pace's pace to the reward.
+    #[arg(long)]
+    pub anchor_actions: Option<usize>,
     /// The kept dynamic+safety policy file; its ONNX export goes beside it.
     #[arg(long, default_value = "models/policies/dynamic-safety-guided.json")]
     pub out: std::path::PathBuf,
@@ -90,6 +94,7 @@ pub(super) fn guided(a: GuidedArgs) -> anyhow::Result<()> {
             critic_warmup: a.critic_warmup,
             lr_actor: a.lr_actor,
             anchor_kl: a.anchor_kl,
+            anchor_actions: a.anchor_actions,
             learn_std: false,
             learn_obs_norm: false,
             ..Default::default()
@@ -115,6 +120,7 @@ pub(super) fn guided(a: GuidedArgs) -> anyhow::Result<()> {
         e.max_steps, e.observation.name(), e.learned.name(), e.engine_speed, e.course_seed, a.many.envs, a.out.display(), a.report.display(),
     ) + &rollout_flag(a.rollout)
         + &a.pace_std.map_or(String::new(), |s| format!(" --pace-std {s}"))
+        + &a.anchor_actions.map_or(String::new(), |n| format!(" --anchor-actions {n}"))
         + &reward_flags(e);
     let md = guided::markdown(&results, &config, &command, wall);
     std::fs::write(&a.report, &md).with_context(|| format!("writing {}", a.report.display()))?;

@@ -67,6 +67,13 @@ pub struct Hyper {
     /// ([`super::anchor`]; 0: none). Needs a warm start.
     #[serde(skip_serializing_if = "is_zero_f64")]
     pub anchor_kl: f64,
+    /// The number of leading actions the anchor keeps near (`None`: every
+    /// action). 4 keeps the machine's setpoints near the clone's and leaves
+    /// `--guide-pace`'s fifth action, the guide's pace, to the reward: the
+    /// clone never varied it, so anchoring it would pin the pace to the
+    /// expert's (docs/PPO.md, "The pacing guide").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub anchor_actions: Option<usize>,
     /// The loss coefficients.
     pub loss: LossCoefs,
 }
@@ -99,6 +106,11 @@ impl Hyper {
         if !(self.anchor_kl.is_finite() && self.anchor_kl >= 0.0) {
             return Err(PpoError::Config(
                 "the anchor's KL coefficient must be a number ≥ 0".into(),
+            ));
+        }
+        if self.anchor_actions == Some(0) {
+            return Err(PpoError::Config(
+                "the anchor must keep at least one action".into(),
             ));
         }
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
@@ -138,6 +150,7 @@ impl Default for Hyper {
             learn_obs_norm: true,
             target_kl: None,
             anchor_kl: 0.0,
+            anchor_actions: None,
             loss: LossCoefs {
                 clip: 0.2,
                 clip_value: true,
@@ -164,6 +177,7 @@ mod tests {
             "learn_obs_norm",
             "target_kl",
             "anchor_kl",
+            "anchor_actions",
         ] {
             assert!(!json.contains(field), "{json}");
         }
@@ -173,6 +187,7 @@ mod tests {
             learn_obs_norm: false,
             target_kl: Some(0.01),
             anchor_kl: 0.5,
+            anchor_actions: Some(4),
             ..Hyper::default()
         };
         let back: Hyper =

@@ -320,6 +320,11 @@ pub fn run(
             "--anchor-kl needs a warm start: the policy it keeps near".into(),
         ));
     }
+    if let Some(n) = config.hyper.anchor_actions.filter(|n| *n > act) {
+        return Err(PpoError::Config(format!(
+            "--anchor-actions {n}: this environment has {act} actions"
+        )));
+    }
     let total = total_updates(&config.hyper, config.total_steps);
     let log_path = config.out.join("log.csv");
     let fresh = learner.updates_done == 0 || !log_path.exists();

@@ -102,8 +102,8 @@ impl Moving {
 /// its own optimiser (`adams`: actor, critic). A parameter kept still has
 /// its gradient zeroed before the clip, so it neither moves nor shrinks the
 /// others' steps; with the actor still its optimiser takes no step at all.
-/// With `anchor` (a reference actor, β) the loss gains β × the mean KL from
-/// it ([`super::anchor`]). Returns the loss figures.
+/// With `anchor` (a reference actor, β, the leading actions it keeps) the
+/// loss gains β × the mean KL from it ([`super::anchor`]). Returns the loss figures.
 pub fn minibatch_step(
     net: &mut ActorCritic,
     adams: [&mut Adam; 2],
@@ -111,11 +111,12 @@ pub fn minibatch_step(
     coefs: &LossCoefs,
     max_grad_norm: f64,
     moving: Moving,
-    anchor: Option<(&super::mlp::Mlp, f64)>,
+    anchor: Option<(&super::mlp::Mlp, f64, usize)>,
 ) -> LossParts {
     let (mut parts, mut grad) = net.loss_and_grad(mb, coefs);
-    if let (Some((reference, beta)), true) = (anchor, moving.actor) {
-        let (kl, g) = super::anchor::kl_and_grad(&net.actor, reference, &net.log_std, &mb.obs);
+    if let (Some((reference, beta, dims)), true) = (anchor, moving.actor) {
+        let (kl, g) =
+            super::anchor::kl_and_grad(&net.actor, reference, &net.log_std, &mb.obs, dims);
         parts.loss += beta * kl;
         for (p, q) in grad.actor.params_mut().into_iter().zip(g.params()) {
             for (a, b) in p.iter_mut().zip(q) {
@@ -268,7 +269,7 @@ impl Learner {
                 .anchor
                 .as_ref()
                 .filter(|_| h.anchor_kl > 0.0)
-                .map(|a| (a, h.anchor_kl));
+                .map(|a| (a, h.anchor_kl, h.anchor_actions.unwrap_or(usize::MAX)));
             let (sum, count) = envs.install(|| {
                 let mut sum = LossParts::default();
                 let mut count = 0.0;
@@ -530,6 +531,35 @@ mod tests {
         assert!(
             anchored < 0.5 * free,
             "drift {anchored} anchored, {free} free"
+        );
+    }
+
+    #[test]
+    fn an_anchor_on_the_first_action_leaves_the_second_to_the_reward() {
+        // As the guide's pace under an anchor on the setpoints: the toy's
+        // second action learns as if free while the first stays near.
+        let x = DMatrix::from_fn(4, 16, |i, j| ((i * 16 + j) as f64 * 0.37).sin());
+        let drift = |anchor_kl: f64, anchor_actions: Option<usize>| {
+            let hyper = Hyper {
+                anchor_kl,
+                anchor_actions,
+                ..toy_hyper()
+            };
+            let (start, learner) = toy_run(hyper, 3);
+            let d = learner.net.actor.forward(&x) - start.net.actor.forward(&x);
+            let per_action: Vec<f64> = d.row_iter().map(|r| r.norm_squared()).collect();
+            per_action
+        };
+        let free = drift(0.0, None);
+        let all = drift(50.0, None);
+        let first = drift(50.0, Some(1));
+        assert!(
+            first[0] < 0.5 * free[0],
+            "first action: {first:?} vs free {free:?}"
+        );
+        assert!(
+            first[1] > 2.0 * all[1],
+            "second action: {first:?} vs all anchored {all:?}"
         );
     }
 

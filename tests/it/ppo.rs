@@ -634,3 +634,33 @@ fn an_anchor_without_a_warm_start_is_refused_before_training() {
     assert!(err.to_string().contains("warm start"), "{err}");
     assert!(!dir.path().join("log.csv").exists(), "nothing trained");
 }
+
+#[test]
+fn an_anchor_on_more_actions_than_the_environment_has_is_refused_before_training() {
+    let source = tempfile::tempdir().expect("tmp");
+    run(
+        &config(source.path(), small_hyper(), 128, 1),
+        Start::Fresh,
+        None,
+        |_, _| {},
+    )
+    .expect("source");
+    for (actions, refused) in [(Some(5), true), (Some(0), true), (Some(4), false)] {
+        let out = tempfile::tempdir().expect("tmp");
+        let hyper = Hyper {
+            anchor_kl: 1.0,
+            anchor_actions: actions,
+            ..small_hyper()
+        };
+        let result = run(
+            &config(out.path(), hyper, 128, 1),
+            warm_start_from(source.path()).expect("source"),
+            None,
+            |_, _| {},
+        );
+        assert_eq!(result.is_err(), refused, "{actions:?}: {result:?}");
+        if refused {
+            assert!(!out.path().join("log.csv").exists(), "nothing trained");
+        }
+    }
+}
