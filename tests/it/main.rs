@@ -24,6 +24,7 @@ mod ppo_guided;
 mod ppo_onnx;
 mod ppo_parity;
 mod ppo_procedure;
+mod ppo_warm_start;
 mod process;
 mod rest;
 mod rubric;

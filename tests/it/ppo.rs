@@ -3,9 +3,9 @@
 //! from the live scorer, and the command line trains and evaluates.
 
 use excaval::ppo::eval::{episodes, summarise, Acting};
-use excaval::ppo::excavator::{ExcavatorConfig, ObsKind, RewardMode};
+use excaval::ppo::excavator::{ExcavatorConfig, RewardMode};
 use excaval::ppo::run::{load_checkpoint, warm_start_from, Start};
-use excaval::ppo::{run, Hyper, Learner, PolicyFile, TrainConfig};
+use excaval::ppo::{run, Hyper, PolicyFile, TrainConfig};
 
 use crate::common::{excaval, scorer, succeeded};
 
@@ -18,7 +18,12 @@ fn short_env(reward: RewardMode) -> ExcavatorConfig {
     }
 }
 
-fn config(out: &std::path::Path, hyper: Hyper, steps: u64, threads: usize) -> TrainConfig {
+pub(crate) fn config(
+    out: &std::path::Path,
+    hyper: Hyper,
+    steps: u64,
+    threads: usize,
+) -> TrainConfig {
     TrainConfig {
         env: short_env(RewardMode::Task),
         hyper,
@@ -31,7 +36,7 @@ fn config(out: &std::path::Path, hyper: Hyper, steps: u64, threads: usize) -> Tr
     }
 }
 
-fn small_hyper() -> Hyper {
+pub(crate) fn small_hyper() -> Hyper {
     Hyper {
         envs: 2,
         rollout: 32,
@@ -141,71 +146,6 @@ fn a_resumed_run_goes_on_from_its_checkpoint_and_refuses_other_settings() {
     let err =
         run(&other, Start::Resume(Box::new(checkpoint)), None, |_, _| {}).expect_err("refused");
     assert!(err.to_string().contains("--resume"), "{err}");
-}
-
-#[test]
-fn a_warm_started_run_takes_the_sources_policy_and_refuses_another_observation() {
-    let src = tempfile::tempdir().expect("tmp");
-    run(
-        &config(src.path(), small_hyper(), 128, 1),
-        Start::Fresh,
-        None,
-        |_, _| {},
-    )
-    .expect("trains");
-    let source = load_checkpoint(src.path()).expect("checkpoint");
-    let (obs, act) = (
-        source.learner.net.actor.inputs(),
-        source.learner.net.actor.outputs(),
-    );
-    let w = Learner::warm_started(obs, act, small_hyper(), 2, &source.learner).expect("same shape");
-    assert_eq!(w.net.actor, source.learner.net.actor);
-    assert_eq!(w.net.log_std, source.learner.net.log_std);
-    assert_eq!(w.obs_norm, source.learner.obs_norm);
-    let fresh = Learner::new(obs, act, small_hyper(), 2);
-    assert_eq!(w.net.critic, fresh.net.critic, "a fresh critic");
-    assert_eq!(w.reward_scale, fresh.reward_scale, "fresh reward scaling");
-    assert_eq!((w.updates_done, w.global_step), (0, 0));
-    let wider = Hyper {
-        hidden: vec![32, 32],
-        ..small_hyper()
-    };
-    let err = Learner::warm_started(obs, act, wider, 2, &source.learner).expect_err("refused");
-    assert!(err.to_string().contains("--warm-start"), "{err}");
-    // Another reward weighting and seed, the same observation.
-    let dir = tempfile::tempdir().expect("tmp");
-    let mut warm = TrainConfig {
-        seed: 2,
-        total_steps: 64,
-        ..config(dir.path(), small_hyper(), 64, 1)
-    };
-    warm.env.weights = [2.0, 0.0, 0.0];
-    let outcome = run(
-        &warm,
-        warm_start_from(src.path()).expect("source"),
-        None,
-        |_, _| {},
-    )
-    .expect("warm-starts");
-    assert_eq!(outcome.learner.updates_done, 1, "its own schedule");
-    assert_eq!(outcome.learner.global_step, 64, "its own step count");
-    assert!(
-        outcome.learner.obs_norm.rms.count > source.learner.obs_norm.rms.count,
-        "the source's observation statistics, updated on"
-    );
-    let mut other = warm.clone();
-    other.env.observation = match warm.env.observation {
-        ObsKind::Paper => ObsKind::Goal,
-        ObsKind::Goal | ObsKind::Ghost => ObsKind::Paper,
-    };
-    let err = run(
-        &other,
-        warm_start_from(src.path()).expect("source"),
-        None,
-        |_, _| {},
-    )
-    .expect_err("refused");
-    assert!(err.to_string().contains("--warm-start"), "{err}");
 }
 
 #[test]
@@ -615,52 +555,4 @@ fn the_gates_goal_rule_counts_the_sessions_own_gates_and_pays_each_once() {
     assert!(report.goals >= 2, "the expert passed gates: {report:?}");
     assert_eq!(report.goals as f64, report.gates_passed, "goals are gates");
     assert_eq!(bonuses, report.goals, "one bonus per gate");
-}
-
-#[test]
-fn an_anchor_without_a_warm_start_is_refused_before_training() {
-    let dir = tempfile::tempdir().expect("tmp");
-    let hyper = Hyper {
-        anchor_kl: 1.0,
-        ..small_hyper()
-    };
-    let err = run(
-        &config(dir.path(), hyper, 128, 1),
-        Start::Fresh,
-        None,
-        |_, _| {},
-    )
-    .expect_err("refused");
-    assert!(err.to_string().contains("warm start"), "{err}");
-    assert!(!dir.path().join("log.csv").exists(), "nothing trained");
-}
-
-#[test]
-fn an_anchor_on_more_actions_than_the_environment_has_is_refused_before_training() {
-    let source = tempfile::tempdir().expect("tmp");
-    run(
-        &config(source.path(), small_hyper(), 128, 1),
-        Start::Fresh,
-        None,
-        |_, _| {},
-    )
-    .expect("source");
-    for (actions, refused) in [(Some(5), true), (Some(0), true), (Some(4), false)] {
-        let out = tempfile::tempdir().expect("tmp");
-        let hyper = Hyper {
-            anchor_kl: 1.0,
-            anchor_actions: actions,
-            ..small_hyper()
-        };
-        let result = run(
-            &config(out.path(), hyper, 128, 1),
-            warm_start_from(source.path()).expect("source"),
-            None,
-            |_, _| {},
-        );
-        assert_eq!(result.is_err(), refused, "{actions:?}: {result:?}");
-        if refused {
-            assert!(!out.path().join("log.csv").exists(), "nothing trained");
-        }
-    }
 }
