@@ -87,6 +87,10 @@ pub struct EnvArgs {
     /// which drops as each reached goal moves the target further off).
     #[arg(long, env = "EXCAVAL_PPO_GOAL_BONUS", default_value_t = 0.0)]
     pub goal_bonus: f64,
+    /// R_G with the teeth on the goal, in [0, 1]: R_G = C − distance/10
+    /// (1: the paper's; 0: a distance cost that pays nothing for lingering).
+    #[arg(long, env = "EXCAVAL_PPO_GOAL_OFFSET", default_value_t = 1.0)]
+    pub goal_offset: f64,
     /// On completing the course, credit every reward part for each step
     /// left to --max-steps as standing at the last goal would pay (R_G = 1,
     /// the learned parts held), so finishing early is never worth less
@@ -298,6 +302,9 @@ pub(super) fn reward_flags(e: &ExcavatorConfig) -> String {
     if e.goal_bonus != 0.0 {
         flags += &format!(" --goal-bonus {}", e.goal_bonus);
     }
+    if e.goal_offset != 1.0 {
+        flags += &format!(" --goal-offset {}", e.goal_offset);
+    }
     if e.completion_credit {
         flags += " --completion-credit";
     }
@@ -329,6 +336,7 @@ pub(super) fn env_config(reward: RewardMode, a: &EnvArgs) -> anyhow::Result<Exca
         course_seed: a.course_seed,
         goal_rule: a.goal_rule,
         goal_bonus: a.goal_bonus,
+        goal_offset: a.goal_offset,
         completion_credit: a.completion_credit,
         credit_discount: a.credit_discount,
         start_along: a.start_along,

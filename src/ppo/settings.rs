@@ -98,6 +98,10 @@ fn discounted_steps(n: usize, gamma: f64) -> f64 {
     }
 }
 
+fn is_one(x: &f64) -> bool {
+    *x == 1.0
+}
+
 /// The environment's settings; recorded in every policy file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -126,6 +130,14 @@ pub struct ExcavatorConfig {
     pub goal_radius: f64,
     /// R_G's distance scale, m (the paper's 10).
     pub goal_scale: f64,
+    /// R_G's value with the teeth on the goal: R_G = `goal_offset` −
+    /// ‖G − B‖/`goal_scale` (the paper's 1). At 0 R_G is a pure distance
+    /// cost that pays nothing for lingering: the paper's positive R_G at
+    /// every step is one reason a policy may drive slower than it must
+    /// (docs/PPO.md, "The pacing guide" item 10). Left out of a policy file
+    /// at 1.
+    #[serde(skip_serializing_if = "is_one")]
+    pub goal_offset: f64,
     /// Added to R_G on the step a goal is reached (0: the paper's R_G).
     /// The paper's R_G alone pays for standing near a goal: each goal
     /// reached moves the target further off, so R_G drops (docs/PPO.md).
@@ -176,6 +188,7 @@ impl Default for ExcavatorConfig {
             goal_rule: GoalRule::Ball,
             goal_radius: 1.0,
             goal_scale: 10.0,
+            goal_offset: 1.0,
             goal_bonus: 0.0,
             completion_credit: false,
             credit_discount: 1.0,
@@ -201,6 +214,9 @@ impl ExcavatorConfig {
         if !(self.goal_radius > 0.0 && self.goal_scale > 0.0) {
             return bad("goal_radius and goal_scale must be positive");
         }
+        if !(0.0..=1.0).contains(&self.goal_offset) {
+            return bad("goal_offset must be in [0, 1] (1: the paper's R_G; 0: a distance cost)");
+        }
         if !(self.goal_bonus.is_finite() && (0.0..=1e4).contains(&self.goal_bonus)) {
             return bad("goal_bonus must be in [0, 10000]");
         }
@@ -225,7 +241,7 @@ impl ExcavatorConfig {
     /// parts as held now (`learned`). `completed_at` is the action count
     /// when it completed the course: with `completion_credit` every part is
     /// then credited for each step left to `max_steps` at what standing at
-    /// the last goal would pay — R_G = 1, the learned parts held at their
+    /// the last goal would pay — R_G = `goal_offset` (the paper's 1), the learned parts held at their
     /// last point as between scorer points — so that ending the episode
     /// early never costs return. (Crediting R_G alone, as session 12 did,
     /// left completing worth less than hovering under the learned parts:
@@ -243,9 +259,9 @@ impl ExcavatorConfig {
             }
             _ => 0.0,
         };
-        let goal = 1.0 - d / self.goal_scale + self.goal_bonus * reached as f64;
+        let goal = self.goal_offset - d / self.goal_scale + self.goal_bonus * reached as f64;
         [
-            goal + left,
+            goal + self.goal_offset * left,
             learned[0] * (1.0 + left),
             learned[1] * (1.0 + left),
         ]
@@ -327,6 +343,25 @@ mod tests {
             at_gamma.reward_parts(0.0, 0, Some(300), [0.0; 2]),
             [1.0 + standing, 0.0, 0.0],
         );
+        // A distance cost (goal_offset 0): R_G one less on every step, and
+        // nothing credited for the steps left, since standing at the last
+        // goal pays 0; the learned parts' credit is the same.
+        let cost = ExcavatorConfig {
+            goal_offset: 0.0,
+            ..shaped.clone()
+        };
+        close(cost.reward_parts(2.0, 0, None, learned), [-0.2, 0.5, -0.25]);
+        close(
+            cost.reward_parts(0.5, 1, Some(300), learned),
+            [4.95, 0.5 * 701.0, -0.25 * 701.0],
+        );
+        // At the paper's 1 the setting is left out of a policy file, so
+        // files written before it existed keep their bytes.
+        let json = serde_json::to_string(&shaped).expect("json");
+        assert!(!json.contains("goal_offset"), "{json}");
+        assert!(serde_json::to_string(&cost)
+            .expect("json")
+            .contains("\"goal_offset\":0.0"));
         for bad in [
             ExcavatorConfig {
                 goal_bonus: f64::NAN,
@@ -342,6 +377,14 @@ mod tests {
             },
             ExcavatorConfig {
                 credit_discount: 1.5,
+                ..ExcavatorConfig::default()
+            },
+            ExcavatorConfig {
+                goal_offset: f64::NAN,
+                ..ExcavatorConfig::default()
+            },
+            ExcavatorConfig {
+                goal_offset: -0.5,
                 ..ExcavatorConfig::default()
             },
         ] {
