@@ -92,7 +92,7 @@ pub struct EnvArgs {
     #[arg(long, env = "EXCAVAL_PPO_GOAL_OFFSET", default_value_t = 1.0)]
     pub goal_offset: f64,
     /// On completing the course, credit every reward part for each step
-    /// left to --max-steps as standing at the last goal would pay (R_G = 1,
+    /// left to --max-steps as standing at the last goal would pay (R_G = --goal-offset,
     /// the learned parts held), so finishing early is never worth less
     /// (off: the paper's reward).
     #[arg(long, env = "EXCAVAL_PPO_COMPLETION_CREDIT")]

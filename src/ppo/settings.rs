@@ -143,7 +143,7 @@ pub struct ExcavatorConfig {
     /// reached moves the target further off, so R_G drops (docs/PPO.md).
     pub goal_bonus: f64,
     /// On completing the course, credit every reward part for each step
-    /// left to `max_steps` as if the teeth rested on the last goal (R_G = 1,
+    /// left to `max_steps` as if the teeth rested on the last goal (R_G = `goal_offset`,
     /// R_D and R_S held at their last values; [`Self::reward_parts`]):
     /// finishing early then pays what standing still would have (false: the
     /// paper's, where completing ends the stream of positive rewards and so

@@ -8,16 +8,22 @@ use excaval::ppo::{run, Hyper, Learner, TrainConfig};
 
 use crate::ppo::{config, small_hyper};
 
-#[test]
-fn a_warm_started_run_takes_the_sources_policy_and_refuses_another_observation() {
-    let src = tempfile::tempdir().expect("tmp");
+/// A short fresh run to warm-start from.
+fn source_run() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().expect("tmp");
     run(
-        &config(src.path(), small_hyper(), 128, 1),
+        &config(dir.path(), small_hyper(), 128, 1),
         Start::Fresh,
         None,
         |_, _| {},
     )
-    .expect("trains");
+    .expect("the source run trains");
+    dir
+}
+
+#[test]
+fn a_warm_started_run_takes_the_sources_policy_and_refuses_another_observation() {
+    let src = source_run();
     let source = load_checkpoint(src.path()).expect("checkpoint");
     let (obs, act) = (
         source.learner.net.actor.inputs(),
@@ -93,14 +99,7 @@ fn an_anchor_without_a_warm_start_is_refused_before_training() {
 
 #[test]
 fn an_anchor_on_more_actions_than_the_environment_has_is_refused_before_training() {
-    let source = tempfile::tempdir().expect("tmp");
-    run(
-        &config(source.path(), small_hyper(), 128, 1),
-        Start::Fresh,
-        None,
-        |_, _| {},
-    )
-    .expect("source");
+    let source = source_run();
     for (actions, refused) in [(Some(5), true), (Some(0), true), (Some(4), false)] {
         let out = tempfile::tempdir().expect("tmp");
         let hyper = Hyper {
