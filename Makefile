@@ -122,14 +122,16 @@ policy: setup
 	$(CARGO) build --release
 	./target/release/excaval ppo best --seeds 5 --steps 1000000 --goal-rule gates --goal-bonus 10 --completion-credit --engine-speed 1133 --observation goal --max-steps 3000 --start-along 0.5 --runs target/best --out models/policies/dynamic-safety.json
 
-# The guided procedure (docs/PPO.md, "The pacing guide"; #11 §5): per seed
-# the expert cloned with the pacing guide, then task and dynamic+safety
-# fine-tuned from it; docs/GUIDED.md and the kept policy
+# The guided procedure (docs/PPO.md, "The pacing guide" item 11; #11 §5):
+# per seed the expert cloned with the pacing guide, then task and
+# dynamic+safety fine-tuned from it (the guide's pace the policy's, the KL
+# anchor on the four setpoints only, R_G a distance cost; 35–50 min on
+# this machine); docs/GUIDED.md and the kept policy
 # models/policies/dynamic-safety-guided.json. It records the scorer's
 # fingerprint too.
 policy-guided: setup
 	$(CARGO) build --release
-	./target/release/excaval ppo guided --seeds 5 --steps 1000000 --episodes 5 --goal-rule gates --goal-bonus 10 --completion-credit --credit-discount 0.999 --engine-speed 1133 --observation ghost --max-steps 3000 --start-along 0.5 --runs target/guided
+	./target/release/excaval ppo guided --seeds 5 --steps 2000000 --episodes 5 --envs 32 --rollout 512 --lr-actor 3e-4 --anchor-actions 4 --guide-pace --pace-std 0.3 --goal-offset 0 --goal-rule gates --goal-bonus 10 --completion-credit --credit-discount 0.999 --engine-speed 1133 --observation ghost --max-steps 3000 --start-along 0.5 --runs target/guided
 
 # Everything a change of the simulator or the population moves, in order:
 # the scorer's models, its two evaluation reports (the synthetic test split;
