@@ -159,6 +159,21 @@ impl ScriptedOperator {
         Self::with_profile(style.profile(), course, 0)
     }
 
+    /// An operator of the named `style` for `course` driving a machine whose
+    /// dial somebody else holds at `engine_speed`, rpm (an offline run fixes
+    /// it once per run): the style's profile with that setting in place of
+    /// its own habit, so it takes the sticks once *that* engine is up (an
+    /// operator waiting for its own 1,800 rpm at a dial of 1,133 would wait
+    /// forever) and its hands' pace follows that setting's flow. At the
+    /// style's own setting it is [`Self::new`] bit for bit.
+    pub fn at_engine_speed(style: Style, course: &Course, engine_speed: f64) -> Self {
+        let profile = SkillProfile {
+            engine_speed,
+            ..style.profile()
+        };
+        Self::with_profile(profile, course, 0)
+    }
+
     /// An operator with `profile` for `course`; `seed` seeds its hand noise
     /// and lapses, and (through a stream of its own) its judgement of the
     /// arcs' radii.

@@ -129,3 +129,17 @@ fn a_misjudging_operator_plans_off_the_gates_and_judges_again_after_a_restart() 
         "a new draw after the restart"
     );
 }
+
+/// At the style's own dial the operator for a held dial is the style's
+/// operator bit for bit; at another dial its hands follow that dial's flow.
+#[test]
+fn an_operator_at_its_own_engine_speed_is_the_styles_operator() {
+    let sim = Sim::new(SimConfig::default(), 7).expect("sim");
+    let own = Style::Smooth.profile().engine_speed;
+    let a = ScriptedOperator::new(Style::Smooth, sim.course());
+    let b = ScriptedOperator::at_engine_speed(Style::Smooth, sim.course(), own);
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    let faster = ScriptedOperator::at_engine_speed(Style::Smooth, sim.course(), 1.5 * own);
+    assert_eq!(faster.profile().speed, a.profile().speed);
+    assert!((faster.pace() - 1.5 * a.pace()).abs() < 1e-12);
+}

@@ -116,7 +116,8 @@ pub fn demonstrations(c: &CloneConfig) -> Result<Demonstrations, PpoError> {
     let mut out = Demonstrations::default();
     for episode in 0..c.fit.episodes.max(1) {
         let mut obs = env.reset(episode as u64)?;
-        let mut operator = ScriptedOperator::new(c.operator, env.sim().course());
+        let dial = env.sim().output().metrics.engine_speed_setting;
+        let mut operator = ScriptedOperator::at_engine_speed(c.operator, env.sim().course(), dial);
         let mut moved = false;
         loop {
             // With the pacing guide in the observation the guide's own

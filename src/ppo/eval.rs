@@ -31,15 +31,19 @@ pub enum Acting {
     ScriptedAtPace(crate::operators::Style, u32),
 }
 
-/// The scripted operator `acting` names, for `course` (none for a policy
-/// or random actions).
-fn scripted(acting: Acting, course: &crate::sim::Course) -> Option<ScriptedOperator> {
+/// The scripted operator `acting` names, for `course` at the run's dial
+/// `engine_speed`, rpm (none for a policy or random actions).
+fn scripted(
+    acting: Acting,
+    course: &crate::sim::Course,
+    engine_speed: f64,
+) -> Option<ScriptedOperator> {
     let (style, percent) = match acting {
         Acting::Scripted(style) => (style, 100),
         Acting::ScriptedAtPace(style, percent) => (style, percent),
         _ => return None,
     };
-    let mut operator = ScriptedOperator::new(style, course);
+    let mut operator = ScriptedOperator::at_engine_speed(style, course, engine_speed);
     // The pacing guide's own mechanism (a factor of 1 changes no bit).
     operator.set_pace_factor(f64::from(percent) / 100.0);
     Some(operator)
@@ -76,7 +80,8 @@ pub fn episodes(
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(k as u64));
         let mut obs = env.reset(k as u64)?;
         let mut rewards = Vec::new();
-        let mut operator = scripted(acting, env.sim().course());
+        let dial = env.sim().output().metrics.engine_speed_setting;
+        let mut operator = scripted(acting, env.sim().course(), dial);
         loop {
             let action = match (policy, acting, operator.as_mut()) {
                 (_, _, Some(op)) => {
@@ -217,5 +222,28 @@ mod tests {
         assert_eq!(r.discounted_return(0.5), 1.0 + 0.5 * 2.0 + 0.25 * 4.0);
         assert_eq!(r.discounted_return(1.0), 7.0);
         assert_eq!(EpisodeReport::default().discounted_return(0.99), 0.0);
+    }
+
+    /// Regression: a run holds the dial at its own setting, and a scripted
+    /// operator whose habit is another (`aggressive`, `novice`: 1,800 rpm)
+    /// waited for an engine speed the run never gives and never moved
+    /// (0 gates in 300 s at 1,133 rpm). It now drives at the run's dial.
+    #[test]
+    fn every_scripted_style_drives_a_run_whose_dial_is_not_its_own() {
+        use crate::operators::Style;
+        use crate::ppo::excavator::GoalRule;
+        let config = ExcavatorConfig {
+            goal_rule: GoalRule::Gates,
+            engine_speed: 1_133.0,
+            max_steps: 3_000,
+            ..ExcavatorConfig::default()
+        };
+        for style in [Style::Aggressive, Style::Novice] {
+            assert_ne!(style.profile().engine_speed, config.engine_speed);
+            let report = episodes(None, &config, None, Acting::Scripted(style), 1, 0)
+                .expect("an episode")
+                .remove(0);
+            assert!(report.goals >= 1, "{}: {report:?}", style.name());
+        }
     }
 }

@@ -13,16 +13,12 @@
 //! that are a function of what it sees. The environment, the clone's
 //! demonstrations and a live pilot run the guide the same way.
 
-use crate::operators::{Observation, ScriptedOperator, SkillProfile};
+use crate::operators::{Observation, ScriptedOperator, Style};
 
 /// The scripted expert (`smooth`'s profile) at the dial `engine_speed`
 /// (rpm): the driver of the starts along the course and the pacing guide.
 pub fn expert(course: &crate::sim::Course, engine_speed: f64) -> ScriptedOperator {
-    let profile = SkillProfile {
-        engine_speed,
-        ..SkillProfile::expert()
-    };
-    ScriptedOperator::with_profile(profile, course, 0)
+    ScriptedOperator::at_engine_speed(Style::Smooth, course, engine_speed)
 }
 
 /// How far the `guide_pace` action moves the guide's pace, octaves each
