@@ -25,7 +25,7 @@ use super::mlp::{Mlp, MlpGrad};
 use super::run::{write_policy_folder, Checkpoint, TrainConfig};
 use super::train::{Hyper, Learner};
 use super::PpoError;
-use crate::operators::{Observation, ScriptedOperator, Style};
+use crate::operators::{Observation, Style};
 
 /// How a clone is fitted: its demonstrations and the fit.
 #[derive(Debug, Clone, PartialEq)]
@@ -116,8 +116,7 @@ pub fn demonstrations(c: &CloneConfig) -> Result<Demonstrations, PpoError> {
     let mut out = Demonstrations::default();
     for episode in 0..c.fit.episodes.max(1) {
         let mut obs = env.reset(episode as u64)?;
-        let dial = env.sim().output().metrics.engine_speed_setting;
-        let mut operator = ScriptedOperator::at_engine_speed(c.operator, env.sim().course(), dial);
+        let mut operator = env.scripted_operator(c.operator);
         let mut moved = false;
         loop {
             // With the pacing guide in the observation the guide's own

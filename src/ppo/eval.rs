@@ -31,19 +31,15 @@ pub enum Acting {
     ScriptedAtPace(crate::operators::Style, u32),
 }
 
-/// The scripted operator `acting` names, for `course` at the run's dial
-/// `engine_speed`, rpm (none for a policy or random actions).
-fn scripted(
-    acting: Acting,
-    course: &crate::sim::Course,
-    engine_speed: f64,
-) -> Option<ScriptedOperator> {
+/// The scripted operator `acting` names, at `env`'s dial (none for a
+/// policy or random actions).
+fn scripted(acting: Acting, env: &ExcavatorEnv) -> Option<ScriptedOperator> {
     let (style, percent) = match acting {
         Acting::Scripted(style) => (style, 100),
         Acting::ScriptedAtPace(style, percent) => (style, percent),
         _ => return None,
     };
-    let mut operator = ScriptedOperator::at_engine_speed(style, course, engine_speed);
+    let mut operator = env.scripted_operator(style);
     // The pacing guide's own mechanism (a factor of 1 changes no bit).
     operator.set_pace_factor(f64::from(percent) / 100.0);
     Some(operator)
@@ -80,8 +76,7 @@ pub fn episodes(
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(k as u64));
         let mut obs = env.reset(k as u64)?;
         let mut rewards = Vec::new();
-        let dial = env.sim().output().metrics.engine_speed_setting;
-        let mut operator = scripted(acting, env.sim().course(), dial);
+        let mut operator = scripted(acting, &env);
         loop {
             let action = match (policy, acting, operator.as_mut()) {
                 (_, _, Some(op)) => {

@@ -24,7 +24,7 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use super::env::{Env, Transition};
-use super::ghost::{expert, Ghost};
+use super::ghost::Ghost;
 pub use super::observe::GoalRule;
 pub use super::observe::ObsKind;
 use super::observe::{dist, next_gate_centre, observation, tracked_points, GoalTracker, ObsInput};
@@ -33,6 +33,7 @@ pub use super::settings::{
 };
 use super::PpoError;
 use crate::operators::Observation;
+use crate::operators::Style;
 use crate::score::{ScoreStream, Scorer};
 use crate::sim::{Setpoints, Sim, SimConfig, Snapshot};
 
@@ -246,10 +247,20 @@ impl ExcavatorEnv {
         }
     }
 
-    /// The scripted expert at this run's dial ([`expert`]).
-    fn expert(&self) -> crate::operators::ScriptedOperator {
+    /// A scripted operator of `style` for this run's course at this run's
+    /// dial, which the run holds ([`ScriptedOperator::at_engine_speed`]):
+    /// the baseline `ppo eval --operator` drives and the operator a clone
+    /// learns from.
+    ///
+    /// [`ScriptedOperator::at_engine_speed`]: crate::operators::ScriptedOperator::at_engine_speed
+    pub fn scripted_operator(&self, style: Style) -> crate::operators::ScriptedOperator {
         let dial = self.sim.output().metrics.engine_speed_setting;
-        expert(self.sim.course(), dial)
+        crate::operators::ScriptedOperator::at_engine_speed(style, self.sim.course(), dial)
+    }
+
+    /// The scripted expert at this run's dial ([`super::ghost::expert`]).
+    fn expert(&self) -> crate::operators::ScriptedOperator {
+        self.scripted_operator(Style::Smooth)
     }
 
     /// Let the pacing guide act on the current state (`ghost` only).
