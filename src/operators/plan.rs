@@ -1,7 +1,8 @@
 //! The path a scripted operator means to drive: for each arc, lift the
 //! bucket over the poles to the arc's approach point, lower it into the
 //! corridor, sweep through the gates along the arc, and lift out after the
-//! last one — at the radius the operator judges each arc to lie at.
+//! last one — at the radius the operator judges each arc to lie at; on a
+//! course with a finish, lift over the poles to it and set the bucket down.
 
 use rand_chacha::ChaCha8Rng;
 
@@ -141,8 +142,27 @@ pub(super) fn plan(
             }
         }
     }
+    if let Some(finish) = course.finish() {
+        // The final path: over the poles to the finish, then the bucket
+        // down to the ground there (aimed under the set-down height, so
+        // that the teeth reach it).
+        out.push(Waypoint {
+            phi: finish.angle,
+            r: finish.radius,
+            z: z_safe,
+        });
+        out.push(Waypoint {
+            phi: finish.angle,
+            r: finish.radius,
+            z: SET_DOWN_AIM,
+        });
+    }
     out
 }
+
+/// Teeth height an operator lowers the bucket to at the finish, m: half the
+/// set-down height, so the set-down is met with room to spare.
+const SET_DOWN_AIM: f64 = crate::sim::course::SET_DOWN_HEIGHT / 2.0;
 
 #[cfg(test)]
 mod tests {

@@ -88,6 +88,14 @@ pub struct CourseParams {
     pub ball_radius: f64,
     /// Tennis ball mass, kg.
     pub ball_mass: f64,
+    /// The final path (off by default; the next regeneration's rule,
+    /// docs/SIMULATOR.md "The final path"): after the last gate the
+    /// session runs on until the operator has lifted the bucket over the
+    /// poles and set it down at the finish ([`Course::finish`]), as every
+    /// completed real session does. Off, the session ends on the last
+    /// gate.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub return_to_start: bool,
 }
 
 impl Default for CourseParams {
@@ -111,6 +119,7 @@ impl Default for CourseParams {
             pole_mass: 4.0,
             ball_radius: 0.034,
             ball_mass: 0.058,
+            return_to_start: false,
         }
     }
 }
@@ -129,6 +138,44 @@ pub const MAX_GATES: usize = 64;
 pub const ARC_RADIUS_RANGE: [f64; 2] = [4.0, 9.0];
 /// Smallest angular sector each arc must get, rad.
 pub const MIN_SECTOR: f64 = 0.1;
+/// Teeth height at or below which the bucket is set down, m (the real
+/// sessions end with the teeth at 0.20–0.34 m, 6 of 6 completed ones).
+pub const SET_DOWN_HEIGHT: f64 = 0.35;
+
+/// Where a course with [`CourseParams::return_to_start`] ends: the teeth
+/// set down (at most [`SET_DOWN_HEIGHT`]) within `half_size` of this point
+/// along the arc and across it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Finish {
+    /// Polar angle of the zone's centre, rad (world).
+    pub angle: f64,
+    /// Its distance from the swing axis, m.
+    pub radius: f64,
+    /// Half the zone's side, m (half a gate's gap).
+    pub half_size: f64,
+}
+
+impl Finish {
+    /// Whether the teeth at polar angle `phi` (rad), radius `r` and
+    /// height `z` (m) are set down in the zone.
+    pub fn set_down(&self, phi: f64, r: f64, z: f64) -> bool {
+        let along = wrap_angle(phi - self.angle) * self.radius;
+        z <= SET_DOWN_HEIGHT
+            && along.abs() <= self.half_size
+            && (r - self.radius).abs() <= self.half_size
+    }
+}
+
+/// `a` wrapped into [−π, π), rad.
+pub fn wrap_angle(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let mut x = (a + std::f64::consts::PI) % t;
+    if x < 0.0 {
+        x += t;
+    }
+    x - std::f64::consts::PI
+}
+
 /// Tallest pole, m.
 pub const MAX_POLE_HEIGHT: f64 = 5.0;
 /// Least height of a pole above the corridor's floor, m.
@@ -316,12 +363,29 @@ impl Course {
                 });
             }
         }
-        Ok(Self {
+        let course = Self {
             seed,
             params: params.clone(),
             gates,
             arc_direction,
-        })
+        };
+        // A set-down among poles would end the exercise with a touch.
+        if let Some(f) = course.finish() {
+            if let Some(i) = (0..course.pole_count()).find(|&i| {
+                let ([x, y], _) = course.pole(i);
+                f.set_down(y.atan2(x), x.hypot(y), 0.0)
+            }) {
+                return Err(ConfigError::invalid(
+                    "course.return_to_start",
+                    true,
+                    format!(
+                        "pole {i} stands in the finish zone (the middle of the sector after the last arc); \
+                         widen course.sweep or course.sector_gap, or narrow course.gap"
+                    ),
+                ));
+            }
+        }
+        Ok(course)
     }
 
     /// Height of the tallest pole top, m (0 for a course without gates).
@@ -346,6 +410,27 @@ impl Course {
         (g.poles[i % 2], g.pole_height)
     }
 
+    /// The finish zone of a course with [`CourseParams::return_to_start`]
+    /// (`None` without it, or without gates): where one more arc would lie
+    /// by the layout's rule — the middle of the next sector, at the next
+    /// arc's radius — so the final path is one more lift over the poles,
+    /// as long as the course's others (the real sessions' final paths last
+    /// as long as their lifts: 0.7–1.2 × their mean, 23–28 s for the
+    /// experts), and the set-down is clear of the last arc's poles.
+    pub fn finish(&self) -> Option<Finish> {
+        if !self.params.return_to_start || self.gates.is_empty() {
+            return None;
+        }
+        let p = &self.params;
+        let next = p.arcs as f64;
+        let lo = p.heading - p.sweep / 2.0 + next * (p.sector() + p.sector_gap);
+        Some(Finish {
+            angle: lo + p.sector() / 2.0,
+            radius: p.inner_radius + next * p.arc_spacing,
+            half_size: p.gap / 2.0,
+        })
+    }
+
     /// Gates of arc `arc`, as an index range.
     pub fn arc_gates(&self, arc: usize) -> std::ops::Range<usize> {
         let first = self.gates.iter().position(|g| g.arc == arc).unwrap_or(0);
@@ -355,161 +440,5 @@ impl Course {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// An edit of the defaults and the field its error must name.
-    type Case = (fn(&mut CourseParams), &'static str);
-
-    #[test]
-    fn default_course_has_the_real_exercises_eleven_goals_in_ten_paths() {
-        let c = Course::generate(&CourseParams::default(), 1).expect("valid");
-        assert_eq!(c.goal_count(), 11);
-        assert_eq!(c.gates.len(), 10);
-        let sizes: Vec<usize> = (0..6).map(|a| c.arc_gates(a).len()).collect();
-        assert_eq!(sizes, DEFAULT_ARC_SIZES);
-        // The first arc runs toward increasing angle, the second back, and
-        // so on.
-        assert_eq!(c.arc_direction, [1.0, -1.0, 1.0, -1.0, 1.0, -1.0]);
-        assert!(c.gates[0].angle < c.gates[1].angle);
-        assert!(c.gates[8].angle > c.gates[9].angle);
-        // It starts just counter-clockwise of the front, where the bucket
-        // rests at the default start.
-        assert!(
-            (0.0..0.5).contains(&c.gates[0].angle),
-            "{}",
-            c.gates[0].angle
-        );
-    }
-
-    #[test]
-    fn arc_sizes_that_do_not_add_up_are_refused_and_empty_splits_evenly() {
-        let mut p = CourseParams {
-            gates: 12,
-            ..CourseParams::default()
-        };
-        assert_eq!(field_of(&p), "course.arc_sizes");
-        p.arc_sizes = vec![2, 1, 2, 1, 2, 0];
-        p.gates = 8;
-        assert_eq!(field_of(&p), "course.arc_sizes", "an empty arc");
-        // Regression guard: counts that wrap around usize to `gates` (a
-        // sum of 10 in a release build) are refused, not laid out.
-        p.arcs = 2;
-        p.gates = 10;
-        p.arc_sizes = vec![usize::MAX, 11];
-        assert_eq!(field_of(&p), "course.arc_sizes", "a wrapping sum");
-        p.arc_sizes.clear();
-        p.gates = 4;
-        p.arcs = 2;
-        assert_eq!(p.gates_per_arc(), vec![2, 2]);
-        let c = Course::generate(&p, 1).expect("valid");
-        assert_eq!((c.arc_gates(0), c.arc_gates(1)), (0..2, 2..4));
-        p.gates = 5;
-        p.arcs = 4;
-        // 2 + 2 + 1 + 0: an even split that leaves an arc empty.
-        assert_eq!(field_of(&p), "course.arcs");
-    }
-
-    #[test]
-    fn seeds_change_the_layout_and_repeat_exactly() {
-        let p = CourseParams::default();
-        let a = Course::generate(&p, 1).expect("valid");
-        let b = Course::generate(&p, 1).expect("valid");
-        let c = Course::generate(&p, 2).expect("valid");
-        assert_eq!(a, b);
-        assert_ne!(a.gates, c.gates);
-    }
-
-    fn field_of(p: &CourseParams) -> String {
-        p.validate().expect_err("refused").field().to_string()
-    }
-
-    #[test]
-    fn negative_or_non_finite_jitter_is_refused() {
-        for (i, v) in [
-            (0, -0.05),
-            (1, -0.2),
-            (0, f64::NAN),
-            (1, f64::INFINITY),
-            (0, 1e300),
-        ] {
-            let mut p = CourseParams::default();
-            p.jitter[i] = v;
-            assert_eq!(field_of(&p), format!("course.jitter[{i}]"), "{v}");
-            assert!(Course::generate(&p, 1).is_err());
-        }
-    }
-
-    #[test]
-    fn negative_masses_and_radii_are_refused() {
-        let d = CourseParams::default();
-        let cases: [Case; 6] = [
-            (|p| p.pole_mass = -4.0, "course.pole_mass"),
-            (|p| p.ball_mass = -0.058, "course.ball_mass"),
-            (|p| p.pole_radius = -0.025, "course.pole_radius"),
-            (|p| p.ball_radius = -0.034, "course.ball_radius"),
-            (|p| p.ball_radius = 1e-300, "course.ball_radius"),
-            (|p| p.pole_mass = 0.0, "course.pole_mass"),
-        ];
-        for (edit, field) in cases {
-            let mut p = d.clone();
-            edit(&mut p);
-            assert_eq!(field_of(&p), field);
-        }
-    }
-
-    #[test]
-    fn layout_rules_name_their_field() {
-        let d = CourseParams::default();
-        let cases: [Case; 12] = [
-            (|p| p.gates = 65, "course.gates"),
-            (|p| p.arcs = 12, "course.arcs"),
-            (|p| p.arc_sizes = vec![2, 2, 2, 2, 2, 2], "course.arc_sizes"),
-            (|p| p.inner_radius = 3.0, "course.inner_radius"),
-            (|p| p.arc_spacing = 3.0, "course.arc_spacing"),
-            (|p| p.arc_spacing = -3.0, "course.arc_spacing"),
-            (|p| p.sweep = -3.0, "course.sweep"),
-            (|p| p.sector_gap = 0.5, "course.sweep"),
-            (|p| p.sector_gap = -0.6, "course.sector_gap"),
-            (|p| p.corridor_low = -1.0, "course.corridor_low"),
-            (|p| p.pole_height = [2.2, 1.6], "course.pole_height[1]"),
-            (|p| p.pole_height = [1.6, 50.0], "course.pole_height[1]"),
-        ];
-        for (edit, field) in cases {
-            let mut p = d.clone();
-            edit(&mut p);
-            assert_eq!(field_of(&p), field);
-        }
-        let mut p = d.clone();
-        p.corridor_low = 1.0;
-        assert_eq!(field_of(&p), "course.pole_height[0]");
-    }
-
-    #[test]
-    fn a_partial_course_keeps_the_other_defaults_and_unknown_fields_are_refused() {
-        let p: CourseParams = serde_json::from_str(r#"{"gates": 4}"#).expect("partial");
-        assert_eq!(
-            p,
-            CourseParams {
-                gates: 4,
-                ..CourseParams::default()
-            }
-        );
-        let e = serde_json::from_str::<CourseParams>(r#"{"poles": 4}"#).expect_err("refused");
-        assert!(e.to_string().contains("unknown field `poles`"), "{e}");
-    }
-
-    #[test]
-    fn bad_parameters_are_rejected() {
-        let p = CourseParams {
-            gap: f64::NAN,
-            ..CourseParams::default()
-        };
-        assert!(Course::generate(&p, 0).is_err());
-        let p = CourseParams {
-            gates: 0,
-            ..CourseParams::default()
-        };
-        assert!(Course::generate(&p, 0).is_err());
-    }
-}
+#[path = "course_tests.rs"]
+mod tests;

@@ -31,10 +31,20 @@
 //!   total (`Total time out of path` moves only at goals, as Vortex's);
 //!   `Average score per path` is the mean over completed paths, 0 while
 //!   none is complete.
+//! - with the course's `return_to_start` (off by default) the last gate
+//!   does not end the exercise: a final path follows, from the last gate
+//!   to the finish ([`Course::finish`]), a path that changes arc (its
+//!   ceiling [`LIFT_HEADROOM`] over the tallest pole, its radial band
+//!   the finish's), and the exercise is complete when the teeth are set
+//!   down in the finish zone. The final path meets no goal: its time runs
+//!   in `Current path time` and its time out of range in `Current path
+//!   time out of range`, but it adds to no average or total (the real
+//!   sessions' `Average time per path` and `Total time out of path` do not
+//!   move after the last goal).
 
 use serde::{Deserialize, Serialize};
 
-use crate::sim::course::Course;
+use crate::sim::course::{wrap_angle, Course};
 
 /// Radial distance outside the poles within which crossing a gate plane is
 /// a miss rather than unrelated motion, m.
@@ -73,7 +83,8 @@ pub enum ExerciseEvent {
         /// Arc index.
         arc: usize,
     },
-    /// Every arc is complete.
+    /// The exercise is complete: every arc, and on a course with a finish
+    /// the set-down there.
     ExerciseCompleted,
 }
 
@@ -97,16 +108,11 @@ pub struct Progress {
     pub path_scores: Vec<f64>,
     /// Summed durations of completed paths, s.
     pub completed_path_time: f64,
+    /// Whether the bucket has been set down at the finish (a course with
+    /// `return_to_start` only).
+    #[serde(default)]
+    pub set_down: bool,
     prev_tip: Option<[f64; 3]>,
-}
-
-fn wrap(a: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    let mut x = (a + std::f64::consts::PI) % t;
-    if x < 0.0 {
-        x += t;
-    }
-    x - std::f64::consts::PI
 }
 
 impl Progress {
@@ -121,13 +127,20 @@ impl Progress {
             total_out: 0.0,
             path_scores: Vec::new(),
             completed_path_time: 0.0,
+            set_down: false,
             prev_tip: None,
         }
     }
 
     /// Whether every gate has been passed in order.
-    pub fn complete(&self, course: &Course) -> bool {
+    pub fn gates_passed(&self, course: &Course) -> bool {
         self.next_gate >= course.gates.len()
+    }
+
+    /// Whether the exercise is complete: every gate passed and, on a
+    /// course with a finish, the bucket set down there.
+    pub fn complete(&self, course: &Course) -> bool {
+        self.gates_passed(course) && (self.set_down || course.finish().is_none())
     }
 
     /// Goals met as Vortex counts them: the start and the distinct gates
@@ -173,7 +186,7 @@ impl Progress {
     /// the direction of travel of its arc (negative before, positive after).
     fn side(course: &Course, g: usize, tip: &[f64; 3]) -> f64 {
         let gate = &course.gates[g];
-        wrap(tip[1].atan2(tip[0]) - gate.angle) * course.arc_direction[gate.arc]
+        wrap_angle(tip[1].atan2(tip[0]) - gate.angle) * course.arc_direction[gate.arc]
     }
 
     fn in_window(course: &Course, g: usize, r: f64, z: f64) -> bool {
@@ -196,6 +209,20 @@ impl Progress {
         let r = tip[0].hypot(tip[1]);
         let z = tip[2];
         self.path_time += dt;
+        if let (true, Some(finish)) = (self.gates_passed(course), course.finish()) {
+            // The final path: lift over the poles, set down at the finish.
+            let in_range = (r - finish.radius).abs() <= course.params.gap / 2.0
+                && z <= course.tallest_pole() + LIFT_HEADROOM;
+            if !in_range {
+                self.path_out += dt;
+            }
+            self.prev_tip = Some(*tip);
+            if finish.set_down(tip[1].atan2(tip[0]), r, z) {
+                self.set_down = true;
+                events.push(ExerciseEvent::ExerciseCompleted);
+            }
+            return;
+        }
         let gate = &course.gates[self.next_gate];
         let in_range = (r - gate.radius).abs() <= course.params.gap / 2.0
             && z <= self.ceiling(course, self.next_gate);
@@ -478,3 +505,7 @@ mod tests {
             .all(|e| !matches!(e, ExerciseEvent::GatePassed { .. })));
     }
 }
+
+#[cfg(test)]
+#[path = "exercise_finish_tests.rs"]
+mod finish_tests;

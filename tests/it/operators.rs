@@ -168,3 +168,38 @@ fn the_same_operator_finishes_sooner_at_a_higher_dial_setting() {
         "{economy} s at 1,133 rpm vs {top} s at 1,800: ratio {ratio}"
     );
 }
+
+/// Guards the final path (docs/SIMULATOR.md, "The final path"): with
+/// `course.return_to_start` the smooth operator passes every gate, lifts
+/// over the poles and sets the bucket down at the finish, and only that
+/// ends the session; without it the session ends on the last gate.
+#[test]
+fn with_the_final_path_the_smooth_operator_sets_the_bucket_down_at_the_finish() {
+    let mut config = SimConfig::default();
+    config.course.return_to_start = true;
+    for seed in [1, 2] {
+        let plain = headless::run(SimConfig::default(), Style::Smooth, seed).expect("session");
+        let s = headless::run(config.clone(), Style::Smooth, seed).expect("session");
+        let m = &s.summary;
+        assert_eq!(s.status, "completed", "seed {seed}");
+        assert_eq!(m.goals_met, 11.0, "seed {seed}");
+        for name in COUNTERS {
+            assert_eq!(m.get(name), Some(0.0), "seed {seed}: {name}");
+        }
+        assert!(
+            m.bucket_height <= excaval::sim::course::SET_DOWN_HEIGHT,
+            "seed {seed}: ended with the teeth at {} m",
+            m.bucket_height
+        );
+        // The final path is one more lift: longer than nothing, shorter
+        // than the course's paths together.
+        let extra = m.exercise_time - plain.summary.exercise_time;
+        assert!(
+            (10.0..=0.5 * plain.summary.exercise_time).contains(&extra),
+            "seed {seed}: {extra} s after the last gate"
+        );
+        // It met no goal: the completed paths' figures are the plain run's.
+        assert_eq!(m.average_path_score, plain.summary.average_path_score);
+        assert_eq!(m.average_path_time, plain.summary.average_path_time);
+    }
+}

@@ -1,0 +1,199 @@
+//! Tests of the course layout and its parameters.
+
+use super::*;
+
+/// An edit of the defaults and the field its error must name.
+type Case = (fn(&mut CourseParams), &'static str);
+
+#[test]
+fn default_course_has_the_real_exercises_eleven_goals_in_ten_paths() {
+    let c = Course::generate(&CourseParams::default(), 1).expect("valid");
+    assert_eq!(c.goal_count(), 11);
+    assert_eq!(c.gates.len(), 10);
+    let sizes: Vec<usize> = (0..6).map(|a| c.arc_gates(a).len()).collect();
+    assert_eq!(sizes, DEFAULT_ARC_SIZES);
+    // The first arc runs toward increasing angle, the second back, and
+    // so on.
+    assert_eq!(c.arc_direction, [1.0, -1.0, 1.0, -1.0, 1.0, -1.0]);
+    assert!(c.gates[0].angle < c.gates[1].angle);
+    assert!(c.gates[8].angle > c.gates[9].angle);
+    // It starts just counter-clockwise of the front, where the bucket
+    // rests at the default start.
+    assert!(
+        (0.0..0.5).contains(&c.gates[0].angle),
+        "{}",
+        c.gates[0].angle
+    );
+}
+
+#[test]
+fn arc_sizes_that_do_not_add_up_are_refused_and_empty_splits_evenly() {
+    let mut p = CourseParams {
+        gates: 12,
+        ..CourseParams::default()
+    };
+    assert_eq!(field_of(&p), "course.arc_sizes");
+    p.arc_sizes = vec![2, 1, 2, 1, 2, 0];
+    p.gates = 8;
+    assert_eq!(field_of(&p), "course.arc_sizes", "an empty arc");
+    // Regression guard: counts that wrap around usize to `gates` (a
+    // sum of 10 in a release build) are refused, not laid out.
+    p.arcs = 2;
+    p.gates = 10;
+    p.arc_sizes = vec![usize::MAX, 11];
+    assert_eq!(field_of(&p), "course.arc_sizes", "a wrapping sum");
+    p.arc_sizes.clear();
+    p.gates = 4;
+    p.arcs = 2;
+    assert_eq!(p.gates_per_arc(), vec![2, 2]);
+    let c = Course::generate(&p, 1).expect("valid");
+    assert_eq!((c.arc_gates(0), c.arc_gates(1)), (0..2, 2..4));
+    p.gates = 5;
+    p.arcs = 4;
+    // 2 + 2 + 1 + 0: an even split that leaves an arc empty.
+    assert_eq!(field_of(&p), "course.arcs");
+}
+
+#[test]
+fn seeds_change_the_layout_and_repeat_exactly() {
+    let p = CourseParams::default();
+    let a = Course::generate(&p, 1).expect("valid");
+    let b = Course::generate(&p, 1).expect("valid");
+    let c = Course::generate(&p, 2).expect("valid");
+    assert_eq!(a, b);
+    assert_ne!(a.gates, c.gates);
+}
+
+fn field_of(p: &CourseParams) -> String {
+    p.validate().expect_err("refused").field().to_string()
+}
+
+#[test]
+fn negative_or_non_finite_jitter_is_refused() {
+    for (i, v) in [
+        (0, -0.05),
+        (1, -0.2),
+        (0, f64::NAN),
+        (1, f64::INFINITY),
+        (0, 1e300),
+    ] {
+        let mut p = CourseParams::default();
+        p.jitter[i] = v;
+        assert_eq!(field_of(&p), format!("course.jitter[{i}]"), "{v}");
+        assert!(Course::generate(&p, 1).is_err());
+    }
+}
+
+#[test]
+fn negative_masses_and_radii_are_refused() {
+    let d = CourseParams::default();
+    let cases: [Case; 6] = [
+        (|p| p.pole_mass = -4.0, "course.pole_mass"),
+        (|p| p.ball_mass = -0.058, "course.ball_mass"),
+        (|p| p.pole_radius = -0.025, "course.pole_radius"),
+        (|p| p.ball_radius = -0.034, "course.ball_radius"),
+        (|p| p.ball_radius = 1e-300, "course.ball_radius"),
+        (|p| p.pole_mass = 0.0, "course.pole_mass"),
+    ];
+    for (edit, field) in cases {
+        let mut p = d.clone();
+        edit(&mut p);
+        assert_eq!(field_of(&p), field);
+    }
+}
+
+#[test]
+fn layout_rules_name_their_field() {
+    let d = CourseParams::default();
+    let cases: [Case; 12] = [
+        (|p| p.gates = 65, "course.gates"),
+        (|p| p.arcs = 12, "course.arcs"),
+        (|p| p.arc_sizes = vec![2, 2, 2, 2, 2, 2], "course.arc_sizes"),
+        (|p| p.inner_radius = 3.0, "course.inner_radius"),
+        (|p| p.arc_spacing = 3.0, "course.arc_spacing"),
+        (|p| p.arc_spacing = -3.0, "course.arc_spacing"),
+        (|p| p.sweep = -3.0, "course.sweep"),
+        (|p| p.sector_gap = 0.5, "course.sweep"),
+        (|p| p.sector_gap = -0.6, "course.sector_gap"),
+        (|p| p.corridor_low = -1.0, "course.corridor_low"),
+        (|p| p.pole_height = [2.2, 1.6], "course.pole_height[1]"),
+        (|p| p.pole_height = [1.6, 50.0], "course.pole_height[1]"),
+    ];
+    for (edit, field) in cases {
+        let mut p = d.clone();
+        edit(&mut p);
+        assert_eq!(field_of(&p), field);
+    }
+    let mut p = d.clone();
+    p.corridor_low = 1.0;
+    assert_eq!(field_of(&p), "course.pole_height[0]");
+}
+
+#[test]
+fn a_partial_course_keeps_the_other_defaults_and_unknown_fields_are_refused() {
+    let p: CourseParams = serde_json::from_str(r#"{"gates": 4}"#).expect("partial");
+    assert_eq!(
+        p,
+        CourseParams {
+            gates: 4,
+            ..CourseParams::default()
+        }
+    );
+    let e = serde_json::from_str::<CourseParams>(r#"{"poles": 4}"#).expect_err("refused");
+    assert!(e.to_string().contains("unknown field `poles`"), "{e}");
+}
+
+#[test]
+fn bad_parameters_are_rejected() {
+    let p = CourseParams {
+        gap: f64::NAN,
+        ..CourseParams::default()
+    };
+    assert!(Course::generate(&p, 0).is_err());
+    let p = CourseParams {
+        gates: 0,
+        ..CourseParams::default()
+    };
+    assert!(Course::generate(&p, 0).is_err());
+}
+
+#[test]
+fn the_final_path_is_off_by_default_and_left_out_of_the_course_json() {
+    let c = Course::generate(&CourseParams::default(), 1).expect("valid");
+    assert!(c.finish().is_none());
+    let json = serde_json::to_string(&c).expect("json");
+    assert!(!json.contains("return_to_start"), "{json}");
+    let on = CourseParams {
+        return_to_start: true,
+        ..CourseParams::default()
+    };
+    let c = Course::generate(&on, 1).expect("valid");
+    let json = serde_json::to_string(&c).expect("json");
+    assert!(json.contains("\"return_to_start\":true"), "{json}");
+    let back: Course = serde_json::from_str(&json).expect("parse");
+    assert_eq!(back, c);
+}
+
+#[test]
+fn a_finish_zone_holding_a_pole_is_refused_with_the_field_named() {
+    // No gap between sectors and wide gates: the finish, half a sector
+    // past the last arc's high end, holds that arc's first gate's pole.
+    let params = CourseParams {
+        return_to_start: true,
+        sector_gap: 0.0,
+        gap: 5.0,
+        jitter: [0.0, 0.0],
+        ..CourseParams::default()
+    };
+    let err = Course::generate(&params, 1).expect_err("a pole in the zone");
+    assert!(
+        err.to_string().starts_with("course.return_to_start"),
+        "{err}"
+    );
+    // The same layout without the final path is a valid course.
+    let off = CourseParams {
+        return_to_start: false,
+        ..params
+    };
+    assert!(Course::generate(&off, 1).is_ok());
+}
