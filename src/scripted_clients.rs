@@ -168,9 +168,9 @@ async fn one(c: &DriveConfig, k: usize) -> Result<DrivenSession, String> {
                 session_id = id;
                 if let Some(file) = &c.policy {
                     pilot =
-                        Some(PolicyPilot::new(file, course.clone()).map_err(|e| e.to_string())?);
+                        Some(PolicyPilot::new(file, (*course).clone()).map_err(|e| e.to_string())?);
                 }
-                operator = Some((ScriptedOperator::new(c.style, &course), course));
+                operator = Some((ScriptedOperator::new(c.style, &course), *course));
             }
             ServerMsg::State {
                 time,

@@ -86,6 +86,19 @@ export class View {
       this.scene.add(line);
       this.bodies.set(`gate-${gi}`, line);
     });
+    // A course with a final path: the zone where the bucket is set down,
+    // a square on the ground (its sides along the arc and across it).
+    const f = welcome.course.finish;
+    if (f) {
+      const [c, s] = [Math.cos(f.angle), Math.sin(f.angle)];
+      const corner = (along, across) => new THREE.Vector3(
+        (f.radius + across) * c - along * s, (f.radius + across) * s + along * c, 0.02);
+      const h = f.half_size;
+      const pts = [corner(-h, -h), corner(h, -h), corner(h, h), corner(-h, h), corner(-h, -h)];
+      const zone = new THREE.Line(new THREE.BufferGeometry().setFromPoints(pts), new THREE.LineBasicMaterial({ color: 0x22aa44 }));
+      this.scene.add(zone);
+      this.bodies.set('finish', zone);
+    }
   }
 
   markGate(index, color) {

@@ -252,8 +252,9 @@ pub enum ServerMsg {
         state_hz: f64,
         /// `score` frames per second.
         score_hz: f64,
-        /// The course to draw.
-        course: Course,
+        /// The course to draw (boxed: the largest field of the largest
+        /// message, sent once a session).
+        course: Box<Course>,
         /// The machine to draw.
         machine: MachineDescription,
         /// The engine-speed dial (added in v1; older clients ignore it).

@@ -66,7 +66,7 @@ fn welcome(session: &Session, link: &Link) -> ServerMsg {
         dt,
         state_hz: 1.0 / (dt * cadence.state_every as f64),
         score_hz: 1.0 / (dt * cadence.score_every as f64),
-        course: session.sim().course().clone(),
+        course: Box::new(session.sim().course().clone()),
         machine: MachineDescription::current(),
         engine_dial: EngineDial::of(&session.sim().config().engine),
         scorer: session.model_config(),

@@ -27,7 +27,7 @@ use super::env::{Env, Transition};
 use super::ghost::Ghost;
 pub use super::observe::GoalRule;
 pub use super::observe::ObsKind;
-use super::observe::{dist, next_gate_centre, observation, tracked_points, GoalTracker, ObsInput};
+use super::observe::{dist, gates_goal, observation, tracked_points, GoalTracker, ObsInput};
 pub use super::settings::{
     dense_dynamic, dense_reward, ExcavatorConfig, LearnedReward, RewardMode, START_SPACING,
 };
@@ -44,9 +44,10 @@ pub struct EpisodeReport {
     pub steps: usize,
     /// Simulated time since the episode's first action, s.
     pub time: f64,
-    /// Goals reached.
+    /// Goals reached (the `gates` rule: the gates passed, and the set-down
+    /// as one more on a course with a finish).
     pub goals: usize,
-    /// Goals on the course.
+    /// Goals on the course (the `gates` rule: its gates, and its finish).
     pub goals_total: usize,
     /// The session's own gates passed (`Exercise Number of goals met` less
     /// the start, which Vortex counts as goal 1).
@@ -406,7 +407,7 @@ impl ExcavatorEnv {
         let course = self.sim.course();
         match self.config.goal_rule {
             GoalRule::Ball => self.goals.goal(course),
-            GoalRule::Gates => next_gate_centre(course, self.sim.next_gate()),
+            GoalRule::Gates => gates_goal(course, self.sim.next_gate()),
         }
     }
 
@@ -436,14 +437,18 @@ impl ExcavatorEnv {
         ];
         let (d, s, n) = self.scores;
         let mean = |x: f64| (n > 0).then(|| x / n as f64);
+        let finish = self.sim.course().finish().is_some();
         EpisodeReport {
             steps: self.steps,
             time: o.time - self.t0,
             goals: match self.config.goal_rule {
                 GoalRule::Ball => self.goals.reached,
-                GoalRule::Gates => self.gates_passed(),
+                GoalRule::Gates => {
+                    self.gates_passed() + usize::from(finish && self.sim.exercise_complete())
+                }
             },
-            goals_total: self.sim.course().gates.len(),
+            goals_total: self.sim.course().gates.len()
+                + usize::from(finish && self.config.goal_rule == GoalRule::Gates),
             gates_passed: self.gates_passed() as f64,
             torque_avg: m.engine_torque_average,
             power_avg: m.engine_average_power,
@@ -521,11 +526,7 @@ impl Env for ExcavatorEnv {
                 // (as `ball` measures before a reached goal moves on).
                 let d = dist(&goal_before, &tip);
                 let reached = self.gates_passed().saturating_sub(gates_before);
-                (
-                    d,
-                    reached,
-                    self.sim.next_gate() >= self.sim.course().gates.len(),
-                )
+                (d, reached, self.sim.exercise_complete())
             }
         };
         let parts = self

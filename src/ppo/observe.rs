@@ -67,9 +67,17 @@ pub fn gate_centre(course: &Course, g: usize) -> [f64; 3] {
     ]
 }
 
-/// The `gates` rule's goal: the centre of the session's `next_gate` (the
-/// last gate's once the course is complete), world, m.
-pub fn next_gate_centre(course: &Course, next_gate: usize) -> [f64; 3] {
+/// The `gates` rule's goal, world, m: the centre of the session's
+/// `next_gate`; once every gate is passed, the finish on a course with one
+/// (its centre, at half the set-down height: the final path ends with the
+/// bucket set down there), else the last gate's centre.
+pub fn gates_goal(course: &Course, next_gate: usize) -> [f64; 3] {
+    if next_gate >= course.gates.len() {
+        if let Some(f) = course.finish() {
+            let z = crate::sim::course::SET_DOWN_HEIGHT / 2.0;
+            return [f.radius * f.angle.cos(), f.radius * f.angle.sin(), z];
+        }
+    }
     gate_centre(course, next_gate.min(course.gates.len().saturating_sub(1)))
 }
 

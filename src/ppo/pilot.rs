@@ -8,7 +8,7 @@ use super::checkpoint::{Policy, PolicyFile};
 use super::excavator::ExcavatorConfig;
 use super::ghost::{expert, Ghost};
 use super::observe::{
-    next_gate_centre, observation, tracked_points, GoalRule, GoalTracker, ObsInput, ObsKind,
+    gates_goal, observation, tracked_points, GoalRule, GoalTracker, ObsInput, ObsKind,
 };
 use super::PpoError;
 use crate::operators::Observation;
@@ -32,6 +32,9 @@ pub struct PolicyPilot {
     ghost: Option<Ghost>,
     /// Arc restarts the session's events have told of.
     restarts: f64,
+    /// Whether the session's events have told of the exercise's completion
+    /// (on a course with a finish, the set-down after the last gate).
+    completed: bool,
     /// Tracked points and time at the last action.
     last: Option<([[f64; 3]; 3], f64)>,
     actions: usize,
@@ -72,6 +75,7 @@ impl PolicyPilot {
             next_gate: 0,
             ghost: None,
             restarts: 0.0,
+            completed: false,
             last: None,
             actions: 0,
             running: false,
@@ -109,15 +113,17 @@ impl PolicyPilot {
                 self.next_gate = self.course.arc_gates(arc).start;
                 self.restarts += 1.0;
             }
+            ExerciseEvent::ExerciseCompleted => self.completed = true,
             _ => {}
         }
     }
 
-    /// The current goal, world, m (the last gate once all are reached).
+    /// The current goal, world, m (once every gate is reached, the finish
+    /// on a course with one, else the last gate).
     pub fn goal(&self) -> [f64; 3] {
         match self.config.goal_rule {
             GoalRule::Ball => self.goals.goal(&self.course),
-            GoalRule::Gates => next_gate_centre(&self.course, self.next_gate),
+            GoalRule::Gates => gates_goal(&self.course, self.next_gate),
         }
     }
 
@@ -126,12 +132,16 @@ impl PolicyPilot {
         self.actions
     }
 
-    /// Every goal reached (the `gates` rule: the course completed), or the
-    /// episode's step limit used up.
+    /// Every goal reached (the `gates` rule: the course completed, on a
+    /// course with a finish the set-down too), or the episode's step limit
+    /// used up.
     pub fn finished(&self) -> bool {
         let done = match self.config.goal_rule {
             GoalRule::Ball => self.goals.done(&self.course),
-            GoalRule::Gates => self.next_gate >= self.course.gates.len(),
+            GoalRule::Gates => {
+                self.next_gate >= self.course.gates.len()
+                    && (self.completed || self.course.finish().is_none())
+            }
         };
         done || self.actions >= self.config.max_steps
     }
@@ -278,6 +288,31 @@ mod tests {
         assert!(p.finished(), "the course completed");
         assert_eq!(p.goals(), course.gates.len());
         assert_eq!(p.goal(), centre(course.gates.len() - 1), "the last gate");
+    }
+
+    /// Guards the final path for a piloted session (docs/SIMULATOR.md,
+    /// "The final path"): after the last gate a pilot on a course with a
+    /// finish aims at the finish and is not done until the set-down.
+    #[test]
+    fn a_gates_pilot_on_a_course_with_a_finish_aims_there_until_the_set_down() {
+        let mut p = pilot(GoalRule::Gates);
+        let params = crate::sim::CourseParams {
+            return_to_start: true,
+            ..crate::sim::CourseParams::default()
+        };
+        p.course = Course::generate(&params, 1).expect("course");
+        let f = p.course.finish().expect("a finish");
+        for g in 0..p.course.gates.len() {
+            p.on_exercise_event(&ExerciseEvent::GatePassed { gate: g });
+        }
+        assert!(!p.finished(), "every gate passed, the bucket not set down");
+        let goal = p.goal();
+        let off = crate::sim::course::wrap_angle(goal[1].atan2(goal[0]) - f.angle);
+        assert!(off.abs() < 1e-12, "{off}");
+        assert!((goal[0].hypot(goal[1]) - f.radius).abs() < 1e-12);
+        assert!(goal[2] < crate::sim::course::SET_DOWN_HEIGHT);
+        p.on_exercise_event(&ExerciseEvent::ExerciseCompleted);
+        assert!(p.finished());
     }
 
     #[test]

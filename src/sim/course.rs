@@ -145,7 +145,7 @@ pub const SET_DOWN_HEIGHT: f64 = 0.35;
 /// Where a course with [`CourseParams::return_to_start`] ends: the teeth
 /// set down (at most [`SET_DOWN_HEIGHT`]) within `half_size` of this point
 /// along the arc and across it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Finish {
     /// Polar angle of the zone's centre, rad (world).
     pub angle: f64,
@@ -319,6 +319,25 @@ pub struct Course {
     pub gates: Vec<Gate>,
     /// Direction of travel of each arc: +1 toward increasing angle, −1 back.
     pub arc_direction: Vec<f64>,
+    /// The finish zone of a course with [`CourseParams::return_to_start`]
+    /// ([`Course::finish`]); left out of the JSON without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finish: Option<Finish>,
+}
+
+/// [`Course::finish`] of a layout drawn from `params`.
+fn finish_zone(params: &CourseParams) -> Option<Finish> {
+    if !params.return_to_start {
+        return None;
+    }
+    let p = params;
+    let next = p.arcs as f64;
+    let lo = p.heading - p.sweep / 2.0 + next * (p.sector() + p.sector_gap);
+    Some(Finish {
+        angle: lo + p.sector() / 2.0,
+        radius: p.inner_radius + next * p.arc_spacing,
+        half_size: p.gap / 2.0,
+    })
 }
 
 impl Course {
@@ -363,11 +382,13 @@ impl Course {
                 });
             }
         }
+        let finish = finish_zone(params).filter(|_| !gates.is_empty());
         let course = Self {
             seed,
             params: params.clone(),
             gates,
             arc_direction,
+            finish,
         };
         // A set-down among poles would end the exercise with a touch.
         if let Some(f) = course.finish() {
@@ -418,17 +439,7 @@ impl Course {
     /// as long as their lifts: 0.7–1.2 × their mean, 23–28 s for the
     /// experts), and the set-down is clear of the last arc's poles.
     pub fn finish(&self) -> Option<Finish> {
-        if !self.params.return_to_start || self.gates.is_empty() {
-            return None;
-        }
-        let p = &self.params;
-        let next = p.arcs as f64;
-        let lo = p.heading - p.sweep / 2.0 + next * (p.sector() + p.sector_gap);
-        Some(Finish {
-            angle: lo + p.sector() / 2.0,
-            radius: p.inner_radius + next * p.arc_spacing,
-            half_size: p.gap / 2.0,
-        })
+        self.finish
     }
 
     /// Gates of arc `arc`, as an index range.

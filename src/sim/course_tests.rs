@@ -163,6 +163,7 @@ fn the_final_path_is_off_by_default_and_left_out_of_the_course_json() {
     assert!(c.finish().is_none());
     let json = serde_json::to_string(&c).expect("json");
     assert!(!json.contains("return_to_start"), "{json}");
+    assert!(!json.contains("finish"), "{json}");
     let on = CourseParams {
         return_to_start: true,
         ..CourseParams::default()
@@ -170,6 +171,8 @@ fn the_final_path_is_off_by_default_and_left_out_of_the_course_json() {
     let c = Course::generate(&on, 1).expect("valid");
     let json = serde_json::to_string(&c).expect("json");
     assert!(json.contains("\"return_to_start\":true"), "{json}");
+    // What a client draws: the zone itself, not a rule to recompute.
+    assert!(json.contains("\"finish\":{\"angle\":"), "{json}");
     let back: Course = serde_json::from_str(&json).expect("parse");
     assert_eq!(back, c);
 }

@@ -439,4 +439,10 @@ impl Sim {
     pub fn next_gate(&self) -> usize {
         self.progress.next_gate
     }
+
+    /// Whether the exercise is complete: every gate passed and, on a
+    /// course with a finish, the bucket set down there.
+    pub fn exercise_complete(&self) -> bool {
+        self.progress.complete(&self.course)
+    }
 }
