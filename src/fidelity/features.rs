@@ -128,7 +128,7 @@ pub fn measure(
     let grid = Grid::new(samples)?;
     Ok((
         features_on(&grid, samples),
-        diagnostics_on(&grid, has_height),
+        diagnostics_on(&grid, samples, has_height),
     ))
 }
 
@@ -249,7 +249,7 @@ pub const MOVING_HEIGHT_STEP_M: f64 = 0.1;
 /// the regulator's limit, how much of the time the bucket moves, how low
 /// the sweeps run and how high the lifts go (docs/SIMULATOR.md, "Read in
 /// session 23").
-pub const DIAGNOSTICS: [Feature; 6] = [
+pub const DIAGNOSTICS: [Feature; 8] = [
     f("torque_median", "N·m", "median `Engine Torque` while running"),
     f(
         "torque_p99",
@@ -276,6 +276,16 @@ pub const DIAGNOSTICS: [Feature; 6] = [
         "",
         "share of the unit rises of the six infraction counters (as `burstiness`) that come in the first quarter of the session's time (0.25 when they are spread evenly, whatever the session's length; undefined without rises)",
     ),
+    f(
+        "after_last_goal",
+        "s",
+        "time from the last goal to the session's end, in a session that met every goal of the default course (the final path; undefined in any other)",
+    ),
+    f(
+        "lift_paths_ratio",
+        "",
+        "mean time of the default course's paths that change arc (the lifts over the poles: paths 3, 4, 6, 7 and 9) over the mean time of its paths along an arc, in a session that met every goal (undefined in any other)",
+    ),
 ];
 
 /// The start of a session whose share of the infractions
@@ -292,11 +302,13 @@ pub fn diagnostics(
     samples: &[(f64, Metrics)],
     has_height: bool,
 ) -> Result<SessionFeatures, FidelityError> {
-    Ok(diagnostics_on(&Grid::new(samples)?, has_height))
+    Ok(diagnostics_on(&Grid::new(samples)?, samples, has_height))
 }
 
-/// [`diagnostics`] on a session's 1 Hz grid.
-fn diagnostics_on(grid: &Grid, has_height: bool) -> SessionFeatures {
+/// [`diagnostics`] on a session's 1 Hz grid; the goals' times from its
+/// own samples (the grid may end before the last one, where a synthetic
+/// session meets its last goal).
+fn diagnostics_on(grid: &Grid, samples: &[(f64, Metrics)], has_height: bool) -> SessionFeatures {
     let running = grid.running();
     let torque = grid.col("Engine Torque");
     let [torque_median, torque_p99] = if running.is_empty() {
@@ -322,6 +334,8 @@ fn diagnostics_on(grid: &Grid, has_height: bool) -> SessionFeatures {
             moving_share = Some(moving as f64 / steps.len() as f64);
         }
     }
+    let (times, goals): (Vec<f64>, Vec<f64>) =
+        samples.iter().map(|(t, m)| (*t, m.goals_met)).unzip();
     let rises = rise_times(&grid.t, &INFRACTION_COUNTERS.map(|c| grid.col(c)));
     let (start, end) = (
         grid.t.first().copied().unwrap_or(0.0),
@@ -339,7 +353,73 @@ fn diagnostics_on(grid: &Grid, has_height: bool) -> SessionFeatures {
         bucket_low,
         bucket_high,
         early_infractions,
+        after_last_goal(&times, &goals),
+        lift_paths_ratio(&times, &goals),
     ]
+}
+
+/// The goal count at which a session has met every goal of the default
+/// course (the start and its gates).
+fn every_default_goal() -> f64 {
+    (crate::sim::CourseParams::default().gates + crate::sim::course::START_GOALS) as f64
+}
+
+/// The times (from `t`) at which `goals` rose, with the first sample's
+/// time first (the start is goal 1): goal `k`'s path is the span between
+/// entries `k − 1` and `k`.
+fn goal_times(t: &[f64], goals: &[f64]) -> Vec<f64> {
+    let mut times: Vec<f64> = t.first().copied().into_iter().collect();
+    times.extend(
+        (1..goals.len().min(t.len()))
+            .filter(|&k| goals[k] > goals[k - 1])
+            .map(|k| t[k]),
+    );
+    times
+}
+
+/// [`DIAGNOSTICS`]' `lift_paths_ratio` (`goals` sampled at `t`): the
+/// default course's paths to the first gate of an arc after the first
+/// (a lift over the poles) against the others; `None` unless every goal
+/// was met.
+fn lift_paths_ratio(t: &[f64], goals: &[f64]) -> Option<f64> {
+    if goals.last().is_none_or(|&g| g < every_default_goal() - 0.5) {
+        return None;
+    }
+    let times = goal_times(t, goals);
+    // Gate g is a lift's goal when it opens an arc other than the first.
+    let sizes = crate::sim::course::DEFAULT_ARC_SIZES;
+    let opens: Vec<usize> = sizes
+        .iter()
+        .scan(0, |first, n| {
+            let g = *first;
+            *first += n;
+            Some(g)
+        })
+        .skip(1)
+        .collect();
+    let (mut lift, mut low) = (Vec::new(), Vec::new());
+    for (g, w) in times.windows(2).enumerate() {
+        let d = w[1] - w[0];
+        if opens.contains(&g) {
+            lift.push(d);
+        } else {
+            low.push(d);
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    (!lift.is_empty() && !low.is_empty() && mean(&low) > 0.0).then(|| mean(&lift) / mean(&low))
+}
+
+/// [`DIAGNOSTICS`]' `after_last_goal`: seconds from the sample at which
+/// `goals` (sampled at `t`) last rose to the last sample, where the count
+/// ends at the default course's goals (every goal met); `None` otherwise.
+fn after_last_goal(t: &[f64], goals: &[f64]) -> Option<f64> {
+    let (&end, &last) = (t.last()?, goals.last()?);
+    if last < every_default_goal() - 0.5 {
+        return None;
+    }
+    let k = (1..goals.len()).rev().find(|&k| goals[k] > goals[k - 1])?;
+    Some(end - t[k])
 }
 
 /// Every unit rise of `counters[c][k]` sampled at `t[k]`, as the time of
@@ -392,147 +472,5 @@ pub fn burstiness(t: &[f64], counters: &[Vec<f64>]) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn feature_names_are_unique_and_match_the_output() {
-        let mut seen = std::collections::HashSet::new();
-        assert!(FEATURES
-            .iter()
-            .chain(&DIAGNOSTICS)
-            .all(|f| seen.insert(f.name)));
-        let s = vec![(0.0, Metrics::default()), (1.0, Metrics::default())];
-        assert_eq!(features(&s).expect("features").len(), FEATURES.len());
-    }
-
-    #[test]
-    fn burstiness_counts_rises_with_a_neighbour_within_two_seconds() {
-        let t: Vec<f64> = (0..10).map(f64::from).collect();
-        // Counter a rises at 1 and 8; counter b at 2 (by two); nothing else.
-        let a = vec![0., 1., 1., 1., 1., 1., 1., 1., 2., 2.];
-        let b = vec![0., 0., 2., 2., 2., 2., 2., 2., 2., 2.];
-        // Rises at 1, 2, 2, 8: the first three burst, the one at 8 not.
-        assert_eq!(burstiness(&t, &[a.clone(), b]), 0.75);
-        assert_eq!(burstiness(&t, &[a]), 0.0);
-        assert_eq!(burstiness(&t, &[vec![0.0; 10]]), 0.0);
-    }
-
-    #[test]
-    fn no_samples_is_an_error() {
-        assert!(matches!(features(&[]), Err(FidelityError::NoSamples)));
-        assert!(matches!(
-            diagnostics(&[], true),
-            Err(FidelityError::NoSamples)
-        ));
-    }
-
-    /// A session at 1 Hz: engine off for the first 2 s, then running with
-    /// the torque and the bucket's height given per running second.
-    fn session(torque: &[f64], height: &[f64]) -> Vec<(f64, Metrics)> {
-        let mut out = Vec::new();
-        for k in 0..2 {
-            let m = Metrics {
-                bucket_height: 9.0,
-                ..Metrics::default()
-            };
-            out.push((f64::from(k), m));
-        }
-        for (k, (t, h)) in torque.iter().zip(height).enumerate() {
-            let m = Metrics {
-                engine_rpm: 1800.0,
-                engine_torque: *t,
-                bucket_height: *h,
-                ..Metrics::default()
-            };
-            out.push((2.0 + k as f64, m));
-        }
-        out
-    }
-
-    #[test]
-    fn diagnostics_read_the_running_seconds_only() {
-        // 21 running seconds: torque 200…400 N·m in steps of 10; the
-        // bucket at 1 m, lifted by 0.5 m a second from second 10 to 14
-        // (four moving seconds), then held at 3 m; the engine-off samples'
-        // 9 m never counts.
-        let torque: Vec<f64> = (0..21).map(|k| 200.0 + 10.0 * f64::from(k)).collect();
-        let height: Vec<f64> = (0..21)
-            .map(|k| match k {
-                0..=10 => 1.0,
-                11..=14 => 1.0 + 0.5 * f64::from(k - 10),
-                _ => 3.0,
-            })
-            .collect();
-        let d = diagnostics(&session(&torque, &height), true).expect("diagnostics");
-        assert_eq!(d.len(), DIAGNOSTICS.len());
-        let get = |name: &str| {
-            d[DIAGNOSTICS
-                .iter()
-                .position(|f| f.name == name)
-                .expect("name")]
-        };
-        assert_eq!(get("torque_median"), Some(300.0));
-        assert_eq!(get("torque_p99"), Some(400.0));
-        assert_eq!(get("moving_share"), Some(4.0 / 20.0));
-        assert_eq!(get("bucket_low"), Some(1.0));
-        assert_eq!(get("bucket_high"), Some(3.0));
-        // Without the height column the bucket's diagnostics are
-        // undefined, the engine's still read.
-        let d = diagnostics(&session(&torque, &height), false).expect("diagnostics");
-        assert_eq!(d[0], Some(300.0));
-        assert!(d[2..5].iter().all(Option::is_none), "{d:?}");
-        // An engine that never runs defines none of them.
-        let off = vec![(0.0, Metrics::default()), (1.0, Metrics::default())];
-        let d = diagnostics(&off, true).expect("diagnostics");
-        assert!(d.iter().all(Option::is_none), "{d:?}");
-    }
-
-    #[test]
-    fn early_infractions_is_the_share_of_rises_in_the_first_quarter() {
-        // A 400-s session: poles touched at 30 and 31 s, an environment
-        // collision at 100 s and two at once at 300 s: 3 of 5 rises in its
-        // first quarter (100 s).
-        let samples: Vec<(f64, Metrics)> = (0..=400)
-            .map(|k| {
-                let t = f64::from(k);
-                let m = Metrics {
-                    poles_touched: f64::from(u8::from(t >= 30.0) + u8::from(t >= 31.0)),
-                    environment_collisions: f64::from(
-                        u8::from(t >= 100.0) + 2 * u8::from(t >= 300.0),
-                    ),
-                    ..Metrics::default()
-                };
-                (t, m)
-            })
-            .collect();
-        let k = DIAGNOSTICS
-            .iter()
-            .position(|f| f.name == "early_infractions")
-            .expect("name");
-        let d = diagnostics(&samples, false).expect("diagnostics");
-        assert_eq!(d[k], Some(3.0 / 5.0));
-        // Rises spread evenly give a quarter, whatever the session's length
-        // (the regression: a fixed 120-s window read short sessions as early).
-        for (length, every) in [(400, 10), (1600, 40)] {
-            let even: Vec<(f64, Metrics)> = (0..=length)
-                .map(|k| {
-                    let m = Metrics {
-                        balls_knocked: f64::from(k / every),
-                        ..Metrics::default()
-                    };
-                    (f64::from(k), m)
-                })
-                .collect();
-            assert_eq!(
-                diagnostics(&even, false).expect("diagnostics")[k],
-                Some(0.25)
-            );
-        }
-        // No rise, no share.
-        let quiet: Vec<(f64, Metrics)> = (0..10)
-            .map(|k| (f64::from(k), Metrics::default()))
-            .collect();
-        assert_eq!(diagnostics(&quiet, false).expect("diagnostics")[k], None);
-    }
-}
+#[path = "features_tests.rs"]
+mod tests;

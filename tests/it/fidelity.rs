@@ -169,6 +169,15 @@ fn fidelity_json_has_the_documented_shape_and_writes_the_report() {
             );
             continue;
         }
+        if name == "after_last_goal" || name == "lift_paths_ratio" {
+            // Defined only where a session met every goal; never negative.
+            assert!(
+                real.iter()
+                    .all(|x| x.is_null() || x.as_f64().is_some_and(|v| v >= 0.0)),
+                "{d}"
+            );
+            continue;
+        }
         let bucket = name.starts_with("bucket_") || name == "moving_share";
         assert!(real.iter().all(|x| x.is_null() == bucket), "{d}");
     }
