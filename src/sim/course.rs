@@ -284,6 +284,40 @@ impl CourseParams {
         Domain::closed(0.1, 1000.0, "kg").check("course.pole_mass", self.pole_mass)?;
         Domain::closed(0.005, 0.5, "m").check("course.ball_radius", self.ball_radius)?;
         Domain::closed(0.001, 100.0, "kg").check("course.ball_mass", self.ball_mass)?;
+        self.check_finish_clear()
+    }
+
+    /// With `return_to_start`: no pole of any seed's layout can stand in
+    /// the finish zone (a set-down there would touch it). Seed-free, so
+    /// that a configuration that validates builds on every seed: each
+    /// arc's poles are bounded by its sector and radius widened by the
+    /// jitter, and the zone by its half size.
+    fn check_finish_clear(&self) -> Result<(), ConfigError> {
+        let Some(f) = finish_zone(self) else {
+            return Ok(());
+        };
+        let zone_angle = (f.half_size + self.pole_radius) / f.radius;
+        for arc in 0..self.arcs {
+            let lo =
+                self.heading - self.sweep / 2.0 + arc as f64 * (self.sector() + self.sector_gap);
+            let centre = lo + self.sector() / 2.0;
+            let half = self.sector() / 2.0 + self.jitter[0];
+            let radius = self.inner_radius + arc as f64 * self.arc_spacing;
+            let near_radially = [-1.0, 1.0].iter().any(|side| {
+                let pole = radius + side * self.gap / 2.0;
+                (pole - f.radius).abs() <= f.half_size + self.jitter[1] + self.pole_radius
+            });
+            if near_radially && wrap_angle(centre - f.angle).abs() <= half + zone_angle {
+                return Err(ConfigError::invalid(
+                    "course.return_to_start",
+                    true,
+                    format!(
+                        "arc {arc}'s poles may stand in the finish zone (the middle of the sector after \
+                         the last arc); widen course.sweep or course.sector_gap, or narrow course.gap"
+                    ),
+                ));
+            }
+        }
         Ok(())
     }
 }
@@ -390,22 +424,6 @@ impl Course {
             arc_direction,
             finish,
         };
-        // A set-down among poles would end the exercise with a touch.
-        if let Some(f) = course.finish() {
-            if let Some(i) = (0..course.pole_count()).find(|&i| {
-                let ([x, y], _) = course.pole(i);
-                f.set_down(y.atan2(x), x.hypot(y), 0.0)
-            }) {
-                return Err(ConfigError::invalid(
-                    "course.return_to_start",
-                    true,
-                    format!(
-                        "pole {i} stands in the finish zone (the middle of the sector after the last arc); \
-                         widen course.sweep or course.sector_gap, or narrow course.gap"
-                    ),
-                ));
-            }
-        }
         Ok(course)
     }
 

@@ -188,6 +188,12 @@ fn a_finish_zone_holding_a_pole_is_refused_with_the_field_named() {
         jitter: [0.0, 0.0],
         ..CourseParams::default()
     };
+    // Refused by validation, before any seed is drawn.
+    let err = params.validate().expect_err("a pole may stand in the zone");
+    assert!(
+        err.to_string().starts_with("course.return_to_start"),
+        "{err}"
+    );
     let err = Course::generate(&params, 1).expect_err("a pole in the zone");
     assert!(
         err.to_string().starts_with("course.return_to_start"),
@@ -199,4 +205,26 @@ fn a_finish_zone_holding_a_pole_is_refused_with_the_field_named() {
         ..params
     };
     assert!(Course::generate(&off, 1).is_ok());
+}
+
+/// Guards the seed-free finish check: the default layout with the final
+/// path validates, and then no seed puts a pole in the zone.
+#[test]
+fn with_the_final_path_every_seed_of_the_default_layout_keeps_the_finish_clear() {
+    let params = CourseParams {
+        return_to_start: true,
+        ..CourseParams::default()
+    };
+    params.validate().expect("valid");
+    for seed in 0..200 {
+        let c = Course::generate(&params, seed).expect("valid");
+        let f = c.finish().expect("a finish");
+        for i in 0..c.pole_count() {
+            let ([x, y], _) = c.pole(i);
+            assert!(
+                !f.set_down(y.atan2(x), x.hypot(y), 0.0),
+                "seed {seed}: pole {i}"
+            );
+        }
+    }
 }
