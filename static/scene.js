@@ -86,15 +86,17 @@ export class View {
       this.scene.add(line);
       this.bodies.set(`gate-${gi}`, line);
     });
-    // A course with a final path: the zone where the bucket is set down,
-    // a square on the ground (its sides along the arc and across it).
+    // A course with a final path: the zone where the bucket is set down, on
+    // the ground, as the rule reads it (half_size either side of its radius,
+    // and along its arc an angle of half_size / radius either side).
     const f = welcome.course.finish;
     if (f) {
-      const [c, s] = [Math.cos(f.angle), Math.sin(f.angle)];
-      const corner = (along, across) => new THREE.Vector3(
-        (f.radius + across) * c - along * s, (f.radius + across) * s + along * c, 0.02);
-      const h = f.half_size;
-      const pts = [corner(-h, -h), corner(h, -h), corner(h, h), corner(-h, h), corner(-h, -h)];
+      const w = f.half_size / f.radius, n = 16;
+      const at = (r, a) => new THREE.Vector3(r * Math.cos(a), r * Math.sin(a), 0.02);
+      const pts = [];
+      for (let k = 0; k <= n; k++) pts.push(at(f.radius - f.half_size, f.angle - w + 2 * w * k / n));
+      for (let k = n; k >= 0; k--) pts.push(at(f.radius + f.half_size, f.angle - w + 2 * w * k / n));
+      pts.push(pts[0].clone());
       const zone = new THREE.Line(new THREE.BufferGeometry().setFromPoints(pts), new THREE.LineBasicMaterial({ color: 0x22aa44 }));
       this.scene.add(zone);
       this.bodies.set('finish', zone);

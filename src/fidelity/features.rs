@@ -364,17 +364,20 @@ fn every_default_goal() -> f64 {
     (crate::sim::CourseParams::default().gates + crate::sim::course::START_GOALS) as f64
 }
 
-/// The times (from `t`) at which `goals` rose, with the first sample's
-/// time first (the start is goal 1): goal `k`'s path is the span between
-/// entries `k − 1` and `k`.
-fn goal_times(t: &[f64], goals: &[f64]) -> Vec<f64> {
-    let mut times: Vec<f64> = t.first().copied().into_iter().collect();
-    times.extend(
-        (1..goals.len().min(t.len()))
-            .filter(|&k| goals[k] > goals[k - 1])
-            .map(|k| t[k]),
-    );
-    times
+/// When each goal of the default course was first met (from `t`, the
+/// times of the `goals` samples): entry `v − 1` is the first time the count
+/// reached `v`, the start (goal 1) at the first sample. `None` unless every
+/// goal was met: a count that jumps, dips or starts late is read by the
+/// values it reaches, not by its rises.
+fn goal_reach_times(t: &[f64], goals: &[f64]) -> Option<Vec<f64>> {
+    let all = every_default_goal() as usize;
+    let mut times = Vec::with_capacity(all);
+    for v in 1..=all {
+        let k = goals.iter().position(|&g| g >= v as f64 - 0.5)?;
+        times.push(*t.get(k)?);
+    }
+    times[0] = *t.first()?;
+    Some(times)
 }
 
 /// [`DIAGNOSTICS`]' `lift_paths_ratio` (`goals` sampled at `t`): the
@@ -382,13 +385,10 @@ fn goal_times(t: &[f64], goals: &[f64]) -> Vec<f64> {
 /// (a lift over the poles) against the others; `None` unless every goal
 /// was met.
 fn lift_paths_ratio(t: &[f64], goals: &[f64]) -> Option<f64> {
-    if goals.last().is_none_or(|&g| g < every_default_goal() - 0.5) {
-        return None;
-    }
-    let times = goal_times(t, goals);
-    // Gate g is a lift's goal when it opens an arc other than the first.
-    let sizes = crate::sim::course::DEFAULT_ARC_SIZES;
-    let opens: Vec<usize> = sizes
+    let times = goal_reach_times(t, goals)?;
+    // Gate g is a lift's goal when it opens an arc other than the first;
+    // its path is the span from goal g + 1 (entry g) to goal g + 2.
+    let opens: Vec<usize> = crate::sim::course::DEFAULT_ARC_SIZES
         .iter()
         .scan(0, |first, n| {
             let g = *first;
@@ -410,16 +410,12 @@ fn lift_paths_ratio(t: &[f64], goals: &[f64]) -> Option<f64> {
     (!lift.is_empty() && !low.is_empty() && mean(&low) > 0.0).then(|| mean(&lift) / mean(&low))
 }
 
-/// [`DIAGNOSTICS`]' `after_last_goal`: seconds from the sample at which
-/// `goals` (sampled at `t`) last rose to the last sample, where the count
-/// ends at the default course's goals (every goal met); `None` otherwise.
+/// [`DIAGNOSTICS`]' `after_last_goal`: seconds from the first sample at
+/// which `goals` (sampled at `t`) reached the default course's last goal
+/// to the last sample; `None` unless every goal was met.
 fn after_last_goal(t: &[f64], goals: &[f64]) -> Option<f64> {
-    let (&end, &last) = (t.last()?, goals.last()?);
-    if last < every_default_goal() - 0.5 {
-        return None;
-    }
-    let k = (1..goals.len()).rev().find(|&k| goals[k] > goals[k - 1])?;
-    Some(end - t[k])
+    let last = *goal_reach_times(t, goals)?.last()?;
+    Some(t.last()? - last)
 }
 
 /// Every unit rise of `counters[c][k]` sampled at `t[k]`, as the time of

@@ -132,6 +132,18 @@ fn lift_paths_ratio_sets_the_paths_that_change_arc_against_the_others() {
     assert_eq!(lift_paths_ratio(&t, &goals), Some(3.0));
     let short: Vec<f64> = goals.iter().map(|g| g.min(10.0)).collect();
     assert_eq!(lift_paths_ratio(&t, &short), None);
+    // Read by the values the count reaches: a dip and re-rise changes
+    // nothing, and a goal counted a sample early moves its own time only
+    // (its low path shorter, the lift after it longer).
+    let mut dipped = goals.clone();
+    dipped[25] -= 1.0;
+    assert_eq!(lift_paths_ratio(&t, &dipped), Some(3.0));
+    let k = goals.iter().position(|&g| g >= 3.0).expect("goal 3");
+    let mut jump = goals.clone();
+    jump[k - 1] = jump[k];
+    let r = lift_paths_ratio(&t, &jump).expect("every goal");
+    assert!(r > 3.0, "{r}");
+    assert_eq!(after_last_goal(&t, &dipped), after_last_goal(&t, &goals));
 }
 
 #[test]

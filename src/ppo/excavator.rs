@@ -293,16 +293,16 @@ impl ExcavatorEnv {
 
     /// From the warm-up on, let the scripted expert (`smooth` at this run's
     /// dial) drive the course, stepping the scorer as an episode does, and
-    /// keep a start every [`START_SPACING`] s until it has passed the last
-    /// gate (or the session ends, or it gives up).
+    /// keep a start every [`START_SPACING`] s until it has completed the
+    /// exercise (the last gate; on a course with a finish, the set-down),
+    /// or the session ends, or it gives up.
     fn expert_starts(&mut self) -> Result<Vec<Start>, PpoError> {
         let mut expert = self.expert();
         let mut goals = GoalTracker::default();
         let mut starts = Vec::new();
         let mut next = self.sim.output().time + START_SPACING;
-        let gates = self.sim.course().gates.len();
         let mut steps = 0;
-        while !self.sim.output().done && self.sim.next_gate() < gates && !expert.gave_up() {
+        while !self.sim.output().done && !self.sim.exercise_complete() && !expert.gave_up() {
             let sp = expert.act_in(&self.sim);
             self.sim.step(&sp);
             steps += 1;

@@ -37,6 +37,9 @@ use crate::sim::config::{check_count, num, ConfigError, Domain};
 
 /// Mass of a pole's base plate, kg.
 pub const POLE_BASE_MASS: f64 = 12.0;
+/// Half the side of a pole's square base plate, m (part of the pole's
+/// collider: a touch of it is a pole touch).
+pub const POLE_BASE_HALF_WIDTH: f64 = 0.3;
 /// Distance of the ball seat's strips from the pole axis, m.
 pub const SEAT_RADIUS: f64 = 0.022;
 
@@ -90,10 +93,10 @@ pub struct CourseParams {
     pub ball_mass: f64,
     /// The final path (off by default; the next regeneration's rule,
     /// docs/SIMULATOR.md "The final path"): after the last gate the
-    /// session runs on until the operator has lifted the bucket over the
-    /// poles and set it down at the finish ([`Course::finish`]), as every
-    /// completed real session does. Off, the session ends on the last
-    /// gate.
+    /// session runs on until the operator has set the bucket down at the
+    /// finish ([`Course::finish`]), as every completed real session does
+    /// after a lift over the poles (the rule asks for the set-down only).
+    /// Off, the session ends on the last gate.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub return_to_start: bool,
 }
@@ -287,34 +290,49 @@ impl CourseParams {
         self.check_finish_clear()
     }
 
-    /// With `return_to_start`: no pole of any seed's layout can stand in
-    /// the finish zone (a set-down there would touch it). Seed-free, so
+    /// With `return_to_start`: the finish lies within the arcs' band of
+    /// radii, and no pole of any seed's layout can reach into its zone, its
+    /// base plate included (a set-down there would touch it). Seed-free, so
     /// that a configuration that validates builds on every seed: each
     /// arc's poles are bounded by its sector and radius widened by the
-    /// jitter, and the zone by its half size.
+    /// jitter. The bucket's own width is not counted: the zone is where the
+    /// teeth are set down.
     fn check_finish_clear(&self) -> Result<(), ConfigError> {
         let Some(f) = finish_zone(self) else {
             return Ok(());
         };
-        let zone_angle = (f.half_size + self.pole_radius) / f.radius;
+        let refuse = |why: String| Err(ConfigError::invalid("course.return_to_start", true, why));
+        let [r_lo, r_hi] = ARC_RADIUS_RANGE;
+        if !(r_lo..=r_hi).contains(&f.radius) {
+            return refuse(format!(
+                "puts the finish at {} m (where one more arc would lie); it must lie within \
+                 {r_lo}…{r_hi} m of the swing axis: shorten course.arc_spacing or course.inner_radius",
+                num(f.radius)
+            ));
+        }
+        // A plate's corner reaches its half-diagonal from the pole.
+        let plate = POLE_BASE_HALF_WIDTH * std::f64::consts::SQRT_2;
+        let zone_angle = f.half_size / f.radius;
         for arc in 0..self.arcs {
             let lo =
                 self.heading - self.sweep / 2.0 + arc as f64 * (self.sector() + self.sector_gap);
             let centre = lo + self.sector() / 2.0;
             let half = self.sector() / 2.0 + self.jitter[0];
             let radius = self.inner_radius + arc as f64 * self.arc_spacing;
-            let near_radially = [-1.0, 1.0].iter().any(|side| {
-                let pole = radius + side * self.gap / 2.0;
-                (pole - f.radius).abs() <= f.half_size + self.jitter[1] + self.pole_radius
+            let reaches = [-1.0, 1.0].iter().any(|side| {
+                let (near, far) = (
+                    radius + side * self.gap / 2.0 - self.jitter[1],
+                    radius + side * self.gap / 2.0 + self.jitter[1],
+                );
+                let radially =
+                    far + plate >= f.radius - f.half_size && near - plate <= f.radius + f.half_size;
+                let across = plate / (near - plate).max(0.1);
+                radially && wrap_angle(centre - f.angle).abs() <= half + zone_angle + across
             });
-            if near_radially && wrap_angle(centre - f.angle).abs() <= half + zone_angle {
-                return Err(ConfigError::invalid(
-                    "course.return_to_start",
-                    true,
-                    format!(
-                        "arc {arc}'s poles may stand in the finish zone (the middle of the sector after \
-                         the last arc); widen course.sweep or course.sector_gap, or narrow course.gap"
-                    ),
+            if reaches {
+                return refuse(format!(
+                    "arc {arc}'s poles may reach into the finish zone (the middle of the sector after \
+                     the last arc); widen course.sweep or course.sector_gap, or narrow course.gap"
                 ));
             }
         }
@@ -452,10 +470,11 @@ impl Course {
     /// The finish zone of a course with [`CourseParams::return_to_start`]
     /// (`None` without it, or without gates): where one more arc would lie
     /// by the layout's rule — the middle of the next sector, at the next
-    /// arc's radius — so the final path is one more lift over the poles,
-    /// as long as the course's others (the real sessions' final paths last
+    /// arc's radius — so the final path is as long as one more of the
+    /// course's lifts over the poles (the real sessions' final paths last
     /// as long as their lifts: 0.7–1.2 × their mean, 23–28 s for the
-    /// experts), and the set-down is clear of the last arc's poles.
+    /// experts), and the set-down is clear of the last arc's poles
+    /// (checked by validation).
     pub fn finish(&self) -> Option<Finish> {
         self.finish
     }

@@ -221,10 +221,37 @@ fn with_the_final_path_every_seed_of_the_default_layout_keeps_the_finish_clear()
         let f = c.finish().expect("a finish");
         for i in 0..c.pole_count() {
             let ([x, y], _) = c.pole(i);
-            assert!(
-                !f.set_down(y.atan2(x), x.hypot(y), 0.0),
-                "seed {seed}: pole {i}"
-            );
+            // The post and every corner of its base plate.
+            let w = POLE_BASE_HALF_WIDTH;
+            for (dx, dy) in [(0.0, 0.0), (w, w), (w, -w), (-w, w), (-w, -w)] {
+                let (px, py) = (x + dx, y + dy);
+                assert!(
+                    !f.set_down(py.atan2(px), px.hypot(py), 0.0),
+                    "seed {seed}: pole {i} ({dx}, {dy})"
+                );
+            }
         }
     }
+}
+
+#[test]
+fn a_finish_beyond_the_arcs_band_of_radii_is_refused() {
+    // Six arcs from 7.5 m, 0.3 m apart: the last at 9.0 m, the finish at 9.3.
+    let params = CourseParams {
+        return_to_start: true,
+        inner_radius: 7.5,
+        ..CourseParams::default()
+    };
+    let err = params.validate().expect_err("the finish outside 4…9 m");
+    assert!(
+        err.to_string().starts_with("course.return_to_start"),
+        "{err}"
+    );
+    assert!(err.to_string().contains("9.3"), "{err}");
+    let off = CourseParams {
+        return_to_start: false,
+        ..params
+    };
+    off.validate()
+        .expect("the same layout without the final path");
 }

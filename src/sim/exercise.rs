@@ -38,9 +38,9 @@
 //!   the finish's), and the exercise is complete when the teeth are set
 //!   down in the finish zone. The final path meets no goal: its time runs
 //!   in `Current path time` and its time out of range in `Current path
-//!   time out of range`, but it adds to no average or total (the real
-//!   sessions' `Average time per path` and `Total time out of path` do not
-//!   move after the last goal).
+//!   time out of range`, but it adds to no average and to `Total time out
+//!   of path` nothing (the real sessions' averages and totals do not move
+//!   after the last goal). It has no gates, so no restarts.
 
 use serde::{Deserialize, Serialize};
 
@@ -110,7 +110,7 @@ pub struct Progress {
     pub completed_path_time: f64,
     /// Whether the bucket has been set down at the finish (a course with
     /// `return_to_start` only).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub set_down: bool,
     prev_tip: Option<[f64; 3]>,
 }

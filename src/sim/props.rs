@@ -4,7 +4,7 @@
 use rapier3d::prelude::*;
 
 use crate::sim::convert::vec_to;
-use crate::sim::course::{Course, POLE_BASE_MASS, SEAT_RADIUS};
+use crate::sim::course::{Course, POLE_BASE_HALF_WIDTH, POLE_BASE_MASS, SEAT_RADIUS};
 use crate::sim::machine::tag;
 use crate::sim::multibody::groups;
 
@@ -57,7 +57,14 @@ pub fn build(world: &mut PhysicsWorld, course: &Course) -> CourseHandles {
         let at = |x: f32, y: f32, z: f32| Pose::from_translation(Vector::new(x, y, z));
         let mut parts = vec![
             (at(0.0, 0.0, 0.0), SharedShape::cuboid(r, r, hh)),
-            (at(0.0, 0.0, 0.04 - hh), SharedShape::cuboid(0.3, 0.3, 0.04)),
+            (
+                at(0.0, 0.0, 0.04 - hh),
+                SharedShape::cuboid(
+                    POLE_BASE_HALF_WIDTH as f32,
+                    POLE_BASE_HALF_WIDTH as f32,
+                    0.04,
+                ),
+            ),
         ];
         for (dx, dy, ex, ey) in [
             (seat, 0.0, 0.005, 0.02),
