@@ -154,15 +154,11 @@ pub(super) fn plan(
         out.push(Waypoint {
             phi: finish.angle,
             r: finish.radius,
-            z: SET_DOWN_AIM,
+            z: crate::sim::course::SET_DOWN_AIM,
         });
     }
     out
 }
-
-/// Teeth height an operator lowers the bucket to at the finish, m: half the
-/// set-down height, so the set-down is met with room to spare.
-const SET_DOWN_AIM: f64 = crate::sim::course::SET_DOWN_HEIGHT / 2.0;
 
 #[cfg(test)]
 mod tests {

@@ -74,8 +74,7 @@ pub fn gate_centre(course: &Course, g: usize) -> [f64; 3] {
 pub fn gates_goal(course: &Course, next_gate: usize) -> [f64; 3] {
     if next_gate >= course.gates.len() {
         if let Some(f) = course.finish() {
-            let z = crate::sim::course::SET_DOWN_HEIGHT / 2.0;
-            return [f.radius * f.angle.cos(), f.radius * f.angle.sin(), z];
+            return f.aim();
         }
     }
     gate_centre(course, next_gate.min(course.gates.len().saturating_sub(1)))

@@ -144,6 +144,9 @@ pub const MIN_SECTOR: f64 = 0.1;
 /// Teeth height at or below which the bucket is set down, m (the real
 /// sessions end with the teeth at 0.20–0.34 m, 6 of 6 completed ones).
 pub const SET_DOWN_HEIGHT: f64 = 0.35;
+/// Teeth height an operator or a policy aims at to set the bucket down at
+/// the finish, m: half the set-down height, so it is met with room to spare.
+pub const SET_DOWN_AIM: f64 = SET_DOWN_HEIGHT / 2.0;
 
 /// Where a course with [`CourseParams::return_to_start`] ends: the teeth
 /// set down (at most [`SET_DOWN_HEIGHT`]) within `half_size` of this point
@@ -159,6 +162,13 @@ pub struct Finish {
 }
 
 impl Finish {
+    /// Where the bucket is set down, world, m: the zone's centre at
+    /// [`SET_DOWN_AIM`].
+    pub fn aim(&self) -> [f64; 3] {
+        let (s, c) = self.angle.sin_cos();
+        [self.radius * c, self.radius * s, SET_DOWN_AIM]
+    }
+
     /// Whether the teeth at polar angle `phi` (rad), radius `r` and
     /// height `z` (m) are set down in the zone.
     pub fn set_down(&self, phi: f64, r: f64, z: f64) -> bool {
@@ -188,6 +198,12 @@ impl CourseParams {
     /// Angle of each arc's sector, rad.
     fn sector(&self) -> f64 {
         (self.sweep - self.sector_gap * (self.arcs as f64 - 1.0)) / self.arcs as f64
+    }
+
+    /// Low end of arc `arc`'s sector, rad (for `arc == arcs`, where one
+    /// more arc's would begin: the finish's sector).
+    fn sector_start(&self, arc: usize) -> f64 {
+        self.heading - self.sweep / 2.0 + arc as f64 * (self.sector() + self.sector_gap)
     }
 
     /// Gates on each arc: `arc_sizes`, or an even split when it is empty.
@@ -314,9 +330,7 @@ impl CourseParams {
         let plate = POLE_BASE_HALF_WIDTH * std::f64::consts::SQRT_2;
         let zone_angle = f.half_size / f.radius;
         for arc in 0..self.arcs {
-            let lo =
-                self.heading - self.sweep / 2.0 + arc as f64 * (self.sector() + self.sector_gap);
-            let centre = lo + self.sector() / 2.0;
+            let centre = self.sector_start(arc) + self.sector() / 2.0;
             let half = self.sector() / 2.0 + self.jitter[0];
             let radius = self.inner_radius + arc as f64 * self.arc_spacing;
             let reaches = [-1.0, 1.0].iter().any(|side| {
@@ -382,13 +396,10 @@ fn finish_zone(params: &CourseParams) -> Option<Finish> {
     if !params.return_to_start {
         return None;
     }
-    let p = params;
-    let next = p.arcs as f64;
-    let lo = p.heading - p.sweep / 2.0 + next * (p.sector() + p.sector_gap);
     Some(Finish {
-        angle: lo + p.sector() / 2.0,
-        radius: p.inner_radius + next * p.arc_spacing,
-        half_size: p.gap / 2.0,
+        angle: params.sector_start(params.arcs) + params.sector() / 2.0,
+        radius: params.inner_radius + params.arcs as f64 * params.arc_spacing,
+        half_size: params.gap / 2.0,
     })
 }
 
@@ -409,8 +420,7 @@ impl Course {
                 } else {
                     k as f64 / (n - 1) as f64
                 };
-                let lo =
-                    params.heading - params.sweep / 2.0 + arc as f64 * (sector + params.sector_gap);
+                let lo = params.sector_start(arc);
                 // Odd arcs run back (toward decreasing angle): their first gate
                 // is at the sector's high end.
                 let along = if dir > 0.0 { frac } else { 1.0 - frac };

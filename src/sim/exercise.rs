@@ -178,8 +178,14 @@ impl Progress {
         if low_path {
             gate.pole_height
         } else {
-            course.tallest_pole() + LIFT_HEADROOM
+            Self::lift_ceiling(course)
         }
+    }
+
+    /// Highest teeth height in range on a path that changes arc (the final
+    /// path included), m: [`LIFT_HEADROOM`] over the tallest pole.
+    fn lift_ceiling(course: &Course) -> f64 {
+        course.tallest_pole() + LIFT_HEADROOM
     }
 
     /// Signed angular position of the teeth relative to gate `g`'s plane, in
@@ -212,7 +218,7 @@ impl Progress {
         if let (true, Some(finish)) = (self.gates_passed(course), course.finish()) {
             // The final path: lift over the poles, set down at the finish.
             let in_range = (r - finish.radius).abs() <= course.params.gap / 2.0
-                && z <= course.tallest_pole() + LIFT_HEADROOM;
+                && z <= Self::lift_ceiling(course);
             if !in_range {
                 self.path_out += dt;
             }
