@@ -2,6 +2,7 @@
 //! with its flags (clap derive, every flag with `env` and help) and a
 //! function that calls the library.
 
+mod bearings;
 mod drive;
 mod evaluate;
 mod export;
@@ -56,6 +57,9 @@ enum Command {
     /// file: per-session features and relations side by side, optionally as
     /// a Markdown report with plots.
     Fidelity(fidelity::FidelityArgs),
+    /// Read the real course's layout from a Vortex file: the arm's bearing
+    /// at every goal, from the track ground pressures.
+    Bearings(bearings::BearingsArgs),
     /// Offline PPO: train a policy in the simulator with the learned score
     /// as reward, and evaluate it.
     #[command(subcommand)]
@@ -128,5 +132,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Ppo(c) => ppo::ppo(c),
         Command::Evaluate(a) => evaluate::evaluate(a),
         Command::Fidelity(a) => fidelity::fidelity(a),
+        Command::Bearings(a) => bearings::bearings(a),
     }
 }

@@ -271,7 +271,8 @@ impl CourseParams {
                 ),
             ));
         }
-        Domain::above(0.0, 4.0, "rad").check("course.sweep", self.sweep)?;
+        let tau = std::f64::consts::TAU;
+        Domain::above(0.0, tau, "rad").check("course.sweep", self.sweep)?;
         Domain::closed(0.0, 4.0, "rad").check("course.sector_gap", self.sector_gap)?;
         if self.sector() <= MIN_SECTOR {
             return Err(ConfigError::invalid(
@@ -281,6 +282,28 @@ impl CourseParams {
                     "leaves {} rad per arc; (sweep − sector_gap · (arcs − 1)) / arcs \
                      must exceed {MIN_SECTOR} rad",
                     num(self.sector())
+                ),
+            ));
+        }
+        // Around the machine, the last arc's sector must end a gap before
+        // the first one's begins (and, with the final path, leave a sector
+        // for the finish between them).
+        let finish_sector = if self.return_to_start {
+            self.sector() + self.sector_gap
+        } else {
+            0.0
+        };
+        if self.sweep + self.sector_gap + finish_sector > tau + 1e-9 {
+            return Err(ConfigError::invalid(
+                "course.sweep",
+                num(self.sweep),
+                format!(
+                    "overlaps itself around the machine: sweep + sector_gap{} must not exceed 2π rad",
+                    if self.return_to_start {
+                        " + the finish's sector and gap"
+                    } else {
+                        ""
+                    }
                 ),
             ));
         }

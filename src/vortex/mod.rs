@@ -8,6 +8,7 @@
 //! wide files carry it as a per-row delta (first row 0), so the readers sum
 //! it and the writer takes differences.
 
+pub mod bearing;
 pub mod events;
 mod long;
 mod names;

@@ -141,3 +141,78 @@ fn import_and_export_through_the_command_line() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.csv:3:3:"), "{err}");
 }
+
+#[test]
+fn bearings_of_a_file_without_the_four_track_pressures_says_what_it_needs() {
+    let fixture = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/vortex/wide.csv");
+    let out = excaval(&["bearings", "--real", fixture]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("four track ground pressures"), "{err}");
+}
+
+/// A session of our own whose arm swings clockwise at 0.05 rad/s from
+/// straight ahead, with a goal every 20 s: its pressures put the centre of
+/// mass 0.3 m (front–rear) and 0.2 m (left–right) of the total off centre
+/// along the arm, the bucket up throughout.
+fn swinging_session() -> excaval::vortex::VortexSession {
+    use excaval::vortex::bearing::PRESSURE_COLUMNS;
+    let mut columns: Vec<String> = excaval::sim::Metrics::NAMES
+        .iter()
+        .map(|n| n.to_string())
+        .collect();
+    columns.extend(PRESSURE_COLUMNS.map(String::from));
+    let at = |name: &str| columns.iter().position(|c| c == name).expect("column");
+    let (height, rpm, goals) = (
+        at("Bucket Height"),
+        at("Engine RPM (%)"),
+        at("Exercise Number of goals met"),
+    );
+    let rows = (0..100)
+        .map(|t| {
+            let a = -0.05 * t as f64;
+            let (fb, lr) = (0.3 * a.cos(), 0.2 * a.sin());
+            let mut r = vec![0.0; columns.len()];
+            r[height] = 1.0;
+            r[rpm] = 1800.0;
+            r[goals] = 1.0 + (t / 20) as f64;
+            let q = 60_000.0;
+            let n = excaval::sim::Metrics::NAMES.len();
+            r[n..].copy_from_slice(&[
+                q * (1.0 + fb + lr),
+                q * (1.0 + fb - lr),
+                q * (1.0 - fb + lr),
+                q * (1.0 - fb - lr),
+            ]);
+            r
+        })
+        .collect();
+    excaval::vortex::VortexSession {
+        id: "swing".into(),
+        trainee: None,
+        header: Vec::new(),
+        file_score: None,
+        columns,
+        times: (0..100).map(f64::from).collect(),
+        rows,
+    }
+}
+
+#[test]
+fn bearings_json_reads_each_goal_of_a_clockwise_swing() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let file = dir.path().join("swing.csv");
+    std::fs::write(&file, excaval::vortex::write_wide(&[swinging_session()])).expect("write");
+    let out = excaval(&["bearings", "--real", file.to_str().expect("utf-8"), "--json"]);
+    succeeded(&out);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let goals = v["goals"].as_array().expect("median goals");
+    assert_eq!(goals.len(), 5);
+    for (k, g) in goals.iter().enumerate() {
+        let want = -0.05 * (20 * k) as f64;
+        let got = g.as_f64().expect("a bearing");
+        assert!((got - want).abs() < 1e-6, "goal {}: {got} ≠ {want}", k + 1);
+    }
+    let end = v["end"].as_f64().expect("end");
+    assert!((end + 0.05 * 99.0).abs() < 1e-6, "{end}");
+}

@@ -444,3 +444,36 @@ fn an_import_never_renames_a_stored_trainee() {
         ("Ann Operator", true, 1)
     );
 }
+
+/// The real Vortex sessions (workplace reference data, never copied here):
+/// read from their track pressures, the course runs clockwise right round
+/// the machine and ends where it started (docs/SIMULATOR.md, "The real
+/// course's bearings"). Skipped where the file is absent.
+#[test]
+fn the_shared_vortex_sessions_course_runs_clockwise_round_the_machine_back_to_its_start() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/vortex/sessions_wide.csv"
+    );
+    let Ok(text) = std::fs::read_to_string(path) else {
+        eprintln!("note: {path} is absent; the real course's reading is skipped");
+        return;
+    };
+    let read = vortex::read(&text, path, Some(Layout::Wide)).expect("reads");
+    let course = vortex::bearing::read_course(&read.sessions).expect("a reading");
+    let deg: Vec<f64> = course
+        .goals
+        .iter()
+        .map(|g| g.expect("every goal read").to_degrees())
+        .collect();
+    assert_eq!(deg.len(), 11);
+    assert!(deg[0].abs() < 10.0, "the start is ahead: {deg:?}");
+    for w in deg.windows(2) {
+        assert!(w[1] < w[0] + 15.0, "no goal far back against the loop: {deg:?}");
+    }
+    let end = course.end.expect("the end read").to_degrees();
+    assert!(
+        (-370.0..-340.0).contains(&(end - deg[0])),
+        "a whole turn clockwise back to the start: {end}"
+    );
+}

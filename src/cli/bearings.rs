@@ -1,0 +1,85 @@
+//! `excaval bearings`: the real course's layout as a Vortex file shows it,
+//! the arm's bearing at every goal read from the track ground pressures
+//! (`excaval::vortex::bearing`; docs/SIMULATOR.md, "The real course's
+//! bearings").
+
+use anyhow::Context;
+
+#[derive(clap::Args, Debug)]
+pub struct BearingsArgs {
+    /// The Vortex file (wide or long layout; detected from the header)
+    /// with the four `Tracks Ground Pressure` columns, `Bucket Height` and
+    /// `Engine RPM (%)`.
+    #[arg(long, env = "EXCAVAL_BEARINGS_REAL")]
+    pub real: std::path::PathBuf,
+    /// Print the reading as JSON (bearings in rad) instead of a table
+    /// (degrees).
+    #[arg(long, env = "EXCAVAL_JSON")]
+    pub json: bool,
+}
+
+/// Read and print.
+pub fn bearings(args: BearingsArgs) -> anyhow::Result<()> {
+    let name = args.real.display().to_string();
+    let text = std::fs::read_to_string(&args.real).with_context(|| format!("reading {name}"))?;
+    let read = excaval::vortex::read(&text, &name, None)?;
+    for w in &read.warnings {
+        tracing::warn!("{w}");
+    }
+    let reading = excaval::vortex::bearing::read_course(&read.sessions).with_context(|| {
+        format!(
+            "{name}: no course to read (it needs the four track ground pressures, the bucket \
+             height and the engine speed, with the bucket up in at least 8 samples)"
+        )
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string(&reading)?);
+        return Ok(());
+    }
+    let e = reading.ellipse;
+    println!(
+        "load-shift ellipse: centre {:+.3} front–rear, {:+.3} left–right; semi-axes {:.3}, {:.3}",
+        e.centre[0], e.centre[1], e.semi[0], e.semi[1]
+    );
+    println!(
+        "bearings, degrees (0 ahead, + to the left); goal 1 is the start, once the bucket is up"
+    );
+    let deg =
+        |b: Option<f64>| b.map_or("    —".to_string(), |b| format!("{:5.0}", b.to_degrees()));
+    let count = reading.goals.len().max(
+        reading
+            .sessions
+            .iter()
+            .map(|s| s.goals.len())
+            .max()
+            .unwrap_or(0),
+    );
+    let header: Vec<String> = (1..=count).map(|v| format!("{v:>5}")).collect();
+    println!("{:<26}{}  end", "session", header.join(""));
+    for s in &reading.sessions {
+        let cells: Vec<String> = s.goals.iter().map(|b| deg(*b)).collect();
+        println!("{:<26}{}  {}", s.session, cells.join(""), deg(s.end));
+    }
+    let cells: Vec<String> = reading.goals.iter().map(|b| deg(*b)).collect();
+    println!(
+        "{:<26}{}  {}",
+        "median (completed)",
+        cells.join(""),
+        deg(reading.end)
+    );
+    let mut points: Vec<Option<f64>> = reading.goals.clone();
+    points.push(reading.end);
+    let swings: Vec<String> = points
+        .windows(2)
+        .map(|w| match (w[0], w[1]) {
+            (Some(a), Some(b)) => format!("{:5.0}", (b - a).to_degrees()),
+            _ => "    —".to_string(),
+        })
+        .collect();
+    println!(
+        "{:<26}     {}  (goal to goal, then to the end)",
+        "median swing",
+        swings.join("")
+    );
+    Ok(())
+}
