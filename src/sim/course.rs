@@ -99,6 +99,17 @@ pub struct CourseParams {
     /// Off, the session ends on the last gate.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub return_to_start: bool,
+    /// The course runs clockwise seen from above (toward decreasing polar
+    /// angle), as the real exercise does ("The real course's bearings" in
+    /// docs/SIMULATOR.md): the layout is the counter-clockwise one mirrored
+    /// about `heading`. Off (the default), counter-clockwise.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub clockwise: bool,
+    /// Every arc runs in the course's direction, so the course goes once
+    /// round its sweep; off (the default), arcs alternate direction (the
+    /// second runs back, and so on).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub one_way: bool,
 }
 
 impl Default for CourseParams {
@@ -123,6 +134,8 @@ impl Default for CourseParams {
             ball_radius: 0.034,
             ball_mass: 0.058,
             return_to_start: false,
+            clockwise: false,
+            one_way: false,
         }
     }
 }
@@ -195,6 +208,29 @@ pub const MAX_POLE_HEIGHT: f64 = 5.0;
 pub const POLE_ABOVE_CORRIDOR: f64 = 0.8;
 
 impl CourseParams {
+    /// The course round the machine that the real sessions' track pressures
+    /// show (docs/SIMULATOR.md, "Read in session 37: the real course's
+    /// bearings"): the default's arcs and gates, laid clockwise in seven
+    /// equal sectors right round the machine, each arc running the course's
+    /// way (`one_way`), and the final path on (`return_to_start`), to the
+    /// seventh sector, whose middle is straight ahead, where the bucket
+    /// starts. Not the default until the next regeneration.
+    pub fn round_the_machine() -> Self {
+        let d = Self::default();
+        let turn_share = std::f64::consts::TAU / (d.arcs as f64 + 1.0);
+        Self {
+            // Six sectors and the five gaps between them; the finish's
+            // sector and the two gaps beside it close the turn.
+            sweep: d.arcs as f64 * turn_share - d.sector_gap,
+            // Mirrored about the back, the finish's sector centres on 0.
+            heading: std::f64::consts::PI,
+            clockwise: true,
+            one_way: true,
+            return_to_start: true,
+            ..d
+        }
+    }
+
     /// Angle of each arc's sector, rad.
     fn sector(&self) -> f64 {
         (self.sweep - self.sector_gap * (self.arcs as f64 - 1.0)) / self.arcs as f64
@@ -204,6 +240,26 @@ impl CourseParams {
     /// more arc's would begin: the finish's sector).
     fn sector_start(&self, arc: usize) -> f64 {
         self.heading - self.sweep / 2.0 + arc as f64 * (self.sector() + self.sector_gap)
+    }
+
+    /// A polar angle of the counter-clockwise layout as laid (rad): itself,
+    /// or mirrored about `heading` on a clockwise course.
+    fn mirror(&self, angle: f64) -> f64 {
+        if self.clockwise {
+            2.0 * self.heading - angle
+        } else {
+            angle
+        }
+    }
+
+    /// Direction of travel of arc `arc` in the counter-clockwise layout as
+    /// laid (+1 toward increasing angle): alternating unless `one_way`.
+    fn laid_direction(&self, arc: usize) -> f64 {
+        if self.one_way || arc % 2 == 0 {
+            1.0
+        } else {
+            -1.0
+        }
     }
 
     /// Gates on each arc: `arc_sizes`, or an even split when it is empty.
@@ -353,7 +409,7 @@ impl CourseParams {
         let plate = POLE_BASE_HALF_WIDTH * std::f64::consts::SQRT_2;
         let zone_angle = f.half_size / f.radius;
         for arc in 0..self.arcs {
-            let centre = self.sector_start(arc) + self.sector() / 2.0;
+            let centre = self.mirror(self.sector_start(arc) + self.sector() / 2.0);
             let half = self.sector() / 2.0 + self.jitter[0];
             let radius = self.inner_radius + arc as f64 * self.arc_spacing;
             let reaches = [-1.0, 1.0].iter().any(|side| {
@@ -414,13 +470,24 @@ pub struct Course {
     pub finish: Option<Finish>,
 }
 
+/// `angle` plus the whole turns that bring it within half a turn of
+/// `reference` (rad); `angle` itself, bit for bit, when it is within.
+fn unwrap_near(angle: f64, reference: f64) -> f64 {
+    let turns = ((reference - angle) / std::f64::consts::TAU).round();
+    if turns == 0.0 {
+        angle
+    } else {
+        angle + turns * std::f64::consts::TAU
+    }
+}
+
 /// [`Course::finish`] of a layout drawn from `params`.
 fn finish_zone(params: &CourseParams) -> Option<Finish> {
     if !params.return_to_start {
         return None;
     }
     Some(Finish {
-        angle: params.sector_start(params.arcs) + params.sector() / 2.0,
+        angle: params.mirror(params.sector_start(params.arcs) + params.sector() / 2.0),
         radius: params.inner_radius + params.arcs as f64 * params.arc_spacing,
         half_size: params.gap / 2.0,
     })
@@ -434,9 +501,13 @@ impl Course {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut gates = Vec::with_capacity(params.gates);
         let mut arc_direction = Vec::with_capacity(params.arcs);
+        // The swing the bucket starts at: the course's angles are unwrapped
+        // from it, each within half a turn of the one before, so that a
+        // course round the machine counts its angles on round.
+        let mut previous = 0.0;
         for (arc, n) in params.gates_per_arc().into_iter().enumerate() {
-            let dir = if arc % 2 == 0 { 1.0 } else { -1.0 };
-            arc_direction.push(dir);
+            let dir = params.laid_direction(arc);
+            arc_direction.push(if params.clockwise { -dir } else { dir });
             for k in 0..n {
                 let frac = if n == 1 {
                     0.5
@@ -447,8 +518,10 @@ impl Course {
                 // Odd arcs run back (toward decreasing angle): their first gate
                 // is at the sector's high end.
                 let along = if dir > 0.0 { frac } else { 1.0 - frac };
-                let angle =
+                let laid =
                     lo + along * sector + rng.random_range(-params.jitter[0]..=params.jitter[0]);
+                let angle = unwrap_near(params.mirror(laid), previous);
+                previous = angle;
                 let radius = params.inner_radius
                     + arc as f64 * params.arc_spacing
                     + rng.random_range(-params.jitter[1]..=params.jitter[1]);
@@ -467,7 +540,12 @@ impl Course {
                 });
             }
         }
-        let finish = finish_zone(params).filter(|_| !gates.is_empty());
+        let finish = finish_zone(params)
+            .filter(|_| !gates.is_empty())
+            .map(|f| Finish {
+                angle: unwrap_near(f.angle, previous),
+                ..f
+            });
         let course = Self {
             seed,
             params: params.clone(),

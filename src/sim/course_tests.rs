@@ -255,3 +255,101 @@ fn a_finish_beyond_the_arcs_band_of_radii_is_refused() {
     off.validate()
         .expect("the same layout without the final path");
 }
+
+#[test]
+fn a_clockwise_course_is_the_counter_clockwise_one_mirrored_about_its_heading() {
+    let ccw = CourseParams::default();
+    let cw = CourseParams {
+        clockwise: true,
+        ..ccw.clone()
+    };
+    let (a, b) = (
+        Course::generate(&ccw, 3).expect("valid"),
+        Course::generate(&cw, 3).expect("valid"),
+    );
+    let dirs: Vec<f64> = a.arc_direction.iter().map(|d| -d).collect();
+    assert_eq!(b.arc_direction, dirs);
+    for (g, h) in a.gates.iter().zip(&b.gates) {
+        let mirrored = 2.0 * ccw.heading - g.angle;
+        assert!(
+            wrap_angle(h.angle - mirrored).abs() < 1e-12,
+            "{} ≠ {mirrored}",
+            h.angle
+        );
+        assert_eq!((h.radius, h.pole_height), (g.radius, g.pole_height));
+        // The poles stand at the gate's angle and radii.
+        let (s, c) = h.angle.sin_cos();
+        assert!((h.poles[0][0] - (h.radius - ccw.gap / 2.0) * c).abs() < 1e-12);
+        assert!((h.poles[1][1] - (h.radius + ccw.gap / 2.0) * s).abs() < 1e-12);
+    }
+    // Off by default, and left out of the course JSON when off.
+    let json = serde_json::to_string(&ccw).expect("json");
+    assert!(
+        !json.contains("clockwise") && !json.contains("one_way"),
+        "{json}"
+    );
+}
+
+#[test]
+fn a_one_way_course_runs_every_arc_its_way_and_its_gates_follow_in_order() {
+    let p = CourseParams {
+        one_way: true,
+        ..CourseParams::default()
+    };
+    let c = Course::generate(&p, 2).expect("valid");
+    assert_eq!(c.arc_direction, vec![1.0; 6]);
+    for w in c.gates.windows(2) {
+        assert!(
+            w[1].angle > w[0].angle,
+            "{} then {}",
+            w[0].angle,
+            w[1].angle
+        );
+    }
+}
+
+#[test]
+fn the_course_round_the_machine_counts_its_angles_on_round_to_a_finish_at_its_start() {
+    let p = CourseParams::round_the_machine();
+    for seed in 0..50 {
+        let c = Course::generate(&p, seed).expect("valid");
+        assert_eq!(c.goal_count(), 11);
+        assert_eq!(c.arc_direction, vec![-1.0; 6]);
+        let first = c.gates[0].angle;
+        assert!(
+            (-0.6..-0.4).contains(&first),
+            "seed {seed}: first gate at {first}"
+        );
+        for w in c.gates.windows(2) {
+            assert!(w[1].angle < w[0].angle, "seed {seed}: clockwise, unwrapped");
+        }
+        let f = c.finish().expect("the final path is on");
+        // A whole turn: straight ahead, counted on round from the last gate.
+        let tau = std::f64::consts::TAU;
+        assert!(
+            (f.angle + tau).abs() < 1e-9,
+            "seed {seed}: finish at {}",
+            f.angle
+        );
+        let last = c.gates[9].angle;
+        assert!((0.0..std::f64::consts::PI).contains(&(last - f.angle)));
+    }
+}
+
+#[test]
+fn a_sweep_that_overlaps_itself_round_the_machine_is_refused() {
+    let round = CourseParams::round_the_machine();
+    let mut p = CourseParams {
+        sweep: round.sweep + 0.01,
+        ..round.clone()
+    };
+    assert_eq!(
+        field_of(&p),
+        "course.sweep",
+        "no room left for the finish's sector"
+    );
+    p.return_to_start = false;
+    assert!(p.validate().is_ok(), "room without the finish");
+    p.sweep = std::f64::consts::TAU - p.sector_gap + 0.01;
+    assert_eq!(field_of(&p), "course.sweep", "the last arc on the first");
+}

@@ -203,7 +203,12 @@ fn bearings_json_reads_each_goal_of_a_clockwise_swing() {
     let dir = tempfile::tempdir().expect("tmp");
     let file = dir.path().join("swing.csv");
     std::fs::write(&file, excaval::vortex::write_wide(&[swinging_session()])).expect("write");
-    let out = excaval(&["bearings", "--real", file.to_str().expect("utf-8"), "--json"]);
+    let out = excaval(&[
+        "bearings",
+        "--real",
+        file.to_str().expect("utf-8"),
+        "--json",
+    ]);
     succeeded(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     let goals = v["goals"].as_array().expect("median goals");

@@ -203,3 +203,48 @@ fn with_the_final_path_the_smooth_operator_sets_the_bucket_down_at_the_finish() 
         assert_eq!(m.average_path_time, plain.summary.average_path_time);
     }
 }
+
+/// Guards the course round the machine (`CourseParams::round_the_machine`,
+/// docs/SIMULATOR.md "Read in session 37"): the smooth operator swings
+/// clockwise right round through every gate, as the real sessions do, and
+/// sets the bucket down at the finish straight ahead, a whole turn from
+/// where it started, with no infraction.
+#[test]
+fn on_the_course_round_the_machine_the_smooth_operator_swings_a_whole_turn_back_to_its_start() {
+    use excaval::operators::Observation;
+    use excaval::operators::ScriptedOperator;
+    use excaval::sim::Sim;
+    let config = SimConfig {
+        course: excaval::sim::CourseParams::round_the_machine(),
+        ..SimConfig::default()
+    };
+    for seed in [1, 2] {
+        let mut sim = Sim::new(config.clone(), seed).expect("valid");
+        let mut op = ScriptedOperator::new(Style::Smooth, sim.course());
+        let mut swing_max = f64::NEG_INFINITY;
+        loop {
+            let sp = op.act_in(&sim);
+            let done = sim.step(&sp).done;
+            swing_max = swing_max.max(Observation::of(&sim).joints[0].angle);
+            if done {
+                break;
+            }
+        }
+        assert!(sim.exercise_complete(), "seed {seed}: completed");
+        let m = &sim.output().metrics;
+        assert_eq!(m.goals_met, 11.0, "seed {seed}");
+        for name in COUNTERS {
+            assert_eq!(m.get(name), Some(0.0), "seed {seed}: {name}");
+        }
+        let swing = Observation::of(&sim).joints[0].angle;
+        let turn = std::f64::consts::TAU;
+        assert!(
+            (swing + turn).abs() < 0.3,
+            "seed {seed}: ended at swing {swing} rad, not a whole turn clockwise"
+        );
+        assert!(
+            swing_max < 0.1,
+            "seed {seed}: never swung back past the start ({swing_max})"
+        );
+    }
+}

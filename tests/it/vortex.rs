@@ -469,7 +469,10 @@ fn the_shared_vortex_sessions_course_runs_clockwise_round_the_machine_back_to_it
     assert_eq!(deg.len(), 11);
     assert!(deg[0].abs() < 10.0, "the start is ahead: {deg:?}");
     for w in deg.windows(2) {
-        assert!(w[1] < w[0] + 15.0, "no goal far back against the loop: {deg:?}");
+        assert!(
+            w[1] < w[0] + 15.0,
+            "no goal far back against the loop: {deg:?}"
+        );
     }
     let end = course.end.expect("the end read").to_degrees();
     assert!(
