@@ -14,10 +14,9 @@ use crate::sim::Metrics;
 
 use super::FidelityError;
 
-/// An engine counts as running above this speed, rpm. Why 100: real files
-/// hold 0 (or rounding noise) before the engine starts, and every running
-/// sample is above 1,000 rpm.
-pub const RUNNING_RPM: f64 = 100.0;
+/// An engine counts as running above this speed, rpm (the Vortex files'
+/// rule, [`crate::vortex::RUNNING_RPM`]).
+pub use crate::vortex::RUNNING_RPM;
 
 /// Two infraction rises at most this far apart, s, are in one burst.
 pub const BURST_WINDOW_S: f64 = 2.0;

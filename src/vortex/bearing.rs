@@ -59,7 +59,7 @@ pub fn shift(s: &VortexSession, i: usize) -> Option<Shift> {
 fn bucket_up(s: &VortexSession, i: usize) -> bool {
     let running = s
         .value(i, "Engine RPM (%)")
-        .is_some_and(|r| r > crate::fidelity::features::RUNNING_RPM);
+        .is_some_and(|r| r > super::RUNNING_RPM);
     running && s.value(i, "Bucket Height").is_some_and(|h| h > BUCKET_UP_M)
 }
 

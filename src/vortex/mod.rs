@@ -32,6 +32,10 @@ pub const TIME_STEP: &str = "Time Step";
 /// excaval's extension of the wide layout: the trainee (operator) of each
 /// row's session, written last by [`write_wide`]; optional on reading.
 pub const TRAINEE_ID: &str = "Trainee id";
+/// An engine counts as running above this speed, rpm (`Engine RPM (%)`).
+/// Why 100: real files hold 0 (or rounding noise) before the engine
+/// starts, and every running sample is above 1,000 rpm.
+pub const RUNNING_RPM: f64 = 100.0;
 /// The running score metric (a per-row delta in wide files).
 pub const SCORE: &str = "Current trainee score at that time";
 

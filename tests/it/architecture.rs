@@ -98,7 +98,9 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
         ),
         (
             "vortex",
-            &["sim", "rubric", "choices", "identity", "score", "storage"][..],
+            &[
+                "sim", "rubric", "choices", "identity", "score", "storage", "stats",
+            ][..],
         ),
         // The fidelity report runs a population and reads Vortex files.
         (
