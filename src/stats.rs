@@ -77,6 +77,19 @@ pub fn auroc(scores: &[f64], positive: &[bool]) -> Option<f64> {
     Some(wins / (pos.len() * neg.len()) as f64)
 }
 
+/// The median of `v`: its middle value, or the mean of its two middle
+/// ones; `None` when empty.
+pub fn median(v: &[f64]) -> Option<f64> {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(s[n / 2]),
+        _ => Some(0.5 * (s[n / 2 - 1] + s[n / 2])),
+    }
+}
+
 /// The `q`-quantiles (0–1) of `v`, nearest rank; zeros when empty.
 pub fn percentiles<const N: usize>(v: &[f64], q: [f64; N]) -> [f64; N] {
     let mut s = v.to_vec();
@@ -240,6 +253,13 @@ mod tests {
             percentiles(&[3.0, 1.0, 2.0], [0.0, 0.5, 1.0]),
             [1.0, 2.0, 3.0]
         );
+    }
+
+    #[test]
+    fn the_median_of_an_even_count_is_the_mean_of_its_two_middle_values() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), Some(2.5));
+        assert_eq!(median(&[]), None);
     }
 
     #[test]

@@ -67,6 +67,14 @@ pub fn bearings(args: BearingsArgs) -> anyhow::Result<()> {
         cells.join(""),
         deg(reading.end)
     );
+    let strength = |k: Option<f64>| k.map_or("    —".to_string(), |k| format!("{k:5.2}"));
+    let cells: Vec<String> = reading.strengths.iter().map(|k| strength(*k)).collect();
+    println!(
+        "{:<26}{}  {}  (the shift's strength, semi-axes: the arm's moment)",
+        "median strength",
+        cells.join(""),
+        strength(reading.end_strength)
+    );
     let mut points: Vec<Option<f64>> = reading.goals.clone();
     points.push(reading.end);
     let swings: Vec<String> = points

@@ -342,25 +342,13 @@ impl CourseParams {
             ));
         }
         // Around the machine, the last arc's sector must end a gap before
-        // the first one's begins (and, with the final path, leave a sector
-        // for the finish between them).
-        let finish_sector = if self.return_to_start {
-            self.sector() + self.sector_gap
-        } else {
-            0.0
-        };
-        if self.sweep + self.sector_gap + finish_sector > tau + 1e-9 {
+        // the first one's begins (a finish, where one more arc would lie,
+        // is judged by `check_finish_clear`: no pole may reach its zone).
+        if self.sweep + self.sector_gap > tau + 1e-9 {
             return Err(ConfigError::invalid(
                 "course.sweep",
                 num(self.sweep),
-                format!(
-                    "overlaps itself around the machine: sweep + sector_gap{} must not exceed 2π rad",
-                    if self.return_to_start {
-                        " + the finish's sector and gap"
-                    } else {
-                        ""
-                    }
-                ),
+                "overlaps itself around the machine: sweep + sector_gap must not exceed 2π rad",
             ));
         }
         Domain::closed(1.8, 5.0, "m (a 1.2 m bucket passes between)")
@@ -470,14 +458,19 @@ pub struct Course {
     pub finish: Option<Finish>,
 }
 
-/// `angle` plus the whole turns that bring it within half a turn of
-/// `reference` (rad); `angle` itself, bit for bit, when it is within.
-fn unwrap_near(angle: f64, reference: f64) -> f64 {
-    let turns = ((reference - angle) / std::f64::consts::TAU).round();
+/// The whole turns (rad, a multiple of 2π) that bring `angle` within half
+/// a turn of `reference`.
+fn turns_to(angle: f64, reference: f64) -> f64 {
+    ((reference - angle) / std::f64::consts::TAU).round() * std::f64::consts::TAU
+}
+
+/// `angle` moved by `turns` (rad); `angle` itself, bit for bit, when
+/// `turns` is none.
+fn turned(angle: f64, turns: f64) -> f64 {
     if turns == 0.0 {
         angle
     } else {
-        angle + turns * std::f64::consts::TAU
+        angle + turns
     }
 }
 
@@ -501,10 +494,11 @@ impl Course {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut gates = Vec::with_capacity(params.gates);
         let mut arc_direction = Vec::with_capacity(params.arcs);
-        // The swing the bucket starts at: the course's angles are unwrapped
-        // from it, each within half a turn of the one before, so that a
-        // course round the machine counts its angles on round.
-        let mut previous = 0.0;
+        // The laid angles run on without a jump, so one whole-turn offset
+        // for all: the one that brings the first gate within half a turn of
+        // swing 0, where the bucket starts by default (a course round the
+        // machine then counts its angles on round from there).
+        let mut offset = None;
         for (arc, n) in params.gates_per_arc().into_iter().enumerate() {
             let dir = params.laid_direction(arc);
             arc_direction.push(if params.clockwise { -dir } else { dir });
@@ -520,8 +514,8 @@ impl Course {
                 let along = if dir > 0.0 { frac } else { 1.0 - frac };
                 let laid =
                     lo + along * sector + rng.random_range(-params.jitter[0]..=params.jitter[0]);
-                let angle = unwrap_near(params.mirror(laid), previous);
-                previous = angle;
+                let mirrored = params.mirror(laid);
+                let angle = turned(mirrored, *offset.get_or_insert(turns_to(mirrored, 0.0)));
                 let radius = params.inner_radius
                     + arc as f64 * params.arc_spacing
                     + rng.random_range(-params.jitter[1]..=params.jitter[1]);
@@ -543,7 +537,7 @@ impl Course {
         let finish = finish_zone(params)
             .filter(|_| !gates.is_empty())
             .map(|f| Finish {
-                angle: unwrap_near(f.angle, previous),
+                angle: turned(f.angle, offset.unwrap_or(0.0)),
                 ..f
             });
         let course = Self {

@@ -340,16 +340,40 @@ fn the_course_round_the_machine_counts_its_angles_on_round_to_a_finish_at_its_st
 fn a_sweep_that_overlaps_itself_round_the_machine_is_refused() {
     let round = CourseParams::round_the_machine();
     let mut p = CourseParams {
-        sweep: round.sweep + 0.01,
+        sweep: std::f64::consts::TAU - round.sector_gap + 0.01,
+        return_to_start: false,
         ..round.clone()
     };
-    assert_eq!(
-        field_of(&p),
-        "course.sweep",
-        "no room left for the finish's sector"
-    );
-    p.return_to_start = false;
-    assert!(p.validate().is_ok(), "room without the finish");
-    p.sweep = std::f64::consts::TAU - p.sector_gap + 0.01;
     assert_eq!(field_of(&p), "course.sweep", "the last arc on the first");
+    p.sweep -= 0.02;
+    assert!(
+        p.validate().is_ok(),
+        "a gap between the last arc and the first"
+    );
+    // With the final path the finish would lie on the first arc's poles.
+    p.return_to_start = true;
+    assert_eq!(field_of(&p), "course.return_to_start");
+}
+
+/// Regression guard: gates more than half a turn apart keep their order
+/// (an unwrapping gate by gate once turned the second one back, and the
+/// operator could never pass it).
+#[test]
+fn gates_more_than_half_a_turn_apart_keep_the_way_they_were_laid() {
+    for clockwise in [false, true] {
+        let p = CourseParams {
+            gates: 2,
+            arcs: 1,
+            arc_sizes: Vec::new(),
+            sweep: 3.3,
+            heading: 0.25 + 3.3 / 2.0,
+            jitter: [0.0, 0.0],
+            clockwise,
+            ..CourseParams::default()
+        };
+        let c = Course::generate(&p, 1).expect("valid");
+        let step = c.gates[1].angle - c.gates[0].angle;
+        let want = if clockwise { -3.3 } else { 3.3 };
+        assert!((step - want).abs() < 1e-9, "clockwise {clockwise}: {step}");
+    }
 }

@@ -8,10 +8,12 @@
 //! arm and a raised bucket outweigh the counterweight, so the centre of
 //! mass lies on the arm's side. With the bucket off the ground (the ground
 //! then carries none of the arm) the shifts trace an ellipse as the house
-//! swings round; its semi-axes differ because the supports are further
-//! apart front to rear than side to side (and the reach varies), so the
-//! bearing is read on the ellipse fitted to the file itself
-//! ([`LoadEllipse::fit`]), not on the raw shifts.
+//! swings round. Its semi-axes differ (on the shared file 0.36 front to
+//! rear, 0.24 side to side), for reasons one file cannot tell apart: the
+//! supports' spacing, how Vortex splits a track's load, the reach used at
+//! each bearing. So the bearing is read on the ellipse fitted to the file
+//! itself ([`LoadEllipse::fit`]), not on the raw shifts. Left and right
+//! are the columns' labels: the sign of every bearing rests on them.
 //!
 //! Frame: bearings are polar angles in the machine's frame at swing 0 (the
 //! world frame of `sim::course`): 0 straight ahead, positive to the left
@@ -146,49 +148,70 @@ pub struct GoalBearings {
     pub goals: Vec<Option<f64>>,
     /// Bearing at the session's end, rad.
     pub end: Option<f64>,
+    /// The shift's strength ([`Bearing::strength`], semi-axes) at each
+    /// goal, from the nearest sample with the bucket up, however weak: the
+    /// arm's moment, which grows with its reach (and with a load), so a path
+    /// that keeps its bearing and changes it moved the bucket in or out.
+    pub strengths: Vec<Option<f64>>,
+    /// The strength at the end.
+    pub end_strength: Option<f64>,
 }
 
-/// The bearing of the sample nearest row `i` (within
-/// [`GOAL_WINDOW_SAMPLES`], the earlier of two as near) with the bucket up
-/// and a strength of at least [`MIN_STRENGTH`].
-fn bearing_near(s: &VortexSession, ellipse: &LoadEllipse, i: usize) -> Option<f64> {
+/// The readings of the samples with the bucket up near row `i`, nearest
+/// first (within [`GOAL_WINDOW_SAMPLES`], the earlier of two as near).
+fn readings_near<'a>(
+    s: &'a VortexSession,
+    ellipse: &'a LoadEllipse,
+    i: usize,
+) -> impl Iterator<Item = Bearing> + 'a {
     let n = s.times.len();
     (0..=GOAL_WINDOW_SAMPLES)
-        .flat_map(|d| [i.checked_sub(d), Some(i + d).filter(|j| *j < n && d > 0)])
+        .flat_map(move |d| [i.checked_sub(d), Some(i + d).filter(|j| *j < n && d > 0)])
         .flatten()
-        .filter(|&j| bucket_up(s, j))
-        .filter_map(|j| shift(s, j).map(|sh| ellipse.bearing(sh)))
-        .find(|b| b.strength >= MIN_STRENGTH)
-        .map(|b| b.angle)
+        .filter(move |&j| bucket_up(s, j))
+        .filter_map(move |j| shift(s, j).map(|sh| ellipse.bearing(sh)))
 }
+
+/// Most goals a session's bearings are read for: a count beyond it is not
+/// a course's (the real one has 11), and reading it would only spin.
+pub const MAX_GOALS: usize = 1000;
 
 /// [`GoalBearings`] of `s` on `ellipse`; `None` without the pressures or
 /// the goal count.
 pub fn goal_bearings(s: &VortexSession, ellipse: &LoadEllipse) -> Option<GoalBearings> {
     s.column(PRESSURE_COLUMNS[0])?;
     let goals = s.column(super::GOALS)?;
-    let met = s.rows.iter().map(|r| r[goals]).fold(0.0, f64::max).round() as usize;
     let start = (0..s.times.len()).find(|&i| bucket_up(s, i))?;
+    // Goal v's row is the first whose count reaches v (read by the values
+    // it reaches, so a jump of two is two goals at one row).
     let mut rows = vec![start];
-    for v in 2..=met {
-        rows.push(s.rows.iter().position(|r| r[goals] >= v as f64 - 0.5)?);
+    for (i, r) in s.rows.iter().enumerate() {
+        while rows.len() < MAX_GOALS && r[goals] >= (rows.len() + 1) as f64 - 0.5 {
+            rows.push(i);
+        }
     }
     rows.push(s.times.len().checked_sub(1)?);
     let mut last: Option<f64> = None;
-    let mut bearings: Vec<Option<f64>> = rows
+    let (mut bearings, mut strengths): (Vec<Option<f64>>, Vec<Option<f64>>) = rows
         .into_iter()
         .map(|i| {
-            let b = bearing_near(s, ellipse, i)?;
-            let unwrapped = last.map_or(b, |l| l + crate::sim::course::wrap_angle(b - l));
+            let strength = readings_near(s, ellipse, i).next().map(|b| b.strength);
+            let Some(b) = readings_near(s, ellipse, i).find(|b| b.strength >= MIN_STRENGTH) else {
+                return (None, strength);
+            };
+            let unwrapped =
+                last.map_or(b.angle, |l| l + crate::sim::course::wrap_angle(b.angle - l));
             last = Some(unwrapped);
-            Some(unwrapped)
+            (Some(unwrapped), strength)
         })
-        .collect();
-    let end = bearings.pop().flatten();
+        .unzip();
+    let (end, end_strength) = (bearings.pop().flatten(), strengths.pop().flatten());
     Some(GoalBearings {
         session: s.id.clone(),
         goals: bearings,
         end,
+        strengths,
+        end_strength,
     })
 }
 
@@ -207,6 +230,10 @@ pub struct CourseReading {
     pub goals: Vec<Option<f64>>,
     /// Median over the completed sessions of the end's bearing, rad.
     pub end: Option<f64>,
+    /// Median over the completed sessions of each goal's strength.
+    pub strengths: Vec<Option<f64>>,
+    /// Median over the completed sessions of the end's strength.
+    pub end_strength: Option<f64>,
 }
 
 /// The [`CourseReading`] of a file's sessions; `None` when they do not
@@ -225,26 +252,30 @@ pub fn read_course(sessions: &[VortexSession]) -> Option<CourseReading> {
             read.push(b);
         }
     }
-    let median = |values: Vec<f64>| {
-        (!values.is_empty()).then(|| crate::stats::percentiles(&values, [0.5])[0])
-    };
+    let median = |values: Vec<f64>| crate::stats::median(&values);
     let goal_count = finished.iter().map(|b| b.goals.len()).max().unwrap_or(0);
-    let goals = (0..goal_count)
-        .map(|v| {
-            median(
-                finished
-                    .iter()
-                    .filter_map(|b| b.goals.get(v).copied().flatten())
-                    .collect(),
-            )
-        })
-        .collect();
+    let per_goal = |of: fn(&GoalBearings) -> &Vec<Option<f64>>| -> Vec<Option<f64>> {
+        (0..goal_count)
+            .map(|v| {
+                median(
+                    finished
+                        .iter()
+                        .filter_map(|b| of(b).get(v).copied().flatten())
+                        .collect(),
+                )
+            })
+            .collect()
+    };
+    let (goals, strengths) = (per_goal(|b| &b.goals), per_goal(|b| &b.strengths));
     let end = median(finished.iter().filter_map(|b| b.end).collect());
+    let end_strength = median(finished.iter().filter_map(|b| b.end_strength).collect());
     Some(CourseReading {
         ellipse,
         sessions: read,
         goals,
         end,
+        strengths,
+        end_strength,
     })
 }
 

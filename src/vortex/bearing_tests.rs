@@ -1,7 +1,7 @@
 use super::*;
 
-/// An ellipse unlike the unit circle, off centre (the real file's is about
-/// this: semi-axes 0.38 and 0.27, centre near −0.04, 0.03).
+/// An ellipse unlike the unit circle, off centre (the shared file's is
+/// about this: semi-axes 0.36 and 0.24, centre near −0.04, +0.01).
 const ELLIPSE: LoadEllipse = LoadEllipse {
     centre: [-0.04, 0.03],
     semi: [0.38, 0.27],
@@ -123,7 +123,32 @@ fn a_weak_shift_gives_no_bearing_and_a_file_without_pressures_none_at_all() {
     assert_eq!(b.goals.len(), 2);
     assert!(b.goals[0].is_some_and(|a| a.abs() < 1e-12), "{:?}", b.goals);
     assert_eq!(b.goals[1], None, "no bearing from weak shifts");
+    // Its strength is read all the same: the arm held close.
+    assert!(
+        b.strengths[1].is_some_and(|k| (k - 0.2).abs() < 1e-9),
+        "{:?}",
+        b.strengths
+    );
+    assert!(b.end_strength.is_some_and(|k| (k - 1.0).abs() < 1e-9));
     let mut bare = s.clone();
     bare.columns[0] = "Something else".into();
     assert_eq!(goal_bearings(&bare, &ELLIPSE), None);
+}
+
+#[test]
+fn a_count_that_jumps_is_read_by_the_values_it_reaches_and_a_huge_one_does_not_spin() {
+    // The count jumps from 1 to 3 at 5 s: goals 2 and 3 share that row.
+    let rows: Vec<(f64, f64, f64, f64)> = (0..10)
+        .map(|t| (-0.1 * t as f64, 1.0, 1.0, if t >= 5 { 3.0 } else { 1.0 }))
+        .collect();
+    let b = goal_bearings(&session(&rows), &ELLIPSE).expect("bearings");
+    assert_eq!(b.goals.len(), 3);
+    assert_eq!(b.goals[1], b.goals[2]);
+    assert!(b.goals[1].is_some_and(|a| (a + 0.5).abs() < 1e-9));
+    // A count no course has is read up to MAX_GOALS, at once.
+    let rows: Vec<(f64, f64, f64, f64)> = (0..10)
+        .map(|t| (0.0, 1.0, 1.0, if t >= 5 { 1e12 } else { 1.0 }))
+        .collect();
+    let b = goal_bearings(&session(&rows), &ELLIPSE).expect("bearings");
+    assert_eq!(b.goals.len(), MAX_GOALS);
 }
