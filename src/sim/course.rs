@@ -242,6 +242,12 @@ impl CourseParams {
         self.heading - self.sweep / 2.0 + arc as f64 * (self.sector() + self.sector_gap)
     }
 
+    /// Middle of arc `arc`'s sector, rad (for `arc == arcs`, the finish's),
+    /// as laid.
+    fn sector_centre(&self, arc: usize) -> f64 {
+        self.sector_start(arc) + self.sector() / 2.0
+    }
+
     /// A polar angle of the counter-clockwise layout as laid (rad): itself,
     /// or mirrored about `heading` on a clockwise course.
     fn mirror(&self, angle: f64) -> f64 {
@@ -397,7 +403,7 @@ impl CourseParams {
         let plate = POLE_BASE_HALF_WIDTH * std::f64::consts::SQRT_2;
         let zone_angle = f.half_size / f.radius;
         for arc in 0..self.arcs {
-            let centre = self.mirror(self.sector_start(arc) + self.sector() / 2.0);
+            let centre = self.mirror(self.sector_centre(arc));
             let half = self.sector() / 2.0 + self.jitter[0];
             let radius = self.inner_radius + arc as f64 * self.arc_spacing;
             let reaches = [-1.0, 1.0].iter().any(|side| {
@@ -464,23 +470,13 @@ fn turns_to(angle: f64, reference: f64) -> f64 {
     ((reference - angle) / std::f64::consts::TAU).round() * std::f64::consts::TAU
 }
 
-/// `angle` moved by `turns` (rad); `angle` itself, bit for bit, when
-/// `turns` is none.
-fn turned(angle: f64, turns: f64) -> f64 {
-    if turns == 0.0 {
-        angle
-    } else {
-        angle + turns
-    }
-}
-
 /// [`Course::finish`] of a layout drawn from `params`.
 fn finish_zone(params: &CourseParams) -> Option<Finish> {
     if !params.return_to_start {
         return None;
     }
     Some(Finish {
-        angle: params.mirror(params.sector_start(params.arcs) + params.sector() / 2.0),
+        angle: params.mirror(params.sector_centre(params.arcs)),
         radius: params.inner_radius + params.arcs as f64 * params.arc_spacing,
         half_size: params.gap / 2.0,
     })
@@ -515,7 +511,7 @@ impl Course {
                 let laid =
                     lo + along * sector + rng.random_range(-params.jitter[0]..=params.jitter[0]);
                 let mirrored = params.mirror(laid);
-                let angle = turned(mirrored, *offset.get_or_insert(turns_to(mirrored, 0.0)));
+                let angle = mirrored + *offset.get_or_insert(turns_to(mirrored, 0.0));
                 let radius = params.inner_radius
                     + arc as f64 * params.arc_spacing
                     + rng.random_range(-params.jitter[1]..=params.jitter[1]);
@@ -537,7 +533,7 @@ impl Course {
         let finish = finish_zone(params)
             .filter(|_| !gates.is_empty())
             .map(|f| Finish {
-                angle: turned(f.angle, offset.unwrap_or(0.0)),
+                angle: f.angle + offset.unwrap_or(0.0),
                 ..f
             });
         let course = Self {

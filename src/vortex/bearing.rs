@@ -195,8 +195,11 @@ pub fn goal_bearings(s: &VortexSession, ellipse: &LoadEllipse) -> Option<GoalBea
     let (mut bearings, mut strengths): (Vec<Option<f64>>, Vec<Option<f64>>) = rows
         .into_iter()
         .map(|i| {
-            let strength = readings_near(s, ellipse, i).next().map(|b| b.strength);
-            let Some(b) = readings_near(s, ellipse, i).find(|b| b.strength >= MIN_STRENGTH) else {
+            let mut near = readings_near(s, ellipse, i);
+            let nearest = near.next();
+            let strength = nearest.map(|b| b.strength);
+            let readable = |b: &Bearing| b.strength >= MIN_STRENGTH;
+            let Some(b) = nearest.filter(readable).or_else(|| near.find(readable)) else {
                 return (None, strength);
             };
             let unwrapped =
