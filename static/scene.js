@@ -83,6 +83,18 @@ export class View {
         .map(q => new THREE.Vector3(...q));
       const line = new THREE.Line(new THREE.BufferGeometry().setFromPoints(pts), new THREE.LineBasicMaterial({ color: 0x2266ff }));
       line.userData.gate = gi;
+      // Which way through, as an arrow on the ground across the gate's
+      // line: along the arc for a swing gate, out or in for a reach gate
+      // (a child of the frame, so it is coloured and removed with it).
+      const [c, s] = [Math.cos(gate.angle), Math.sin(gate.angle)];
+      const along = welcome.course.arc_direction[gate.arc] ?? 1;
+      const u = gate.kind === 'reach_out' ? [c, s] : gate.kind === 'reach_in' ? [-c, -s] : [-s * along, c * along];
+      const mid = [gate.radius * c, gate.radius * s];
+      const at = (k, w) => new THREE.Vector3(mid[0] + k * u[0] - w * u[1], mid[1] + k * u[1] + w * u[0], 0.03);
+      const arrow = new THREE.LineSegments(new THREE.BufferGeometry().setFromPoints(
+        [at(-0.8, 0), at(0.8, 0), at(0.8, 0), at(0.5, 0.2), at(0.8, 0), at(0.5, -0.2)]), line.material);
+      arrow.name = `gate-${gi}-direction`;
+      line.add(arrow);
       this.scene.add(line);
       this.bodies.set(`gate-${gi}`, line);
     });

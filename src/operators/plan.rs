@@ -1,7 +1,7 @@
 //! The path a scripted operator means to drive: for each arc, lift the
 //! bucket over the poles to the arc's approach point, lower it into the
-//! corridor, sweep through the gates along the arc, and lift out after the
-//! last one — at the radius the operator judges each arc to lie at; on a
+//! corridor, sweep through the gates along the arc (and out or in through
+//! a reach gate at its end), and lift out after the last one — at the radius the operator judges each arc to lie at; on a
 //! course with a finish, lift over the poles to it and set the bucket down.
 
 use rand_chacha::ChaCha8Rng;
@@ -23,6 +23,8 @@ pub(super) struct Waypoint {
 const MIN_CLEARANCE: f64 = 0.5;
 /// Angle before the first and after the last gate of an arc, rad.
 const LEAD_ANGLE: f64 = 0.18;
+/// How far past a reach gate's circle the plan carries the bucket, m.
+const REACH_LEAD: f64 = 0.6;
 
 /// Teeth height for moving over the poles, m: the tallest pole top,
 /// [`MIN_CLEARANCE`] and the operator's margin.
@@ -83,6 +85,11 @@ pub(super) fn judged_plan(
     plan(course, profile.safety_margin, start, &radial_errors)
 }
 
+/// Index of the gate after arc `arc`'s last.
+fn gates_end(course: &Course, arc: usize) -> usize {
+    course.arc_gates(arc).end
+}
+
 /// The plan from `start` to the end of the course, for an operator keeping
 /// `safety_margin` over the poles (m) and misjudging the arcs' radii by
 /// `radial_errors`.
@@ -104,42 +111,60 @@ pub(super) fn plan(
         let (Some(first), Some(last)) = (gates.first(), gates.last()) else {
             continue;
         };
-        let arc_begins = out.len();
+        // The arc's judgement error moves every waypoint along the line of
+        // the gate it leads through: a swing gate's radially, a reach
+        // gate's along its circle.
+        let error = radial_errors.get(arc).copied().unwrap_or(0.0);
+        let swing_at = |phi: f64, r: f64, z: f64| Waypoint {
+            phi,
+            r: r + error,
+            z,
+        };
         let start = first.angle - dir * LEAD_ANGLE;
         if lift_in || arc > from_arc {
-            out.push(Waypoint {
-                phi: start,
-                r: first.radius,
-                z: z_safe,
-            });
+            out.push(swing_at(start, first.radius, z_safe));
         }
-        out.push(Waypoint {
-            phi: start,
-            r: first.radius,
-            z: z_of(first),
-        });
+        out.push(swing_at(start, first.radius, z_of(first)));
+        let mut r_before = first.radius;
         for g in gates {
-            out.push(Waypoint {
-                phi: g.angle,
-                r: g.radius,
-                z: z_of(g),
-            });
-        }
-        let end = last.angle + dir * LEAD_ANGLE;
-        out.push(Waypoint {
-            phi: end,
-            r: last.radius,
-            z: z_of(last),
-        });
-        out.push(Waypoint {
-            phi: end,
-            r: last.radius,
-            z: z_safe,
-        });
-        if let Some(&error) = radial_errors.get(arc).filter(|e| **e != 0.0) {
-            for w in &mut out[arc_begins..] {
-                w.r += error;
+            let sign = g.kind.radial_sign();
+            if sign == 0.0 {
+                out.push(swing_at(g.angle, g.radius, z_of(g)));
+                r_before = g.radius;
+            } else {
+                // On along the arc to the reach gate's middle, then out
+                // (or in) through it.
+                let phi = g.angle + error / g.radius;
+                out.push(Waypoint {
+                    phi,
+                    r: r_before + error,
+                    z: z_of(g),
+                });
+                out.push(Waypoint {
+                    phi,
+                    r: g.radius + sign * REACH_LEAD,
+                    z: z_of(g),
+                });
             }
+        }
+        if last.kind.is_swing() {
+            let end = swing_at(last.angle + dir * LEAD_ANGLE, last.radius, z_of(last));
+            out.push(end);
+            out.push(Waypoint { z: z_safe, ..end });
+        } else if let Some(&through) = out.last() {
+            // Lift while moving to the radius of where the course goes on
+            // (the next arc's first gate, or the finish): far past a reach
+            // gate the arm cannot lift the bucket over the poles, and the
+            // next path's range is that radius's band.
+            let next = course.gates.get(gates_end(course, arc)).map(|g| g.radius);
+            let r = next
+                .or_else(|| course.finish().map(|f| f.radius))
+                .unwrap_or(last.radius);
+            out.push(Waypoint {
+                r: r + error,
+                z: z_safe,
+                ..through
+            });
         }
     }
     if let Some(finish) = course.finish() {
@@ -230,5 +255,40 @@ mod tests {
         // A second judgement (a restart) is a fresh draw.
         let again = judge_radii(&course, 0.15, &mut rng);
         assert_ne!(errors, again);
+    }
+
+    /// Guards the judgement error at a reach gate: it moves the bucket
+    /// along the gate's circle (the line its poles stand on), not across
+    /// it, so a misjudging operator still reaches through and may touch a
+    /// pole or miss the window, as at a swing gate.
+    #[test]
+    fn at_a_reach_gate_the_arcs_error_moves_the_waypoints_along_its_circle() {
+        let config = SimConfig {
+            course: crate::sim::CourseParams::round_with_reach_gates(),
+            ..SimConfig::default()
+        };
+        let course = Sim::new(config, 7).expect("sim").course().clone();
+        let g = &course.gates[1];
+        let sign = g.kind.radial_sign();
+        assert_eq!(sign, 1.0, "gate 1 reaches out");
+        let through = |w: &Waypoint| (w.r - (g.radius + sign * REACH_LEAD)).abs() < 1e-9;
+        let exact = plan(&course, 1.0, PlanStart::Session, &[]);
+        let w = exact
+            .iter()
+            .find(|w| through(w))
+            .expect("planned through gate 1");
+        assert_eq!(w.phi, g.angle, "through its middle");
+        let error = 0.4;
+        let judged = plan(&course, 1.0, PlanStart::Session, &[error]);
+        let v = judged
+            .iter()
+            .find(|w| through(w))
+            .expect("still reaches through");
+        assert!((v.phi - (g.angle + error / g.radius)).abs() < 1e-12);
+        // The lift after it goes to the next arc's radius, judged too.
+        let i = judged.iter().position(through).expect("through");
+        let lift = judged[i + 1];
+        assert_eq!(lift.phi, v.phi);
+        assert!((lift.r - (course.gates[2].radius + error)).abs() < 1e-12);
     }
 }

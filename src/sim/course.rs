@@ -28,12 +28,26 @@
 //! (`sim::exercise`). `corridor_low` is no rule: it is the bottom of the
 //! band an operator aims through (the scripted operators and the PPO
 //! goal sweep at its middle); a real bucket passes down to the ground.
+//! Those are swing gates; with `reach_out` / `reach_in` (none by default)
+//! an arc's last gate is a reach gate instead, passed by moving the bucket
+//! out or in (`sim::gate`, `course_reach.rs`). With `return_to_start` the
+//! course ends at a finish (`course_finish.rs`).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::sim::config::{check_count, num, ConfigError, Domain};
+pub use crate::sim::gate::{Gate, GateKind};
+pub use reach::min_distance as min_reach_distance;
+
+#[path = "course_finish.rs"]
+mod finish;
+#[path = "course_reach.rs"]
+mod reach;
+
+use finish::finish_zone;
+pub use finish::Finish;
 
 /// Mass of a pole's base plate, kg.
 pub const POLE_BASE_MASS: f64 = 12.0;
@@ -110,6 +124,22 @@ pub struct CourseParams {
     /// second runs back, and so on).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub one_way: bool,
+    /// Gates passed by moving the bucket out rather than by swinging
+    /// (indices; [`GateKind::ReachOut`], `course_reach.rs`): each must be the
+    /// last gate of an arc of two or more, and is laid from the gate before
+    /// it. Empty (the default), every gate is a swing gate.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub reach_out: Vec<usize>,
+    /// Gates passed by moving the bucket in ([`GateKind::ReachIn`]), as
+    /// `reach_out`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub reach_in: Vec<usize>,
+    /// Radial distance from the gate before a reach gate to the reach
+    /// gate's circle, m (out or in); at least `gap/2` plus two base plates'
+    /// half-diagonals, so the reach gate's trailing pole stands clear of
+    /// the pole of the gate before it on the same radial line.
+    #[serde(skip_serializing_if = "reach::is_default_distance")]
+    pub reach_distance: f64,
 }
 
 impl Default for CourseParams {
@@ -136,6 +166,9 @@ impl Default for CourseParams {
             return_to_start: false,
             clockwise: false,
             one_way: false,
+            reach_out: Vec::new(),
+            reach_in: Vec::new(),
+            reach_distance: reach::DEFAULT_DISTANCE,
         }
     }
 }
@@ -160,37 +193,6 @@ pub const SET_DOWN_HEIGHT: f64 = 0.35;
 /// Teeth height an operator or a policy aims at to set the bucket down at
 /// the finish, m: half the set-down height, so it is met with room to spare.
 pub const SET_DOWN_AIM: f64 = SET_DOWN_HEIGHT / 2.0;
-
-/// Where a course with [`CourseParams::return_to_start`] ends: the teeth
-/// set down (at most [`SET_DOWN_HEIGHT`]) within `half_size` of this point
-/// along the arc and across it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Finish {
-    /// Polar angle of the zone's centre, rad (world).
-    pub angle: f64,
-    /// Its distance from the swing axis, m.
-    pub radius: f64,
-    /// Half the zone's side, m (half a gate's gap).
-    pub half_size: f64,
-}
-
-impl Finish {
-    /// Where the bucket is set down, world, m: the zone's centre at
-    /// [`SET_DOWN_AIM`].
-    pub fn aim(&self) -> [f64; 3] {
-        let (s, c) = self.angle.sin_cos();
-        [self.radius * c, self.radius * s, SET_DOWN_AIM]
-    }
-
-    /// Whether the teeth at polar angle `phi` (rad), radius `r` and
-    /// height `z` (m) are set down in the zone.
-    pub fn set_down(&self, phi: f64, r: f64, z: f64) -> bool {
-        let along = wrap_angle(phi - self.angle) * self.radius;
-        z <= SET_DOWN_HEIGHT
-            && along.abs() <= self.half_size
-            && (r - self.radius).abs() <= self.half_size
-    }
-}
 
 /// `a` wrapped into [−π, π), rad.
 pub fn wrap_angle(a: f64) -> f64 {
@@ -246,6 +248,26 @@ impl CourseParams {
     /// as laid.
     fn sector_centre(&self, arc: usize) -> f64 {
         self.sector_start(arc) + self.sector() / 2.0
+    }
+
+    /// Laid angle (rad, the counter-clockwise layout, before jitter) of the
+    /// `k`-th of the `swings` swing gates of arc `arc`: spread evenly from
+    /// end to end of its sector less the angle `span` a reach gate at its
+    /// end takes (one alone in the middle), from the end the arc starts at
+    /// (odd arcs of an alternating course run back, so their first gate is
+    /// at the sector's high end).
+    fn laid_swing_angle(&self, arc: usize, k: usize, swings: usize, span: f64) -> f64 {
+        let frac = if swings == 1 {
+            0.5
+        } else {
+            k as f64 / (swings - 1) as f64
+        };
+        let room = self.sector() - span;
+        if self.laid_direction(arc) > 0.0 {
+            self.sector_start(arc) + frac * room
+        } else {
+            self.sector_start(arc) + span + (1.0 - frac) * room
+        }
     }
 
     /// A polar angle of the counter-clockwise layout as laid (rad): itself,
@@ -376,75 +398,9 @@ impl CourseParams {
         Domain::closed(0.1, 1000.0, "kg").check("course.pole_mass", self.pole_mass)?;
         Domain::closed(0.005, 0.5, "m").check("course.ball_radius", self.ball_radius)?;
         Domain::closed(0.001, 100.0, "kg").check("course.ball_mass", self.ball_mass)?;
-        self.check_finish_clear()
+        self.check_finish_clear()?;
+        reach::check(self)
     }
-
-    /// With `return_to_start`: the finish lies within the arcs' band of
-    /// radii, and no pole of any seed's layout can reach into its zone, its
-    /// base plate included (a set-down there would touch it). Seed-free, so
-    /// that a configuration that validates builds on every seed: each
-    /// arc's poles are bounded by its sector and radius widened by the
-    /// jitter. The bucket's own width is not counted: the zone is where the
-    /// teeth are set down.
-    fn check_finish_clear(&self) -> Result<(), ConfigError> {
-        let Some(f) = finish_zone(self) else {
-            return Ok(());
-        };
-        let refuse = |why: String| Err(ConfigError::invalid("course.return_to_start", true, why));
-        let [r_lo, r_hi] = ARC_RADIUS_RANGE;
-        if !(r_lo..=r_hi).contains(&f.radius) {
-            return refuse(format!(
-                "puts the finish at {} m (where one more arc would lie); it must lie within \
-                 {r_lo}…{r_hi} m of the swing axis: shorten course.arc_spacing or course.inner_radius",
-                num(f.radius)
-            ));
-        }
-        // A plate's corner reaches its half-diagonal from the pole.
-        let plate = POLE_BASE_HALF_WIDTH * std::f64::consts::SQRT_2;
-        let zone_angle = f.half_size / f.radius;
-        for arc in 0..self.arcs {
-            let centre = self.mirror(self.sector_centre(arc));
-            let half = self.sector() / 2.0 + self.jitter[0];
-            let radius = self.inner_radius + arc as f64 * self.arc_spacing;
-            let reaches = [-1.0, 1.0].iter().any(|side| {
-                let (near, far) = (
-                    radius + side * self.gap / 2.0 - self.jitter[1],
-                    radius + side * self.gap / 2.0 + self.jitter[1],
-                );
-                let radially =
-                    far + plate >= f.radius - f.half_size && near - plate <= f.radius + f.half_size;
-                let across = plate / (near - plate).max(0.1);
-                radially && wrap_angle(centre - f.angle).abs() <= half + zone_angle + across
-            });
-            if reaches {
-                return refuse(format!(
-                    "arc {arc}'s poles may reach into the finish zone (the middle of the sector after \
-                     the last arc); widen course.sweep or course.sector_gap, or narrow course.gap"
-                ));
-            }
-        }
-        Ok(())
-    }
-}
-
-/// One gate.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Gate {
-    /// Index in passing order.
-    pub index: usize,
-    /// Arc it belongs to.
-    pub arc: usize,
-    /// Polar angle of the gate's radial plane, rad.
-    pub angle: f64,
-    /// Radius of the gate centre, m.
-    pub radius: f64,
-    /// Pole height (top of the pole, where the ball rests), m.
-    pub pole_height: f64,
-    /// Bottom of the band an operator aims through, m (copied from the
-    /// course parameters; no rule: [`CourseParams::corridor_low`]).
-    pub corridor_low: f64,
-    /// Positions of the two pole bases (x, y), m: inner then outer.
-    pub poles: [[f64; 2]; 2],
 }
 
 /// A serialisable course description (what the HUD draws).
@@ -470,23 +426,10 @@ fn turns_to(angle: f64, reference: f64) -> f64 {
     ((reference - angle) / std::f64::consts::TAU).round() * std::f64::consts::TAU
 }
 
-/// [`Course::finish`] of a layout drawn from `params`.
-fn finish_zone(params: &CourseParams) -> Option<Finish> {
-    if !params.return_to_start {
-        return None;
-    }
-    Some(Finish {
-        angle: params.mirror(params.sector_centre(params.arcs)),
-        radius: params.inner_radius + params.arcs as f64 * params.arc_spacing,
-        half_size: params.gap / 2.0,
-    })
-}
-
 impl Course {
     /// Draw a layout from `params` with `seed`.
     pub fn generate(params: &CourseParams, seed: u64) -> Result<Self, ConfigError> {
         params.validate()?;
-        let sector = params.sector();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut gates = Vec::with_capacity(params.gates);
         let mut arc_direction = Vec::with_capacity(params.arcs);
@@ -497,36 +440,42 @@ impl Course {
         let mut offset = None;
         for (arc, n) in params.gates_per_arc().into_iter().enumerate() {
             let dir = params.laid_direction(arc);
-            arc_direction.push(if params.clockwise { -dir } else { dir });
+            let world_direction = if params.clockwise { -dir } else { dir };
+            arc_direction.push(world_direction);
+            let swings = params.swing_gates(gates.len(), n);
+            let span = params.reach_span(arc, gates.len(), n);
             for k in 0..n {
-                let frac = if n == 1 {
-                    0.5
-                } else {
-                    k as f64 / (n - 1) as f64
-                };
-                let lo = params.sector_start(arc);
-                // Odd arcs run back (toward decreasing angle): their first gate
-                // is at the sector's high end.
-                let along = if dir > 0.0 { frac } else { 1.0 - frac };
-                let laid =
-                    lo + along * sector + rng.random_range(-params.jitter[0]..=params.jitter[0]);
+                // Every gate draws its three numbers, a reach gate too (it
+                // uses its height only), so the gates after it are drawn
+                // as they would be without it.
+                let jitter_angle = rng.random_range(-params.jitter[0]..=params.jitter[0]);
+                let jitter_radius = rng.random_range(-params.jitter[1]..=params.jitter[1]);
+                let h = rng.random_range(params.pole_height[0]..=params.pole_height[1]);
+                let index = gates.len();
+                let kind = params.gate_kind(index);
+                if let (false, Some(prev)) = (kind.is_swing(), gates.last()) {
+                    // Validation has made it the last of its arc, after a
+                    // swing gate of the same arc.
+                    let gate = reach::lay(params, prev, index, kind, world_direction, h);
+                    gates.push(gate);
+                    continue;
+                }
+                let laid = params.laid_swing_angle(arc, k, swings, span) + jitter_angle;
                 let mirrored = params.mirror(laid);
                 let angle = mirrored + *offset.get_or_insert(turns_to(mirrored, 0.0));
-                let radius = params.inner_radius
-                    + arc as f64 * params.arc_spacing
-                    + rng.random_range(-params.jitter[1]..=params.jitter[1]);
-                let h = rng.random_range(params.pole_height[0]..=params.pole_height[1]);
+                let radius = params.inner_radius + arc as f64 * params.arc_spacing + jitter_radius;
                 let (s, c) = angle.sin_cos();
                 let r_in = radius - params.gap / 2.0;
                 let r_out = radius + params.gap / 2.0;
                 gates.push(Gate {
-                    index: gates.len(),
+                    index,
                     arc,
                     angle,
                     radius,
                     pole_height: h,
                     corridor_low: params.corridor_low,
                     poles: [[r_in * c, r_in * s], [r_out * c, r_out * s]],
+                    kind,
                 });
             }
         }

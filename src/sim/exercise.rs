@@ -4,10 +4,13 @@
 //!
 //! Rules:
 //! - gates are taken in order; the teeth pass gate `g` when they cross its
-//!   radial plane in the arc's direction with radius strictly between the
-//!   poles (pole radius included) and no higher than the pole top (no
-//!   floor above the ground: real goals are met with the teeth on it);
-//! - crossing the expected gate's plane outside that window but within
+//!   line in its direction of passing ([`Gate::side`]: a swing gate's
+//!   radial plane in the arc's direction, a reach gate's circle outward or
+//!   inward, `sim::gate`) between the poles (less than `gap/2` minus the
+//!   pole radius from its centre along the line, [`Gate::off_centre`]) and
+//!   no higher than the pole top (no floor above the ground: real goals
+//!   are met with the teeth on it);
+//! - crossing the expected gate's line outside that window but within
 //!   [`NEAR_GATE`] of the poles is a miss, and passing a later gate of the
 //!   same arc first is a skip: either restarts the arc (the next gate is the
 //!   arc's first again);
@@ -19,8 +22,10 @@
 //!   time runs on until a gate is passed, but the time out of range it
 //!   had gathered is discarded (Vortex: `Current path time out of range`
 //!   falls to 0 at every real restart). Time with the teeth outside the
-//!   path's range is time out of range: the next gate's radial band
-//!   (`gap/2` around its radius) and, in height, anything up to a ceiling
+//!   path's range is time out of range: the band through the next gate's
+//!   poles (off its centre by at most `gap/2`: for a swing gate the
+//!   annulus around its radius, for a reach gate the wedge of its poles'
+//!   angles, which the gate before it borders) and, in height, anything up to a ceiling
 //!   (no floor: a low bucket is in range), where the ceiling is the
 //!   gate's pole top for a path along its arc and [`LIFT_HEADROOM`] over
 //!   the course's tallest pole for a path that changes arc (it has to lift
@@ -44,7 +49,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::sim::course::{wrap_angle, Course};
+use crate::sim::course::{Course, Gate};
+
+/// Distance of the teeth at `tip` from gate `g`'s centre along its line, m
+/// ([`Gate::off_centre`]).
+fn off_centre(course: &Course, g: usize, tip: &[f64; 3]) -> f64 {
+    course.gates[g].off_centre(tip[1].atan2(tip[0]), tip[0].hypot(tip[1]))
+}
 
 /// Radial distance outside the poles within which crossing a gate plane is
 /// a miss rather than unrelated motion, m.
@@ -188,17 +199,23 @@ impl Progress {
         course.tallest_pole() + LIFT_HEADROOM
     }
 
-    /// Signed angular position of the teeth relative to gate `g`'s plane, in
-    /// the direction of travel of its arc (negative before, positive after).
+    /// Where the teeth are across gate `g`'s line in its direction of
+    /// passing ([`crate::sim::gate::Gate::side`]).
     fn side(course: &Course, g: usize, tip: &[f64; 3]) -> f64 {
         let gate = &course.gates[g];
-        wrap_angle(tip[1].atan2(tip[0]) - gate.angle) * course.arc_direction[gate.arc]
+        gate.side(
+            tip[1].atan2(tip[0]),
+            tip[0].hypot(tip[1]),
+            course.arc_direction[gate.arc],
+        )
     }
 
-    fn in_window(course: &Course, g: usize, r: f64, z: f64) -> bool {
+    /// Whether the teeth at `tip` are between gate `g`'s poles (pole
+    /// radius included) and no higher than its top.
+    fn in_window(course: &Course, g: usize, tip: &[f64; 3]) -> bool {
         let gate = &course.gates[g];
         let half = course.params.gap / 2.0 - course.params.pole_radius;
-        (r - gate.radius).abs() < half && z <= gate.pole_height
+        off_centre(course, g, tip) < half && tip[2] <= gate.pole_height
     }
 
     /// Advance by `dt` with the teeth at world position `tip` (m).
@@ -229,8 +246,7 @@ impl Progress {
             }
             return;
         }
-        let gate = &course.gates[self.next_gate];
-        let in_range = (r - gate.radius).abs() <= course.params.gap / 2.0
+        let in_range = off_centre(course, self.next_gate, tip) <= course.params.gap / 2.0
             && z <= self.ceiling(course, self.next_gate);
         if !in_range {
             self.path_out += dt;
@@ -239,22 +255,20 @@ impl Progress {
         let Some(prev) = self.prev_tip.replace(*tip) else {
             return;
         };
-        let crossed = |g: usize| {
-            let (a, b) = (Self::side(course, g, &prev), Self::side(course, g, tip));
-            a < 0.0 && b >= 0.0 && b - a < 0.5
-        };
+        let crossed =
+            |g: usize| Gate::crossed(Self::side(course, g, &prev), Self::side(course, g, tip));
         let g = self.next_gate;
         let arc = course.gates[g].arc;
         if crossed(g) {
-            if Self::in_window(course, g, r, z) {
+            if Self::in_window(course, g, tip) {
                 self.pass(course, g, events);
-            } else if (r - course.gates[g].radius).abs() < course.params.gap / 2.0 + NEAR_GATE {
+            } else if off_centre(course, g, tip) < course.params.gap / 2.0 + NEAR_GATE {
                 self.restart(course, arc, g, events);
             }
             return;
         }
         let skipped = (g + 1..course.arc_gates(arc).end)
-            .any(|later| crossed(later) && Self::in_window(course, later, r, z));
+            .any(|later| crossed(later) && Self::in_window(course, later, tip));
         if skipped {
             self.restart(course, arc, g, events);
         }
@@ -515,3 +529,7 @@ mod tests {
 #[cfg(test)]
 #[path = "exercise_finish_tests.rs"]
 mod finish_tests;
+
+#[cfg(test)]
+#[path = "exercise_reach_tests.rs"]
+mod reach_tests;

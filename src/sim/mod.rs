@@ -15,6 +15,7 @@ pub mod convert;
 pub mod course;
 pub mod engine;
 pub mod exercise;
+pub mod gate;
 pub mod hydraulics;
 pub mod infractions;
 pub mod kinematics;
@@ -29,7 +30,7 @@ pub mod world;
 use serde::{Deserialize, Serialize};
 
 pub use config::ConfigError;
-pub use course::{Course, CourseParams};
+pub use course::{Course, CourseParams, GateKind};
 pub use exercise::ExerciseEvent;
 pub use infractions::Infraction;
 pub use metrics::Metrics;

@@ -248,3 +248,63 @@ fn on_the_course_round_the_machine_the_smooth_operator_swings_a_whole_turn_back_
         );
     }
 }
+
+/// Guards reach gates in a driven session (docs/SIMULATOR.md, "Reach
+/// gates"): on the course round the machine with them the smooth operator
+/// passes every gate clean, and each path to a reach gate is what the real
+/// sessions' paths 2, 8 and 10 are: the reach changes by more than 2 m and
+/// the swing by no more than the layout's half gap of arc at the gate's
+/// circle (its trailing pole stands on the gate before it's radial line),
+/// 0.18–0.31 rad, where a swing low path swings a sector.
+#[test]
+fn on_a_course_with_reach_gates_the_smooth_operator_reaches_through_them_hardly_swinging() {
+    use excaval::operators::{Observation, ScriptedOperator};
+    use excaval::sim::{ExerciseEvent, GateKind, Sim, SimEvent};
+    let config = SimConfig {
+        course: excaval::sim::CourseParams::round_with_reach_gates(),
+        ..SimConfig::default()
+    };
+    let mut sim = Sim::new(config, 2).expect("valid");
+    let mut op = ScriptedOperator::new(Style::Smooth, sim.course());
+    // (swing, reach) of the teeth at every goal, the start first.
+    let at = |sim: &Sim| {
+        let o = Observation::of(sim);
+        (o.joints[0].angle, o.tip[0].hypot(o.tip[1]))
+    };
+    let mut goals = vec![at(&sim)];
+    loop {
+        let sp = op.act_in(&sim);
+        let done = sim.step(&sp).done;
+        for e in &sim.output().events {
+            if let SimEvent::Exercise {
+                event: ExerciseEvent::GatePassed { .. },
+            } = e
+            {
+                goals.push(at(&sim));
+            }
+        }
+        if done {
+            break;
+        }
+    }
+    assert!(sim.exercise_complete(), "completed");
+    let m = &sim.output().metrics;
+    assert_eq!(m.goals_met, 11.0);
+    for name in COUNTERS {
+        assert_eq!(m.get(name), Some(0.0), "{name}");
+    }
+    let gates = &sim.course().gates;
+    assert_eq!(goals.len(), gates.len() + 1, "one pass per gate");
+    for (g, gate) in gates
+        .iter()
+        .enumerate()
+        .filter(|(_, g)| g.kind != GateKind::Swing)
+    {
+        let ((swing0, r0), (swing1, r1)) = (goals[g], goals[g + 1]);
+        let half_gap = sim.course().params.gap / 2.0 / gate.radius;
+        let swung = (swing1 - swing0).abs();
+        assert!(swung < half_gap + 0.05, "gate {g}: swung {swung} rad");
+        let moved = (r1 - r0) * gate.kind.radial_sign();
+        assert!(moved > 2.0, "gate {g}: reach changed {moved} m");
+    }
+}
