@@ -10,23 +10,62 @@ pub struct BearingsArgs {
     /// The Vortex file (wide or long layout; detected from the header)
     /// with the four `Tracks Ground Pressure` columns, `Bucket Height` and
     /// `Engine RPM (%)`.
-    #[arg(long, env = "EXCAVAL_BEARINGS_REAL")]
-    pub real: std::path::PathBuf,
+    #[arg(
+        long,
+        env = "EXCAVAL_BEARINGS_REAL",
+        required_unless_present = "simulate"
+    )]
+    pub real: Option<std::path::PathBuf>,
+    /// Read our own course instead: the smooth operator's sessions on
+    /// course seeds 1…`--seeds`, recorded with the track pressures our
+    /// machine's pose gives (`sim::track_load`), read by the same code.
+    #[arg(long, env = "EXCAVAL_BEARINGS_SIMULATE", conflicts_with = "real")]
+    pub simulate: bool,
+    /// With `--simulate`: how many course seeds (1, 2, …).
+    #[arg(
+        long,
+        env = "EXCAVAL_BEARINGS_SEEDS",
+        default_value_t = 5,
+        requires = "simulate"
+    )]
+    pub seeds: u64,
+    /// With `--simulate`: the simulator configuration as a JSON file (as
+    /// `simulate --config`; docs/SIMULATOR.md, Configuration).
+    #[arg(long, env = "EXCAVAL_SIM_CONFIG", requires = "simulate")]
+    pub config: Option<std::path::PathBuf>,
     /// Print the reading as JSON (bearings in rad) instead of a table
     /// (degrees).
     #[arg(long, env = "EXCAVAL_JSON")]
     pub json: bool,
 }
 
+/// The sessions to read: the file's, or our own recorded ones; and a name
+/// for messages.
+fn sessions(args: &BearingsArgs) -> anyhow::Result<(Vec<excaval::vortex::VortexSession>, String)> {
+    if let Some(path) = &args.real {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading {name}"))?;
+        let read = excaval::vortex::read(&text, &name, None)?;
+        for w in &read.warnings {
+            tracing::warn!("{w}");
+        }
+        return Ok((read.sessions, name));
+    }
+    let config = super::simulate::load_config(args.config.as_deref())?;
+    let seeds: Vec<u64> = (1..=args.seeds.max(1)).collect();
+    let sessions = excaval::fidelity::bearings::recorded_sessions(
+        &config,
+        &seeds,
+        excaval::operators::Style::Smooth,
+    )
+    .context("recording the smooth operator's sessions")?;
+    Ok((sessions, "our course (smooth operator)".to_string()))
+}
+
 /// Read and print.
 pub fn bearings(args: BearingsArgs) -> anyhow::Result<()> {
-    let name = args.real.display().to_string();
-    let text = std::fs::read_to_string(&args.real).with_context(|| format!("reading {name}"))?;
-    let read = excaval::vortex::read(&text, &name, None)?;
-    for w in &read.warnings {
-        tracing::warn!("{w}");
-    }
-    let reading = excaval::vortex::bearing::read_course(&read.sessions).with_context(|| {
+    let (sessions, name) = sessions(&args)?;
+    let reading = excaval::vortex::bearing::read_course(&sessions).with_context(|| {
         format!(
             "{name}: no course to read (it needs the four track ground pressures, the bucket \
              height and the engine speed, with the bucket up in at least 8 samples)"

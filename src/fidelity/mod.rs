@@ -9,6 +9,7 @@
 //! slope, whether their signs agree and their relative difference. The
 //! Markdown report with its SVG plots is in [`report`].
 
+pub mod bearings;
 pub mod features;
 pub mod null;
 pub mod report;

@@ -44,6 +44,10 @@ pub const JOINT_LIMITS: [[f64; 2]; 4] = [
     [-1.920, 1.134],
 ];
 
+/// Mass of the fixed undercarriage (tracks and carbody frame), kg: it
+/// moves nothing, so the physics leaves it out (its boxes carry no mass);
+/// it weighs on the tracks all the same (`sim::track_load`).
+pub const UNDERCARRIAGE_MASS: f64 = 6_700.0;
 /// Link masses, kg: house (deck + counterweight + cab), boom, stick, bucket.
 pub const LINK_MASSES: [f64; 4] = [12_300.0, 1_950.0, 950.0, 850.0];
 /// Distance of each arm link's centre of mass from its proximal pivot along

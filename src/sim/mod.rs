@@ -25,6 +25,7 @@ pub mod metrics;
 pub mod multibody;
 pub mod props;
 mod step;
+pub mod track_load;
 pub mod world;
 
 use serde::{Deserialize, Serialize};
