@@ -68,7 +68,8 @@ pub fn bearings(args: BearingsArgs) -> anyhow::Result<()> {
     let reading = excaval::vortex::bearing::read_course(&sessions).with_context(|| {
         format!(
             "{name}: no course to read (it needs the four track ground pressures, the bucket \
-             height and the engine speed, with the bucket up in at least 8 samples)"
+             height and the engine speed, with the bucket up in at least 8 samples whose load \
+             shifts lie round an ellipse: the arm must swing well round the machine)"
         )
     })?;
     if args.json {

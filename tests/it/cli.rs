@@ -221,3 +221,51 @@ fn bearings_json_reads_each_goal_of_a_clockwise_swing() {
     let end = v["end"].as_f64().expect("end");
     assert!((end + 0.05 * 99.0).abs() < 1e-6, "{end}");
 }
+
+#[test]
+fn bearings_needs_a_file_or_simulate_and_not_both() {
+    let out = excaval(&["bearings"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--real"), "{err}");
+    let fixture = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/vortex/wide.csv");
+    let out = excaval(&["bearings", "--real", fixture, "--simulate"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cannot be used with"), "{err}");
+}
+
+/// Guards the reading of our own course (`bearings --simulate`): on the
+/// course round the machine with reach gates, the reader sees what it saw
+/// on the real paths 2 and 8 — the strength out then in, the bearing
+/// hardly moving (docs/SIMULATOR.md, "Built in session 38").
+#[test]
+fn bearings_simulate_reads_our_reach_gates_as_changes_of_reach_not_of_bearing() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let file = dir.path().join("reach.json");
+    let config = excaval::SimConfig {
+        course: excaval::sim::CourseParams::round_with_reach_gates(),
+        ..excaval::SimConfig::default()
+    };
+    std::fs::write(&file, serde_json::to_string(&config).expect("json")).expect("write");
+    let out = excaval(&[
+        "bearings",
+        "--simulate",
+        "--seeds",
+        "1",
+        "--config",
+        file.to_str().expect("utf-8"),
+        "--json",
+    ]);
+    succeeded(&out);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let at = |key: &str, goal: usize| v[key][goal - 1].as_f64().expect("read at every goal");
+    assert_eq!(v["goals"].as_array().map(Vec::len), Some(11));
+    // Goal 3 is gate 1 (out), goal 9 gate 7 (in).
+    for (from, sign) in [(2, 1.0), (8, -1.0)] {
+        let change = (at("strengths", from + 1) - at("strengths", from)) * sign;
+        assert!(change > 0.3, "path {from}: strength changed {change}");
+        let swing = (at("goals", from + 1) - at("goals", from)).abs();
+        assert!(swing < 0.35, "path {from}: swung {swing} rad");
+    }
+}
