@@ -3,7 +3,8 @@
 //!
 //! Layout (world frame, z up, machine at the origin facing +x): gates are
 //! split over `arcs` arcs (`arc_sizes` gates each, or evenly), the first at
-//! `inner_radius`, each next one `arc_spacing` further out. The arcs share
+//! `inner_radius`, each next one `arc_spacing` further out (or each at its
+//! own radius, `arc_radii`). The arcs share
 //! the `sweep` centred on polar angle `heading` in disjoint sectors
 //! (`sector_gap` between them), so no arc's path runs through another arc's
 //! poles; to go from one arc to the next the operator lifts the bucket over
@@ -82,6 +83,12 @@ pub struct CourseParams {
     pub inner_radius: f64,
     /// Radial distance between arcs, m.
     pub arc_spacing: f64,
+    /// Radius of each arc, m: `arcs` entries, or `arcs + 1` with the
+    /// finish's last (where one more arc would lie; without it, one
+    /// `arc_spacing` past the last arc). Empty (the default): the first
+    /// arc at `inner_radius`, each next one `arc_spacing` further out.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub arc_radii: Vec<f64>,
     /// Total angle the arcs' sectors share, centred on `heading`, rad.
     pub sweep: f64,
     /// Angle between neighbouring arcs' sectors, rad.
@@ -153,6 +160,7 @@ impl Default for CourseParams {
             heading: 0.25 + 2.6 / 2.0,
             inner_radius: 6.5,
             arc_spacing: 0.3,
+            arc_radii: Vec::new(),
             sweep: 2.6,
             sector_gap: 0.15,
             gap: 3.0,
@@ -230,6 +238,16 @@ impl CourseParams {
             one_way: true,
             return_to_start: true,
             ..d
+        }
+    }
+
+    /// Radius of arc `arc`, m, as laid (before jitter); for `arc ==
+    /// arcs`, where one more arc would lie: the finish's.
+    pub fn arc_radius(&self, arc: usize) -> f64 {
+        match (self.arc_radii.get(arc), self.arc_radii.last()) {
+            (Some(&r), _) => r,
+            (None, Some(&last)) => last + self.arc_spacing,
+            (None, None) => self.inner_radius + arc as f64 * self.arc_spacing,
         }
     }
 
@@ -343,7 +361,23 @@ impl CourseParams {
         Domain::closed(r_lo, r_hi, "m").check("course.inner_radius", self.inner_radius)?;
         Domain::closed(r_lo - r_hi, r_hi - r_lo, "m")
             .check("course.arc_spacing", self.arc_spacing)?;
-        let last = self.inner_radius + self.arc_spacing * (self.arcs as f64 - 1.0);
+        if !self.arc_radii.is_empty() {
+            if ![self.arcs, self.arcs + 1].contains(&self.arc_radii.len()) {
+                return Err(ConfigError::invalid(
+                    "course.arc_radii",
+                    format!("{:?}", self.arc_radii),
+                    format!(
+                        "must list `arcs` ({0}) radii, or {1} with the finish's last; [] spaces \
+                         the arcs by course.arc_spacing",
+                        self.arcs,
+                        self.arcs + 1
+                    ),
+                ));
+            }
+            Domain::closed(r_lo, r_hi, "m (every arc within reach)")
+                .check_each("course.arc_radii", &self.arc_radii)?;
+        }
+        let last = self.arc_radius(self.arcs - 1);
         if !(r_lo..=r_hi).contains(&last) {
             return Err(ConfigError::invalid(
                 "course.arc_spacing",
@@ -463,7 +497,7 @@ impl Course {
                 let laid = params.laid_swing_angle(arc, k, swings, span) + jitter_angle;
                 let mirrored = params.mirror(laid);
                 let angle = mirrored + *offset.get_or_insert(turns_to(mirrored, 0.0));
-                let radius = params.inner_radius + arc as f64 * params.arc_spacing + jitter_radius;
+                let radius = params.arc_radius(arc) + jitter_radius;
                 let (s, c) = angle.sin_cos();
                 let r_in = radius - params.gap / 2.0;
                 let r_out = radius + params.gap / 2.0;

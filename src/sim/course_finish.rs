@@ -48,7 +48,7 @@ pub(super) fn finish_zone(params: &CourseParams) -> Option<Finish> {
     }
     Some(Finish {
         angle: params.mirror(params.sector_centre(params.arcs)),
-        radius: params.inner_radius + params.arcs as f64 * params.arc_spacing,
+        radius: params.arc_radius(params.arcs),
         half_size: params.gap / 2.0,
     })
 }
@@ -70,7 +70,7 @@ impl CourseParams {
         if !(r_lo..=r_hi).contains(&f.radius) {
             return refuse(format!(
                 "puts the finish at {} m (where one more arc would lie); it must lie within \
-                 {r_lo}…{r_hi} m of the swing axis: shorten course.arc_spacing or course.inner_radius",
+                 {r_lo}…{r_hi} m of the swing axis: shorten course.arc_spacing or course.inner_radius, or give course.arc_radii",
                 num(f.radius)
             ));
         }
@@ -80,7 +80,7 @@ impl CourseParams {
         for arc in 0..self.arcs {
             let centre = self.mirror(self.sector_centre(arc));
             let half = self.sector() / 2.0 + self.jitter[0];
-            let radius = self.inner_radius + arc as f64 * self.arc_spacing;
+            let radius = self.arc_radius(arc);
             let reaches = [-1.0, 1.0].iter().any(|side| {
                 let (near, far) = (
                     radius + side * self.gap / 2.0 - self.jitter[1],

@@ -82,9 +82,7 @@ impl CourseParams {
         if kind.is_swing() {
             return 0.0;
         }
-        let radius = self.inner_radius
-            + arc as f64 * self.arc_spacing
-            + kind.radial_sign() * self.reach_distance;
+        let radius = self.arc_radius(arc) + kind.radial_sign() * self.reach_distance;
         self.gap / radius
     }
 }
@@ -281,7 +279,7 @@ fn pole_boxes(p: &CourseParams, sizes: &[usize]) -> Vec<PoleBox> {
     for (arc, &n) in sizes.iter().enumerate() {
         let swings = p.swing_gates(first, n);
         let span = p.reach_span(arc, first, n);
-        let r_arc = p.inner_radius + arc as f64 * p.arc_spacing;
+        let r_arc = p.arc_radius(arc);
         let dir = p.laid_direction(arc);
         let mut prev_angle = [0.0; 2];
         for k in 0..n {

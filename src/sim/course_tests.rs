@@ -377,3 +377,48 @@ fn gates_more_than_half_a_turn_apart_keep_the_way_they_were_laid() {
         assert!((step - want).abs() < 1e-9, "clockwise {clockwise}: {step}");
     }
 }
+
+#[test]
+fn arc_radii_lay_each_arc_and_the_finish_where_they_say() {
+    let p = CourseParams {
+        arc_radii: vec![6.3, 5.8, 7.6, 7.4, 8.2, 4.8, 8.0],
+        jitter: [0.0, 0.0],
+        ..CourseParams::round_the_machine()
+    };
+    let c = Course::generate(&p, 1).expect("valid");
+    for g in &c.gates {
+        assert_eq!(g.radius, p.arc_radii[g.arc], "gate {}", g.index);
+    }
+    assert_eq!(c.finish().map(|f| f.radius), Some(8.0));
+    // Without the finish's entry it lies one spacing past the last arc.
+    let q = CourseParams {
+        arc_radii: p.arc_radii[..6].to_vec(),
+        ..p.clone()
+    };
+    let f = Course::generate(&q, 1)
+        .expect("valid")
+        .finish()
+        .expect("finish");
+    assert!((f.radius - (4.8 + q.arc_spacing)).abs() < 1e-12);
+    // Empty (the default) spaces them as before, and the JSON says nothing.
+    assert_eq!(CourseParams::default().arc_radius(5), 6.5 + 5.0 * 0.3);
+    let json = serde_json::to_string(&CourseParams::default()).expect("json");
+    assert!(!json.contains("arc_radii"), "{json}");
+}
+
+#[test]
+fn arc_radii_of_the_wrong_count_or_out_of_reach_are_refused() {
+    let mut p = CourseParams {
+        arc_radii: vec![6.5; 5],
+        ..CourseParams::default()
+    };
+    assert_eq!(field_of(&p), "course.arc_radii", "five radii for six arcs");
+    p.arc_radii = vec![6.5; 8];
+    assert_eq!(field_of(&p), "course.arc_radii", "eight");
+    p.arc_radii = vec![6.5, 6.8, 7.1, 9.5, 7.7, 8.0];
+    assert_eq!(field_of(&p), "course.arc_radii[3]");
+    p.arc_radii = vec![6.5, 6.8, 7.1, f64::NAN, 7.7, 8.0];
+    assert_eq!(field_of(&p), "course.arc_radii[3]");
+    p.arc_radii = vec![6.5, 6.8, 7.1, 7.4, 7.7, 8.0];
+    assert!(p.validate().is_ok());
+}
