@@ -10,28 +10,23 @@ pub struct BearingsArgs {
     /// The Vortex file (wide or long layout; detected from the header)
     /// with the four `Tracks Ground Pressure` columns, `Bucket Height` and
     /// `Engine RPM (%)`.
-    #[arg(
-        long,
-        env = "EXCAVAL_BEARINGS_REAL",
-        required_unless_present = "simulate"
-    )]
+    #[arg(long, env = "EXCAVAL_BEARINGS_REAL")]
     pub real: Option<std::path::PathBuf>,
-    /// Read our own course instead: the smooth operator's sessions on
-    /// course seeds 1…`--seeds`, recorded with the track pressures our
-    /// machine's pose gives (`sim::track_load`), read by the same code.
-    #[arg(long, env = "EXCAVAL_BEARINGS_SIMULATE", conflicts_with = "real")]
+    /// Read our own course instead of a file: the smooth operator's
+    /// sessions on course seeds 1…`--seeds`, recorded with the track
+    /// pressures our machine's pose gives (`sim::track_load`), read by the
+    /// same code. Give this or `--real`, not both.
+    #[arg(long, env = "EXCAVAL_BEARINGS_SIMULATE")]
     pub simulate: bool,
-    /// With `--simulate`: how many course seeds (1, 2, …).
-    #[arg(
-        long,
-        env = "EXCAVAL_BEARINGS_SEEDS",
-        default_value_t = 5,
-        requires = "simulate"
-    )]
+    /// With `--simulate`: how many course seeds (1, 2, …); unused with
+    /// `--real`.
+    #[arg(long, env = "EXCAVAL_BEARINGS_SEEDS", default_value_t = 5,
+          value_parser = clap::value_parser!(u64).range(1..=1000))]
     pub seeds: u64,
     /// With `--simulate`: the simulator configuration as a JSON file (as
-    /// `simulate --config`; docs/SIMULATOR.md, Configuration).
-    #[arg(long, env = "EXCAVAL_SIM_CONFIG", requires = "simulate")]
+    /// `simulate --config`; docs/SIMULATOR.md, Configuration); unused with
+    /// `--real`.
+    #[arg(long, env = "EXCAVAL_SIM_CONFIG")]
     pub config: Option<std::path::PathBuf>,
     /// Print the reading as JSON (bearings in rad) instead of a table
     /// (degrees).
@@ -42,6 +37,13 @@ pub struct BearingsArgs {
 /// The sessions to read: the file's, or our own recorded ones; and a name
 /// for messages.
 fn sessions(args: &BearingsArgs) -> anyhow::Result<(Vec<excaval::vortex::VortexSession>, String)> {
+    match (&args.real, args.simulate) {
+        (Some(_), true) => anyhow::bail!("give --real FILE or --simulate, not both"),
+        (None, false) => {
+            anyhow::bail!("give --real FILE (a Vortex file to read) or --simulate (our own course)")
+        }
+        _ => {}
+    }
     if let Some(path) = &args.real {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {name}"))?;
@@ -52,7 +54,7 @@ fn sessions(args: &BearingsArgs) -> anyhow::Result<(Vec<excaval::vortex::VortexS
         return Ok((read.sessions, name));
     }
     let config = super::simulate::load_config(args.config.as_deref())?;
-    let seeds: Vec<u64> = (1..=args.seeds.max(1)).collect();
+    let seeds: Vec<u64> = (1..=args.seeds).collect();
     let sessions = excaval::fidelity::bearings::recorded_sessions(
         &config,
         &seeds,

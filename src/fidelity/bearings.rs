@@ -7,7 +7,7 @@
 //! and it puts our course's bearings and strengths beside the real ones
 //! (`excaval bearings --simulate`; docs/SIMULATOR.md, "Reach gates").
 
-use crate::operators::{Observation, ScriptedOperator, Style};
+use crate::operators::{ScriptedOperator, Style};
 use crate::sim::track_load::track_pressures;
 use crate::sim::{Sim, SimConfig, SimError, RECORD_EVERY};
 use crate::vortex::bearing::PRESSURE_COLUMNS;
@@ -45,9 +45,13 @@ pub fn recorded_session(
     for step in 0.. {
         let setpoints = operator.act_in(&sim);
         let done = sim.step(&setpoints).done;
+        // An operator that has given up ends its session, as a headless
+        // one does (`operators::headless`).
+        let done = done || operator.gave_up();
         if step % RECORD_EVERY == 0 || done {
-            let q: [f64; 4] = std::array::from_fn(|i| Observation::of(&sim).joints[i].angle);
-            let m = &sim.output().metrics;
+            let out = sim.output();
+            let q: [f64; 4] = std::array::from_fn(|i| out.joints[i].angle);
+            let m = &out.metrics;
             let mut row = track_pressures(&q).to_vec();
             row.extend([m.engine_rpm, m.bucket_height, m.goals_met]);
             session.times.push(sim.output().time);

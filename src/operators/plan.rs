@@ -44,7 +44,8 @@ pub(super) enum PlanStart {
 
 /// How an operator judges each arc's radius: the error of each arc, m,
 /// added to the radius of every waypoint of that arc (index = arc; a
-/// missing entry is no error). One error per arc, not per waypoint, so the
+/// missing entry is no error); at a reach gate it moves the waypoints along
+/// the gate's circle instead (by error / radius in angle). One error per arc, not per waypoint, so the
 /// sweep stays at one radius — the boom and stick work no harder — and the
 /// swing carries the bucket into a pole or past the gate.
 pub(super) type RadialErrors = Vec<f64>;
@@ -160,8 +161,9 @@ pub(super) fn plan(
             let r = next
                 .or_else(|| course.finish().map(|f| f.radius))
                 .unwrap_or(last.radius);
+            let next_error = radial_errors.get(arc + 1).copied().unwrap_or(0.0);
             out.push(Waypoint {
-                r: r + error,
+                r: r + next_error,
                 z: z_safe,
                 ..through
             });
@@ -285,10 +287,11 @@ mod tests {
             .find(|w| through(w))
             .expect("still reaches through");
         assert!((v.phi - (g.angle + error / g.radius)).abs() < 1e-12);
-        // The lift after it goes to the next arc's radius, judged too.
+        // The lift after it goes to the next arc's radius, as the next
+        // arc is judged (here: no error).
         let i = judged.iter().position(through).expect("through");
         let lift = judged[i + 1];
         assert_eq!(lift.phi, v.phi);
-        assert!((lift.r - (course.gates[2].radius + error)).abs() < 1e-12);
+        assert_eq!(lift.r, course.gates[2].radius);
     }
 }

@@ -271,7 +271,8 @@ impl CourseParams {
     /// Laid angle (rad, the counter-clockwise layout, before jitter) of the
     /// `k`-th of the `swings` swing gates of arc `arc`: spread evenly from
     /// end to end of its sector less the angle `span` a reach gate at its
-    /// end takes (one alone in the middle), from the end the arc starts at
+    /// end takes (one alone in the middle of that room, so it and the reach
+    /// gate together are centred), from the end the arc starts at
     /// (odd arcs of an alternating course run back, so their first gate is
     /// at the sector's high end).
     fn laid_swing_angle(&self, arc: usize, k: usize, swings: usize, span: f64) -> f64 {

@@ -72,8 +72,8 @@ impl CourseParams {
     /// Angle a reach gate at the end of arc `arc` (its `n` gates beginning
     /// at gate `first`) takes of the sector, rad: the gap of arc between
     /// its poles at its circle's laid radius (0 without one). The arc's
-    /// swing gates are spread over the rest, so the pair stays in the
-    /// sector.
+    /// swing gates are spread over the rest, so the gates stay in the
+    /// sector (validation, `check_room`, sees that the rest is room enough).
     pub(super) fn reach_span(&self, arc: usize, first: usize, n: usize) -> f64 {
         if n == 0 {
             return 0.0;
@@ -198,9 +198,10 @@ pub(super) fn check(p: &CourseParams) -> Result<(), ConfigError> {
     Domain::closed(
         min_distance(p.gap),
         MAX_DISTANCE,
-        "m (at least gap/2 + 0.85 m)",
+        "m (at least gap/2 + 0.849 m: two plates' half-diagonals)",
     )
     .check("course.reach_distance", p.reach_distance)?;
+    check_room(p, &sizes)?;
     let boxes = pole_boxes(p, &sizes);
     let [r_lo, r_hi] = ARC_RADIUS_RANGE;
     for b in boxes.iter().filter(|b| !p.gate_kind(b.gate).is_swing()) {
@@ -250,6 +251,43 @@ pub(super) fn check(p: &CourseParams) -> Result<(), ConfigError> {
                 format!(
                     "lets reach gate {}'s poles reach into the finish zone",
                     reach.gate
+                ),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Each arc with a reach gate leaves its swing gates room in its sector:
+/// the reach gate's angle (at its nearest circle over the seeds) less than
+/// the sector, and two swing gates' inner plates apart by more than the
+/// jitter can close. (Without it the swing gates would be laid backwards
+/// or outside the sector, where the finish check does not look.)
+fn check_room(p: &CourseParams, sizes: &[usize]) -> Result<(), ConfigError> {
+    let [ja, jr] = p.jitter;
+    let mut first = 0;
+    for (arc, &n) in sizes.iter().enumerate() {
+        let swings = p.swing_gates(first, n);
+        let last = first + n;
+        first = last;
+        if swings == n {
+            continue;
+        }
+        let kind = p.gate_kind(last - 1);
+        let nearest = p.arc_radius(arc) - jr + kind.radial_sign() * p.reach_distance;
+        let room = p.sector() - p.gap / nearest.max(0.1);
+        let inner = (p.arc_radius(arc) - jr - p.gap / 2.0 - PLATE_REACH).max(0.1);
+        let apart = 2.0 * PLATE_REACH / inner + 2.0 * ja;
+        let crowded = swings > 1 && room / (swings - 1) as f64 <= apart;
+        if room <= 0.0 || crowded {
+            return refuse(
+                "course.reach_distance",
+                num(p.reach_distance),
+                format!(
+                    "leaves arc {arc}'s swing gates {} rad of its {} rad sector beside its reach \
+                     gate; widen course.sweep or move the reach gate's circle outward",
+                    num(room),
+                    num(p.sector())
                 ),
             );
         }

@@ -119,23 +119,76 @@ fn a_reach_distance_whose_plates_could_touch_or_whose_circle_leaves_the_band_is_
 
 #[test]
 fn a_reach_gate_whose_poles_could_stand_on_another_gates_is_refused() {
-    // The default course's sectors are 0.31 rad: an inward reach gate's
-    // gap of arc (0.57 rad at 5.3 m) runs into the next arc.
+    // Without gaps between the sectors, the inward reach gate of arc 4
+    // (its gap of arc 0.59 rad at 5.1 m) runs into arc 5's first gate.
+    let p = CourseParams {
+        sector_gap: 0.0,
+        ..reach_params()
+    };
+    let err = p.validate().expect_err("refused");
+    assert_eq!(err.field(), "course.reach_distance");
+    assert!(err.to_string().contains("stand on gate 8"), "{err}");
+}
+
+/// Guards the swing gates' room beside a reach gate: without it they were
+/// laid backwards or outside the sector, where the finish check does not
+/// look (found in review).
+#[test]
+fn a_reach_gate_that_leaves_its_swing_gates_no_room_is_refused() {
+    // The default's sectors are 0.31 rad; an inward reach gate at 5.3 m
+    // takes 0.57 of it.
     let p = CourseParams {
         reach_in: vec![7],
         ..CourseParams::default()
     };
     let err = p.validate().expect_err("refused");
-    assert_eq!(err.field(), "course.reach_distance");
-    assert!(err.to_string().contains("stand on gate"), "{err}");
+    assert!(
+        err.to_string().contains("leaves arc 4's swing gates"),
+        "{err}"
+    );
+    // One arc of three, its reach gate's 0.75 rad in a 0.2 rad sweep.
+    let p = CourseParams {
+        gates: 3,
+        arcs: 1,
+        arc_sizes: vec![3],
+        inner_radius: 9.0,
+        sweep: 0.2,
+        jitter: [0.0, 0.0],
+        reach_in: vec![2],
+        reach_distance: 5.0,
+        ..CourseParams::default()
+    };
+    assert_eq!(field_of(&p), "course.reach_distance");
 }
 
+/// An alternating course's odd arcs run back: a reach gate there is laid
+/// from its swing gate the other way, and still stands clear.
 #[test]
-fn no_two_gates_plates_touch_on_any_seed_of_a_course_that_validates() {
-    let p = reach_params();
-    let clearance = 2.0 * POLE_BASE_HALF_WIDTH * std::f64::consts::SQRT_2;
-    for seed in 0..50 {
+fn on_an_arc_that_runs_back_a_reach_gate_is_laid_the_other_way() {
+    let p = CourseParams {
+        one_way: false,
+        reach_in: vec![9],
+        sector_gap: 0.3,
+        ..reach_params()
+    };
+    for seed in 0..20 {
         let c = Course::generate(&p, seed).expect("valid");
+        let (prev, g) = (&c.gates[8], &c.gates[9]);
+        let dir = c.arc_direction[5];
+        assert_eq!(dir, 1.0, "clockwise, arc 5 runs back: counter-clockwise");
+        let ahead = wrap_angle(g.angle - prev.angle) * dir;
+        assert!(
+            ahead > 0.0,
+            "seed {seed}: laid {ahead} rad on from its swing gate"
+        );
+    }
+    no_plates_touch(&p, 20);
+}
+/// No two gates' plates within two half-diagonals on seeds `0..seeds`.
+fn no_plates_touch(p: &CourseParams, seeds: u64) {
+    let clearance = 2.0 * POLE_BASE_HALF_WIDTH * std::f64::consts::SQRT_2;
+    for seed in 0..seeds {
+        let c = Course::generate(p, seed).expect("valid");
         let poles: Vec<(usize, [f64; 2])> = c
             .gates
             .iter()
@@ -153,6 +206,11 @@ fn no_two_gates_plates_touch_on_any_seed_of_a_course_that_validates() {
             }
         }
     }
+}
+
+#[test]
+fn no_two_gates_plates_touch_on_any_seed_of_a_course_that_validates() {
+    no_plates_touch(&reach_params(), 50);
 }
 
 #[test]

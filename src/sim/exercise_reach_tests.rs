@@ -74,7 +74,9 @@ fn the_ppo_goal_of_a_reach_gate_its_centre_is_met_by_a_straight_line_to_it() {
     let mut p = Progress::new(&c);
     let from = past_gate_0(&mut p, &c);
     let mid = (g.corridor_low + g.pole_height) / 2.0;
-    let ev = line(&mut p, &c, from, [g.angle, g.radius, mid], 400);
+    // A few millimetres past the centre: a policy that stops on the circle
+    // to the last ulp has not crossed it.
+    let ev = line(&mut p, &c, from, [g.angle, g.radius + 0.005, mid], 400);
     assert_eq!(passed(&ev), [1], "{ev:?}");
 }
 
@@ -191,4 +193,47 @@ fn on_the_path_to_a_reach_gate_the_range_is_the_wedge_of_its_poles() {
         100,
     );
     assert!(p.path_out > 4.0, "{}", p.path_out);
+}
+
+#[test]
+fn a_reach_in_gate_is_passed_moving_in_and_missed_beside_its_poles() {
+    let c = course();
+    let (prev, g) = (&c.gates[6], &c.gates[7]);
+    assert_eq!(g.kind, GateKind::ReachIn);
+    let dir = c.arc_direction[g.arc];
+    // Arc 4 starts at gate 6: put the progress there.
+    let mut p = Progress::new(&c);
+    p.next_gate = 6;
+    let start = [prev.angle - dir * 0.3, prev.radius, 1.0];
+    let past = [prev.angle + dir * 0.02, prev.radius, 1.0];
+    line(&mut p, &c, start, past, 200);
+    assert_eq!(p.next_gate, 7);
+    let mut beside = p.clone();
+    // In through its middle: passed, in range all along.
+    let mut ev = line(&mut p, &c, past, [g.angle, prev.radius, 1.0], 100);
+    ev.extend(line(
+        &mut p,
+        &c,
+        [g.angle, prev.radius, 1.0],
+        [g.angle, g.radius - 0.3, 1.0],
+        300,
+    ));
+    assert_eq!(passed(&ev), [7], "{ev:?}");
+    assert_eq!(p.path_scores.last(), Some(&100.0));
+    // In beside its leading pole: a miss restarts arc 4.
+    let off = g.angle + dir * (c.params.gap / 2.0 + 0.5) / g.radius;
+    let ev = line(
+        &mut beside,
+        &c,
+        [off, prev.radius, 1.0],
+        [off, g.radius - 0.3, 1.0],
+        300,
+    );
+    assert!(
+        ev.contains(&ExerciseEvent::ArcRestarted {
+            arc: 4,
+            expected_gate: 7
+        }),
+        "{ev:?}"
+    );
 }

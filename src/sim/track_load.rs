@@ -45,8 +45,10 @@ pub fn centre_of_mass(q: &JointAngles) -> ([f64; 2], f64) {
             Body::Stick => 1,
             Body::Bucket => 2,
         };
-        // Arm boxes run along the link's +x in the arm's vertical plane.
-        Some([pivots[link].x + c[0] * theta[link].cos(), c[1]])
+        // Arm boxes lie in the link's frame, its +x along the link in the
+        // arm's vertical plane (+z across it, up at θ = 0).
+        let (sin, cos) = theta[link].sin_cos();
+        Some([pivots[link].x + c[0] * cos - c[2] * sin, c[1]])
     };
     let (s, c) = q[0].sin_cos();
     let mut moment = [0.0; 2];

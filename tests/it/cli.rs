@@ -232,7 +232,25 @@ fn bearings_needs_a_file_or_simulate_and_not_both() {
     let out = excaval(&["bearings", "--real", fixture, "--simulate"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("cannot be used with"), "{err}");
+    assert!(err.contains("not both"), "{err}");
+    let out = excaval(&["bearings", "--simulate", "--seeds", "0"]);
+    assert!(!out.status.success(), "no seeds is no reading");
+}
+
+/// Guards `bearings --real` against the environment of the other
+/// commands: a configuration exported for `simulate` (`EXCAVAL_SIM_CONFIG`)
+/// is unused when a file is read, not an error.
+#[test]
+fn bearings_of_a_file_ignores_an_exported_simulator_configuration() {
+    let fixture = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/vortex/wide.csv");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_excaval"))
+        .args(["bearings", "--real", fixture])
+        .env("EXCAVAL_SIM_CONFIG", "/nonexistent.json")
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&out.stderr);
+    // The file has no pressures: the error is about the file, not the flag.
+    assert!(err.contains("four track ground pressures"), "{err}");
 }
 
 /// Guards the reading of our own course (`bearings --simulate`): on the

@@ -255,7 +255,7 @@ fn on_the_course_round_the_machine_the_smooth_operator_swings_a_whole_turn_back_
 /// sessions' paths 2, 8 and 10 are: the reach changes by more than 2 m and
 /// the swing by no more than the layout's half gap of arc at the gate's
 /// circle (its trailing pole stands on the gate before it's radial line),
-/// 0.18–0.31 rad, where a swing low path swings a sector.
+/// 0.17–0.31 rad, where a swing low path swings a sector.
 #[test]
 fn on_a_course_with_reach_gates_the_smooth_operator_reaches_through_them_hardly_swinging() {
     use excaval::operators::{Observation, ScriptedOperator};
