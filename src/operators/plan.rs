@@ -161,9 +161,10 @@ pub(super) fn plan(
             let r = next
                 .or_else(|| course.finish().map(|f| f.radius))
                 .unwrap_or(last.radius);
-            let next_error = radial_errors.get(arc + 1).copied().unwrap_or(0.0);
+            // This arc's judgement still: the next arc's first waypoint,
+            // at the same safe height, brings its own.
             out.push(Waypoint {
-                r: r + next_error,
+                r: r + error,
                 z: z_safe,
                 ..through
             });
@@ -287,11 +288,10 @@ mod tests {
             .find(|w| through(w))
             .expect("still reaches through");
         assert!((v.phi - (g.angle + error / g.radius)).abs() < 1e-12);
-        // The lift after it goes to the next arc's radius, as the next
-        // arc is judged (here: no error).
+        // The lift after it goes to the next arc's radius.
         let i = judged.iter().position(through).expect("through");
         let lift = judged[i + 1];
         assert_eq!(lift.phi, v.phi);
-        assert_eq!(lift.r, course.gates[2].radius);
+        assert!((lift.r - (course.gates[2].radius + error)).abs() < 1e-12);
     }
 }
