@@ -34,9 +34,14 @@ pub struct BearingsArgs {
     pub json: bool,
 }
 
-/// The sessions to read: the file's, or our own recorded ones; and a name
-/// for messages.
-fn sessions(args: &BearingsArgs) -> anyhow::Result<(Vec<excaval::vortex::VortexSession>, String)> {
+/// Our own sessions' course: the configuration and the seeds they ran.
+type Ours = Option<(excaval::SimConfig, Vec<u64>)>;
+
+/// The sessions to read: the file's, or our own recorded ones (with what
+/// they ran); and a name for messages.
+fn sessions(
+    args: &BearingsArgs,
+) -> anyhow::Result<(Vec<excaval::vortex::VortexSession>, String, Ours)> {
     match (&args.real, args.simulate) {
         (Some(_), true) => anyhow::bail!("give --real FILE or --simulate, not both"),
         (None, false) => {
@@ -51,7 +56,7 @@ fn sessions(args: &BearingsArgs) -> anyhow::Result<(Vec<excaval::vortex::VortexS
         for w in &read.warnings {
             tracing::warn!("{w}");
         }
-        return Ok((read.sessions, name));
+        return Ok((read.sessions, name, None));
     }
     let config = super::simulate::load_config(args.config.as_deref())?;
     let seeds: Vec<u64> = (1..=args.seeds).collect();
@@ -61,12 +66,16 @@ fn sessions(args: &BearingsArgs) -> anyhow::Result<(Vec<excaval::vortex::VortexS
         excaval::operators::Style::Smooth,
     )
     .context("recording the smooth operator's sessions")?;
-    Ok((sessions, "our course (smooth operator)".to_string()))
+    Ok((
+        sessions,
+        "our course (smooth operator)".to_string(),
+        Some((config, seeds)),
+    ))
 }
 
 /// Read and print.
 pub fn bearings(args: BearingsArgs) -> anyhow::Result<()> {
-    let (sessions, name) = sessions(&args)?;
+    let (sessions, name, ours) = sessions(&args)?;
     let reading = excaval::vortex::bearing::read_course(&sessions).with_context(|| {
         format!(
             "{name}: no course to read (it needs the four track ground pressures, the bucket \
@@ -131,5 +140,19 @@ pub fn bearings(args: BearingsArgs) -> anyhow::Result<()> {
         "median swing",
         swings.join("")
     );
+    if let Some((config, seeds)) = ours {
+        // Our gates are known: how far the reader is from them.
+        let errors = excaval::fidelity::bearings::reader_errors(&config, &seeds, &reading)?;
+        if let (Some(max), false) = (errors.last(), errors.is_empty()) {
+            println!(
+                "reader vs our gates as laid: {} gates read, |read − laid| median {:.3} rad, \
+                 90th percentile {:.3}, max {:.3}",
+                errors.len(),
+                errors[errors.len() / 2],
+                errors[errors.len() * 9 / 10],
+                max
+            );
+        }
+    }
     Ok(())
 }

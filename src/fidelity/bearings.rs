@@ -76,6 +76,28 @@ pub fn recorded_sessions(
         .collect()
 }
 
+/// How far the bearings `reading` read for our sessions on course seeds
+/// `seeds` (in order, as [`recorded_sessions`] made them) lie from the
+/// gates as laid, rad: `|read − laid|` wrapped, for every gate read, sorted.
+/// The reader's own error on a course whose gates we know.
+pub fn reader_errors(
+    config: &SimConfig,
+    seeds: &[u64],
+    reading: &crate::vortex::bearing::CourseReading,
+) -> Result<Vec<f64>, SimError> {
+    let mut errors = Vec::new();
+    for (session, &seed) in reading.sessions.iter().zip(seeds) {
+        let sim = Sim::new(config.clone(), seed)?;
+        for (gate, read) in sim.course().gates.iter().zip(session.goals.iter().skip(1)) {
+            if let Some(b) = read {
+                errors.push(crate::sim::course::wrap_angle(b - gate.angle).abs());
+            }
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    Ok(errors)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -96,7 +118,10 @@ mod tests {
         let seed = 1;
         let sessions = recorded_sessions(&config, &[seed], Style::Smooth).expect("valid");
         let reading = read_course(&sessions).expect("a reading");
-        let course = Sim::new(config, seed).expect("valid").course().clone();
+        let course = Sim::new(config.clone(), seed)
+            .expect("valid")
+            .course()
+            .clone();
         assert_eq!(reading.goals.len(), course.goal_count());
         for (g, gate) in course.gates.iter().enumerate() {
             let read = reading.goals[g + 1].expect("a bearing at every gate");
@@ -109,5 +134,8 @@ mod tests {
         }
         let read: Vec<f64> = reading.goals.iter().flatten().copied().collect();
         assert!(read.windows(2).all(|w| w[1] < w[0]), "clockwise: {read:?}");
+        let errors = reader_errors(&config, &[seed], &reading).expect("valid");
+        assert_eq!(errors.len(), course.gates.len());
+        assert!(errors.last().is_some_and(|e| *e < 0.3), "{errors:?}");
     }
 }

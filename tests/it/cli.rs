@@ -286,4 +286,19 @@ fn bearings_simulate_reads_our_reach_gates_as_changes_of_reach_not_of_bearing() 
         let swing = (at("goals", from + 1) - at("goals", from)).abs();
         assert!(swing < 0.35, "path {from}: swung {swing} rad");
     }
+    // The table says how far the reader is from our gates as laid.
+    let out = excaval(&[
+        "bearings",
+        "--simulate",
+        "--seeds",
+        "1",
+        "--config",
+        file.to_str().expect("utf-8"),
+    ]);
+    succeeded(&out);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("reader vs our gates as laid: 10 gates read"),
+        "{table}"
+    );
 }
