@@ -113,6 +113,54 @@ mod tests {
         assert!(far[0] > ahead[0], "{far:?} vs {ahead:?}");
     }
 
+    /// Guards the model against the physics: the centre of mass it puts
+    /// the pressures at is the one rapier's bodies have (each link's mass
+    /// at its own centre of mass, posed), within a millimetre, in the poses
+    /// a session passes through.
+    #[test]
+    fn the_centre_of_mass_is_the_physics_one() {
+        use crate::sim::world::World;
+        use crate::sim::{Course, CourseParams, Sim, SimConfig};
+        let config = SimConfig::default();
+        let course = Course::generate(&CourseParams::default(), 1).expect("valid");
+        let mut world = World::new(&course, &config);
+        let mut sim = Sim::new(config.clone(), 1).expect("valid");
+        let mut op =
+            crate::operators::ScriptedOperator::new(crate::operators::Style::Smooth, sim.course());
+        for step in 0..3000 {
+            let sp = op.act_in(&sim);
+            sim.step(&sp);
+            if step % 500 != 0 {
+                continue;
+            }
+            // Put the physics world in the session's pose: drive its joints
+            // there and let it settle.
+            let q: [f64; 4] = std::array::from_fn(|i| sim.output().joints[i].angle);
+            for _ in 0..240 {
+                world.drive(&q, &[0.0; 4], &config.servo_gains);
+                world.step();
+            }
+            let state = world.joint_state();
+            let q_world: [f64; 4] = std::array::from_fn(|i| state[i].0);
+            let frames = world.arm_frames();
+            let mut moment = [0.0; 2];
+            let mut mass = UNDERCARRIAGE_MASS;
+            for (link, inertia) in world.link_inertia().iter().enumerate() {
+                let com = frames.poses[link] * inertia.local_com;
+                moment[0] += inertia.mass * com.x;
+                moment[1] += inertia.mass * com.y;
+                mass += inertia.mass;
+            }
+            let ([x, y], m) = centre_of_mass(&q_world);
+            assert!((m - mass).abs() < 1.0, "mass {m} vs {mass}");
+            let (px, py) = (moment[0] / mass, moment[1] / mass);
+            assert!(
+                (x - px).abs() < 1e-3 && (y - py).abs() < 1e-3,
+                "step {step}: ({x}, {y}) vs physics ({px}, {py})"
+            );
+        }
+    }
+
     #[test]
     fn the_centre_of_mass_of_a_folded_arm_lies_near_the_swing_axis() {
         // The counterweight balances a folded arm: the centre of mass stays
