@@ -9,7 +9,7 @@
 
 use crate::operators::{ScriptedOperator, Style};
 use crate::sim::track_load::track_pressures;
-use crate::sim::{Sim, SimConfig, SimError, RECORD_EVERY};
+use crate::sim::{Course, Sim, SimConfig, SimError, RECORD_EVERY};
 use crate::vortex::bearing::PRESSURE_COLUMNS;
 use crate::vortex::{VortexSession, GOALS};
 
@@ -87,8 +87,9 @@ pub fn reader_errors(
 ) -> Result<Vec<f64>, SimError> {
     let mut errors = Vec::new();
     for (session, &seed) in reading.sessions.iter().zip(seeds) {
-        let sim = Sim::new(config.clone(), seed)?;
-        for (gate, read) in sim.course().gates.iter().zip(session.goals.iter().skip(1)) {
+        // The layout alone (as `Sim::new` draws it), not a physics world.
+        let course = Course::generate(&config.course, seed)?;
+        for (gate, read) in course.gates.iter().zip(session.goals.iter().skip(1)) {
             if let Some(b) = read {
                 errors.push(crate::sim::course::wrap_angle(b - gate.angle).abs());
             }

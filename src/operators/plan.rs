@@ -86,11 +86,6 @@ pub(super) fn judged_plan(
     plan(course, profile.safety_margin, start, &radial_errors)
 }
 
-/// Index of the gate after arc `arc`'s last.
-fn gates_end(course: &Course, arc: usize) -> usize {
-    course.arc_gates(arc).end
-}
-
 /// The plan from `start` to the end of the course, for an operator keeping
 /// `safety_margin` over the poles (m) and misjudging the arcs' radii by
 /// `radial_errors`.
@@ -157,7 +152,10 @@ pub(super) fn plan(
             // (the next arc's first gate, or the finish): far past a reach
             // gate the arm cannot lift the bucket over the poles, and the
             // next path's range is that radius's band.
-            let next = course.gates.get(gates_end(course, arc)).map(|g| g.radius);
+            let next = course
+                .gates
+                .get(course.arc_gates(arc).end)
+                .map(|g| g.radius);
             let r = next
                 .or_else(|| course.finish().map(|f| f.radius))
                 .unwrap_or(last.radius);

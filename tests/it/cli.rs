@@ -266,15 +266,12 @@ fn bearings_simulate_reads_our_reach_gates_as_changes_of_reach_not_of_bearing() 
         ..excaval::SimConfig::default()
     };
     std::fs::write(&file, serde_json::to_string(&config).expect("json")).expect("write");
-    let out = excaval(&[
-        "bearings",
-        "--simulate",
-        "--seeds",
-        "1",
-        "--config",
-        file.to_str().expect("utf-8"),
-        "--json",
-    ]);
+    let simulate = |extra: &[&str]| {
+        let config = file.to_str().expect("utf-8");
+        let args = ["bearings", "--simulate", "--seeds", "1", "--config", config];
+        excaval(&[&args[..], extra].concat())
+    };
+    let out = simulate(&["--json"]);
     succeeded(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     let at = |key: &str, goal: usize| v[key][goal - 1].as_f64().expect("read at every goal");
@@ -287,14 +284,7 @@ fn bearings_simulate_reads_our_reach_gates_as_changes_of_reach_not_of_bearing() 
         assert!(swing < 0.35, "path {from}: swung {swing} rad");
     }
     // The table says how far the reader is from our gates as laid.
-    let out = excaval(&[
-        "bearings",
-        "--simulate",
-        "--seeds",
-        "1",
-        "--config",
-        file.to_str().expect("utf-8"),
-    ]);
+    let out = simulate(&[]);
     succeeded(&out);
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(
