@@ -359,7 +359,7 @@ fn a_completed_course_ends_as_completed_and_an_expert_run_is_expert() {
             arc_sizes: Vec::new(),
             heading: 0.0,
             jitter: [0.0, 0.0],
-            ..CourseParams::default()
+            ..CourseParams::front_sweep()
         },
         ..d
     };

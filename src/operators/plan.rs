@@ -193,11 +193,14 @@ mod tests {
     use super::*;
     use crate::sim::{Sim, SimConfig};
 
+    /// The front sweep's course: its arcs alternate and it ends on its
+    /// last gate, which the arc-by-arc walks below rely on.
     fn course() -> Course {
-        Sim::new(SimConfig::default(), 7)
-            .expect("sim")
-            .course()
-            .clone()
+        let config = SimConfig {
+            course: crate::sim::CourseParams::front_sweep(),
+            ..SimConfig::default()
+        };
+        Sim::new(config, 7).expect("sim").course().clone()
     }
 
     #[test]

@@ -252,7 +252,7 @@ mod tests {
             &Learner::new(19, 4, hyper, 1),
             serde_json::to_value(&env).expect("json"),
         );
-        let course = Course::generate(&crate::sim::CourseParams::default(), 1).expect("course");
+        let course = Course::generate(&crate::sim::CourseParams::front_sweep(), 1).expect("course");
         PolicyPilot::new(&file, course).expect("a pilot")
     }
 

@@ -150,7 +150,22 @@ pub struct CourseParams {
 }
 
 impl Default for CourseParams {
+    /// Today's course: [`CourseParams::front_sweep`] (docs/SIMULATOR.md,
+    /// "The Arc Swipe course"; the next regeneration makes it
+    /// [`CourseParams::round_the_machine`]'s, "Decided in session 39").
     fn default() -> Self {
+        Self::front_sweep()
+    }
+}
+
+impl CourseParams {
+    /// The course of sessions 14 to 39: ten gates on six arcs of 2, 1, 2,
+    /// 1, 2 and 2 gates in a 2.6 rad (149°) sweep in front of the machine,
+    /// laid counter-clockwise from the first gate at 0.25 rad, the arcs
+    /// alternating direction from 6.5 m out in 0.3 m steps, ending on the
+    /// last gate (docs/SIMULATOR.md, "The Arc Swipe course"). The layout
+    /// every other preset starts from.
+    pub fn front_sweep() -> Self {
         Self {
             gates: 10,
             arcs: 6,
@@ -226,7 +241,7 @@ impl CourseParams {
     /// seventh sector, whose middle is straight ahead, where the bucket
     /// starts. Not the default until the next regeneration.
     pub fn round_the_machine() -> Self {
-        let d = Self::default();
+        let d = Self::front_sweep();
         let turn_share = std::f64::consts::TAU / (d.arcs as f64 + 1.0);
         Self {
             // Six sectors and the five gaps between them; the finish's

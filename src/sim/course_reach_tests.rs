@@ -139,7 +139,7 @@ fn a_reach_gate_that_leaves_its_swing_gates_no_room_is_refused() {
     // takes 0.57 of it.
     let p = CourseParams {
         reach_in: vec![7],
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     let err = p.validate().expect_err("refused");
     assert!(
@@ -156,7 +156,7 @@ fn a_reach_gate_that_leaves_its_swing_gates_no_room_is_refused() {
         jitter: [0.0, 0.0],
         reach_in: vec![2],
         reach_distance: 5.0,
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     assert_eq!(field_of(&p), "course.reach_distance");
 }

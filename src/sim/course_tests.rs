@@ -7,7 +7,7 @@ type Case = (fn(&mut CourseParams), &'static str);
 
 #[test]
 fn default_course_has_the_real_exercises_eleven_goals_in_ten_paths() {
-    let c = Course::generate(&CourseParams::default(), 1).expect("valid");
+    let c = Course::generate(&CourseParams::front_sweep(), 1).expect("valid");
     assert_eq!(c.goal_count(), 11);
     assert_eq!(c.gates.len(), 10);
     let sizes: Vec<usize> = (0..6).map(|a| c.arc_gates(a).len()).collect();
@@ -30,7 +30,7 @@ fn default_course_has_the_real_exercises_eleven_goals_in_ten_paths() {
 fn arc_sizes_that_do_not_add_up_are_refused_and_empty_splits_evenly() {
     let mut p = CourseParams {
         gates: 12,
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     assert_eq!(field_of(&p), "course.arc_sizes");
     p.arc_sizes = vec![2, 1, 2, 1, 2, 0];
@@ -56,7 +56,7 @@ fn arc_sizes_that_do_not_add_up_are_refused_and_empty_splits_evenly() {
 
 #[test]
 fn seeds_change_the_layout_and_repeat_exactly() {
-    let p = CourseParams::default();
+    let p = CourseParams::front_sweep();
     let a = Course::generate(&p, 1).expect("valid");
     let b = Course::generate(&p, 1).expect("valid");
     let c = Course::generate(&p, 2).expect("valid");
@@ -77,7 +77,7 @@ fn negative_or_non_finite_jitter_is_refused() {
         (1, f64::INFINITY),
         (0, 1e300),
     ] {
-        let mut p = CourseParams::default();
+        let mut p = CourseParams::front_sweep();
         p.jitter[i] = v;
         assert_eq!(field_of(&p), format!("course.jitter[{i}]"), "{v}");
         assert!(Course::generate(&p, 1).is_err());
@@ -86,7 +86,7 @@ fn negative_or_non_finite_jitter_is_refused() {
 
 #[test]
 fn negative_masses_and_radii_are_refused() {
-    let d = CourseParams::default();
+    let d = CourseParams::front_sweep();
     let cases: [Case; 6] = [
         (|p| p.pole_mass = -4.0, "course.pole_mass"),
         (|p| p.ball_mass = -0.058, "course.ball_mass"),
@@ -104,7 +104,7 @@ fn negative_masses_and_radii_are_refused() {
 
 #[test]
 fn layout_rules_name_their_field() {
-    let d = CourseParams::default();
+    let d = CourseParams::front_sweep();
     let cases: [Case; 12] = [
         (|p| p.gates = 65, "course.gates"),
         (|p| p.arcs = 12, "course.arcs"),
@@ -136,7 +136,7 @@ fn a_partial_course_keeps_the_other_defaults_and_unknown_fields_are_refused() {
         p,
         CourseParams {
             gates: 4,
-            ..CourseParams::default()
+            ..CourseParams::front_sweep()
         }
     );
     let e = serde_json::from_str::<CourseParams>(r#"{"poles": 4}"#).expect_err("refused");
@@ -147,26 +147,26 @@ fn a_partial_course_keeps_the_other_defaults_and_unknown_fields_are_refused() {
 fn bad_parameters_are_rejected() {
     let p = CourseParams {
         gap: f64::NAN,
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     assert!(Course::generate(&p, 0).is_err());
     let p = CourseParams {
         gates: 0,
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     assert!(Course::generate(&p, 0).is_err());
 }
 
 #[test]
 fn the_final_path_is_off_by_default_and_left_out_of_the_course_json() {
-    let c = Course::generate(&CourseParams::default(), 1).expect("valid");
+    let c = Course::generate(&CourseParams::front_sweep(), 1).expect("valid");
     assert!(c.finish().is_none());
     let json = serde_json::to_string(&c).expect("json");
     assert!(!json.contains("return_to_start"), "{json}");
     assert!(!json.contains("finish"), "{json}");
     let on = CourseParams {
         return_to_start: true,
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     let c = Course::generate(&on, 1).expect("valid");
     let json = serde_json::to_string(&c).expect("json");
@@ -186,7 +186,7 @@ fn a_finish_zone_holding_a_pole_is_refused_with_the_field_named() {
         sector_gap: 0.0,
         gap: 5.0,
         jitter: [0.0, 0.0],
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     // Refused by validation, before any seed is drawn.
     let err = params.validate().expect_err("a pole may stand in the zone");
@@ -213,7 +213,7 @@ fn a_finish_zone_holding_a_pole_is_refused_with_the_field_named() {
 fn with_the_final_path_every_seed_of_the_default_layout_keeps_the_finish_clear() {
     let params = CourseParams {
         return_to_start: true,
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     params.validate().expect("valid");
     for seed in 0..200 {
@@ -240,7 +240,7 @@ fn a_finish_beyond_the_arcs_band_of_radii_is_refused() {
     let params = CourseParams {
         return_to_start: true,
         inner_radius: 7.5,
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     let err = params.validate().expect_err("the finish outside 4…9 m");
     assert!(
@@ -258,7 +258,7 @@ fn a_finish_beyond_the_arcs_band_of_radii_is_refused() {
 
 #[test]
 fn a_clockwise_course_is_the_counter_clockwise_one_mirrored_about_its_heading() {
-    let ccw = CourseParams::default();
+    let ccw = CourseParams::front_sweep();
     let cw = CourseParams {
         clockwise: true,
         ..ccw.clone()
@@ -294,7 +294,7 @@ fn a_clockwise_course_is_the_counter_clockwise_one_mirrored_about_its_heading() 
 fn a_one_way_course_runs_every_arc_its_way_and_its_gates_follow_in_order() {
     let p = CourseParams {
         one_way: true,
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     let c = Course::generate(&p, 2).expect("valid");
     assert_eq!(c.arc_direction, vec![1.0; 6]);
@@ -369,7 +369,7 @@ fn gates_more_than_half_a_turn_apart_keep_the_way_they_were_laid() {
             heading: 0.25 + 3.3 / 2.0,
             jitter: [0.0, 0.0],
             clockwise,
-            ..CourseParams::default()
+            ..CourseParams::front_sweep()
         };
         let c = Course::generate(&p, 1).expect("valid");
         let step = c.gates[1].angle - c.gates[0].angle;
@@ -401,8 +401,8 @@ fn arc_radii_lay_each_arc_and_the_finish_where_they_say() {
         .expect("finish");
     assert!((f.radius - (4.8 + q.arc_spacing)).abs() < 1e-12);
     // Empty (the default) spaces them as before, and the JSON says nothing.
-    assert_eq!(CourseParams::default().arc_radius(5), 6.5 + 5.0 * 0.3);
-    let json = serde_json::to_string(&CourseParams::default()).expect("json");
+    assert_eq!(CourseParams::front_sweep().arc_radius(5), 6.5 + 5.0 * 0.3);
+    let json = serde_json::to_string(&CourseParams::front_sweep()).expect("json");
     assert!(!json.contains("arc_radii"), "{json}");
 }
 
@@ -410,7 +410,7 @@ fn arc_radii_lay_each_arc_and_the_finish_where_they_say() {
 fn arc_radii_of_the_wrong_count_or_out_of_reach_are_refused() {
     let mut p = CourseParams {
         arc_radii: vec![6.5; 5],
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     assert_eq!(field_of(&p), "course.arc_radii", "five radii for six arcs");
     p.arc_radii = vec![6.5; 8];

@@ -341,7 +341,7 @@ mod tests {
 
     #[test]
     fn clean_arc_passes_every_gate_in_order() {
-        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let c = Course::generate(&CourseParams::front_sweep(), 3).expect("valid");
         let mut p = Progress::new(&c);
         let r = c.gates[0].radius;
         let ev = sweep(&mut p, &c, r, 1.0, 0.0, 0.8);
@@ -366,7 +366,7 @@ mod tests {
 
     #[test]
     fn goals_count_the_start_and_the_path_timer_restarts_at_every_goal() {
-        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let c = Course::generate(&CourseParams::front_sweep(), 3).expect("valid");
         let mut p = Progress::new(&c);
         assert_eq!(p.goals_met(), 1);
         let r = c.gates[0].radius;
@@ -390,7 +390,7 @@ mod tests {
 
     #[test]
     fn a_path_that_changes_arc_may_lift_over_the_poles_and_stay_in_range() {
-        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let c = Course::generate(&CourseParams::front_sweep(), 3).expect("valid");
         let mut p = Progress::new(&c);
         // Arc 0 done (gates 0 and 1); gate 2 is alone on arc 1.
         sweep(
@@ -427,7 +427,7 @@ mod tests {
 
     #[test]
     fn passing_a_gate_met_before_an_arc_restart_is_no_new_goal_and_the_path_runs_on() {
-        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let c = Course::generate(&CourseParams::front_sweep(), 3).expect("valid");
         let mut p = Progress::new(&c);
         let r = c.gates[0].radius;
         let (g0, g1) = (c.gates[0].angle, c.gates[1].angle);
@@ -454,7 +454,7 @@ mod tests {
 
     #[test]
     fn passing_over_the_gate_restarts_the_arc() {
-        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let c = Course::generate(&CourseParams::front_sweep(), 3).expect("valid");
         let mut p = Progress::new(&c);
         let r = c.gates[0].radius;
         let ev = sweep(&mut p, &c, r, 3.0, 0.0, c.gates[0].angle + 0.05);
@@ -475,7 +475,7 @@ mod tests {
     /// range's floor").
     #[test]
     fn a_bucket_low_at_the_ground_passes_the_gate_and_stays_in_range() {
-        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let c = Course::generate(&CourseParams::front_sweep(), 3).expect("valid");
         let mut p = Progress::new(&c);
         let r = c.gates[0].radius;
         let ev = sweep(&mut p, &c, r, 0.05, 0.0, c.gates[0].angle + 0.01);
@@ -493,7 +493,7 @@ mod tests {
     /// timers").
     #[test]
     fn an_arc_restart_discards_the_time_out_of_range_of_the_path_it_cuts_off() {
-        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let c = Course::generate(&CourseParams::front_sweep(), 3).expect("valid");
         let mut p = Progress::new(&c);
         let r = c.gates[0].radius;
         let g0 = c.gates[0].angle;
@@ -517,7 +517,7 @@ mod tests {
 
     #[test]
     fn wrong_direction_does_not_pass() {
-        let c = Course::generate(&CourseParams::default(), 3).expect("valid");
+        let c = Course::generate(&CourseParams::front_sweep(), 3).expect("valid");
         let mut p = Progress::new(&c);
         let ev = sweep(&mut p, &c, c.gates[0].radius, 1.0, 0.8, 0.0);
         assert!(ev

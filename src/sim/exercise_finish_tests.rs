@@ -8,7 +8,7 @@ use crate::sim::course::{CourseParams, SET_DOWN_HEIGHT};
 fn course(return_to_start: bool) -> Course {
     let params = CourseParams {
         return_to_start,
-        ..CourseParams::default()
+        ..CourseParams::front_sweep()
     };
     Course::generate(&params, 3).expect("valid")
 }

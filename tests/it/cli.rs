@@ -161,8 +161,14 @@ fn swinging_session() -> excaval::vortex::VortexSession {
         .iter()
         .map(|n| n.to_string())
         .collect();
-    columns.extend(PRESSURE_COLUMNS.map(String::from));
+    // The pressures, unless our own metrics carry them already.
+    for c in PRESSURE_COLUMNS {
+        if !columns.iter().any(|x| x == c) {
+            columns.push(c.to_string());
+        }
+    }
     let at = |name: &str| columns.iter().position(|c| c == name).expect("column");
+    let pressure = PRESSURE_COLUMNS.map(at);
     let (height, rpm, goals) = (
         at("Bucket Height"),
         at("Engine RPM (%)"),
@@ -177,13 +183,15 @@ fn swinging_session() -> excaval::vortex::VortexSession {
             r[rpm] = 1800.0;
             r[goals] = 1.0 + (t / 20) as f64;
             let q = 60_000.0;
-            let n = excaval::sim::Metrics::NAMES.len();
-            r[n..].copy_from_slice(&[
+            let loads = [
                 q * (1.0 + fb + lr),
                 q * (1.0 + fb - lr),
                 q * (1.0 - fb + lr),
                 q * (1.0 - fb - lr),
-            ]);
+            ];
+            for (c, load) in pressure.iter().zip(loads) {
+                r[*c] = load;
+            }
             r
         })
         .collect();

@@ -32,7 +32,7 @@ pub fn one_gate_config() -> SimConfig {
             heading: 0.0,
             jitter: [0.0, 0.0],
             pole_height: [2.0, 2.0],
-            ..CourseParams::default()
+            ..CourseParams::front_sweep()
         },
         ..d
     }

@@ -116,7 +116,7 @@ fn partial_hydraulics_and_engine_sections_keep_the_other_defaults() {
     let v = json!({
         "hydraulics": {"max_flow": 6.0e-3},
         "engine": {"power_reference": 100000.0},
-        "course": {"gates": 4, "arcs": 2, "arc_sizes": []}
+        "course": {"gates": 4, "arcs": 2, "arc_sizes": [], "return_to_start": false}
     });
     let config: SimConfig = serde_json::from_value(v).expect("a partial config parses");
     let mut expected = SimConfig::default();
@@ -125,6 +125,7 @@ fn partial_hydraulics_and_engine_sections_keep_the_other_defaults() {
     expected.course.gates = 4;
     expected.course.arcs = 2;
     expected.course.arc_sizes.clear();
+    expected.course.return_to_start = false;
     assert_eq!(config, expected);
     assert!(Sim::new(config, 1).is_ok());
 }
@@ -173,6 +174,9 @@ const TWO_ARC_COURSE: &[(&str, &str)] = &[
     ("sector_gap", "0.6"),
     ("arc_spacing", "1.5"),
     ("heading", "0.0"),
+    // No finish: a final path's zone has rules of its own, and the
+    // default's may have one.
+    ("return_to_start", "false"),
 ];
 
 /// Each field at both ends of its domain (the other fields at their
