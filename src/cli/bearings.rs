@@ -143,7 +143,7 @@ pub fn bearings(args: BearingsArgs) -> anyhow::Result<()> {
     if let Some((config, seeds)) = ours {
         // Our gates are known: how far the reader is from them.
         let errors = excaval::fidelity::bearings::reader_errors(&config, &seeds, &reading)?;
-        if let (Some(max), false) = (errors.last(), errors.is_empty()) {
+        if let Some(max) = errors.last() {
             println!(
                 "reader vs our gates as laid: {} gates read, |read − laid| median {:.3} rad, \
                  90th percentile {:.3}, max {:.3}",

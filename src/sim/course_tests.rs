@@ -6,7 +6,7 @@ use super::*;
 type Case = (fn(&mut CourseParams), &'static str);
 
 #[test]
-fn default_course_has_the_real_exercises_eleven_goals_in_ten_paths() {
+fn the_front_sweep_has_the_real_exercises_eleven_goals_in_ten_paths() {
     let c = Course::generate(&CourseParams::front_sweep(), 1).expect("valid");
     assert_eq!(c.goal_count(), 11);
     assert_eq!(c.gates.len(), 10);
@@ -136,7 +136,7 @@ fn a_partial_course_keeps_the_other_defaults_and_unknown_fields_are_refused() {
         p,
         CourseParams {
             gates: 4,
-            ..CourseParams::front_sweep()
+            ..CourseParams::default()
         }
     );
     let e = serde_json::from_str::<CourseParams>(r#"{"poles": 4}"#).expect_err("refused");
@@ -158,7 +158,7 @@ fn bad_parameters_are_rejected() {
 }
 
 #[test]
-fn the_final_path_is_off_by_default_and_left_out_of_the_course_json() {
+fn the_front_sweeps_final_path_is_off_unless_asked_and_left_out_of_its_json() {
     let c = Course::generate(&CourseParams::front_sweep(), 1).expect("valid");
     assert!(c.finish().is_none());
     let json = serde_json::to_string(&c).expect("json");
@@ -210,7 +210,7 @@ fn a_finish_zone_holding_a_pole_is_refused_with_the_field_named() {
 /// Guards the seed-free finish check: the default layout with the final
 /// path validates, and then no seed puts a pole in the zone.
 #[test]
-fn with_the_final_path_every_seed_of_the_default_layout_keeps_the_finish_clear() {
+fn with_the_final_path_every_seed_of_the_front_sweep_keeps_the_finish_clear() {
     let params = CourseParams {
         return_to_start: true,
         ..CourseParams::front_sweep()
