@@ -111,24 +111,22 @@ fn build_report(
         .1;
     // The one set of expert ranges (the scorer's, else the paper's): what
     // the HUD's gauges and the advice use too; a per-minute one reads the
-    // counter over the session's length.
-    let elapsed = match (samples.first(), samples.last()) {
-        (Some((_, t0, _)), Some((_, t1, _))) => t1 - t0,
-        _ => 0.0,
-    };
+    // counter over the session, sample after sample (a held rate holds from
+    // the course's last goal), so the last reading is the verdict's.
+    let t0 = samples.first().map_or(0.0, |(_, t, _)| *t);
     let engine = ranges
         .iter()
         .map(|r| {
-            let value = r.reading(m.get(&r.metric).unwrap_or(0.0), elapsed);
+            let mut reader = r.reader();
+            let value = samples.iter().fold(0.0, |_, (_, t, v)| {
+                let metric = v.get(&r.metric).and_then(Value::as_f64).unwrap_or(0.0);
+                reader.read(metric, t - t0)
+            });
             let range = [r.low, r.high];
             let verdict = EngineVerdict {
                 expert_range: range,
                 value,
-                unit: match r.kind {
-                    crate::score::manifest::FeatureKind::Level => "%",
-                    crate::score::manifest::FeatureKind::PerMinute => "goals/min",
-                }
-                .to_string(),
+                unit: r.kind.unit().to_string(),
                 verdict: Verdict::of(value, range),
                 source: r.source.to_string(),
             };

@@ -5,7 +5,10 @@
 //!   ([`crate::score::resample::Resampler`]);
 //! - each dynamics feature is its metric's value or, for a counter of
 //!   progress (`per_minute`), its rate since the session began, 60 ·
-//!   value / max(k / rate, 60 s) at the k-th point;
+//!   value / max(k / rate, 60 s) at the k-th point, or (`per_minute_held`)
+//!   that rate held from the point the counter reaches the course's goals
+//!   ([`crate::score::manifest::FeatureReader`]), capped at the manifest's
+//!   `pace_cap` times the dial where it has one;
 //! - the dynamics input at a point is the last `window` points of the
 //!   dynamics features (the first point repeated in front while the
 //!   session is shorter than a window), each scaled as (x − min) / (max −
@@ -25,7 +28,7 @@ use std::collections::VecDeque;
 use crate::score::resample::{ResampleError, Resampler};
 use crate::sim::Metrics;
 
-use super::manifest::{FeatureKind, Manifest, SafetyCounts, PER_MINUTE_FLOOR_S};
+use super::manifest::{FeatureKind, FeatureReader, Manifest, SafetyCounts, DIAL_FEATURE};
 
 /// The features of one model point.
 #[derive(Debug, Clone, PartialEq)]
@@ -50,7 +53,11 @@ pub struct FeatureStream {
     resampler: Resampler,
     window: usize,
     dyn_names: Vec<String>,
-    kinds: Vec<FeatureKind>,
+    /// One reader per dynamics feature, by its kind.
+    readers: Vec<FeatureReader>,
+    /// The pace cap: (the per-minute feature's column, the dial's, goals/min
+    /// per % of dial), from the manifest's `dynamics.pace_cap`.
+    pace_cap: Option<(usize, usize, f64)>,
     rate_hz: f64,
     safety_names: Vec<String>,
     safety_counts: SafetyCounts,
@@ -72,7 +79,18 @@ impl FeatureStream {
             resampler: Resampler::new(manifest.sample_rate_hz)?,
             window: manifest.window,
             dyn_names: manifest.dynamics.features.clone(),
-            kinds: manifest.dynamics.kinds.clone(),
+            readers: manifest
+                .dynamics
+                .kinds
+                .iter()
+                .map(|k| FeatureReader::new(*k, manifest.dynamics.course_goals))
+                .collect(),
+            pace_cap: manifest.dynamics.pace_cap.and_then(|cap| {
+                let d = &manifest.dynamics;
+                let pace = d.kinds.iter().position(|k| *k != FeatureKind::Level)?;
+                let dial = d.features.iter().position(|f| f == DIAL_FEATURE)?;
+                Some((pace, dial, cap))
+            }),
             rate_hz: manifest.sample_rate_hz,
             safety_names: manifest.safety.features.clone(),
             safety_counts: manifest.safety.counts,
@@ -113,10 +131,11 @@ impl FeatureStream {
         self.points += 1;
         // Elapsed time k / rate, as the pipeline computes it.
         let elapsed = index as f64 / self.rate_hz;
-        for (v, kind) in dynamic.iter_mut().zip(&self.kinds) {
-            if *kind == FeatureKind::PerMinute {
-                *v = 60.0 * *v / elapsed.max(PER_MINUTE_FLOOR_S);
-            }
+        for (v, reader) in dynamic.iter_mut().zip(&mut self.readers) {
+            *v = reader.read(*v, elapsed);
+        }
+        if let Some((pace, dial, cap)) = self.pace_cap {
+            dynamic[pace] = dynamic[pace].min(cap * dynamic[dial]);
         }
         if self.first.is_none() {
             self.first = Some(dynamic.clone());
@@ -163,5 +182,64 @@ impl FeatureStream {
             counts,
             latest: dynamic,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The committed manifest with `edit` applied.
+    fn manifest(edit: impl FnOnce(&mut serde_json::Value)) -> Manifest {
+        let mut v: serde_json::Value =
+            serde_json::from_str(include_str!("../../models/manifest.json")).expect("json");
+        edit(&mut v);
+        Manifest::parse(&v.to_string(), "manifest.json").expect("a valid manifest")
+    }
+
+    /// The pace (goals/min) of each point of a session that meets the
+    /// course's 11 goals at 220 s and drives a minute more at `dial` %.
+    fn paces(m: &Manifest, dial: f64) -> Vec<f64> {
+        let mut stream = FeatureStream::new(m).expect("stream");
+        let pace = m
+            .dynamics
+            .kinds
+            .iter()
+            .position(|k| *k != FeatureKind::Level);
+        let mut out = Vec::new();
+        for t in 0..=280 {
+            let metrics = Metrics {
+                goals_met: (f64::from(t) / 20.0).floor().min(11.0),
+                engine_rpm_average: dial,
+                ..Metrics::default()
+            };
+            for p in stream.push(f64::from(t), &metrics).expect("in order") {
+                out.push(p.latest[pace.expect("a pace feature")]);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_held_pace_holds_through_the_final_path_and_a_cap_bounds_it_by_the_dial() {
+        let running = manifest(|_| {});
+        let held = manifest(|v| {
+            v["dynamics"]["kinds"][1] = "per_minute_held".into();
+            v["dynamics"]["course_goals"] = 11.0.into();
+        });
+        let (r, h) = (paces(&running, 90.0), paces(&held, 90.0));
+        assert_eq!(
+            r[..=220],
+            h[..=220],
+            "the same until the course's last goal"
+        );
+        assert_eq!(h[220], 3.0);
+        assert!(h[221..].iter().all(|p| *p == 3.0), "held: {:?}", &h[221..]);
+        assert_eq!(r[280], 60.0 * 11.0 / 280.0);
+        // A cap of 0.02 goals/min per % of dial: 1.8 at 90 %, 1.12 at 56 %.
+        let capped = manifest(|v| v["dynamics"]["pace_cap"] = 0.02.into());
+        let (top, low) = (paces(&capped, 90.0), paces(&capped, 56.0));
+        assert!(top.iter().zip(&r).all(|(c, p)| *c == p.min(1.8)));
+        assert!(low.iter().zip(&r).all(|(c, p)| *c == p.min(0.02 * 56.0)));
     }
 }

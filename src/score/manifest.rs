@@ -51,11 +51,72 @@ pub enum FeatureKind {
     /// A counter's rate since the session began, per minute:
     /// 60 · value / max(elapsed s, [`PER_MINUTE_FLOOR_S`]).
     PerMinute,
+    /// The same rate, held from the point the counter first reaches the
+    /// course's goal count (the manifest's `dynamics.course_goals`) to the
+    /// session's end: a completed course's final path to the finish meets
+    /// no goal, so a running rate would fall there in every session.
+    PerMinuteHeld,
 }
+
+impl FeatureKind {
+    /// The unit of the feature's reading: `%` for a level (the engine
+    /// averages), `goals/min` for a rate.
+    pub fn unit(self) -> &'static str {
+        match self {
+            FeatureKind::Level => "%",
+            FeatureKind::PerMinute | FeatureKind::PerMinuteHeld => "goals/min",
+        }
+    }
+}
+
+/// The dynamics feature a pace cap scales with: the session's average
+/// engine speed, % of the rated speed.
+pub const DIAL_FEATURE: &str = "Engine RPM Average";
 
 /// The least elapsed time a per-minute rate is taken over, s: the first
 /// goals of a session do not read as a sprint.
 pub const PER_MINUTE_FLOOR_S: f64 = 60.0;
+
+/// Reads one dynamics feature over a session, point after point: a held
+/// rate remembers when its counter reached the course's goals.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeatureReader {
+    kind: FeatureKind,
+    /// The course's goal count (a held rate's; `None` for the others).
+    course_goals: Option<f64>,
+    /// Elapsed time, s, at which the counter first reached `course_goals`.
+    reached_at: Option<f64>,
+}
+
+impl FeatureReader {
+    /// A reader of a feature of `kind`; `course_goals` is the manifest's.
+    pub fn new(kind: FeatureKind, course_goals: Option<f64>) -> Self {
+        Self {
+            kind,
+            course_goals,
+            reached_at: None,
+        }
+    }
+
+    /// The feature from its metric's `value` after `elapsed` s of session
+    /// (call in time order): the value for a level, 60 · value / max(t,
+    /// [`PER_MINUTE_FLOOR_S`]) for a rate, with t the elapsed time or, for
+    /// a held rate, the elapsed time at which the counter first reached the
+    /// course's goals, whichever is earlier.
+    pub fn read(&mut self, value: f64, elapsed: f64) -> f64 {
+        let over = match self.kind {
+            FeatureKind::Level => return value,
+            FeatureKind::PerMinute => elapsed,
+            FeatureKind::PerMinuteHeld => {
+                if self.reached_at.is_none() && self.course_goals.is_some_and(|g| value >= g) {
+                    self.reached_at = Some(elapsed);
+                }
+                self.reached_at.map_or(elapsed, |r| r.min(elapsed))
+            }
+        };
+        60.0 * value / over.max(PER_MINUTE_FLOOR_S)
+    }
+}
 
 /// What the dynamic score measures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -76,6 +137,19 @@ pub struct DynamicsSpec {
     pub features: Vec<String>,
     /// How each is read from its metric.
     pub kinds: Vec<FeatureKind>,
+    /// The goals of a completed course, from which a held rate holds
+    /// (needed by a [`FeatureKind::PerMinuteHeld`] feature, absent for the
+    /// others): the most goals any training session met.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub course_goals: Option<f64>,
+    /// A cap on the pace by the dial, goals/min per % of
+    /// [`DIAL_FEATURE`]: at every point the per-minute feature is at most
+    /// this times the dial feature (the training experts' 95th percentile
+    /// of that ratio; absent: no cap). The functions' speed follows the
+    /// engine speed, so above what the fastest experts reach at a setting
+    /// a pace reads as that.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pace_cap: Option<f64>,
     /// What the dynamic score measures; the calibration is in its unit.
     pub score: DynamicScore,
     /// Normalisation, per feature, in the feature's unit: the value that
@@ -292,6 +366,25 @@ impl Manifest {
                 return Err(format!("{what} has {len} values for {n} features"));
             }
         }
+        if d.kinds.contains(&FeatureKind::PerMinuteHeld)
+            && !d.course_goals.is_some_and(|g| g.is_finite() && g >= 1.0)
+        {
+            return Err(format!(
+                "a per_minute_held feature needs dynamics.course_goals of at least 1 (got {:?})",
+                d.course_goals
+            ));
+        }
+        if let Some(cap) = d.pace_cap {
+            let rates = d.kinds.iter().filter(|k| **k != FeatureKind::Level).count();
+            if !(cap.is_finite() && cap > 0.0)
+                || rates != 1
+                || !d.features.iter().any(|f| f == DIAL_FEATURE)
+            {
+                return Err(format!(
+                    "dynamics.pace_cap {cap} needs to be positive, with one per-minute feature and \"{DIAL_FEATURE}\""
+                ));
+            }
+        }
         if d.min.iter().chain(&d.max).any(|v| !v.is_finite()) {
             return Err("dynamics normalisation is not finite".into());
         }
@@ -341,4 +434,32 @@ fn check_gaussian(what: &str, g: &Gaussian, latent: usize) -> Result<(), String>
         return Err(format!("{what} is not finite"));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The pipeline's `test_a_held_pace_keeps_its_rate_from_the_course_goals_to_the_end`,
+    /// point for point: goals at 0, 1, 2, 3 and 4 minutes, a course of 2.
+    #[test]
+    fn a_held_rate_reads_as_the_pipeline_derives_it() {
+        let goals = [0.0, 1.0, 2.0, 2.0, 2.0];
+        let read = |kind, course_goals| {
+            let mut r = FeatureReader::new(kind, course_goals);
+            goals
+                .iter()
+                .enumerate()
+                .map(|(k, g)| r.read(*g, 60.0 * k as f64))
+                .collect::<Vec<_>>()
+        };
+        let running = read(FeatureKind::PerMinute, None);
+        assert_eq!(
+            read(FeatureKind::PerMinuteHeld, Some(2.0)),
+            [0.0, 1.0, 1.0, 1.0, 1.0]
+        );
+        assert_eq!(running, [0.0, 1.0, 1.0, 2.0 / 3.0, 0.5]);
+        assert_eq!(read(FeatureKind::PerMinuteHeld, Some(3.0)), running);
+        assert_eq!(read(FeatureKind::Level, None), goals);
+    }
 }

@@ -8,7 +8,7 @@
 
 use serde::Serialize;
 
-use super::manifest::{FeatureKind, PER_MINUTE_FLOOR_S};
+use super::manifest::{FeatureKind, FeatureReader};
 use super::Scorer;
 
 /// The paper's expert ranges (Agarwal et al. 2022, Table 5), %.
@@ -30,18 +30,19 @@ pub struct ExpertRange {
     /// Where the range comes from: `training experts` or `paper`.
     pub source: &'static str,
     /// How the value is read from the metric: its level, or (a counter
-    /// of progress) its rate per minute since the session began.
+    /// of progress) its rate per minute since the session began, running
+    /// or held from the course's last goal.
     pub kind: FeatureKind,
+    /// The course's goal count a held rate holds from (the manifest's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub course_goals: Option<f64>,
 }
 
 impl ExpertRange {
-    /// The value to hold against the range: the metric's `value` after
-    /// `elapsed` s of session, read by the range's kind.
-    pub fn reading(&self, value: f64, elapsed: f64) -> f64 {
-        match self.kind {
-            FeatureKind::Level => value,
-            FeatureKind::PerMinute => 60.0 * value / elapsed.max(PER_MINUTE_FLOOR_S),
-        }
+    /// A reader of the range's metric over one session, point after point
+    /// ([`FeatureReader::read`]: the metric's value and the elapsed s).
+    pub fn reader(&self) -> FeatureReader {
+        FeatureReader::new(self.kind, self.course_goals)
     }
 
     /// `below`, `within` or `above` the range.
@@ -71,6 +72,7 @@ pub fn expert_ranges(scorer: Option<&Scorer>) -> Vec<ExpertRange> {
                     high: *high,
                     source: "training experts",
                     kind: *kind,
+                    course_goals: d.course_goals,
                 })
                 .collect()
         }
@@ -82,6 +84,7 @@ pub fn expert_ranges(scorer: Option<&Scorer>) -> Vec<ExpertRange> {
                 high: *high,
                 source: "paper",
                 kind: FeatureKind::Level,
+                course_goals: None,
             })
             .collect(),
     }
@@ -101,17 +104,40 @@ mod tests {
         assert_eq!(r[0].verdict(40.0), "above");
     }
 
-    #[test]
-    fn a_per_minute_range_reads_the_counter_as_a_rate_floored_at_a_minute() {
-        let pace = ExpertRange {
+    fn pace(kind: FeatureKind) -> ExpertRange {
+        ExpertRange {
             metric: "Exercise Number of goals met".into(),
             low: 2.0,
             high: 3.5,
             source: "training experts",
-            kind: FeatureKind::PerMinute,
-        };
-        assert_eq!(pace.reading(11.0, 220.0), 3.0);
-        assert_eq!(pace.reading(1.0, 20.0), 1.0);
-        assert_eq!(pace.verdict(pace.reading(11.0, 900.0)), "below");
+            kind,
+            course_goals: Some(11.0),
+        }
+    }
+
+    #[test]
+    fn a_per_minute_range_reads_the_counter_as_a_rate_floored_at_a_minute() {
+        let pace = pace(FeatureKind::PerMinute);
+        assert_eq!(pace.reader().read(11.0, 220.0), 3.0);
+        assert_eq!(pace.reader().read(1.0, 20.0), 1.0);
+        assert_eq!(pace.verdict(pace.reader().read(11.0, 900.0)), "below");
+    }
+
+    #[test]
+    fn a_held_pace_keeps_its_rate_at_the_last_goal_through_the_final_path() {
+        let (held, running) = (
+            pace(FeatureKind::PerMinuteHeld),
+            pace(FeatureKind::PerMinute),
+        );
+        let (mut h, mut r) = (held.reader(), running.reader());
+        // Ten goals by 200 s: both read the running rate.
+        assert_eq!(h.read(10.0, 200.0), 3.0);
+        assert_eq!(r.read(10.0, 200.0), 3.0);
+        // The eleventh at 220 s, then a minute to the finish.
+        assert_eq!(h.read(11.0, 220.0), 3.0);
+        assert_eq!(h.read(11.0, 280.0), 3.0);
+        assert_eq!(r.read(11.0, 280.0), 60.0 * 11.0 / 280.0);
+        // Short of the course's goals a held rate runs as the other does.
+        assert_eq!(held.reader().read(10.0, 400.0), 1.5);
     }
 }

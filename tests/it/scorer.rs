@@ -396,6 +396,18 @@ fn missing_or_mismatched_models_fail_at_load_naming_the_file() {
             }),
             "is not the rubric's",
         ),
+        (
+            // A held pace without the course's goal count to hold from.
+            Box::new(|v: &mut Value| {
+                v["dynamics"]["kinds"][1] = "per_minute_held".into();
+                v["dynamics"]["course_goals"] = 0.0.into();
+            }),
+            "needs dynamics.course_goals of at least 1",
+        ),
+        (
+            Box::new(|v: &mut Value| v["dynamics"]["pace_cap"] = (-1.0).into()),
+            "dynamics.pace_cap -1 needs to be positive",
+        ),
     ] {
         let d = copy_models();
         edit_manifest(d.path(), edit);

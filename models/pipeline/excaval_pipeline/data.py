@@ -6,6 +6,7 @@ them (``src/score/features.rs``)."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import hashlib
 import logging
 import os
@@ -53,25 +54,96 @@ FEATURE_SETS = {
 # ``dynamics.kinds``; `derive`): ``level`` — the metric's value;
 # ``per_minute`` — a counter's rate since the session began, 60 · value /
 # max(elapsed s, PER_MINUTE_FLOOR_S) (the floor keeps the first goals of
-# a session from reading as a sprint).
+# a session from reading as a sprint); ``per_minute_held`` — the same rate,
+# held from the point the counter reaches the course's goal count (the
+# manifest's ``dynamics.course_goals``) to the session's end. Why held
+# (``TrainSettings.pace``): a completed course's final path to the finish
+# meets no goal, so a running rate falls there in every session, expert or
+# not, and says nothing about the driving.
 PER_MINUTE = {"Exercise Number of goals met"}
 PER_MINUTE_FLOOR_S = 60.0
+PACES = ("running", "held")
 
 
-def feature_kinds(features: Sequence[str]) -> list[str]:
+def feature_kinds(features: Sequence[str], pace: str = "running") -> list[str]:
     """The kind of each dynamics feature: ``per_minute`` for counters of
-    progress, ``level`` for the rest."""
-    return ["per_minute" if f in PER_MINUTE else "level" for f in features]
+    progress (``per_minute_held`` with ``pace`` "held"), ``level`` for the
+    rest."""
+    if pace not in PACES:
+        raise ValueError(f"unknown pace {pace!r}: one of {', '.join(PACES)}")
+    rate = "per_minute_held" if pace == "held" else "per_minute"
+    return [rate if f in PER_MINUTE else "level" for f in features]
 
 
-def derive(points: FloatArray, kinds: Sequence[str], rate_hz: float) -> FloatArray:
+DIAL = "Engine RPM Average"
+PACE_CAPS = ("none", "dial")
+# The train experts' pace per % of dial taken as the cap (`dial_pace_cap`).
+PACE_CAP_PERCENTILE = 95.0
+
+
+def dial_pace_cap(
+    train: Sequence[ResampledSession], kinds: Sequence[str], features: Sequence[str], window: int
+) -> float:
+    """The cap of ``TrainSettings.pace_cap`` "dial", goals/min per % of the
+    dial: the 95th percentile of the training experts' pace over their
+    dial (`DIAL`) at their points after the first window. Why: the pump's
+    flow, so the functions' speed, follows the engine speed, so the most a
+    pace says of the driving at a setting is what the fastest experts reach
+    there; above it a session is compared as if it drove at that pace."""
+    jp, jd = pace_columns(kinds, features)
+    ratios = np.concatenate(
+        [
+            s.dynamic[window:, jp] / s.dynamic[window:, jd]
+            for s in train
+            if len(s.dynamic) > window and (s.dynamic[window:, jd] > 0).all()
+        ]
+    )
+    if ratios.size == 0:
+        raise SystemExit("--pace-cap dial needs training experts longer than a window")
+    return float(np.percentile(ratios, PACE_CAP_PERCENTILE))
+
+
+def pace_columns(kinds: Sequence[str], features: Sequence[str]) -> tuple[int, int]:
+    """The columns of the pace (the per-minute feature) and of the dial."""
+    rates = [j for j, k in enumerate(kinds) if k != "level"]
+    if len(rates) != 1 or DIAL not in features:
+        raise SystemExit(f"a pace cap needs one per-minute feature and {DIAL!r} (features: {list(features)})")
+    return rates[0], list(features).index(DIAL)
+
+
+def cap_pace(s: ResampledSession, kinds: Sequence[str], features: Sequence[str], cap: float) -> ResampledSession:
+    """The session with its pace at most ``cap`` × its dial at every point."""
+    jp, jd = pace_columns(kinds, features)
+    out = s.dynamic.copy()
+    out[:, jp] = np.minimum(out[:, jp], cap * out[:, jd])
+    return dataclasses.replace(s, dynamic=out)
+
+
+def held_elapsed(values: FloatArray, elapsed: FloatArray, course_goals: float) -> FloatArray:
+    """The elapsed time (s) a held rate divides by at each point: the
+    point's own until ``values`` first reaches ``course_goals``, that
+    point's from there on."""
+    reached = np.flatnonzero(values >= course_goals)
+    if reached.size == 0:
+        return elapsed
+    held: FloatArray = np.minimum(elapsed, elapsed[reached[0]])
+    return held
+
+
+def derive(points: FloatArray, kinds: Sequence[str], rate_hz: float, course_goals: float | None = None) -> FloatArray:
     """The dynamics features from their metrics at the model rate (`kinds`);
-    the elapsed time of point k is k / rate (s), as the Rust side has it."""
+    the elapsed time of point k is k / rate (s), as the Rust side has it.
+    A ``per_minute_held`` feature needs ``course_goals``."""
     out = points.copy()
     elapsed = np.arange(len(points)) / rate_hz
     for j, kind in enumerate(kinds):
         if kind == "per_minute":
             out[:, j] = 60.0 * points[:, j] / np.maximum(elapsed, PER_MINUTE_FLOOR_S)
+        elif kind == "per_minute_held":
+            if course_goals is None:
+                raise ValueError("a held per-minute rate needs the course's goal count")
+            held = held_elapsed(points[:, j], elapsed, course_goals)
+            out[:, j] = 60.0 * points[:, j] / np.maximum(held, PER_MINUTE_FLOOR_S)
     return out
 
 
@@ -135,6 +207,9 @@ class TrainingData:
     source: str  # the data file's name, as the manifest records it
     fingerprint: str  # SHA-256 of the data file
     dynamic_features: list[str]  # the configuration's (`FEATURE_SETS`)
+    kinds: list[str]  # how each is derived (`feature_kinds`)
+    course_goals: float | None  # the goals of a completed course (a held rate's; None without one)
+    pace_cap: float | None  # goals/min per % of dial the pace is capped at (`dial_pace_cap`; None: no cap)
     sessions: list[ResampledSession]  # all of them, in file order
     splits: Splits
     train_sessions: list[ResampledSession]  # the train operators' expert sessions: fit, p_E, normalisation
@@ -213,16 +288,18 @@ def resample(times: FloatArray, values: FloatArray, rate_hz: float) -> FloatArra
     return np.array(out)
 
 
-def resample_session(s: Session, rate_hz: float, kinds: Sequence[str] | None = None) -> ResampledSession:
+def resample_session(
+    s: Session, rate_hz: float, kinds: Sequence[str] | None = None, course_goals: float | None = None
+) -> ResampledSession:
     """The session at the model rate, its dynamics features derived by
-    ``kinds`` (all ``level`` when None)."""
+    ``kinds`` (all ``level`` when None; `derive`)."""
     dynamic = resample(s.times, s.dynamic, rate_hz)
     return ResampledSession(
         s.id,
         s.trainee,
         s.score,
         s.expert,
-        derive(dynamic, kinds or ["level"] * dynamic.shape[1], rate_hz),
+        derive(dynamic, kinds or ["level"] * dynamic.shape[1], rate_hz, course_goals),
         resample(s.times, s.safety, rate_hz),
         dynamic,
     )
@@ -362,11 +439,29 @@ def load(csv_path: str, settings: TrainSettings) -> TrainingData:
     if settings.features not in FEATURE_SETS:
         raise SystemExit(f"unknown features {settings.features!r}: one of {', '.join(FEATURE_SETS)}")
     features = FEATURE_SETS[settings.features]
+    if settings.pace not in PACES:
+        raise SystemExit(f"unknown pace {settings.pace!r}: one of {', '.join(PACES)}")
+    kinds = feature_kinds(features, settings.pace)
     raw, fingerprint = read_wide(csv_path, features)
+    course_goals = None
+    if "per_minute_held" in kinds:
+        # The most goals any session met: the course's, as `read_wide`
+        # judges completion.
+        j = kinds.index("per_minute_held")
+        course_goals = max(float(s.dynamic[-1, j]) for s in raw)
+        if course_goals < 1.0:
+            raise SystemExit("--pace held needs sessions that meet goals")
     splits = split_operators(raw, settings.seed)
     log.info("%d sessions; operators: train %s; tune %s; test %s", len(raw), splits.train, splits.tune, splits.test)
-    sessions = [resample_session(s, settings.sample_rate_hz, feature_kinds(features)) for s in raw]
+    sessions = [resample_session(s, settings.sample_rate_hz, kinds, course_goals) for s in raw]
     train = [s for s in sessions if s.trainee in splits.train and s.expert]
+    if settings.pace_cap not in PACE_CAPS:
+        raise SystemExit(f"unknown pace cap {settings.pace_cap!r}: one of {', '.join(PACE_CAPS)}")
+    pace_cap = None
+    if settings.pace_cap == "dial":
+        pace_cap = dial_pace_cap(train, kinds, features, settings.window)
+        sessions = [cap_pace(s, kinds, features, pace_cap) for s in sessions]
+        train = [s for s in sessions if s.trainee in splits.train and s.expert]
     tune = [s for s in sessions if s.trainee in splits.tune]
     test = [s for s in sessions if s.trainee in splits.test]
     if not train or not any(s.expert for s in tune):
@@ -393,6 +488,9 @@ def load(csv_path: str, settings: TrainSettings) -> TrainingData:
         source=os.path.basename(csv_path),
         fingerprint=fingerprint,
         dynamic_features=features,
+        kinds=kinds,
+        course_goals=course_goals,
+        pace_cap=pace_cap,
         sessions=sessions,
         splits=splits,
         train_sessions=train,

@@ -263,7 +263,12 @@ def export(
         "reference": settings.reference,
         "dynamics": {
             "features": training.dynamic_features,
-            "kinds": data.feature_kinds(training.dynamic_features),
+            "kinds": training.kinds,
+            # The goals of a completed course, from which a held rate holds
+            # (absent without one).
+            **({"course_goals": training.course_goals} if training.course_goals is not None else {}),
+            # The pace's cap per % of the dial (absent without one).
+            **({"pace_cap": training.pace_cap} if training.pace_cap is not None else {}),
             "score": settings.dynamic_score,
             "min": lo.tolist(),
             "max": hi.tolist(),

@@ -87,6 +87,17 @@ class TrainSettings:
     # its own p_E and display calibration; the dynamic display score is the
     # members' mean. 1: one model.
     dynamics_members: int = 1
+    # How the pace (goals per minute since the session began) reads once
+    # the course's last goal is met (`data.PACES`): "running" (it keeps
+    # falling through the final path to the finish, which meets no goal) or
+    # "held" (it holds its value at the last goal). Since session 40, so
+    # after the keys the committed manifest has.
+    pace: str = "running"
+    # A cap on the pace by the dial (`data.PACE_CAPS`): "none", or "dial"
+    # (at most the training experts' 95th percentile of pace per % of dial
+    # times the session's dial: faster than the fastest experts at its
+    # setting reads as that; `data.dial_pace_cap`).
+    pace_cap: str = "none"
 
     def paper(self) -> TrainSettings:
         """The paper's optimiser settings: Adam lr 1e-4, batch 8, 1,000

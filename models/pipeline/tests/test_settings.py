@@ -55,5 +55,8 @@ def test_the_manifest_records_the_defaults_in_their_order() -> None:
         # Since session 28, after the keys the committed manifest has.
         "dynamics_candidates": 1,
         "dynamics_members": 1,
+        # Since session 40.
+        "pace": "running",
+        "pace_cap": "none",
     }
     assert json.dumps(dataclasses.asdict(TrainSettings()), indent=1) == json.dumps(before, indent=1)
